@@ -1,0 +1,8 @@
+"""hexapod_suite: a blind hexapod walking over rugged ground, in dm_control."""
+
+import os
+
+# dm_control renders through GLFW unless told otherwise; on a machine with no
+# display, offscreen EGL is the working default.
+if not os.environ.get('DISPLAY'):
+  os.environ.setdefault('MUJOCO_GL', 'egl')

@@ -1,0 +1,32 @@
+"""The paper's observation o_t = {phi, omega, v, S, tau, theta_dot} (Section 3.1).
+
+Pure functions of raw sensor arrays, so that the Composer walker and any
+batched engine compute the observation the same way. A leading batch shape
+`...` is allowed everywhere.
+"""
+
+import numpy as np
+
+# Normal force (N) above which a foot counts as touching the ground: about 1%
+# of the load one foot carries when three feet hold the 2.4 kg robot.
+CONTACT_FORCE_THRESHOLD = 0.1
+
+
+def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
+  """Body Euler angles phi = (phi_x, phi_y, phi_z) (..., 3) from (..., 4) wxyz.
+
+  The convention of PyBullet, the paper's simulator: R = Rz(phi_z) Ry(phi_y)
+  Rx(phi_x), each angle a rotation about a world axis. The paper labels phi_x
+  roll and phi_y pitch (Table 2); phi_z is the heading, 0 when the robot faces
+  world +y.
+  """
+  w, x, y, z = np.moveaxis(np.asarray(quaternion, float), -1, 0)
+  phi_x = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+  phi_y = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+  phi_z = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+  return np.stack([phi_x, phi_y, phi_z], axis=-1)
+
+
+def foot_contacts(touch_forces: np.ndarray) -> np.ndarray:
+  """The 6-D boolean touchdown vector S (..., 6), as floats 0 or 1."""
+  return (np.asarray(touch_forces) > CONTACT_FORCE_THRESHOLD).astype(float)

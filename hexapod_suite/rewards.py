@@ -1,0 +1,190 @@
+"""The paper's reward terms (Section 3.2) and termination tests (Section 3.3).
+
+Pure functions of arrays with an optional leading batch shape `...`, so that
+the Composer task, a batched trainer and the evaluation all compute the very
+same numbers. Angles in rad, angular velocities in rad/s, distances in m.
+"""
+
+import dataclasses
+import enum
+from typing import Mapping
+
+import numpy as np
+
+TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
+
+
+def _default_weights():
+  # Chosen so that, for the pure CPG tripod on rugged ground, every penalty is
+  # a few per cent of the forward term (WORKSPACE.md lists the measured sizes).
+  return {'balance': 1.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.01}
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardConfig:
+  """How the four terms combine: r = sum_k weights[k] * r_k.
+
+  Attributes:
+    weights: one weight per name in `TERM_NAMES`; energy's is in 1/W.
+    delta_attitude: delta_1 of Eq. 8, 1/rad.
+    delta_rate: delta_2 of Eq. 8, s/rad.
+  """
+  weights: Mapping[str, float] = dataclasses.field(
+      default_factory=_default_weights)
+  delta_attitude: float = 1.0
+  delta_rate: float = 0.1
+
+  def __post_init__(self):
+    if set(self.weights) != set(TERM_NAMES):
+      raise ValueError(f'Reward weights must name exactly {TERM_NAMES}, '
+                       f'got {tuple(self.weights)}.')
+    values = list(self.weights.values()) + [self.delta_attitude,
+                                            self.delta_rate]
+    if not np.all(np.isfinite(values)):
+      raise ValueError(f'Reward weights must be finite, got {self}.')
+
+
+def balance_reward(attitude: np.ndarray,
+                   angular_velocity: np.ndarray) -> np.ndarray:
+  """Eq. 7: r_balance = |min(phi o omega, 0)|, summed over the three axes.
+
+  Positive exactly when the body rotates back towards level (and towards the
+  initial heading), which is what leg compensation should achieve.
+  """
+  product = np.asarray(attitude) * np.asarray(angular_velocity)
+  return np.sum(np.abs(np.minimum(product, 0.0)), axis=-1)
+
+
+def rotation_penalty(attitude: np.ndarray, angular_velocity: np.ndarray,
+                     delta_attitude: float, delta_rate: float) -> np.ndarray:
+  """Eq. 8: r_rotation = -(delta_1 sum|phi| + delta_2 sum|omega|).
+
+  Keeps Eq. 7 from being farmed by rocking the body back and forth.
+  """
+  return -(delta_attitude * np.sum(np.abs(attitude), axis=-1)
+           + delta_rate * np.sum(np.abs(angular_velocity), axis=-1))
+
+
+def forward_reward(forward_velocity: np.ndarray,
+                   forward_distance: np.ndarray) -> np.ndarray:
+  """Eq. 9: r_forward = v + d, both along world +y.
+
+  `forward_distance` is measured from the episode's start, so the return
+  rewards covering ground early, not only being fast.
+  """
+  return np.asarray(forward_velocity) + np.asarray(forward_distance)
+
+
+def energy_penalty(joint_torques: np.ndarray,
+                   joint_velocities: np.ndarray) -> np.ndarray:
+  """Eq. 10: the mechanical power of the 18 joints, as a penalty (W).
+
+  The paper writes sum(tau_i * theta_dot_i); a servo cannot bank the negative
+  work of braking, so each joint's power counts by its magnitude.
+  """
+  return -np.sum(np.abs(np.asarray(joint_torques)
+                        * np.asarray(joint_velocities)), axis=-1)
+
+
+def reward_terms(config: RewardConfig, attitude, angular_velocity,
+                 forward_velocity, forward_distance, joint_torques,
+                 joint_velocities) -> dict[str, np.ndarray]:
+  """The four unweighted terms of Section 3.2, keyed by `TERM_NAMES`."""
+  return {
+      'balance': balance_reward(attitude, angular_velocity),
+      'rotation': rotation_penalty(attitude, angular_velocity,
+                                   config.delta_attitude, config.delta_rate),
+      'forward': forward_reward(forward_velocity, forward_distance),
+      'energy': energy_penalty(joint_torques, joint_velocities),
+  }
+
+
+def total_reward(config: RewardConfig,
+                 terms: Mapping[str, np.ndarray]) -> np.ndarray:
+  """The weighted sum of the terms: the reward the agent receives."""
+  return sum(config.weights[name] * terms[name] for name in TERM_NAMES)
+
+
+class Termination(enum.IntEnum):
+  """Why an episode ended; NONE while it runs. Ordered by precedence."""
+  NONE = 0
+  SELF_COLLISION = 1
+  ROLL = 2
+  PITCH = 3
+  YAW = 4
+  LOW_BODY = 5
+  DISTANCE = 6
+  TIME_LIMIT = 7
+
+  @property
+  def is_failure(self) -> bool:
+    """Failures end with discount 0; reaching the distance or time does not."""
+    return self not in (Termination.NONE, Termination.DISTANCE,
+                        Termination.TIME_LIMIT)
+
+
+@dataclasses.dataclass(frozen=True)
+class TerminationLimits:
+  """The allowed ranges of Section 3.3.
+
+  Attributes:
+    max_roll: |phi_x| above this ends the episode, rad.
+    max_pitch: |phi_y| above this ends the episode, rad.
+    max_yaw: |phi_z| (heading off world +y) above this ends the episode, rad.
+    min_height: torso height above the ground under it below this ends it, m.
+    max_distance: horizontal distance from the start above this ends it, m.
+  """
+  max_roll: float = 0.35
+  max_pitch: float = 0.35
+  max_yaw: float = np.pi / 4
+  min_height: float = 0.07
+  max_distance: float = 6.0
+
+  def __post_init__(self):
+    for field in dataclasses.fields(self):
+      value = getattr(self, field.name)
+      if not value > 0:
+        raise ValueError(f'Termination limit {field.name} must be positive, '
+                         f'got {value}.')
+
+
+def self_collision(contact_geoms: np.ndarray,
+                   robot_geom_mask: np.ndarray) -> bool:
+  """Whether any contact joins two of the robot's own geoms.
+
+  Args:
+    contact_geoms: (ncon, 2) geom ids of the active contacts.
+    robot_geom_mask: (ngeom,) True for the robot's geoms.
+  """
+  pairs = robot_geom_mask[np.asarray(contact_geoms, int).reshape(-1, 2)]
+  return bool(np.any(pairs[:, 0] & pairs[:, 1]))
+
+
+def termination(limits: TerminationLimits, attitude: np.ndarray,
+                height_above_ground: np.ndarray,
+                travelled_distance: np.ndarray,
+                self_collision: np.ndarray) -> np.ndarray:
+  """The `Termination` code (...,) of Section 3.3's four conditions.
+
+  Args:
+    limits: the allowed ranges.
+    attitude: (..., 3) body Euler angles.
+    height_above_ground: (...,) torso height above the terrain beneath it.
+    travelled_distance: (...,) horizontal distance from the start.
+    self_collision: (...,) whether two of the robot's own geoms touch.
+  """
+  attitude = np.abs(np.asarray(attitude))
+  conditions = [
+      (Termination.SELF_COLLISION, np.asarray(self_collision, bool)),
+      (Termination.ROLL, attitude[..., 0] > limits.max_roll),
+      (Termination.PITCH, attitude[..., 1] > limits.max_pitch),
+      (Termination.YAW, attitude[..., 2] > limits.max_yaw),
+      (Termination.LOW_BODY,
+       np.asarray(height_above_ground) < limits.min_height),
+      (Termination.DISTANCE,
+       np.asarray(travelled_distance) > limits.max_distance),
+  ]
+  code = np.full(np.shape(height_above_ground), Termination.NONE, int)
+  for reason, triggered in reversed(conditions):
+    code = np.where(triggered, int(reason), code)
+  return code

@@ -1,0 +1,121 @@
+"""`load` for the hexapod domain, with dm_control.suite's signature.
+
+dm_control has no registry for outside domains, so the suite ships its own:
+
+    from hexapod_suite import suite
+    env = suite.load('hexapod', 'rough_walk', task_kwargs={'random': 0})
+"""
+
+import inspect
+from typing import Any, Mapping, Optional
+
+from dm_control import composer
+
+from hexapod_suite import rewards
+from hexapod_suite import tasks
+from hexapod_suite import terrain
+from hexapod_suite import walker
+
+DOMAIN = 'hexapod'
+
+_ERR_DOMAIN = 'Unknown domain {name!r}; the only domain is {valid!r}.'
+_ERR_TASK = 'Unknown task {name!r} of domain {domain!r}; valid tasks: {valid}.'
+_ERR_KWARGS = 'Unknown {what} {names} for {task!r}; valid: {valid}.'
+# Set by `load` itself, so not accepted in environment_kwargs.
+_RESERVED_ENVIRONMENT_KWARGS = ('task', 'time_limit', 'random_state')
+
+
+def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
+               random=None,
+               max_height: float = terrain.DEFAULT_MAX_HEIGHT,
+               bump_size: float = terrain.DEFAULT_BUMP_SIZE,
+               terrain_size: float = terrain.DEFAULT_SIZE,
+               reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+               limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+               environment_kwargs: Optional[Mapping[str, Any]] = None
+               ) -> composer.Environment:
+  """Walk along +y on rugged ground that is new every episode.
+
+  Args:
+    time_limit: episode length, s (default: the paper's 5000 steps).
+    random: seed or `np.random.RandomState` of the episodes and terrains.
+    max_height: peak-to-trough height of the terrain, m.
+    bump_size: distance between independent terrain heights, m.
+    terrain_size: side of the square terrain, m.
+    reward_config: weights of the reward terms.
+    limits: termination limits.
+    environment_kwargs: more keyword arguments of `composer.Environment`.
+  """
+  arena = terrain.Rough(max_height=max_height, bump_size=bump_size,
+                        size=terrain_size)
+  return _environment(arena, time_limit, random, reward_config, limits,
+                      environment_kwargs)
+
+
+def flat_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
+              random=None,
+              reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+              limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+              environment_kwargs: Optional[Mapping[str, Any]] = None
+              ) -> composer.Environment:
+  """Walk along +y on a flat plane; arguments as for `rough_walk`."""
+  return _environment(terrain.Flat(), time_limit, random, reward_config,
+                      limits, environment_kwargs)
+
+
+_TASKS = {'rough_walk': rough_walk, 'flat_walk': flat_walk}
+ALL_TASKS = tuple((DOMAIN, name) for name in _TASKS)
+
+
+def load(domain_name: str,
+         task_name: str,
+         task_kwargs: Optional[Mapping[str, Any]] = None,
+         environment_kwargs: Optional[Mapping[str, Any]] = None
+         ) -> composer.Environment:
+  """Returns the environment of `task_name` in `domain_name`.
+
+  Args:
+    domain_name: 'hexapod'.
+    task_name: one of the names in `ALL_TASKS`.
+    task_kwargs: keyword arguments of the task function (`rough_walk`, ...):
+      `random` (seed), `time_limit` (s) and the terrain parameters.
+    environment_kwargs: keyword arguments of `composer.Environment`.
+
+  Raises:
+    ValueError: for an unknown domain, task or keyword argument, or an
+      out-of-range value.
+  """
+  if domain_name != DOMAIN:
+    raise ValueError(_ERR_DOMAIN.format(name=domain_name, valid=DOMAIN))
+  if task_name not in _TASKS:
+    raise ValueError(_ERR_TASK.format(name=task_name, domain=domain_name,
+                                      valid=sorted(_TASKS)))
+  task_function = _TASKS[task_name]
+  task_kwargs = dict(task_kwargs or {})
+  valid = [name for name in inspect.signature(task_function).parameters
+           if name != 'environment_kwargs']
+  _check_names(task_kwargs, valid, 'task_kwargs', task_name)
+  return task_function(environment_kwargs=environment_kwargs, **task_kwargs)
+
+
+def _environment(arena, time_limit, random, reward_config, limits,
+                 environment_kwargs) -> composer.Environment:
+  environment_kwargs = dict(environment_kwargs or {})
+  valid = [name for name in
+           inspect.signature(composer.Environment.__init__).parameters
+           if name not in _RESERVED_ENVIRONMENT_KWARGS + ('self',)]
+  _check_names(environment_kwargs, valid, 'environment_kwargs', arena.mjcf_model.model)
+  task = tasks.Walk(walker.Hexapod(), arena, reward_config=reward_config,
+                    limits=limits, time_limit=time_limit)
+  options = dict(recompile_mjcf_every_episode=False,
+                 strip_singleton_obs_buffer_dim=True)
+  options.update(environment_kwargs)
+  # The task ends episodes at its time limit itself (counting steps).
+  return composer.Environment(task, random_state=random, **options)
+
+
+def _check_names(kwargs, valid, what, task_name):
+  unknown = sorted(set(kwargs) - set(valid))
+  if unknown:
+    raise ValueError(_ERR_KWARGS.format(what=what, names=unknown,
+                                        task=task_name, valid=sorted(valid)))

@@ -1,0 +1,224 @@
+"""The walking tasks: walk along world +y on rugged or flat ground.
+
+One task class, `Walk`, computes the paper's observation, reward and
+termination from the functions in `observations` and `rewards`; `rough_walk`
+and `flat_walk` differ only in the arena.
+"""
+
+from typing import Optional
+
+from dm_control import composer
+import numpy as np
+
+from hexapod_suite import rewards
+from hexapod_suite import terrain
+from hexapod_suite import walker as walker_module
+
+# MuJoCo step (s). The servos (30 N m/rad on 5e-3 kg m^2 of armature) ring at
+# ~9 Hz, and contacts stiffen over solref's 20 ms: 5 ms resolves both, and a
+# walking gait covers the same distance within 0.6% as at 1 ms (WORKSPACE.md).
+PHYSICS_TIMESTEP = 0.005
+# Control step (s): 2 physics steps; 5000 of them, the paper's horizon, is 50 s.
+CONTROL_TIMESTEP = 0.01
+EPISODE_STEPS = 5000
+DEFAULT_TIME_LIMIT = EPISODE_STEPS * CONTROL_TIMESTEP
+# Tolerance (in steps) when turning a time limit into a step count, so that
+# 0.05 s / 0.01 s, which is 5.000000000000001 in floating point, is 5 steps.
+_STEP_COUNT_TOLERANCE = 1e-6
+_START_CLEARANCE = 1e-3  # m between the highest foot and the ground at reset.
+# Ground probes under each foot: rings at these fractions of the foot radius,
+# this many points a ring.
+_PROBE_RINGS = (0.0, 0.25, 0.5, 0.7, 0.85, 1.0)
+_PROBES_PER_RING = 12
+
+_ERR_ACTION_SHAPE = 'Expected an action of shape {expected}, got {got}.'
+_ERR_ACTION_FINITE = 'The action must be finite, got {action}.'
+_ERR_TIME_LIMIT = 'time_limit must be positive (seconds), got {value!r}.'
+
+
+class Walk(composer.Task):
+  """Walk forward (world +y) without falling, as in Sections 3.1-3.3."""
+
+  def __init__(self,
+               walker: walker_module.Hexapod,
+               arena: terrain.Flat | terrain.Rough,
+               reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+               limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+               time_limit: float = DEFAULT_TIME_LIMIT,
+               physics_timestep: float = PHYSICS_TIMESTEP,
+               control_timestep: float = CONTROL_TIMESTEP):
+    """Builds the task.
+
+    Args:
+      walker: the hexapod.
+      arena: the ground it walks on.
+      reward_config: weights of the four reward terms.
+      limits: the termination limits.
+      time_limit: episode length in seconds; reaching it is not a failure.
+      physics_timestep: MuJoCo step, s.
+      control_timestep: agent step, s; a multiple of `physics_timestep`.
+    """
+    if not time_limit > 0:
+      raise ValueError(_ERR_TIME_LIMIT.format(value=time_limit))
+    self._walker = walker
+    self._arena = arena
+    self._walker.create_root_joints(self._arena.attach(self._walker))
+    self._reward_config = reward_config
+    self._limits = limits
+    self._time_limit = float(time_limit)
+    for obs in self._walker.observables.paper_observation:
+      obs.enabled = True
+    self.set_timesteps(physics_timestep=physics_timestep,
+                       control_timestep=control_timestep)
+    # Counted in steps, not read off the accumulated physics time, so that a
+    # limit of N control steps gives exactly N steps.
+    self._step_limit = int(np.ceil(self._time_limit / self.control_timestep
+                                   - _STEP_COUNT_TOLERANCE))
+    self._steps = 0
+    self._start = np.zeros(2)
+    self._reward_terms = {}
+    self._reward = 0.0
+    self._termination = rewards.Termination.NONE
+
+  @property
+  def root_entity(self):
+    return self._arena
+
+  @property
+  def walker(self) -> walker_module.Hexapod:
+    return self._walker
+
+  @property
+  def arena(self):
+    return self._arena
+
+  @property
+  def time_limit(self) -> float:
+    return self._time_limit
+
+  @property
+  def step_limit(self) -> int:
+    """Control steps in an episode that no termination cuts short."""
+    return self._step_limit
+
+  @property
+  def reward_config(self) -> rewards.RewardConfig:
+    return self._reward_config
+
+  @property
+  def limits(self) -> rewards.TerminationLimits:
+    return self._limits
+
+  @property
+  def reward_terms(self) -> dict[str, float]:
+    """The unweighted reward terms of the last step, keyed by term name."""
+    return dict(self._reward_terms)
+
+  @property
+  def termination(self) -> rewards.Termination:
+    """Why the episode ended, or `Termination.NONE` while it runs."""
+    return self._termination
+
+  @property
+  def termination_reason(self) -> Optional[str]:
+    """The name of `termination` ('yaw', 'time_limit', ...), or None."""
+    if self._termination == rewards.Termination.NONE:
+      return None
+    return self._termination.name.lower()
+
+  @property
+  def start_position(self) -> np.ndarray:
+    """Horizontal torso position (2,) at the start of the episode, m."""
+    return self._start.copy()
+
+  def after_compile(self, physics, random_state):
+    del random_state  # Unused.
+    self._walker_geom_mask = np.zeros(physics.model.ngeom, bool)
+    geoms = self._walker.mjcf_model.find_all('geom')
+    self._walker_geom_mask[physics.bind(geoms).element_id] = True
+
+  def initialize_episode(self, physics, random_state):
+    self._arena.regenerate(random_state)
+    self._walker.reinitialize_pose(physics, random_state)
+    lift = _foot_lift_clearing_ground(
+        self._arena, self._walker.standing_feet[:, :2],
+        self._walker.leg_geometry.foot_radius)
+    self._walker.shift_pose(physics,
+                            position=(0, 0, lift + _START_CLEARANCE))
+    physics.bind(self._walker.actuators).ctrl = (
+        self._walker.standing_joint_angles)
+    self._start = np.array(physics.bind(self._walker.root_body).xpos[:2])
+    self._reward_terms = {name: 0.0 for name in rewards.TERM_NAMES}
+    self._reward = 0.0
+    self._termination = rewards.Termination.NONE
+    self._steps = 0
+
+  def before_step(self, physics, action, random_state):
+    spec = self._walker.action_spec
+    action = np.asarray(action, dtype=float)
+    if action.shape != spec.shape:
+      raise ValueError(_ERR_ACTION_SHAPE.format(expected=spec.shape,
+                                                got=action.shape))
+    if not np.all(np.isfinite(action)):
+      raise ValueError(_ERR_ACTION_FINITE.format(action=action))
+    self._walker.apply_action(
+        physics, np.clip(action, spec.minimum, spec.maximum), random_state)
+
+  def after_step(self, physics, random_state):
+    del random_state  # Unused.
+    walker = self._walker
+    attitude = walker.attitude(physics)
+    angular_velocity = physics.bind(walker.gyro_sensor).sensordata
+    position = physics.bind(walker.root_body).xpos
+    terms = rewards.reward_terms(
+        self._reward_config,
+        attitude=attitude,
+        angular_velocity=angular_velocity,
+        forward_velocity=walker.world_velocity(physics)[1],
+        forward_distance=position[1] - self._start[1],
+        joint_torques=physics.bind(walker.joint_torque_sensors).sensordata,
+        joint_velocities=physics.bind(
+            walker.joint_velocity_sensors).sensordata)
+    self._reward_terms = {name: float(value) for name, value in terms.items()}
+    self._reward = float(rewards.total_reward(self._reward_config, terms))
+    code = rewards.termination(
+        self._limits,
+        attitude=attitude,
+        height_above_ground=position[2] - self._arena.ground_height(
+            position[:2]),
+        travelled_distance=np.linalg.norm(position[:2] - self._start),
+        self_collision=rewards.self_collision(
+            physics.data.contact.geom, self._walker_geom_mask))
+    self._termination = rewards.Termination(int(code))
+    self._steps += 1
+    if (self._termination == rewards.Termination.NONE
+        and self._steps >= self._step_limit):
+      self._termination = rewards.Termination.TIME_LIMIT
+
+  def get_reward(self, physics):
+    del physics  # Unused.
+    return self._reward
+
+  def get_discount(self, physics):
+    del physics  # Unused.
+    return 0.0 if self._termination.is_failure else 1.0
+
+  def should_terminate_episode(self, physics):
+    del physics  # Unused.
+    return self._termination != rewards.Termination.NONE
+
+
+def _foot_lift_clearing_ground(arena, feet_xy: np.ndarray,
+                               foot_radius: float) -> float:
+  """Lowest lift (m) of foot spheres with bottoms at z = 0 that clears the ground.
+
+  At horizontal offset rho from its centre a sphere's lower surface is
+  r - sqrt(r^2 - rho^2) above its bottom; probing rings of offsets finds the
+  lift at which the highest foot just touches.
+  """
+  angles = 2 * np.pi * np.arange(_PROBES_PER_RING) / _PROBES_PER_RING
+  rho = foot_radius * np.asarray(_PROBE_RINGS)[:, None]
+  offsets = np.stack([rho * np.cos(angles), rho * np.sin(angles)], axis=-1)
+  probes = feet_xy[:, None, None, :] + offsets[None]
+  surface_gap = np.sqrt(foot_radius**2 - rho**2) - foot_radius
+  return float(np.max(arena.ground_height(probes) + surface_gap))

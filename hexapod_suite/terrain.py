@@ -1,0 +1,214 @@
+"""Arenas: procedural rugged ground regenerated every episode, and flat ground.
+
+Both arenas also set the physics options of the suite (see WORKSPACE.md for
+the measurements behind them): a pyramidal friction cone, no no-slip
+iterations and the implicit-fast integrator.
+"""
+
+import abc
+
+from dm_control import composer
+from dm_control.mujoco.wrapper import mjbindings
+import numpy as np
+from scipy import ndimage
+
+# The CPG's nominal foot lift, k1 * sqrt(mu) of Eq. 5 with the paper's
+# k1 = 0.04 and mu = 1 (m). Section 3.4: the ground varies by at most 75% of it.
+NOMINAL_FOOT_LIFT = 0.04
+DEFAULT_MAX_HEIGHT = 0.75 * NOMINAL_FOOT_LIFT
+DEFAULT_BUMP_SIZE = 0.15  # m between independent random heights.
+# Side of the square terrain (m): the robot starts at the centre, and the
+# default distance termination (6 m) ends an episode before it reaches an edge.
+DEFAULT_SIZE = 16.0
+_SAMPLE_SPACING = 0.025  # m between heightfield samples: 4 per bump edge.
+_TERRAIN_DEPTH = 0.1  # m of solid below the lowest point.
+_MIN_ELEVATION = 1e-6  # MuJoCo needs a positive elevation range.
+
+_ERR_NEGATIVE = '{name} must be {bound}, got {value!r}.'
+
+
+class _Ground(composer.Arena):
+  """The common part of both arenas: physics options, light and sky."""
+
+  def _build(self, name):
+    super()._build(name=name)
+    option = self._mjcf_root.option
+    option.cone = 'pyramidal'
+    option.noslip_iterations = 0
+    option.integrator = 'implicitfast'
+    self._mjcf_root.visual.headlight.set_attributes(
+        ambient=(0.4, 0.4, 0.4), diffuse=(0.6, 0.6, 0.6), specular=(0, 0, 0))
+    self._mjcf_root.visual.map.znear = 0.005
+    self._mjcf_root.asset.add(
+        'texture', name='skybox', type='skybox', builtin='gradient',
+        rgb1=(0.4, 0.6, 0.8), rgb2=(0, 0, 0), width=64, height=64)
+    self._grid = self._mjcf_root.asset.add(
+        'texture', name='grid', type='2d', builtin='checker', width=256,
+        height=256, rgb1=(0.32, 0.36, 0.40), rgb2=(0.26, 0.30, 0.34),
+        mark='edge', markrgb=(0.5, 0.5, 0.5))
+    self._ground_material = self._mjcf_root.asset.add(
+        'material', name='ground', texture=self._grid, texrepeat=(1, 1),
+        texuniform=True, reflectance=0.1)
+    self._mjcf_root.worldbody.add(
+        'light', name='sun', directional=True, pos=(0, 0, 4),
+        dir=(0.3, 0.3, -1), diffuse=(0.6, 0.6, 0.6), castshadow=False)
+
+  def regenerate(self, random_state):
+    """Draws the next episode's ground; a no-op on fixed ground."""
+    del random_state  # Unused.
+
+  @abc.abstractmethod
+  def ground_height(self, xy: np.ndarray) -> np.ndarray:
+    """Height (...,) of the ground surface under horizontal positions (..., 2)."""
+
+  @property
+  @abc.abstractmethod
+  def ground_geoms(self):
+    """The geoms the walker stands on."""
+
+
+class Flat(_Ground):
+  """An infinite plane at z = 0."""
+
+  def _build(self, name='flat'):
+    super()._build(name=name)
+    self._ground_geom = self._mjcf_root.worldbody.add(
+        'geom', name='ground', type='plane', size=(0, 0, 0.05),
+        material=self._ground_material)
+
+  def ground_height(self, xy):
+    return np.zeros(np.shape(xy)[:-1])
+
+  @property
+  def ground_geoms(self):
+    return (self._ground_geom,)
+
+
+class Rough(_Ground):
+  """A square of smooth random bumps, new every episode.
+
+  The heights of one episode are drawn from the episode's `random_state`, so
+  a seed fixes the terrain. The heightfield is rewritten in place (no MJCF
+  recompilation) and re-uploaded to any render context.
+  """
+
+  def _build(self, name='rough', max_height=DEFAULT_MAX_HEIGHT,
+             bump_size=DEFAULT_BUMP_SIZE, size=DEFAULT_SIZE):
+    """Builds the arena.
+
+    Args:
+      name: the arena's MJCF model name.
+      max_height: peak-to-trough height variation of the ground, m (>= 0).
+      bump_size: horizontal distance between independent heights, m (> 0);
+        the surface between them is a cubic spline.
+      size: side of the square terrain, m (> bump_size).
+    """
+    _check(max_height >= 0, 'max_height', 'non-negative', max_height)
+    _check(bump_size > 0, 'bump_size', 'positive', bump_size)
+    _check(size > bump_size, 'size', 'larger than bump_size', size)
+    super()._build(name=name)
+    self._max_height = float(max_height)
+    self._bump_size = float(bump_size)
+    self._half_size = size / 2
+    samples = int(round(size / _SAMPLE_SPACING)) + 1
+    self._hfield = self._mjcf_root.asset.add(
+        'hfield', name='terrain', nrow=samples, ncol=samples,
+        size=(self._half_size, self._half_size,
+              max(self._max_height, _MIN_ELEVATION), _TERRAIN_DEPTH))
+    self._ground_geom = self._mjcf_root.worldbody.add(
+        'geom', name='terrain', type='hfield', hfield=self._hfield,
+        rgba=(0.45, 0.42, 0.36, 1))
+    self._heights = np.zeros((samples, samples))
+    self._fresh = False
+
+  @property
+  def max_height(self) -> float:
+    return self._max_height
+
+  @property
+  def heights(self) -> np.ndarray:
+    """(nrow, ncol) ground heights of this episode, m; rows run along +y."""
+    return self._heights
+
+  @property
+  def half_size(self) -> float:
+    return self._half_size
+
+  def regenerate(self, random_state):
+    """Draws the next episode's terrain; physics receives it at episode start.
+
+    A task that needs the terrain while placing the walker calls this from its
+    own `initialize_episode`; otherwise the arena calls it itself.
+    """
+    self._heights = rough_heights(random_state, self._heights.shape,
+                                  2 * self._half_size, self._bump_size,
+                                  self._max_height)
+    self._fresh = True
+
+  def initialize_episode(self, physics, random_state):
+    if not self._fresh:
+      self.regenerate(random_state)
+    self._fresh = False
+    hfield = physics.bind(self._hfield)
+    elevation = hfield.size[2]
+    physics.model.hfield_data[hfield.adr:hfield.adr + self._heights.size] = (
+        self._heights.ravel() / elevation)
+    # `physics.contexts` would create a GL context; only refresh an existing one.
+    if getattr(physics, '_contexts', None):
+      with physics.contexts.gl.make_current() as ctx:
+        ctx.call(mjbindings.mjlib.mjr_uploadHField, physics.model.ptr,
+                 physics.contexts.mujoco.ptr, hfield.element_id)
+
+  def ground_height(self, xy):
+    return heightfield_height(self._heights, self._half_size, xy)
+
+  @property
+  def ground_geoms(self):
+    return (self._ground_geom,)
+
+
+def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
+                  size: float, bump_size: float,
+                  max_height: float) -> np.ndarray:
+  """Smooth random heights (nrow, ncol) spanning exactly [0, max_height].
+
+  Independent uniform heights every `bump_size` metres are interpolated by a
+  cubic spline onto the heightfield grid of side `size`.
+  """
+  knots = int(np.ceil(size / bump_size)) + 1
+  coarse = random_state.uniform(0.0, 1.0, size=(knots, knots))
+  fine = ndimage.zoom(coarse, (shape[0] / knots, shape[1] / knots), order=3,
+                      mode='nearest', grid_mode=True)
+  span = fine.max() - fine.min()
+  return (fine - fine.min()) / span * max_height
+
+
+def heightfield_height(heights: np.ndarray, half_size: float,
+                       xy: np.ndarray) -> np.ndarray:
+  """Surface height (...,) of a centred square heightfield at (..., 2).
+
+  Interpolates on the same triangles as MuJoCo's collider (each cell split
+  along its (0, 0)-(1, 1) diagonal). Points off the terrain take the height of
+  the nearest edge.
+  """
+  nrow, ncol = heights.shape
+  xy = np.asarray(xy, float)
+  col = np.clip((xy[..., 0] + half_size) / (2 * half_size) * (ncol - 1),
+                0, ncol - 1)
+  row = np.clip((xy[..., 1] + half_size) / (2 * half_size) * (nrow - 1),
+                0, nrow - 1)
+  c0 = np.minimum(col.astype(int), ncol - 2)
+  r0 = np.minimum(row.astype(int), nrow - 2)
+  u, v = col - c0, row - r0
+  h00 = heights[r0, c0]
+  h10 = heights[r0, c0 + 1]
+  h01 = heights[r0 + 1, c0]
+  h11 = heights[r0 + 1, c0 + 1]
+  lower = h00 + u * (h10 - h00) + v * (h11 - h10)
+  upper = h00 + v * (h01 - h00) + u * (h11 - h01)
+  return np.where(u >= v, lower, upper)
+
+
+def _check(condition, name, bound, value):
+  if not condition:
+    raise ValueError(_ERR_NEGATIVE.format(name=name, bound=bound, value=value))

@@ -1,0 +1,125 @@
+"""The robot model: structure, kinematics and the standing stance."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from dm_control import mjcf
+from hexapod_suite import kinematics
+from hexapod_suite import walker as walker_module
+
+
+@pytest.fixture(scope='module')
+def hexapod():
+  return walker_module.Hexapod()
+
+
+@pytest.fixture(scope='module')
+def model():
+  return mujoco.MjModel.from_xml_path(walker_module.XML_PATH)
+
+
+def test_model_compiles_and_every_element_is_named(model):
+  assert (model.nq, model.nv, model.nu) == (18, 18, 18)
+  for kind, count in [(mujoco.mjtObj.mjOBJ_BODY, model.nbody),
+                      (mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
+                      (mujoco.mjtObj.mjOBJ_GEOM, model.ngeom),
+                      (mujoco.mjtObj.mjOBJ_SITE, model.nsite),
+                      (mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu),
+                      (mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor)]:
+    first = 1 if kind == mujoco.mjtObj.mjOBJ_BODY else 0  # Skip the world.
+    names = [mujoco.mj_id2name(model, kind, i) for i in range(first, count)]
+    assert all(names), f'unnamed {kind.name}'
+    assert len(set(names)) == len(names)
+
+
+def test_every_leg_segment_has_a_collision_geom(model):
+  for leg in kinematics.LEG_NAMES:
+    for segment in ('coxa', 'femur', 'tibia', 'foot'):
+      geom = model.geom(f'{leg}_{segment}')
+      assert geom.contype[0] and geom.conaffinity[0]
+  assert model.geom('torso').contype[0]
+
+
+def test_legs_are_sixty_degrees_apart(hexapod):
+  geometry = hexapod.leg_geometry
+  yaws = np.unwrap(geometry.hip_yaws)
+  np.testing.assert_allclose(np.diff(yaws), np.pi / 3, atol=1e-9)
+  np.testing.assert_allclose(np.linalg.norm(geometry.hip_positions, axis=1),
+                             np.linalg.norm(geometry.hip_positions[0]))
+
+
+def test_servos_are_torque_limited_position_actuators(model):
+  np.testing.assert_array_equal(model.actuator_ctrlrange, model.jnt_range)
+  assert np.all(model.actuator_forcelimited)
+  assert np.all(model.actuator_gainprm[:, 0] > 0)
+
+
+def test_forward_kinematics_matches_mujoco(hexapod, model):
+  geometry = hexapod.leg_geometry
+  data = mujoco.MjData(model)
+  rng = np.random.default_rng(0)
+  for _ in range(20):
+    angles = rng.uniform(geometry.joint_ranges[..., 0],
+                         geometry.joint_ranges[..., 1])
+    data.qpos[:] = angles.ravel()
+    mujoco.mj_kinematics(model, data)
+    feet = np.array([data.body(f'{leg}_foot').xpos
+                     for leg in kinematics.LEG_NAMES])
+    np.testing.assert_allclose(kinematics.forward_kinematics(geometry, angles),
+                               feet, atol=1e-12)
+
+
+def test_inverse_kinematics_round_trips_the_joint_space(hexapod):
+  geometry = hexapod.leg_geometry
+  rng = np.random.default_rng(1)
+  angles = rng.uniform(geometry.joint_ranges[..., 0],
+                       geometry.joint_ranges[..., 1], size=(1000, 6, 3))
+  feet = kinematics.forward_kinematics(geometry, angles)
+  solved = kinematics.inverse_kinematics(geometry, feet)
+  np.testing.assert_allclose(kinematics.forward_kinematics(geometry, solved),
+                             feet, atol=1e-9)
+
+
+def test_unreachable_targets_give_valid_joint_angles(hexapod):
+  geometry = hexapod.leg_geometry
+  targets = np.array([[5.0, 5.0, -5.0], [0.0, 0.0, 0.0], [0.1, 0.0, 1.0],
+                      [-3.0, 0.2, 0.1], [0.2, -0.2, -0.01], [0.0, 0.3, -0.3]])
+  angles = kinematics.inverse_kinematics(geometry, targets)
+  assert np.all(np.isfinite(angles))
+  assert np.all(angles >= geometry.joint_ranges[..., 0])
+  assert np.all(angles <= geometry.joint_ranges[..., 1])
+
+
+def test_standing_stance_holds_the_torso_at_the_papers_height(hexapod):
+  # Section 4.1: 0.147 m; the feet are the lowest points of the robot.
+  feet = kinematics.forward_kinematics(
+      hexapod.leg_geometry, hexapod.standing_joint_angles.reshape(6, 3))
+  foot_bottoms = feet[:, 2] - hexapod.leg_geometry.foot_radius
+  np.testing.assert_allclose(foot_bottoms, -walker_module.STANDING_HEIGHT,
+                             atol=1e-9)
+  physics = mjcf.Physics.from_mjcf_model(hexapod.mjcf_model)
+  physics.data.qpos[:] = hexapod.standing_joint_angles
+  physics.forward()
+  model, data = physics.model, physics.data
+  for geom in range(model.ngeom):
+    axis_z = data.geom_xmat[geom].reshape(3, 3)[2, 2]
+    radius, half_length = model.geom_size[geom, :2]
+    if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_SPHERE:
+      half_length = 0.0
+    elif model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_CYLINDER:
+      radius, half_length = 0.0, half_length  # Level disc: its bottom face.
+    lowest = data.geom_xpos[geom, 2] - abs(axis_z) * half_length - radius
+    name = model.geom(geom).name
+    if name.endswith('_foot'):
+      assert lowest == pytest.approx(foot_bottoms.min(), abs=1e-9)
+    else:
+      assert lowest > foot_bottoms.min() + 0.003, name
+
+
+def test_walker_exposes_its_parts(hexapod):
+  assert hexapod.root_body.name == 'torso'
+  assert len(hexapod.actuators) == len(hexapod.joints) == 18
+  assert len(hexapod.feet) == len(hexapod.ground_contact_geoms) == 6
+  assert len(hexapod.foot_touch_sensors) == 6
+  assert [a.joint for a in hexapod.actuators] == list(hexapod.joints)
