@@ -20,11 +20,13 @@ def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
   roll and phi_y pitch (Table 2); phi_z is the heading, 0 when the robot faces
   world +y.
   """
-  w, x, y, z = np.moveaxis(np.asarray(quaternion, float), -1, 0)
-  phi_x = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-  phi_y = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-  phi_z = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-  return np.stack([phi_x, phi_y, phi_z], axis=-1)
+  quaternion = np.asarray(quaternion, float)
+  w, x, y, z = (quaternion[..., i] for i in range(4))
+  attitude = np.empty(quaternion.shape[:-1] + (3,))
+  attitude[..., 0] = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+  attitude[..., 1] = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+  attitude[..., 2] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+  return attitude
 
 
 def foot_contacts(touch_forces: np.ndarray) -> np.ndarray:

@@ -15,9 +15,10 @@ TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
 
 
 def _default_weights():
-  # Chosen so that, for the pure CPG tripod on rugged ground, every penalty is
-  # a few per cent of the forward term (WORKSPACE.md lists the measured sizes).
-  return {'balance': 1.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.01}
+  # For a tripod gait on rugged ground these make the weighted means about
+  # forward +1.3, rotation -0.07, energy -0.04 and balance +0.006 a step, so
+  # progress leads and each other term still moves the return (WORKSPACE.md).
+  return {'balance': 10.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.01}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from dm_control import mjcf
+from hexapod_suite import observations
 from hexapod_suite import rewards
 from hexapod_suite import suite
 
@@ -114,3 +115,11 @@ def test_reward_terms_of_a_constructed_physics_state():
     assert task.reward_terms[name] == pytest.approx(value, rel=1e-6), name
   assert task.get_reward(physics) == pytest.approx(
       sum(weights[name] * value for name, value in expected.items()))
+
+
+def test_attitude_inverts_the_euler_convention():
+  rng = np.random.default_rng(3)
+  angles = rng.uniform([-1.5, -1.4, -3.0], [1.5, 1.4, 3.0], size=(50, 3))
+  quaternions = np.array([_quaternion_xyz(*a) for a in angles])
+  np.testing.assert_allclose(observations.attitude_from_quaternion(quaternions),
+                             angles, atol=1e-12)
