@@ -109,3 +109,34 @@ def inverse_kinematics(geometry: LegGeometry,
 
 def _wrap(angle):
   return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def map_to_feet(x: np.ndarray, y: np.ndarray, nominal_feet: np.ndarray,
+                stride: np.ndarray, lift: float, stance_depth: float,
+                compensation: np.ndarray,
+                stride_direction: float = 0.0) -> np.ndarray:
+  """Eq. 5: oscillator outputs (..., 6) to foot targets (..., 6, 3).
+
+  f_x = f_x0 + k0 x sin(phi), f_y = f_y0 + k0 x cos(phi), and
+  f_z = f_z0 - k1 y + b in the swing half (y < 0), f_z0 - k2 y + b in the
+  stance half: the paper's f_z with y replaced by -y. The paper lifts the
+  foot for y >= 0, the half that Eq. 2 runs at the stance frequency; taken
+  literally the feet would be in the air for the fraction eps of the cycle
+  and the robot would walk backwards.
+
+  Args:
+    x, y: oscillator outputs, (..., 6).
+    nominal_feet: (6, 3) initial foot positions (f_x0, f_y0, f_z0), m.
+    stride: k0 per leg (..., 6) or scalar, m per unit of x.
+    lift: k1, m per unit of y.
+    stance_depth: k2, m per unit of y.
+    compensation: b per leg, (..., 6), m.
+    stride_direction: phi, rad from the torso's +y axis towards +x.
+  """
+  x, y = np.asarray(x, float), np.asarray(y, float)
+  along = np.asarray(stride) * x
+  height = -np.where(y < 0, lift, stance_depth) * y
+  offset = np.stack([along * np.sin(stride_direction),
+                     along * np.cos(stride_direction),
+                     height + np.asarray(compensation)], axis=-1)
+  return nominal_feet + offset

@@ -10,35 +10,49 @@ import inspect
 from typing import Any, Mapping, Optional
 
 from dm_control import composer
+import dm_env
 
+from hexapod_suite import cpg
 from hexapod_suite import rewards
 from hexapod_suite import tasks
 from hexapod_suite import terrain
 from hexapod_suite import walker
+from hexapod_suite import wrappers
 
 DOMAIN = 'hexapod'
 
 _ERR_DOMAIN = 'Unknown domain {name!r}; the only domain is {valid!r}.'
 _ERR_TASK = 'Unknown task {name!r} of domain {domain!r}; valid tasks: {valid}.'
 _ERR_KWARGS = 'Unknown {what} {names} for {task!r}; valid: {valid}.'
+_ERR_ACTION_SPACE = 'Unknown action_space {name!r}; valid: {valid}.'
+_ERR_PHASES = ("phase_observation needs action_space='cpg': only the CPG "
+               'action space has oscillators.')
+ACTION_SPACES = ('cpg', 'joints')
 # Set by `load` itself, so not accepted in environment_kwargs.
 _RESERVED_ENVIRONMENT_KWARGS = ('task', 'time_limit', 'random_state')
 
 
 def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
                random=None,
+               action_space: str = 'cpg',
+               gait: str = 'tripod',
+               phase_observation: bool = False,
                max_height: float = terrain.DEFAULT_MAX_HEIGHT,
                bump_size: float = terrain.DEFAULT_BUMP_SIZE,
                terrain_size: float = terrain.DEFAULT_SIZE,
                reward_config: rewards.RewardConfig = rewards.RewardConfig(),
                limits: rewards.TerminationLimits = rewards.TerminationLimits(),
                environment_kwargs: Optional[Mapping[str, Any]] = None
-               ) -> composer.Environment:
+               ) -> dm_env.Environment:
   """Walk along +y on rugged ground that is new every episode.
 
   Args:
     time_limit: episode length, s (default: the paper's 5000 steps).
     random: seed or `np.random.RandomState` of the episodes and terrains.
+    action_space: 'cpg', the paper's 7-D RL-CPG action, whose zero is the
+      pure CPG gait; or 'joints', 18 joint position targets (the RL baseline).
+    gait: 'tripod', 'tetrapod' or 'wave' (the 'cpg' action space only).
+    phase_observation: add the oscillators' (sin, cos) as `cpg/phases`.
     max_height: peak-to-trough height of the terrain, m.
     bump_size: distance between independent terrain heights, m.
     terrain_size: side of the square terrain, m.
@@ -48,19 +62,24 @@ def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
   """
   arena = terrain.Rough(max_height=max_height, bump_size=bump_size,
                         size=terrain_size)
-  return _environment(arena, time_limit, random, reward_config, limits,
+  return _environment(arena, time_limit, random, action_space, gait,
+                      phase_observation, reward_config, limits,
                       environment_kwargs)
 
 
 def flat_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
               random=None,
+              action_space: str = 'cpg',
+              gait: str = 'tripod',
+              phase_observation: bool = False,
               reward_config: rewards.RewardConfig = rewards.RewardConfig(),
               limits: rewards.TerminationLimits = rewards.TerminationLimits(),
               environment_kwargs: Optional[Mapping[str, Any]] = None
-              ) -> composer.Environment:
+              ) -> dm_env.Environment:
   """Walk along +y on a flat plane; arguments as for `rough_walk`."""
-  return _environment(terrain.Flat(), time_limit, random, reward_config,
-                      limits, environment_kwargs)
+  return _environment(terrain.Flat(), time_limit, random, action_space, gait,
+                      phase_observation, reward_config, limits,
+                      environment_kwargs)
 
 
 _TASKS = {'rough_walk': rough_walk, 'flat_walk': flat_walk}
@@ -71,14 +90,15 @@ def load(domain_name: str,
          task_name: str,
          task_kwargs: Optional[Mapping[str, Any]] = None,
          environment_kwargs: Optional[Mapping[str, Any]] = None
-         ) -> composer.Environment:
+         ) -> dm_env.Environment:
   """Returns the environment of `task_name` in `domain_name`.
 
   Args:
     domain_name: 'hexapod'.
     task_name: one of the names in `ALL_TASKS`.
     task_kwargs: keyword arguments of the task function (`rough_walk`, ...):
-      `random` (seed), `time_limit` (s) and the terrain parameters.
+      `random` (seed), `time_limit` (s), `action_space` ('cpg' or 'joints'),
+      `gait`, and the terrain parameters.
     environment_kwargs: keyword arguments of `composer.Environment`.
 
   Raises:
@@ -98,8 +118,15 @@ def load(domain_name: str,
   return task_function(environment_kwargs=environment_kwargs, **task_kwargs)
 
 
-def _environment(arena, time_limit, random, reward_config, limits,
-                 environment_kwargs) -> composer.Environment:
+def _environment(arena, time_limit, random, action_space, gait,
+                 phase_observation, reward_config, limits,
+                 environment_kwargs) -> dm_env.Environment:
+  if action_space not in ACTION_SPACES:
+    raise ValueError(_ERR_ACTION_SPACE.format(name=action_space,
+                                              valid=list(ACTION_SPACES)))
+  cpg.gait(gait)  # Refuses an unknown gait whatever the action space.
+  if phase_observation and action_space != 'cpg':
+    raise ValueError(_ERR_PHASES)
   environment_kwargs = dict(environment_kwargs or {})
   valid = [name for name in
            inspect.signature(composer.Environment.__init__).parameters
@@ -111,7 +138,11 @@ def _environment(arena, time_limit, random, reward_config, limits,
                  strip_singleton_obs_buffer_dim=True)
   options.update(environment_kwargs)
   # The task ends episodes at its time limit itself (counting steps).
-  return composer.Environment(task, random_state=random, **options)
+  env = composer.Environment(task, random_state=random, **options)
+  if action_space == 'joints':
+    return env
+  return wrappers.CPGAction(env, gait=gait,
+                            phase_observation=phase_observation)
 
 
 def _check_names(kwargs, valid, what, task_name):

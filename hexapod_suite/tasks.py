@@ -30,6 +30,7 @@ _START_CLEARANCE = 1e-3  # m between the highest foot and the ground at reset.
 # this many points a ring.
 _PROBE_RINGS = (0.0, 0.25, 0.5, 0.7, 0.85, 1.0)
 _PROBES_PER_RING = 12
+_MAX_PLACEMENT_LIFTS = 5
 
 _ERR_ACTION_SHAPE = 'Expected an action of shape {expected}, got {got}.'
 _ERR_ACTION_FINITE = 'The action must be finite, got {action}.'
@@ -138,13 +139,14 @@ class Walk(composer.Task):
     self._walker_geom_mask[physics.bind(geoms).element_id] = True
 
   def initialize_episode(self, physics, random_state):
-    self._arena.regenerate(random_state)
+    self._arena.new_terrain(physics, random_state)
     self._walker.reinitialize_pose(physics, random_state)
     lift = _foot_lift_clearing_ground(
         self._arena, self._walker.standing_feet[:, :2],
         self._walker.leg_geometry.foot_radius)
     self._walker.shift_pose(physics,
                             position=(0, 0, lift + _START_CLEARANCE))
+    self._lift_out_of_the_ground(physics)
     physics.bind(self._walker.actuators).ctrl = (
         self._walker.standing_joint_angles)
     self._start = np.array(physics.bind(self._walker.root_body).xpos[:2])
@@ -152,6 +154,25 @@ class Walk(composer.Task):
     self._reward = 0.0
     self._termination = rewards.Termination.NONE
     self._steps = 0
+
+  def _lift_out_of_the_ground(self, physics):
+    """Raises the walker until MuJoCo's collider finds no penetration.
+
+    The probe estimate can miss a spike of the terrain between its probes;
+    the collider cannot.
+    """
+    for _ in range(_MAX_PLACEMENT_LIFTS):
+      physics.forward()
+      contact = physics.data.contact
+      walker_touches = (self._walker_geom_mask[contact.geom[:, 0]]
+                        | self._walker_geom_mask[contact.geom[:, 1]])
+      depth = -contact.dist[walker_touches].min(initial=0.0)
+      if depth <= 0:
+        return
+      self._walker.shift_pose(physics,
+                              position=(0, 0, depth + _START_CLEARANCE))
+    raise composer.EpisodeInitializationError(
+        'Could not place the walker on the terrain without penetration.')
 
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec

@@ -16,11 +16,15 @@ from scipy import ndimage
 # k1 = 0.04 and mu = 1 (m). Section 3.4: the ground varies by at most 75% of it.
 NOMINAL_FOOT_LIFT = 0.04
 DEFAULT_MAX_HEIGHT = 0.75 * NOMINAL_FOOT_LIFT
-DEFAULT_BUMP_SIZE = 0.15  # m between independent random heights.
+_SAMPLE_SPACING = 0.025  # m between heightfield samples.
+# m between independent random heights. At the sample spacing every sample is
+# independent: the rugged ground of PyBullet's random heightfields (the
+# paper's simulator), which costs the pure CPG heading and sway as the paper's
+# Table 2 shows. Larger values give smooth rolling bumps (WORKSPACE.md).
+DEFAULT_BUMP_SIZE = _SAMPLE_SPACING
 # Side of the square terrain (m): the robot starts at the centre, and the
 # default distance termination (6 m) ends an episode before it reaches an edge.
 DEFAULT_SIZE = 16.0
-_SAMPLE_SPACING = 0.025  # m between heightfield samples: 4 per bump edge.
 _TERRAIN_DEPTH = 0.1  # m of solid below the lowest point.
 _MIN_ELEVATION = 1e-6  # MuJoCo needs a positive elevation range.
 
@@ -53,9 +57,9 @@ class _Ground(composer.Arena):
         'light', name='sun', directional=True, pos=(0, 0, 4),
         dir=(0.3, 0.3, -1), diffuse=(0.6, 0.6, 0.6), castshadow=False)
 
-  def regenerate(self, random_state):
-    """Draws the next episode's ground; a no-op on fixed ground."""
-    del random_state  # Unused.
+  def new_terrain(self, physics, random_state):
+    """Puts this episode's ground into `physics`; a no-op on fixed ground."""
+    del physics, random_state  # Unused.
 
   @abc.abstractmethod
   def ground_height(self, xy: np.ndarray) -> np.ndarray:
@@ -119,7 +123,7 @@ class Rough(_Ground):
         'geom', name='terrain', type='hfield', hfield=self._hfield,
         rgba=(0.45, 0.42, 0.36, 1))
     self._heights = np.zeros((samples, samples))
-    self._fresh = False
+    self._drawn_this_episode = False
 
   @property
   def max_height(self) -> float:
@@ -134,30 +138,29 @@ class Rough(_Ground):
   def half_size(self) -> float:
     return self._half_size
 
-  def regenerate(self, random_state):
-    """Draws the next episode's terrain; physics receives it at episode start.
+  def new_terrain(self, physics, random_state):
+    """Draws this episode's terrain and writes it into `physics`.
 
-    A task that needs the terrain while placing the walker calls this from its
-    own `initialize_episode`; otherwise the arena calls it itself.
+    A task that needs the terrain while placing the walker calls this from
+    its own `initialize_episode`; otherwise the arena calls it itself.
     """
     self._heights = rough_heights(random_state, self._heights.shape,
                                   2 * self._half_size, self._bump_size,
                                   self._max_height)
-    self._fresh = True
-
-  def initialize_episode(self, physics, random_state):
-    if not self._fresh:
-      self.regenerate(random_state)
-    self._fresh = False
     hfield = physics.bind(self._hfield)
-    elevation = hfield.size[2]
     physics.model.hfield_data[hfield.adr:hfield.adr + self._heights.size] = (
-        self._heights.ravel() / elevation)
+        self._heights.ravel() / hfield.size[2])
     # `physics.contexts` would create a GL context; only refresh an existing one.
     if getattr(physics, '_contexts', None):
       with physics.contexts.gl.make_current() as ctx:
         ctx.call(mjbindings.mjlib.mjr_uploadHField, physics.model.ptr,
                  physics.contexts.mujoco.ptr, hfield.element_id)
+    self._drawn_this_episode = True
+
+  def initialize_episode(self, physics, random_state):
+    if not self._drawn_this_episode:
+      self.new_terrain(physics, random_state)
+    self._drawn_this_episode = False
 
   def ground_height(self, xy):
     return heightfield_height(self._heights, self._half_size, xy)

@@ -78,7 +78,8 @@ def test_reward_terms_of_a_constructed_physics_state():
   config = rewards.RewardConfig(weights=weights, delta_attitude=1.0,
                                 delta_rate=0.2)
   env = suite.load('hexapod', 'flat_walk',
-                   task_kwargs={'random': 0, 'reward_config': config})
+                   task_kwargs={'random': 0, 'reward_config': config,
+                                'action_space': 'joints'})
   env.reset()
   physics, task = env.physics, env.task
   walker = task.walker

@@ -8,27 +8,30 @@ import pytest
 from hexapod_suite import suite
 
 
-def _conformance_case(task_name):
+def _conformance_case(task_name, action_space):
   class Conformance(test_utils.EnvironmentTestMixin, absltest.TestCase):
     """dm_env's own tests, with random actions and episodes that end."""
 
     def make_object_under_test(self):
-      return suite.load(suite.DOMAIN, task_name,
-                        task_kwargs={'random': 0, 'time_limit': 0.3})
+      return suite.load(suite.DOMAIN, task_name, task_kwargs={
+          'random': 0, 'time_limit': 0.3, 'action_space': action_space,
+          'phase_observation': action_space == 'cpg'})
 
     def make_action_sequence(self):
       spec = self.environment.action_spec()
       rng = np.random.default_rng(0)
       for _ in range(70):  # Two episodes of 30 steps, and into a third.
-        yield rng.uniform(spec.minimum, spec.maximum)
+        yield rng.uniform(spec.minimum, spec.maximum, size=spec.shape)
 
   Conformance.__name__ = Conformance.__qualname__ = (
-      f'TestConformance_{task_name}')
+      f'TestConformance_{task_name}_{action_space}')
   return Conformance
 
 
 for _domain, _task in suite.ALL_TASKS:
-  globals()[f'TestConformance_{_task}'] = _conformance_case(_task)
+  for _action_space in suite.ACTION_SPACES:
+    globals()[f'TestConformance_{_task}_{_action_space}'] = (
+        _conformance_case(_task, _action_space))
 
 
 def test_all_tasks_lists_the_hexapod_tasks():
@@ -37,7 +40,8 @@ def test_all_tasks_lists_the_hexapod_tasks():
 
 
 def test_specs():
-  env = suite.load('hexapod', 'rough_walk', task_kwargs={'random': 0})
+  env = suite.load('hexapod', 'rough_walk',
+                   task_kwargs={'random': 0, 'action_space': 'joints'})
   spec = env.action_spec()
   assert spec.shape == (18,)
   assert np.all(spec.minimum < 0) and np.all(spec.maximum > 0)
@@ -72,6 +76,13 @@ def test_unknown_names_are_refused(args, message):
     ('rough_walk', {'bump_size': 0.0}, 'bump_size must be positive'),
     ('rough_walk', {'time_limit': 0.0}, 'time_limit must be positive'),
     ('flat_walk', {'time_limit': -1.0}, 'time_limit must be positive'),
+    ('flat_walk', {'gait': 'gallop'},
+     "Unknown gait 'gallop'; valid gaits: \\['tetrapod', 'tripod', 'wave'\\]"),
+    ('rough_walk', {'gait': 'trot', 'action_space': 'joints'}, "'trot'"),
+    ('rough_walk', {'action_space': 'torques'},
+     "Unknown action_space 'torques'; valid: \\['cpg', 'joints'\\]"),
+    ('flat_walk', {'action_space': 'joints', 'phase_observation': True},
+     "needs action_space='cpg'"),
 ])
 def test_bad_task_kwargs_are_refused(task, kwargs, message):
   with pytest.raises(ValueError, match=message):

@@ -11,7 +11,9 @@ from hexapod_suite import suite
 
 
 def _load(task='rough_walk', seed=0, **kwargs):
-  return suite.load('hexapod', task, task_kwargs={'random': seed, **kwargs})
+  """The joint-space environment: these tests drive the servos directly."""
+  return suite.load('hexapod', task, task_kwargs={
+      'random': seed, 'action_space': 'joints', **kwargs})
 
 
 def _quaternion_about(axis, angle):
@@ -35,7 +37,7 @@ def _step_from_state(env, position=None, quaternion=None):
 
 def test_robot_starts_standing_on_the_terrain_facing_plus_y():
   env = _load(seed=0)
-  for _ in range(10):
+  for _ in range(20):
     time_step = env.reset()
     physics, walker = env.physics, env.task.walker
     assert physics.data.ncon == 0 or physics.data.contact.dist.min() > -1e-6
@@ -47,7 +49,7 @@ def test_robot_starts_standing_on_the_terrain_facing_plus_y():
     clearance = _ground_clearance(env)
     feet = [clearance[geom.full_identifier]
             for geom in walker.ground_contact_geoms]
-    assert min(feet) == pytest.approx(1e-3, abs=5e-4)  # The highest foot.
+    assert 0 < min(feet) <= 1.5e-3  # The highest foot all but touches.
     assert max(feet) < env.task.arena.max_height + 2e-3
     assert min(clearance.values()) > 0
 

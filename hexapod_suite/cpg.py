@@ -1,0 +1,217 @@
+"""The central pattern generator: six coupled Hopf oscillators (Section 2.2).
+
+Pure numpy with a leading batch shape `...`: the state of one network is two
+arrays of shape (..., 6), legs in ring order (`kinematics.LEG_NAMES`), so many
+networks step at once.
+
+The oscillator turns counter-clockwise in the (x, y) plane. Following Righetti
+& Ijspeert (2008), it runs at the stance frequency while y > 0 and at the swing
+frequency while y < 0 (the paper's Eq. 2 prints e^(-ay) in both terms: a
+typo). During the y < 0 half x rises from -sqrt(mu) to +sqrt(mu), carrying the
+foot forward: that half is the swing, and `kinematics.map_to_feet` lifts the
+foot in it.
+"""
+
+import dataclasses
+
+import numpy as np
+
+NUM_LEGS = 6
+
+
+@dataclasses.dataclass(frozen=True)
+class Gait:
+  """A rhythm: how long each foot is down, and when each leg swings.
+
+  Attributes:
+    name: 'tripod', 'tetrapod' or 'wave'.
+    duty_factor: epsilon of Table 1, the fraction of the cycle in stance.
+    swing_onsets: (6,) when each leg starts its swing, as a fraction of the
+      cycle after leg 0's, legs in ring order.
+  """
+  name: str
+  duty_factor: float
+  swing_onsets: tuple[float, ...]
+
+  @property
+  def phases(self) -> np.ndarray:
+    """(6,) oscillator angles of a network locked to this gait, leg 0 at 0."""
+    return -2 * np.pi * np.asarray(self.swing_onsets)
+
+
+# Ring order: right front, left front, left middle, left rear, right rear,
+# right middle. The paper's Figure 3 is not in its text; these are the
+# standard tables. Tripod: alternate legs swing together. Tetrapod: diagonal
+# pairs {right rear, left front}, {right middle, left rear}, {right front,
+# left middle} in turn. Wave: one leg at a time, rear to front, right side
+# first.
+GAITS = {
+    'tripod': Gait('tripod', 1 / 2, (0, 1 / 2, 0, 1 / 2, 0, 1 / 2)),
+    'tetrapod': Gait('tetrapod', 2 / 3, (2 / 3, 0, 2 / 3, 1 / 3, 0, 1 / 3)),
+    'wave': Gait('wave', 5 / 6, (2 / 6, 5 / 6, 4 / 6, 3 / 6, 0, 1 / 6)),
+}
+
+_ERR_GAIT = 'Unknown gait {name!r}; valid gaits: {valid}.'
+
+
+def gait(name: str) -> Gait:
+  """The gait called `name`; ValueError naming the valid ones otherwise."""
+  if name not in GAITS:
+    raise ValueError(_ERR_GAIT.format(name=name, valid=sorted(GAITS)))
+  return GAITS[name]
+
+
+@dataclasses.dataclass(frozen=True)
+class HopfParameters:
+  """Constants of Eqs. 1-4. The paper gives only a and lambda.
+
+  Attributes:
+    mu: squared amplitude; sqrt(mu) = 1 makes k0, k1 of Eq. 5 metres.
+    convergence: alpha = beta of Eq. 1, 1/s. Equal rates make the amplitude
+      dynamics exactly solvable (see `relax_amplitude`); 10/s pulls a
+      perturbed oscillator back to its cycle within a fraction of a stride.
+    swing_frequency: omega_sw, rad/s. A swing (half a turn) lasts
+      pi / omega_sw = 0.4 s for every gait; stance lasts eps / (1 - eps) times
+      as long (Eq. 2), so the tripod cycles at 1.25 Hz.
+    sharpness: a of Eq. 2.
+    coupling: lambda of Eq. 3.
+    offset_x, offset_y: the output offsets of Eq. 3.
+    substep: integration step, s; the control step is split into these.
+  """
+  mu: float = 1.0
+  convergence: float = 10.0
+  swing_frequency: float = np.pi / 0.4
+  sharpness: float = 100.0
+  coupling: float = 0.1
+  offset_x: float = 0.0
+  offset_y: float = 0.0
+  substep: float = 0.0025
+
+
+def oscillator_frequency(y: np.ndarray, duty_factor: float,
+                         swing_frequency: float,
+                         sharpness: float) -> np.ndarray:
+  """Eq. 2: omega switches from omega_st (y > 0) to omega_sw (y < 0).
+
+  omega_st = (1 - eps) / eps * omega_sw, so stance takes the fraction eps of
+  the cycle. The logistic is written with tanh to stay finite for any y.
+  """
+  stance_frequency = (1 - duty_factor) / duty_factor * swing_frequency
+  in_stance = 0.5 * (1 + np.tanh(0.5 * sharpness * np.asarray(y)))
+  return in_stance * stance_frequency + (1 - in_stance) * swing_frequency
+
+
+def coupling_phase_differences(phases: np.ndarray) -> np.ndarray:
+  """theta_ji (6, 6) of Eq. 4: how far oscillator j leads oscillator i."""
+  return phases[None, :] - phases[:, None]
+
+
+def ring_coupling(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+  """cos(theta_ji) and sin(theta_ji) (6, 6), zero except for ring neighbours.
+
+  Eq. 4 couples each oscillator to its two neighbours only. The ring is
+  closed (oscillators 1 and 6 are neighbours, as Figure 2 draws it; the
+  text's |j - i| <= 1 would drop that link).
+  """
+  legs = np.arange(NUM_LEGS)
+  neighbours = np.zeros((NUM_LEGS, NUM_LEGS), bool)
+  neighbours[legs, (legs + 1) % NUM_LEGS] = True
+  neighbours[legs, (legs - 1) % NUM_LEGS] = True
+  return (np.where(neighbours, np.cos(theta), 0.0),
+          np.where(neighbours, np.sin(theta), 0.0))
+
+
+def coupling_term(x: np.ndarray, y: np.ndarray,
+                  ring: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+  """Eq. 4 summed over j: sum_j Delta_ji for each oscillator i, (..., 6).
+
+  Delta_ji = y_j cos(theta_ji) - x_j sin(theta_ji): the y of oscillator j
+  turned back by the lead it should have over i. `ring` is `ring_coupling`'s.
+  """
+  cos, sin = ring
+  return y @ cos.T - x @ sin.T
+
+
+def hopf_vector_field(x: np.ndarray, y: np.ndarray, duty_factor: float,
+                      ring: tuple[np.ndarray, np.ndarray],
+                      params: HopfParameters) -> tuple[np.ndarray, np.ndarray]:
+  """Eq. 3 (Eq. 1 plus coupling): (dx/dt, dy/dt) of the offset-free state.
+
+  `step` integrates exactly this field; the function is kept for reference
+  and for checking the integrator.
+  """
+  radial = params.convergence * (params.mu - x**2 - y**2)
+  omega = oscillator_frequency(y, duty_factor, params.swing_frequency,
+                               params.sharpness)
+  dx = radial * x - omega * y
+  dy = radial * y + omega * x + params.coupling * coupling_term(x, y, ring)
+  return dx, dy
+
+
+def relax_amplitude(x: np.ndarray, y: np.ndarray, rate: float, mu: float,
+                    dt: float) -> tuple[np.ndarray, np.ndarray]:
+  """The radial part of Eq. 1 solved exactly over dt.
+
+  With alpha = beta = rate, r' = rate (mu - r^2) r is a logistic equation in
+  r^2: r^2(t) = mu r0^2 / (r0^2 + (mu - r0^2) e^(-2 rate mu t)). Any r0 > 0
+  moves monotonically towards sqrt(mu), whatever dt: the integrator cannot
+  diverge.
+  """
+  r0_squared = x**2 + y**2
+  decay = np.exp(-2 * rate * mu * dt)
+  scale = np.sqrt(mu / (r0_squared + (mu - r0_squared) * decay))  # r / r0.
+  return x * scale, y * scale
+
+
+def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
+         ring: tuple[np.ndarray, np.ndarray], params: HopfParameters,
+         dt: float) -> tuple[np.ndarray, np.ndarray]:
+  """Advances offset-free states (..., 6) by dt under Eq. 3.
+
+  Each substep splits the field (Strang): half an exact amplitude relaxation,
+  an exact rotation at Eq. 2's frequency taken at the midpoint, the coupling
+  as an explicit increment of y, and the other half relaxation. Rotation
+  preserves the amplitude and the relaxation bounds it, so the state stays
+  bounded for any number of steps.
+  """
+  substeps = max(1, int(np.ceil(dt / params.substep - 1e-9)))
+  h = dt / substeps
+  rate, mu = params.convergence, params.mu
+  for _ in range(substeps):
+    x, y = relax_amplitude(x, y, rate, mu, h / 2)
+    half_turn = 0.5 * h * oscillator_frequency(
+        y, duty_factor, params.swing_frequency, params.sharpness)
+    y_mid = y * np.cos(half_turn) + x * np.sin(half_turn)
+    angle = h * oscillator_frequency(y_mid, duty_factor,
+                                     params.swing_frequency, params.sharpness)
+    cos, sin = np.cos(angle), np.sin(angle)
+    x, y = x * cos - y * sin, x * sin + y * cos
+    y = y + h * params.coupling * coupling_term(x, y, ring)
+    x, y = relax_amplitude(x, y, rate, mu, h / 2)
+  return x, y
+
+
+def outputs(x: np.ndarray, y: np.ndarray,
+            params: HopfParameters) -> tuple[np.ndarray, np.ndarray]:
+  """The network's output signals (x_i, y_i) of Eq. 3, offsets added."""
+  return x + params.offset_x, y + params.offset_y
+
+
+def initial_state(gait_: Gait, params: HopfParameters,
+                  batch_shape: tuple[int, ...] = ()) -> tuple[np.ndarray,
+                                                              np.ndarray]:
+  """States (..., 6) on the limit cycle at the gait's phases.
+
+  With lambda = 0.1 the coupling needs tens of seconds to lock phases from an
+  arbitrary start; starting locked skips that transient.
+  """
+  radius = np.sqrt(params.mu)
+  phases = np.broadcast_to(gait_.phases, batch_shape + (NUM_LEGS,))
+  return radius * np.cos(phases), radius * np.sin(phases)
+
+
+def phase_observation(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+  """(sin, cos) of each oscillator's angle, (..., 12), legs interleaved."""
+  angle = np.arctan2(y, x)
+  return np.stack([np.sin(angle), np.cos(angle)], axis=-1).reshape(
+      np.shape(x)[:-1] + (2 * NUM_LEGS,))

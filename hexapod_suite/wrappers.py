@@ -1,0 +1,172 @@
+"""The CPG gait generator as a dm_env action wrapper (Sections 2.2 and 3.1).
+
+The wrapped environment takes the paper's 7-D action a = (vartheta, b_1..b_6)
+in [-1, 1]^7: the oscillator network makes the rhythm, the action modulates
+the mapping of Eq. 5, and inverse kinematics turns foot targets into the 18
+joint targets of the inner environment. The zero action is the pure CPG gait.
+"""
+
+import collections
+import dataclasses
+
+import dm_env
+from dm_env import specs
+import numpy as np
+
+from hexapod_suite import cpg
+from hexapod_suite import kinematics
+from hexapod_suite import terrain
+
+PHASE_OBSERVATION = 'cpg/phases'
+ACTION_SIZE = 7
+
+_ERR_ACTION_SHAPE = 'Expected a CPG action of shape ({size},), got {got}.'
+_ERR_ACTION_FINITE = 'The CPG action must be finite, got {action}.'
+
+
+@dataclasses.dataclass(frozen=True)
+class MappingParameters:
+  """Eq. 5's constants and the scale of the action.
+
+  The defaults are the paper's flat-ground example (k0 = 0.02, k1 = 0.04,
+  k2 = 0), which fits this robot's leg workspace as it is (sqrt(mu) = 1).
+
+  Attributes:
+    stride: k0, m: the foot travels +-k0 along the stride, 2 k0 a step.
+    lift: k1, m: the swing lifts the foot this high.
+    stance_depth: k2, m.
+    stride_direction: phi, rad from the torso's +y axis.
+    max_compensation: b_i at action +-1, m: the terrain's default height
+      variation, so one leg can reach from a trough to a peak.
+    turning_gain: at vartheta = +-1 one side's strides grow by this fraction
+      and the other's shrink by it; vartheta > 0 lengthens the right side's
+      strides and turns the robot left (counter-clockwise).
+  """
+  stride: float = 0.02
+  lift: float = terrain.NOMINAL_FOOT_LIFT
+  stance_depth: float = 0.0
+  stride_direction: float = 0.0
+  max_compensation: float = terrain.DEFAULT_MAX_HEIGHT
+  turning_gain: float = 0.5
+
+
+class CPGAction(dm_env.Environment):
+  """Drives a hexapod environment with the CPG; forwards `.physics`, `.task`."""
+
+  def __init__(self, env, gait: str = 'tripod',
+               hopf: cpg.HopfParameters = cpg.HopfParameters(),
+               mapping: MappingParameters = MappingParameters(),
+               phase_observation: bool = False):
+    """Wraps `env`.
+
+    Args:
+      env: a hexapod task environment taking 18 joint targets.
+      gait: 'tripod', 'tetrapod' or 'wave'.
+      hopf: the oscillator constants.
+      mapping: Eq. 5's constants and the action's scale.
+      phase_observation: whether to add `cpg/phases`, (sin, cos) per leg.
+    """
+    self._env = env
+    self._gait = cpg.gait(gait)
+    self._hopf = hopf
+    self._mapping = mapping
+    self._phase_observation = phase_observation
+    self._ring = cpg.ring_coupling(
+        cpg.coupling_phase_differences(self._gait.phases))
+    walker = env.task.walker
+    self._geometry = walker.leg_geometry
+    self._nominal_feet = walker.standing_feet
+    self._side = np.sign(self._nominal_feet[:, 0])  # +1 right, -1 left.
+    self._action_spec = specs.BoundedArray(
+        shape=(ACTION_SIZE,), dtype=float, minimum=-1.0, maximum=1.0,
+        name='turn\t' + '\t'.join(f'{leg}_height'
+                                  for leg in kinematics.LEG_NAMES))
+    self._x, self._y = cpg.initial_state(self._gait, self._hopf)
+    self._joint_targets = walker.standing_joint_angles
+    self._reset_next_step = True
+
+  @property
+  def gait(self) -> cpg.Gait:
+    return self._gait
+
+  @property
+  def cpg_outputs(self) -> tuple[np.ndarray, np.ndarray]:
+    """The oscillator outputs (x_i, y_i) the next step will map, (6,) each."""
+    return cpg.outputs(self._x, self._y, self._hopf)
+
+  @property
+  def joint_targets(self) -> np.ndarray:
+    """The 18 joint targets sent on the last step, rad."""
+    return self._joint_targets.copy()
+
+  def reset(self) -> dm_env.TimeStep:
+    self._x, self._y = cpg.initial_state(self._gait, self._hopf)
+    self._reset_next_step = False
+    return self._observe(self._env.reset())
+
+  def step(self, action) -> dm_env.TimeStep:
+    if self._reset_next_step:
+      return self.reset()
+    action = np.asarray(action, dtype=float)
+    if action.shape != (ACTION_SIZE,):
+      raise ValueError(_ERR_ACTION_SHAPE.format(size=ACTION_SIZE,
+                                                got=action.shape))
+    if not np.all(np.isfinite(action)):
+      raise ValueError(_ERR_ACTION_FINITE.format(action=action))
+    action = np.clip(action, -1.0, 1.0)
+    self._joint_targets = self.joint_targets_for(action)
+    time_step = self._env.step(self._joint_targets)
+    self._x, self._y = cpg.step(self._x, self._y, self._gait.duty_factor,
+                                self._ring, self._hopf,
+                                self._env.control_timestep())
+    self._reset_next_step = time_step.last()
+    return self._observe(time_step)
+
+  def joint_targets_for(self, action: np.ndarray) -> np.ndarray:
+    """The 18 joint targets of a 7-D action at the current CPG state.
+
+    Inverse kinematics keeps every target inside its joint range.
+    """
+    turn, heights = action[0], action[1:]
+    mapping = self._mapping
+    x, y = self.cpg_outputs
+    feet = kinematics.map_to_feet(
+        x, y, self._nominal_feet,
+        stride=mapping.stride * (1 + mapping.turning_gain * turn
+                                 * self._side),
+        lift=mapping.lift, stance_depth=mapping.stance_depth,
+        compensation=mapping.max_compensation * heights,
+        stride_direction=mapping.stride_direction)
+    return kinematics.inverse_kinematics(self._geometry, feet).ravel()
+
+  def _observe(self, time_step: dm_env.TimeStep) -> dm_env.TimeStep:
+    if not self._phase_observation:
+      return time_step
+    observation = collections.OrderedDict(time_step.observation)
+    observation[PHASE_OBSERVATION] = cpg.phase_observation(self._x, self._y)
+    return time_step._replace(observation=observation)
+
+  def action_spec(self):
+    return self._action_spec
+
+  def observation_spec(self):
+    spec = self._env.observation_spec()
+    if not self._phase_observation:
+      return spec
+    spec = collections.OrderedDict(spec)
+    spec[PHASE_OBSERVATION] = specs.BoundedArray(
+        shape=(2 * cpg.NUM_LEGS,), dtype=float, minimum=-1.0, maximum=1.0,
+        name=PHASE_OBSERVATION)
+    return spec
+
+  def reward_spec(self):
+    return self._env.reward_spec()
+
+  def discount_spec(self):
+    return self._env.discount_spec()
+
+  def close(self):
+    return self._env.close()
+
+  def __getattr__(self, name):
+    return getattr(self._env, name)
