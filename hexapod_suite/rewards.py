@@ -15,9 +15,9 @@ TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
 
 
 def _default_weights():
-  # For a tripod gait on rugged ground these make the weighted means about
-  # forward +1.3, rotation -0.07, energy -0.04 and balance +0.006 a step, so
-  # progress leads and each other term still moves the return (WORKSPACE.md).
+  # For the pure CPG tripod on the rugged default these make the weighted
+  # means about forward +2.6, rotation -0.15, energy -0.065 and balance +0.03
+  # a step: progress leads and every other term still moves the return.
   return {'balance': 10.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.01}
 
 
