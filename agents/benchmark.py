@@ -4,12 +4,14 @@ Prints a table and optionally writes JSON. The limit is raw `mujoco.mj_step`
 on the task's compiled model (same terrain, robot holding its stance);
 `overhead` is how much slower a control step of a dm_env environment (the
 joint-space one, and the CPG one walking) is than the physics steps it
-contains.
+contains. Then the env steps/s of ARS training (the default run's settings)
+with one worker and with every core, and the scaling between them.
 
     python -m agents.benchmark --output_json=benchmark.json
 """
 
 import json
+import os
 
 from absl import app
 from absl import flags
@@ -25,8 +27,19 @@ _STEPS = flags.DEFINE_integer('steps', 2000, 'Control steps per repeat.',
                               lower_bound=1)
 _REPEATS = flags.DEFINE_integer('repeats', 5, 'Repeats; the median is kept.',
                                 lower_bound=1)
+_TRAINING_ITERATIONS = flags.DEFINE_integer(
+    'training_iterations', 4,
+    'ARS iterations of the default run timed with 1 worker and with every '
+    'core (the first is start-up and not counted); 0 skips it.',
+    lower_bound=0)
 _OUTPUT_JSON = flags.DEFINE_string('output_json', None,
                                    'Where to write the figures as JSON.')
+
+_TRAINING_COLUMNS = (
+    ('training workers', lambda r: r['num_workers'], 'd'),
+    ('env steps/s', lambda r: r['env_steps_per_second'], '.0f'),
+    ('s per iteration', lambda r: r['seconds_per_iteration'], '.2f'),
+)
 
 _COLUMNS = (
     ('task', lambda r: r['task'], ''),
@@ -48,10 +61,22 @@ def main(argv):
   results = [speed.measure_task(task, _STEPS.value, _REPEATS.value)
              for task in _TASKS.value]
   print(tables.format_table(results, _COLUMNS))
+  training_rates = []
+  if _TRAINING_ITERATIONS.value:
+    for workers in sorted({1, os.cpu_count()}):
+      training_rates.append(speed.training_rate(
+          workers, iterations=_TRAINING_ITERATIONS.value))
+    print(tables.format_table(training_rates, _TRAINING_COLUMNS))
+    if len(training_rates) > 1:
+      scaling = (training_rates[-1]['env_steps_per_second']
+                 / training_rates[0]['env_steps_per_second'])
+      print(f'training scaling, {os.cpu_count()} workers over 1: '
+            f'{scaling:.2f}x')
   if _OUTPUT_JSON.value:
     with open(_OUTPUT_JSON.value, 'w') as f:
       json.dump({'numpy': np.__version__, 'mujoco': mujoco.__version__,
-                 'results': results}, f, indent=2)
+                 'environments': results, 'training': training_rates}, f,
+                indent=2)
 
 
 if __name__ == '__main__':

@@ -9,7 +9,7 @@ trained policies arrive with the trainer.
 from absl import app
 from absl import flags
 
-from agents import cpg_baseline
+from agents import episodes
 from hexapod_suite import cpg
 from hexapod_suite import suite
 
@@ -23,8 +23,8 @@ _STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps at most.',
 
 def main(argv):
   del argv  # Unused.
-  e = cpg_baseline.pure_cpg_episode(_TASK.value, _GAIT.value, _SEED.value,
-                                    _STEPS.value)
+  e = episodes.measure_episode(episodes.pure_cpg(_TASK.value, _GAIT.value),
+                               _SEED.value, _STEPS.value)
   print(f"{e['task']}, pure CPG {e['gait']} gait, seed {e['seed']}: "
         f"{e['steps']} steps ({e['steps'] / 100:.2f} s simulated), "
         f"ended by {e['termination']}")

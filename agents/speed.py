@@ -1,11 +1,15 @@
 """Step rates of the suite against MuJoCo's own limit, measured."""
 
+import dataclasses
 import statistics
+import tempfile
 import time
 
 import mujoco
 import numpy as np
 
+from agents import rollouts
+from agents import training
 from hexapod_suite import suite
 
 
@@ -58,3 +62,27 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0) -> dict:
       'joints_env_overhead_vs_raw_physics': raw / substeps / joint_rate,
       'cpg_env_overhead_vs_raw_physics': raw / substeps / cpg_rate,
   }
+
+
+def training_rate(num_workers: int, iterations: int = 3,
+                  episode_length: int = 1000, backend: str = 'local') -> dict:
+  """Env steps/s of ARS training with the default run's settings.
+
+  The first iteration (worker start-up) is left out of the rate.
+  """
+  config = dataclasses.replace(training.TrainConfig(),
+                               iterations=iterations,
+                               episode_length=episode_length)
+  figures = []
+  runner = rollouts.make_backend(backend, num_workers)
+  try:
+    with tempfile.TemporaryDirectory() as logdir:
+      training.train(config, logdir, runner, report=figures.append)
+  finally:
+    runner.close()
+  timed = figures[1:] or figures
+  steps = sum(f['env_steps_per_second'] * f['wall_time_s'] for f in timed)
+  return {'num_workers': num_workers, 'backend': backend,
+          'env_steps_per_second': steps / sum(f['wall_time_s'] for f in timed),
+          'seconds_per_iteration': float(np.mean([f['wall_time_s']
+                                                  for f in timed]))}

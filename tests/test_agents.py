@@ -1,12 +1,12 @@
 """The agents' measuring functions, on the real simulator."""
 
-from agents import cpg_baseline
+from agents import episodes
 from agents import speed
 
 
 def test_a_pure_cpg_episode_walks_and_is_measured():
-  episode = cpg_baseline.pure_cpg_episode('flat_walk', 'tripod', seed=0,
-                                          steps=300)
+  episode = episodes.measure_episode(episodes.pure_cpg('flat_walk', 'tripod'),
+                                     seed=0, steps=300)
   assert episode['steps'] == 300
   assert episode['termination'] == 'step budget'
   assert not episode['failed']
@@ -16,9 +16,10 @@ def test_a_pure_cpg_episode_walks_and_is_measured():
 
 
 def test_summary_of_episodes():
-  episodes = [cpg_baseline.pure_cpg_episode('flat_walk', 'tripod', seed, 200)
-              for seed in range(2)]
-  (row,) = cpg_baseline.summarise(episodes)
+  policy = episodes.pure_cpg('flat_walk', 'tripod')
+  measured = [episodes.measure_episode(policy, seed, 200) for seed in range(2)]
+  (row,) = episodes.summarise(measured)
+  assert row['controller'] == 'cpg'
   assert row['episodes'] == 2 and row['failures'] == 0
   assert row['speed_m_s'] > 0.05
   assert row['terminations'] == {'step budget': 2}

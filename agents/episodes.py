@@ -1,6 +1,7 @@
-"""The pure CPG gaits (the zero RL-CPG action), measured episode by episode.
+"""Episodes of a controller, measured from the simulator state.
 
-Figures come from the simulator state through `agents.metrics`.
+A controller is a linear policy; the pure CPG gait is the zero policy of the
+RL-CPG action space (`pure_cpg`). Figures come through `agents.metrics`.
 """
 
 import collections
@@ -9,6 +10,7 @@ import time
 import numpy as np
 
 from agents import metrics
+from agents import policies
 from hexapod_suite import cpg
 from hexapod_suite import rewards
 from hexapod_suite import suite
@@ -16,8 +18,10 @@ from hexapod_suite import suite
 _SETTLE_STEPS = 100  # Contacts of the first second are left out of the duty.
 
 SUMMARY_COLUMNS = (
+    ('controller', lambda r: r['controller'], ''),
     ('task', lambda r: r['task'], ''),
     ('gait', lambda r: r['gait'], ''),
+    ('d_y m', lambda r: r['forward_m'], '.3f'),
     ('speed m/s', lambda r: r['speed_m_s'], '.3f'),
     ('duty', lambda r: r['duty_factor'], '.3f'),
     ('duty expected', lambda r: r['duty_factor_expected'], '.3f'),
@@ -31,23 +35,31 @@ SUMMARY_COLUMNS = (
 )
 
 
-def pure_cpg_episode(task: str, gait: str, seed: int, steps: int) -> dict:
-  """One episode of the zero action, at most `steps` long.
+def pure_cpg(task: str, gait: str) -> policies.LinearPolicy:
+  """The paper's CPG baseline: zero weights on the RL-CPG action space."""
+  env = suite.load(suite.DOMAIN, task, task_kwargs={'gait': gait})
+  policy = policies.new_policy(env, task, 'cpg', gait)
+  policy.metadata = {'name': 'cpg'}
+  env.close()
+  return policy
+
+
+def measure_episode(policy: policies.LinearPolicy, seed: int,
+                    steps: int) -> dict:
+  """One episode of `policy` on terrain `seed`, at most `steps` long.
 
   Returns the walk's figures from the simulator state, the return, the mean
   of every reward term and the control steps per second.
   """
-  env = suite.load(suite.DOMAIN, task, task_kwargs={'random': seed,
-                                                    'gait': gait})
+  env = policy.make_environment(random=seed)
   time_step = env.reset()
   torso = env.physics.bind(env.task.walker.root_body)
   positions, attitudes, contacts = [np.array(torso.xpos)], [], []
   terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
   total_reward = 0.0
-  action = np.zeros(env.action_spec().shape)
   start = time.perf_counter()
   while not time_step.last() and len(positions) <= steps:
-    time_step = env.step(action)
+    time_step = env.step(policy(time_step))
     total_reward += time_step.reward
     for name, value in env.task.reward_terms.items():
       terms[name] += value
@@ -59,7 +71,8 @@ def pure_cpg_episode(task: str, gait: str, seed: int, steps: int) -> dict:
   seconds = (len(positions) - 1) * env.control_timestep()
   sway = metrics.mean_absolute(attitudes)
   return {
-      'task': task, 'gait': gait, 'seed': seed,
+      'controller': policy.metadata.get('name', policy.action_space),
+      'task': policy.task, 'gait': policy.gait, 'seed': seed,
       'steps': len(positions) - 1,
       'termination': env.task.termination_reason or 'step budget',
       'failed': env.task.termination.is_failure,
@@ -79,16 +92,19 @@ def pure_cpg_episode(task: str, gait: str, seed: int, steps: int) -> dict:
 
 
 def summarise(episodes: list[dict]) -> list[dict]:
-  """One row per (task, gait): means over seeds and the failures' causes."""
+  """One row per (controller, task, gait): means over seeds, failures."""
   groups = collections.defaultdict(list)
   for episode in episodes:
-    groups[episode['task'], episode['gait']].append(episode)
+    groups[episode['controller'], episode['task'],
+           episode['gait']].append(episode)
   rows = []
-  for (task, gait), group in sorted(groups.items()):
+  for (controller, task, gait), group in sorted(groups.items()):
     def mean(key):
       return float(np.mean([e[key] for e in group]))
     rows.append({
-        'task': task, 'gait': gait, 'episodes': len(group),
+        'controller': controller, 'task': task, 'gait': gait,
+        'episodes': len(group),
+        'forward_m': mean('forward_m'),
         'speed_m_s': mean('speed_m_s'),
         'duty_factor': mean('duty_factor'),
         'duty_factor_expected': cpg.GAITS[gait].duty_factor,

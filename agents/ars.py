@@ -1,0 +1,83 @@
+"""Augmented Random Search (Mania, Guy & Recht 2018) for linear policies.
+
+One iteration: N directions delta_k from the shared noise table; rollouts of
+W + nu delta_k and W - nu delta_k on the same terrain (common random
+numbers); the top b directions by max(r+, r-); then
+
+    W += alpha / (b sigma_R) sum_k (r+_k - r-_k) delta_k     (sigma_R: std of
+                                                              the 2b returns)
+V2 normalises observations with running statistics, frozen during the
+iteration and merged after it.
+"""
+
+import dataclasses
+
+import numpy as np
+
+# Terrain seeds of training episodes are drawn from this range; evaluation
+# uses seeds below it, so no evaluation terrain is ever trained on.
+TRAINING_SEEDS = (1_000_000_000, 2_000_000_000)
+
+
+@dataclasses.dataclass(frozen=True)
+class ARSConfig:
+  """Hyperparameters; the defaults are the paper's (Section 3.4).
+
+  Attributes:
+    num_directions: N, directions per iteration (8 in the paper).
+    top_directions: b <= N, directions used in the update.
+    step_size: alpha (0.015 in the paper).
+    noise: nu, exploration noise std (0.05 in the paper).
+    normalize_observations: V2 (True) or V1 (False).
+  """
+  num_directions: int = 8
+  top_directions: int = 8
+  step_size: float = 0.015
+  noise: float = 0.05
+  normalize_observations: bool = True
+
+  def __post_init__(self):
+    if self.num_directions < 1:
+      raise ValueError(f'num_directions must be at least 1, got '
+                       f'{self.num_directions}.')
+    if not 1 <= self.top_directions <= self.num_directions:
+      raise ValueError(f'top_directions must be in [1, num_directions='
+                       f'{self.num_directions}], got {self.top_directions}.')
+    if not self.step_size > 0 or not self.noise > 0:
+      raise ValueError('step_size and noise must be positive, got '
+                       f'{self.step_size} and {self.noise}.')
+
+
+def ars_update(weights: np.ndarray, directions: np.ndarray,
+               returns_plus: np.ndarray, returns_minus: np.ndarray,
+               top_directions: int, step_size: float) -> np.ndarray:
+  """The new weights from one iteration's returns.
+
+  Args:
+    weights: (...) current weights.
+    directions: (N, ...) the perturbation directions delta_k.
+    returns_plus, returns_minus: (N,) returns of W + nu delta, W - nu delta.
+    top_directions: b.
+    step_size: alpha.
+  """
+  best = np.maximum(returns_plus, returns_minus)
+  top = np.argsort(-best, kind='stable')[:top_directions]
+  sigma = np.std(np.concatenate([returns_plus[top], returns_minus[top]]))
+  if sigma == 0:
+    return weights.copy()  # No signal: every return was the same.
+  differences = returns_plus[top] - returns_minus[top]
+  step = np.tensordot(differences, directions[top], axes=1)
+  return weights + step_size / (top_directions * sigma) * step
+
+
+def iteration_plan(seed: int, iteration: int, num_directions: int,
+                   dim: int, noise_table_size: int):
+  """Noise offsets (N,) and terrain seeds (N,) of one iteration.
+
+  Derived from (seed, iteration) alone, so a resumed run and any number of
+  workers draw exactly the same directions and terrains.
+  """
+  rng = np.random.default_rng([seed, iteration])
+  offsets = rng.integers(0, noise_table_size - dim + 1, size=num_directions)
+  terrains = rng.integers(*TRAINING_SEEDS, size=num_directions)
+  return offsets, terrains

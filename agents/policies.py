@@ -1,0 +1,173 @@
+"""Linear policies: what ARS trains, saves, ships and loads.
+
+A policy maps the flattened observation o (the keys in `observation_keys`,
+concatenated) to an action:
+
+    a = action_offset + action_scale * clip(W (o - mean) / std, -1, 1)
+
+so that zero weights give the pure CPG gait (RL-CPG) or the standing pose
+(joint space). Saved as `.npz` of plain arrays and strings, never pickles.
+"""
+
+import dataclasses
+import json
+import os
+from typing import Mapping, Optional
+
+import dm_env
+import numpy as np
+
+from hexapod_suite import suite
+
+# Trained policies that ship with the package, by name.
+_SHIPPED_DIR = os.path.join(os.path.dirname(__file__), 'trained')
+SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz'}
+# Joint-space actions move each joint at most this far from the standing
+# pose (rad): enough for any stride, not enough to fold a leg into the body.
+JOINT_ACTION_SCALE = 0.5
+_FORMAT_VERSION = 1
+
+_ERR_UNKNOWN = ('No policy {name!r}: neither a file nor one of the shipped '
+                'policies {shipped}.')
+_ERR_CORRUPT = 'Cannot read the policy file {path!r}: {error}'
+_ERR_OBSERVATION = ('The policy expects observation keys {expected} of total '
+                    'size {size}; the environment gives {got}.')
+
+
+@dataclasses.dataclass
+class LinearPolicy:
+  """Weights, normaliser and everything needed to rebuild the environment.
+
+  Attributes:
+    weights: (action_size, observation_size).
+    obs_mean, obs_std: (observation_size,) normaliser statistics.
+    observation_keys: the observation entries, in concatenation order.
+    action_offset, action_scale: (action_size,) the affine output map.
+    task, action_space, gait: the environment the policy was trained on.
+    metadata: free-form facts (iterations, seed, returns), JSON-serialisable.
+  """
+  weights: np.ndarray
+  obs_mean: np.ndarray
+  obs_std: np.ndarray
+  observation_keys: tuple[str, ...]
+  action_offset: np.ndarray
+  action_scale: np.ndarray
+  task: str
+  action_space: str
+  gait: str
+  metadata: Mapping[str, object] = dataclasses.field(default_factory=dict)
+
+  @property
+  def observation_size(self) -> int:
+    return self.weights.shape[1]
+
+  @property
+  def action_size(self) -> int:
+    return self.weights.shape[0]
+
+  def act(self, observation: np.ndarray,
+          weights: Optional[np.ndarray] = None) -> np.ndarray:
+    """The action for a flat observation, with these or other weights."""
+    weights = self.weights if weights is None else weights
+    normalised = (observation - self.obs_mean) / self.obs_std
+    return self.action_offset + self.action_scale * np.clip(
+        weights @ normalised, -1.0, 1.0)
+
+  def flatten(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+    return np.concatenate([np.ravel(observation[key])
+                           for key in self.observation_keys])
+
+  def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
+    """policy(time_step) -> action, as `dm_control.viewer.launch` expects."""
+    return self.act(self.flatten(time_step.observation))
+
+  def reset(self) -> None:
+    """Linear policies keep no state between steps."""
+
+  def make_environment(self, random=None, **task_kwargs) -> dm_env.Environment:
+    """The environment this policy acts in, on terrain seed `random`."""
+    env = suite.load(suite.DOMAIN, self.task, task_kwargs={
+        'random': random, 'action_space': self.action_space,
+        'gait': self.gait, **task_kwargs})
+    self.check_environment(env)
+    return env
+
+  def check_environment(self, env: dm_env.Environment) -> None:
+    """ValueError unless `env`'s observation and action fit this policy."""
+    spec = env.observation_spec()
+    sizes = {key: int(np.prod(value.shape)) for key, value in spec.items()}
+    if (not set(self.observation_keys) <= set(sizes)
+        or sum(sizes[k] for k in self.observation_keys)
+        != self.observation_size):
+      raise ValueError(_ERR_OBSERVATION.format(
+          expected=list(self.observation_keys), size=self.observation_size,
+          got=sizes))
+    if env.action_spec().shape != (self.action_size,):
+      raise ValueError(f'The policy makes actions of size {self.action_size}; '
+                       f'the environment takes {env.action_spec().shape}.')
+
+  def save(self, path: str) -> None:
+    """Writes the policy atomically (a crash leaves the old file or none)."""
+    temporary = f'{path}.tmp.npz'
+    np.savez(temporary, format_version=_FORMAT_VERSION, weights=self.weights,
+             obs_mean=self.obs_mean, obs_std=self.obs_std,
+             observation_keys=np.array(self.observation_keys),
+             action_offset=self.action_offset, action_scale=self.action_scale,
+             task=self.task, action_space=self.action_space, gait=self.gait,
+             metadata=json.dumps(dict(self.metadata)))
+    os.replace(temporary, path)
+
+
+def new_policy(env: dm_env.Environment, task: str, action_space: str,
+               gait: str) -> LinearPolicy:
+  """Zero weights and an identity normaliser for `env`'s spaces."""
+  spec = env.observation_spec()
+  keys = tuple(sorted(spec))
+  size = sum(int(np.prod(spec[key].shape)) for key in keys)
+  action_size = env.action_spec().shape[0]
+  if action_space == 'joints':
+    offset = env.task.walker.standing_joint_angles
+    scale = np.full(action_size, JOINT_ACTION_SCALE)
+  else:
+    offset, scale = np.zeros(action_size), np.ones(action_size)
+  return LinearPolicy(
+      weights=np.zeros((action_size, size)), obs_mean=np.zeros(size),
+      obs_std=np.ones(size), observation_keys=keys, action_offset=offset,
+      action_scale=scale, task=task, action_space=action_space, gait=gait)
+
+
+def read(path: str) -> LinearPolicy:
+  """Reads a policy file; ValueError if it is not one."""
+  try:
+    with np.load(path, allow_pickle=False) as data:
+      if int(data['format_version']) != _FORMAT_VERSION:
+        raise ValueError(f"format version {int(data['format_version'])}")
+      policy = LinearPolicy(
+          weights=data['weights'], obs_mean=data['obs_mean'],
+          obs_std=data['obs_std'],
+          observation_keys=tuple(str(k) for k in data['observation_keys']),
+          action_offset=data['action_offset'],
+          action_scale=data['action_scale'], task=str(data['task']),
+          action_space=str(data['action_space']), gait=str(data['gait']),
+          metadata=json.loads(str(data['metadata'])))
+  except (OSError, KeyError, ValueError, EOFError) as error:
+    raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
+  shapes_agree = (
+      policy.obs_mean.shape == policy.obs_std.shape
+      == (policy.observation_size,)
+      and policy.action_offset.shape == policy.action_scale.shape
+      == (policy.action_size,))
+  if not shapes_agree:
+    raise ValueError(_ERR_CORRUPT.format(path=path,
+                                         error='inconsistent array shapes'))
+  return policy
+
+
+def load(path_or_name: str) -> LinearPolicy:
+  """A policy from a file, or a shipped one: 'rl_cpg' or 'rl'."""
+  if path_or_name in SHIPPED:
+    return read(os.path.join(_SHIPPED_DIR, SHIPPED[path_or_name]))
+  if os.path.exists(path_or_name):
+    return read(path_or_name)
+  raise ValueError(_ERR_UNKNOWN.format(name=path_or_name,
+                                       shipped=sorted(SHIPPED)))

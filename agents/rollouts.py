@@ -1,0 +1,216 @@
+"""Rollouts of perturbed linear policies, on local processes or Ray actors.
+
+A rollout is described by a small `RolloutSpec` (base weights, a noise-table
+offset and sign, the frozen normaliser, a terrain seed) and computed by
+`run_rollout` in a worker that keeps its environment and noise table between
+calls. Both backends run the same function and return results in the order
+of the specs, so the weights of a run do not depend on the backend or the
+number of workers. A worker that dies is replaced and its rollouts redone.
+"""
+
+import concurrent.futures
+import dataclasses
+import multiprocessing
+import os
+from typing import Optional, Sequence
+
+from agents import noise
+from agents import normalizer
+from agents import policies
+from hexapod_suite import rewards
+from hexapod_suite import tasks
+
+
+@dataclasses.dataclass(frozen=True)
+class RolloutSpec:
+  """One episode: W + sign * nu * delta(offset), on terrain `terrain_seed`.
+
+  The policy names its environment (task, action space, gait); the episode
+  lasts at most `episode_length` control steps.
+  """
+  episode_length: int
+  noise_seed: int
+  policy: policies.LinearPolicy
+  offset: int
+  sign: int  # +1, -1, or 0 for the unperturbed weights.
+  noise_std: float
+  terrain_seed: int
+  collect_stats: bool
+
+
+@dataclasses.dataclass
+class RolloutResult:
+  total_reward: float
+  steps: int
+  failed: bool
+  reward_terms: dict[str, float]  # Sums over the episode, unweighted.
+  forward_distance: float
+  stats: Optional[normalizer.RunningStats]
+
+
+_WORKER_CACHE = {}  # Per process: environments and noise tables.
+
+
+def _cached(key, make):
+  if key not in _WORKER_CACHE:
+    _WORKER_CACHE[key] = make()
+  return _WORKER_CACHE[key]
+
+
+def run_rollout(spec: RolloutSpec) -> RolloutResult:
+  """Runs one episode in this process."""
+  policy = spec.policy
+  env = _cached(
+      ('env', policy.task, policy.action_space, policy.gait,
+       spec.episode_length),
+      lambda: policy.make_environment(
+          time_limit=spec.episode_length * tasks.CONTROL_TIMESTEP))
+  weights = policy.weights
+  if spec.sign:
+    table = _cached(('noise', spec.noise_seed),
+                    lambda: noise.NoiseTable(spec.noise_seed))
+    direction = table.get(spec.offset, weights.size).reshape(weights.shape)
+    weights = weights + spec.sign * spec.noise_std * direction
+  env.random_state.seed(spec.terrain_seed)
+  time_step = env.reset()
+  stats = (normalizer.RunningStats.empty(policy.observation_size)
+           if spec.collect_stats else None)
+  terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
+  total, steps = 0.0, 0
+  while not time_step.last():
+    observation = policy.flatten(time_step.observation)
+    if stats is not None:
+      stats.push(observation)
+    time_step = env.step(policy.act(observation, weights))
+    total += time_step.reward
+    steps += 1
+    for name, value in env.task.reward_terms.items():
+      terms[name] += value
+  torso = env.physics.bind(env.task.walker.root_body).xpos
+  return RolloutResult(
+      total_reward=total, steps=steps,
+      failed=env.task.termination.is_failure, reward_terms=terms,
+      forward_distance=float(torso[1] - env.task.start_position[1]),
+      stats=stats)
+
+
+class LocalBackend:
+  """Worker processes on this machine (spawned, so no GL or MuJoCo state is
+  forked)."""
+
+  def __init__(self, num_workers: int):
+    self._num_workers = num_workers
+    self._pool = None
+
+  def _start(self):
+    self._pool = concurrent.futures.ProcessPoolExecutor(
+        self._num_workers, mp_context=multiprocessing.get_context('spawn'))
+
+  def worker_pids(self) -> list[int]:
+    """Process ids of the live workers (empty before the first run)."""
+    if self._pool is None:
+      return []
+    return [p.pid for p in self._pool._processes.values()]  # pylint: disable=protected-access
+
+  def run(self, specs: Sequence[RolloutSpec]) -> list[RolloutResult]:
+    results = [None] * len(specs)
+    pending = list(range(len(specs)))
+    while pending:
+      if self._pool is None:
+        self._start()
+      futures = {self._pool.submit(run_rollout, specs[i]): i for i in pending}
+      broken = False
+      for future in concurrent.futures.as_completed(futures):
+        try:
+          results[futures[future]] = future.result()
+        except concurrent.futures.process.BrokenProcessPool:
+          broken = True
+      pending = [i for i in pending if results[i] is None]
+      if broken:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = None  # A worker died: start afresh, redo what was lost.
+    return results
+
+  def close(self):
+    if self._pool is not None:
+      self._pool.shutdown()
+      self._pool = None
+
+
+class RayBackend:
+  """The same workers as Ray actors, for a cluster (`address`) or locally."""
+
+  def __init__(self, num_workers: int, address: Optional[str] = None):
+    import ray  # pylint: disable=g-import-not-at-top
+    self._ray = ray
+    if not ray.is_initialized():
+      if address:
+        ray.init(address=address, log_to_driver=False)
+      else:
+        ray.init(num_cpus=num_workers, log_to_driver=False,
+                 include_dashboard=False)
+    self._actor_class = ray.remote(num_cpus=1)(_RolloutActor)
+    self._actors = [self._actor_class.remote() for _ in range(num_workers)]
+
+  def actor_pids(self) -> list[int]:
+    return self._ray.get([actor.pid.remote() for actor in self._actors])
+
+  def run(self, specs: Sequence[RolloutSpec]) -> list[RolloutResult]:
+    ray = self._ray
+    results = [None] * len(specs)
+    queue = list(range(len(specs)))
+    running = {}  # Object ref -> (spec index, actor slot).
+    idle = list(range(len(self._actors)))
+    while queue or running:
+      while queue and idle:
+        slot, index = idle.pop(), queue.pop(0)
+        running[self._actors[slot].run.remote(specs[index])] = (index, slot)
+      done, _ = ray.wait(list(running), num_returns=1)
+      index, slot = running.pop(done[0])
+      try:
+        results[index] = ray.get(done[0])
+      except ray.exceptions.RayActorError:
+        self._actors[slot] = self._actor_class.remote()  # Replace the dead.
+        queue.insert(0, index)
+      idle.append(slot)
+    return results
+
+  def close(self):
+    for actor in self._actors:
+      self._ray.kill(actor)
+    self._actors = []
+
+
+class _RolloutActor:
+
+  def pid(self) -> int:
+    return os.getpid()
+
+  def run(self, spec: RolloutSpec) -> RolloutResult:
+    return run_rollout(spec)
+
+
+def make_backend(name: str, num_workers: int,
+                 ray_address: Optional[str] = None):
+  if name == 'local':
+    return LocalBackend(num_workers)
+  if name == 'ray':
+    return RayBackend(num_workers, ray_address)
+  raise ValueError(f"Unknown backend {name!r}; valid: ['local', 'ray'].")
+
+
+def stats_of(results: Sequence[RolloutResult], size: int):
+  """The merged normaliser statistics of `results`, in their order."""
+  merged = normalizer.RunningStats.empty(size)
+  for result in results:
+    if result.stats is not None:
+      merged = merged.merged(result.stats)
+  return merged
+
+
+def mean_terms(results: Sequence[RolloutResult]) -> dict[str, float]:
+  """Per-step mean of each reward term over all the results' steps."""
+  steps = sum(r.steps for r in results)
+  return {name: sum(r.reward_terms[name] for r in results) / max(steps, 1)
+          for name in rewards.TERM_NAMES}
+

@@ -1,0 +1,101 @@
+r"""Trains a linear policy with ARS on a hexapod task.
+
+With no flags: the paper's RL-CPG tripod policy on `rough_walk` (8
+directions, step 0.015, noise 0.05), in worker processes on every core.
+
+    python -m agents.train --logdir=runs/rl_cpg
+    python -m agents.train --action_space=joints --logdir=runs/rl
+    python -m agents.train --backend=ray --ray_address=auto --num_workers=64
+    python -m agents.train --logdir=runs/rl_cpg --resume
+"""
+
+import dataclasses
+import os
+import sys
+
+from absl import app
+from absl import flags
+
+from agents import ars
+from agents import rollouts
+from agents import training
+from hexapod_suite import cpg
+from hexapod_suite import suite
+
+_DEFAULTS = training.TrainConfig()
+_TASK = flags.DEFINE_enum('task', _DEFAULTS.task,
+                          [name for _, name in suite.ALL_TASKS], 'Task.')
+_GAIT = flags.DEFINE_enum('gait', _DEFAULTS.gait, sorted(cpg.GAITS),
+                          'CPG gait.')
+_ACTION_SPACE = flags.DEFINE_enum('action_space', _DEFAULTS.action_space,
+                                  list(suite.ACTION_SPACES),
+                                  'RL-CPG (cpg) or joint targets (joints).')
+_ITERATIONS = flags.DEFINE_integer('iterations', _DEFAULTS.iterations,
+                                   'ARS iterations.', lower_bound=0)
+_NUM_DIRECTIONS = flags.DEFINE_integer(
+    'num_directions', _DEFAULTS.hyperparameters.num_directions,
+    'Directions per iteration.', lower_bound=1)
+_TOP_DIRECTIONS = flags.DEFINE_integer(
+    'top_directions', _DEFAULTS.hyperparameters.top_directions,
+    'Best directions used in the update (<= num_directions).', lower_bound=1)
+_STEP_SIZE = flags.DEFINE_float('step_size', _DEFAULTS.hyperparameters.step_size,
+                                'ARS step size.', lower_bound=0)
+_NOISE = flags.DEFINE_float('noise', _DEFAULTS.hyperparameters.noise,
+                            'Exploration noise std.', lower_bound=0)
+_EPISODE_LENGTH = flags.DEFINE_integer(
+    'episode_length', _DEFAULTS.episode_length,
+    'Control steps per training episode.', lower_bound=1)
+_NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
+                                    'Rollout workers.', lower_bound=1)
+_BACKEND = flags.DEFINE_enum('backend', 'local', ['local', 'ray'],
+                             'Worker processes here, or Ray actors.')
+_RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
+                                   'Ray cluster address (with --backend=ray).')
+_SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.')
+_LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
+_RESUME = flags.DEFINE_bool('resume', False,
+                            'Continue the run in --logdir from its checkpoint.')
+
+flags.register_validator(
+    'top_directions',
+    lambda _: _TOP_DIRECTIONS.value <= _NUM_DIRECTIONS.value,
+    message='--top_directions must not exceed --num_directions.')
+
+
+def _print_progress(figures: dict) -> None:
+  done = figures['iteration'] + 1
+  remaining = (figures['iterations'] - done) * figures['wall_time_s']
+  print(f"iteration {done}/{figures['iterations']}: return "
+        f"{figures['return_mean']:.1f} (max {figures['return_max']:.1f}), "
+        f"forward {figures['forward_distance_mean']:.2f} m, falls "
+        f"{figures['falls']}, {figures['env_steps_per_second']:.0f} env "
+        f'steps/s, ETA {remaining / 60:.1f} min', flush=True)
+
+
+def main(argv):
+  del argv  # Unused.
+  try:
+    config = training.TrainConfig(
+        task=_TASK.value, gait=_GAIT.value, action_space=_ACTION_SPACE.value,
+        iterations=_ITERATIONS.value, episode_length=_EPISODE_LENGTH.value,
+        seed=_SEED.value,
+        hyperparameters=dataclasses.replace(
+            _DEFAULTS.hyperparameters, num_directions=_NUM_DIRECTIONS.value,
+            top_directions=_TOP_DIRECTIONS.value, step_size=_STEP_SIZE.value,
+            noise=_NOISE.value))
+  except ValueError as error:
+    sys.exit(f'agents.train: {error}')
+  backend = rollouts.make_backend(_BACKEND.value, _NUM_WORKERS.value,
+                                  _RAY_ADDRESS.value)
+  try:
+    training.train(config, _LOGDIR.value, backend, resume=_RESUME.value,
+                   report=_print_progress)
+  except ValueError as error:
+    sys.exit(f'agents.train: {error}')
+  finally:
+    backend.close()
+  print(f'policy written to {os.path.join(_LOGDIR.value, training.POLICY)}')
+
+
+if __name__ == '__main__':
+  app.run(main)

@@ -1,0 +1,241 @@
+"""The ARS training loop: iterations, checkpoints, resume, run logs.
+
+`train` is what `python -m agents.train` runs. A run directory holds
+`config.json`, `checkpoint.npz` (rewritten atomically after every iteration,
+so a crash loses at most the iteration in flight), `policy.npz` (the final
+policy) and `training.rrd` (the curves, for the Rerun viewer).
+"""
+
+import dataclasses
+import json
+import os
+import time
+from typing import Callable, Optional
+
+import numpy as np
+
+from agents import ars
+from agents import noise
+from agents import normalizer
+from agents import policies
+from agents import rerun_log
+from agents import rollouts
+from hexapod_suite import cpg
+from hexapod_suite import rewards
+from hexapod_suite import suite
+
+CHECKPOINT = 'checkpoint.npz'
+POLICY = 'policy.npz'
+CONFIG = 'config.json'
+CURVES = 'training.rrd'
+_CURVES_EVERY = 10  # Iterations between rewrites of the Rerun file.
+_CHECKPOINT_VERSION = 1
+
+_ERR_EXISTS = ('{logdir!r} already holds a run ({checkpoint}); pass --resume '
+               'to continue it or choose another --logdir.')
+_ERR_NO_CHECKPOINT = 'Nothing to resume: {path!r} does not exist.'
+_ERR_CORRUPT = 'The checkpoint {path!r} is unreadable or incomplete: {error}'
+_ERR_MISMATCH = ('The checkpoint {path!r} was made with {field}={saved!r}, '
+                 'but this run asks for {field}={wanted!r}.')
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+  """Everything that determines a run's result (workers and backend do not)."""
+  task: str = 'rough_walk'
+  gait: str = 'tripod'
+  action_space: str = 'cpg'
+  iterations: int = 250
+  episode_length: int = 1000
+  seed: int = 0
+  hyperparameters: ars.ARSConfig = ars.ARSConfig()
+
+  def __post_init__(self):
+    if (suite.DOMAIN, self.task) not in suite.ALL_TASKS:
+      raise ValueError(f'Unknown task {self.task!r}; valid: '
+                       f'{[name for _, name in suite.ALL_TASKS]}.')
+    cpg.gait(self.gait)
+    if self.action_space not in suite.ACTION_SPACES:
+      raise ValueError(f'Unknown action_space {self.action_space!r}; valid: '
+                       f'{list(suite.ACTION_SPACES)}.')
+    if self.iterations < 0:
+      raise ValueError(f'iterations must be >= 0, got {self.iterations}.')
+    if self.episode_length < 1:
+      raise ValueError(
+          f'episode_length must be >= 1, got {self.episode_length}.')
+
+  def to_json(self) -> dict:
+    return dataclasses.asdict(self)
+
+
+# Fields of the checkpoint that must equal the resuming run's.
+_MUST_MATCH = ('task', 'gait', 'action_space', 'episode_length', 'seed',
+               'num_directions', 'top_directions', 'step_size', 'noise',
+               'normalize_observations')
+
+
+def _flat_config(config: TrainConfig) -> dict:
+  flat = {k: v for k, v in config.to_json().items()
+          if k != 'hyperparameters'}
+  flat.update(dataclasses.asdict(config.hyperparameters))
+  return flat
+
+
+def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
+          report: Optional[Callable[[dict], None]] = None
+          ) -> policies.LinearPolicy:
+  """Runs (or continues) ARS; returns the final policy.
+
+  Args:
+    config: the run.
+    logdir: the run directory.
+    backend: a `rollouts` backend; it does not change the result.
+    resume: continue from `logdir`'s checkpoint instead of starting.
+    report: called with each iteration's figures (e.g. to print them).
+  """
+  checkpoint_path = os.path.join(logdir, CHECKPOINT)
+  env = suite.load(suite.DOMAIN, config.task, task_kwargs={
+      'action_space': config.action_space, 'gait': config.gait})
+  policy = policies.new_policy(env, config.task, config.action_space,
+                               config.gait)
+  env.close()
+  if resume:
+    if not os.path.exists(checkpoint_path):
+      raise ValueError(_ERR_NO_CHECKPOINT.format(path=checkpoint_path))
+    start, weights, stats, history = _read_checkpoint(
+        checkpoint_path, config, policy)
+  else:
+    if os.path.exists(checkpoint_path):
+      raise ValueError(_ERR_EXISTS.format(logdir=logdir,
+                                          checkpoint=CHECKPOINT))
+    os.makedirs(logdir, exist_ok=True)
+    start, weights, history = 0, policy.weights, []
+    stats = normalizer.RunningStats.empty(policy.observation_size)
+  with open(os.path.join(logdir, CONFIG), 'w') as f:
+    json.dump(config.to_json(), f, indent=2)
+
+  table = noise.NoiseTable(config.seed)
+  hyper = config.hyperparameters
+  for iteration in range(start, config.iterations):
+    began = time.perf_counter()
+    frozen = _with(policy, weights, stats, hyper.normalize_observations)
+    offsets, terrains = ars.iteration_plan(
+        config.seed, iteration, hyper.num_directions, weights.size,
+        table.size)
+    specs = [rollouts.RolloutSpec(
+        episode_length=config.episode_length, noise_seed=config.seed,
+        policy=frozen, offset=int(offset), sign=sign, noise_std=hyper.noise,
+        terrain_seed=int(terrain),
+        collect_stats=hyper.normalize_observations)
+             for offset, terrain in zip(offsets, terrains)
+             for sign in (1, -1)]
+    results = backend.run(specs)
+    returns = np.array([r.total_reward for r in results]).reshape(-1, 2)
+    directions = np.stack([table.get(int(o), weights.size)
+                           for o in offsets]).reshape(
+                               (-1,) + weights.shape)
+    weights = ars.ars_update(weights, directions, returns[:, 0],
+                             returns[:, 1], hyper.top_directions,
+                             hyper.step_size)
+    stats = stats.merged(rollouts.stats_of(results, policy.observation_size))
+    history.append(_figures(iteration, results, returns, history,
+                            time.perf_counter() - began))
+    _write_checkpoint(checkpoint_path, iteration + 1, weights, stats,
+                      history, config)
+    if report:
+      report(dict(history[-1], iterations=config.iterations))
+    if (iteration + 1) % _CURVES_EVERY == 0:
+      write_curves(history, os.path.join(logdir, CURVES))
+  write_curves(history, os.path.join(logdir, CURVES))
+  final = _with(policy, weights, stats, hyper.normalize_observations)
+  final.metadata = {'iterations': config.iterations, 'seed': config.seed,
+                    'episode_length': config.episode_length,
+                    'final_mean_return': history[-1]['return_mean']
+                                         if history else None}
+  final.save(os.path.join(logdir, POLICY))
+  return final
+
+
+def _with(policy, weights, stats, normalize):
+  """`policy` with these weights and (V2) this normaliser."""
+  return dataclasses.replace(
+      policy, weights=weights,
+      obs_mean=stats.mean.copy() if normalize else policy.obs_mean,
+      obs_std=stats.std.copy() if normalize else policy.obs_std)
+
+
+def _figures(iteration, results, returns, history, wall_time) -> dict:
+  steps = sum(r.steps for r in results)
+  previous = history[-1]['env_steps'] if history else 0
+  figures = {
+      'iteration': iteration,
+      'return_mean': float(returns.mean()),
+      'return_max': float(returns.max()),
+      'return_min': float(returns.min()),
+      'episode_length_mean': steps / len(results),
+      'falls': int(sum(r.failed for r in results)),
+      'forward_distance_mean': float(np.mean([r.forward_distance
+                                              for r in results])),
+      'env_steps': previous + steps,
+      'wall_time_s': wall_time,
+      'env_steps_per_second': steps / wall_time,
+  }
+  for name, value in rollouts.mean_terms(results).items():
+    figures[f'reward_{name}'] = value
+  return figures
+
+
+def write_curves(history, path: str) -> None:
+  """The training curves as a Rerun recording (rewritten whole, atomically)."""
+  temporary = f'{path}.tmp'
+  with rerun_log.RunLog('hexapod_suite_training', temporary) as log:
+    for row in history:
+      log.log_scalars(row['iteration'], {
+          'return/mean': row['return_mean'], 'return/max': row['return_max'],
+          'return/min': row['return_min'],
+          'episode/length': row['episode_length_mean'],
+          'episode/falls': row['falls'],
+          'episode/forward_distance': row['forward_distance_mean'],
+          'env/steps': row['env_steps'],
+          'env/steps_per_second': row['env_steps_per_second'],
+          'time/iteration_s': row['wall_time_s'],
+          **{f'reward_terms/{name}': row[f'reward_{name}']
+             for name in rewards.TERM_NAMES}})
+  os.replace(temporary, path)
+
+
+def _write_checkpoint(path, next_iteration, weights, stats, history, config):
+  temporary = f'{path}.tmp.npz'
+  np.savez(temporary, version=_CHECKPOINT_VERSION,
+           next_iteration=next_iteration, weights=weights,
+           stats_count=stats.count, stats_mean=stats.mean, stats_m2=stats.m2,
+           history=json.dumps(history),
+           config=json.dumps(_flat_config(config)))
+  os.replace(temporary, path)
+
+
+def _read_checkpoint(path, config, policy):
+  try:
+    with np.load(path, allow_pickle=False) as data:
+      if int(data['version']) != _CHECKPOINT_VERSION:
+        raise ValueError(f"version {int(data['version'])}")
+      saved = json.loads(str(data['config']))
+      weights = np.array(data['weights'])
+      stats = normalizer.RunningStats(float(data['stats_count']),
+                                      np.array(data['stats_mean']),
+                                      np.array(data['stats_m2']))
+      history = json.loads(str(data['history']))
+      start = int(data['next_iteration'])
+  except (OSError, KeyError, ValueError, EOFError) as error:
+    raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
+  wanted = _flat_config(config)
+  for field in _MUST_MATCH:
+    if saved.get(field) != wanted[field]:
+      raise ValueError(_ERR_MISMATCH.format(path=path, field=field,
+                                            saved=saved.get(field),
+                                            wanted=wanted[field]))
+  if weights.shape != policy.weights.shape:
+    raise ValueError(_ERR_MISMATCH.format(
+        path=path, field='weight shape', saved=weights.shape,
+        wanted=policy.weights.shape))
+  return start, weights, stats, history

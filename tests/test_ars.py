@@ -1,0 +1,119 @@
+"""ARS, its normaliser and noise table, on problems with known answers."""
+
+import numpy as np
+import pytest
+from scipy import linalg
+
+from agents import ars
+from agents import noise
+from agents import normalizer
+
+
+def test_update_matches_a_hand_computed_example():
+  weights = np.array([1.0, -1.0])
+  directions = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+  plus = np.array([3.0, 1.0, 0.0])
+  minus = np.array([1.0, 4.0, 0.5])
+  # max(r+, r-) = 3, 4, 0.5: the top two are directions 1 and 0.
+  # sigma_R = std([1, 3, 4, 1]) = sqrt(1.6875); the step is
+  # 0.1 / (2 sigma) * ((3 - 1) * [1, 0] + (1 - 4) * [0, 1]).
+  sigma = np.sqrt(1.6875)
+  expected = weights + 0.1 / (2 * sigma) * np.array([2.0, -3.0])
+  np.testing.assert_allclose(
+      ars.ars_update(weights, directions, plus, minus, top_directions=2,
+                     step_size=0.1), expected, rtol=1e-12)
+
+
+def test_update_without_signal_keeps_the_weights():
+  weights = np.ones(3)
+  same = np.full(2, 5.0)
+  np.testing.assert_array_equal(
+      ars.ars_update(weights, np.ones((2, 3)), same, same, 2, 0.1), weights)
+
+
+def _lqr_cost(gain, a, b, q, r, starts, horizon):
+  cost = 0.0
+  for x in starts:
+    for _ in range(horizon):
+      u = gain @ x
+      cost += x @ q @ x + u @ r @ u
+      x = a @ x + b @ u
+  return cost / len(starts)
+
+
+def test_ars_solves_a_linear_quadratic_regulator():
+  # A discretised double integrator; the optimal static gain is the
+  # discrete-time LQR gain K* = -(R + B'PB)^-1 B'PA from the Riccati equation.
+  a = np.array([[1.0, 0.1], [0.0, 1.0]])
+  b = np.array([[0.0], [0.1]])
+  q, r = np.eye(2), np.array([[0.1]])
+  p = linalg.solve_discrete_are(a, b, q, r)
+  optimal = -np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+  starts = [np.array([1.0, 0.0]), np.array([0.0, 1.0]),
+            np.array([-1.0, 0.5])]
+  horizon = 150
+  best = _lqr_cost(optimal, a, b, q, r, starts, horizon)
+
+  rng = np.random.default_rng(0)
+  gain = np.zeros((1, 2))
+  for _ in range(300):
+    directions = rng.standard_normal((8, 1, 2))
+    plus = np.array([-_lqr_cost(gain + 0.05 * d, a, b, q, r, starts, horizon)
+                     for d in directions])
+    minus = np.array([-_lqr_cost(gain - 0.05 * d, a, b, q, r, starts, horizon)
+                      for d in directions])
+    gain = ars.ars_update(gain, directions, plus, minus, top_directions=4,
+                          step_size=0.05)
+  assert _lqr_cost(gain, a, b, q, r, starts, horizon) < 1.01 * best
+  np.testing.assert_allclose(gain, optimal, rtol=0.1)
+
+
+def test_merging_statistics_equals_computing_on_all_the_data():
+  rng = np.random.default_rng(1)
+  data = rng.normal(loc=3.0, scale=[0.5, 2.0, 7.0], size=(300, 3))
+  merged = normalizer.RunningStats.empty(3)
+  for chunk in np.split(data, [40, 41, 200]):  # Uneven, one of size 1.
+    part = normalizer.RunningStats.empty(3)
+    for row in chunk:
+      part.push(row)
+    merged = merged.merged(part)
+  assert merged.count == 300
+  np.testing.assert_allclose(merged.mean, data.mean(axis=0), rtol=1e-12)
+  np.testing.assert_allclose(merged.std, data.std(axis=0), rtol=1e-12)
+
+
+def test_constant_coordinates_are_not_blown_up():
+  stats = normalizer.RunningStats.empty(2)
+  for value in (1.0, 2.0, 3.0):
+    stats.push(np.array([value, 5.0]))
+  np.testing.assert_allclose(stats.std, [np.sqrt(2 / 3), 1.0])
+
+
+def test_noise_table_is_the_same_in_every_process_for_a_seed():
+  first, second = noise.NoiseTable(7, size=1000), noise.NoiseTable(7,
+                                                                   size=1000)
+  np.testing.assert_array_equal(first.get(10, 50), second.get(10, 50))
+  assert not np.array_equal(first.get(10, 50),
+                            noise.NoiseTable(8, size=1000).get(10, 50))
+
+
+def test_iteration_plan_depends_only_on_seed_and_iteration():
+  a = ars.iteration_plan(3, 5, 8, 100, 10_000)
+  b = ars.iteration_plan(3, 5, 8, 100, 10_000)
+  c = ars.iteration_plan(3, 6, 8, 100, 10_000)
+  for x, y in zip(a, b):
+    np.testing.assert_array_equal(x, y)
+  assert not np.array_equal(a[0], c[0])
+  assert np.all(a[0] <= 10_000 - 100)
+  low, high = ars.TRAINING_SEEDS
+  assert np.all((a[1] >= low) & (a[1] < high))
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'num_directions': 0}, 'num_directions'),
+    ({'num_directions': 4, 'top_directions': 5}, 'top_directions'),
+    ({'step_size': 0.0}, 'step_size'),
+])
+def test_bad_hyperparameters_are_refused(kwargs, message):
+  with pytest.raises(ValueError, match=message):
+    ars.ARSConfig(**kwargs)

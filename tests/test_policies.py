@@ -1,0 +1,94 @@
+"""Policy files: save, load, refuse, act in the environment."""
+
+import numpy as np
+import pytest
+
+from agents import policies
+from hexapod_suite import suite
+
+
+def _policy(action_space='cpg', task='flat_walk'):
+  env = suite.load('hexapod', task, task_kwargs={'action_space': action_space})
+  policy = policies.new_policy(env, task, action_space, 'tripod')
+  rng = np.random.default_rng(0)
+  policy.weights = rng.normal(scale=0.1, size=policy.weights.shape)
+  policy.obs_mean = rng.normal(size=policy.observation_size)
+  policy.obs_std = rng.uniform(0.5, 2.0, size=policy.observation_size)
+  policy.metadata = {'iterations': 3}
+  return policy
+
+
+def test_save_and_read_give_the_same_policy(tmp_path):
+  policy = _policy()
+  path = str(tmp_path / 'p.npz')
+  policy.save(path)
+  again = policies.load(path)
+  for field in ('weights', 'obs_mean', 'obs_std', 'action_offset',
+                'action_scale'):
+    np.testing.assert_array_equal(getattr(again, field),
+                                  getattr(policy, field))
+  assert again.observation_keys == policy.observation_keys
+  assert (again.task, again.action_space, again.gait) == (
+      'flat_walk', 'cpg', 'tripod')
+  assert again.metadata == {'iterations': 3}
+  with np.load(path, allow_pickle=False) as data:  # No pickled objects.
+    assert all(data[key].dtype != object for key in data.files)
+
+
+def test_zero_weights_are_the_pure_cpg_and_the_standing_pose():
+  for action_space in ('cpg', 'joints'):
+    env = suite.load('hexapod', 'flat_walk',
+                     task_kwargs={'action_space': action_space})
+    policy = policies.new_policy(env, 'flat_walk', action_space, 'tripod')
+    action = policy(env.reset())
+    expected = (np.zeros(7) if action_space == 'cpg'
+                else env.task.walker.standing_joint_angles)
+    np.testing.assert_allclose(action, expected)
+
+
+@pytest.mark.parametrize('action_space', ['cpg', 'joints'])
+def test_a_policy_drives_its_environment_like_the_viewer_would(action_space):
+  policy = _policy(action_space)
+  env = policy.make_environment(random=0)
+  policy.reset()
+  time_step = env.reset()
+  spec = env.action_spec()
+  for _ in range(20):
+    action = policy(time_step)
+    assert action.shape == spec.shape
+    assert np.all(action >= spec.minimum) and np.all(action <= spec.maximum)
+    time_step = env.step(action)
+
+
+def test_a_policy_refuses_an_environment_it_does_not_fit():
+  policy = _policy('cpg')
+  joints = suite.load('hexapod', 'flat_walk',
+                      task_kwargs={'action_space': 'joints'})
+  with pytest.raises(ValueError, match='actions of size 7'):
+    policy.check_environment(joints)
+  phases = suite.load('hexapod', 'flat_walk',
+                      task_kwargs={'phase_observation': True})
+  policy.observation_keys = policy.observation_keys + ('cpg/phases',)
+  with pytest.raises(ValueError, match='observation keys'):
+    policy.check_environment(phases)
+
+
+def test_unknown_names_and_corrupt_files_are_refused(tmp_path):
+  with pytest.raises(ValueError, match="shipped policies \\['rl', 'rl_cpg'\\]"):
+    policies.load('best_policy')
+  bad = tmp_path / 'bad.npz'
+  bad.write_bytes(b'garbage')
+  with pytest.raises(ValueError, match='Cannot read'):
+    policies.load(str(bad))
+
+
+@pytest.mark.parametrize('name, action_space', [('rl_cpg', 'cpg'),
+                                                ('rl', 'joints')])
+def test_shipped_policies_load_and_fit_their_environment(name, action_space):
+  policy = policies.load(name)
+  assert policy.action_space == action_space
+  assert policy.task == 'rough_walk' and policy.gait == 'tripod'
+  env = policy.make_environment(random=0)
+  time_step = env.reset()
+  for _ in range(10):
+    time_step = env.step(policy(time_step))

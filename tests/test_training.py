@@ -1,0 +1,160 @@
+"""Training end to end on tiny runs: backends, resume, dead workers, errors."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+from agents import ars
+from agents import policies
+from agents import rerun_log
+from agents import rollouts
+from agents import training
+
+_TINY = training.TrainConfig(
+    task='rough_walk', iterations=2, episode_length=40, seed=3,
+    hyperparameters=ars.ARSConfig(num_directions=3, top_directions=2))
+
+
+def _train(tmp_path, name, backend, config=_TINY, resume=False):
+  try:
+    return training.train(config, str(tmp_path / name), backend,
+                          resume=resume)
+  finally:
+    backend.close()
+
+
+@pytest.fixture(scope='module')
+def reference(tmp_path_factory):
+  """The tiny run on one local worker: what every other way must give."""
+  return _train(tmp_path_factory.mktemp('reference'), 'run',
+                rollouts.LocalBackend(1))
+
+
+def test_a_run_directory_holds_config_checkpoint_policy_and_curves(
+    tmp_path, reference):
+  policy = _train(tmp_path, 'run', rollouts.LocalBackend(2))
+  run = tmp_path / 'run'
+  for name in (training.CONFIG, training.CHECKPOINT, training.POLICY,
+               training.CURVES):
+    assert (run / name).exists(), name
+  curves = rerun_log.read_scalars(str(run / training.CURVES))
+  steps, values = curves['return/mean']
+  np.testing.assert_array_equal(steps, [0, 1])
+  assert np.all(np.isfinite(values))
+  assert {'reward_terms/forward', 'episode/falls', 'env/steps',
+          'time/iteration_s'} <= set(curves)
+  saved = policies.read(str(run / training.POLICY))
+  np.testing.assert_array_equal(saved.weights, policy.weights)
+  assert not np.all(policy.weights == 0)  # It learned something.
+
+
+def test_the_number_of_workers_does_not_change_the_weights(
+    tmp_path, reference):
+  policy = _train(tmp_path, 'run', rollouts.LocalBackend(2))
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+  np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
+
+
+def test_ray_gives_the_same_weights_as_local_processes(tmp_path, reference):
+  pytest.importorskip('ray')
+  policy = _train(tmp_path, 'run', rollouts.RayBackend(2))
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+
+
+def test_resume_ends_with_the_weights_of_an_uninterrupted_run(tmp_path,
+                                                              reference):
+  first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  _train(tmp_path, 'run', rollouts.LocalBackend(2), config=first)
+  resumed = _train(tmp_path, 'run', rollouts.LocalBackend(2), resume=True)
+  np.testing.assert_array_equal(resumed.weights, reference.weights)
+  curves = rerun_log.read_scalars(str(tmp_path / 'run' / training.CURVES))
+  np.testing.assert_array_equal(curves['return/mean'][0], [0, 1])
+
+
+class _KillingBackend(rollouts.LocalBackend):
+  """Kills one of its workers in the middle of the first iteration."""
+
+  def __init__(self):
+    super().__init__(2)
+    self.killed = []
+
+  def run(self, specs):
+    if not self.killed:
+      def kill_one():
+        while not self.worker_pids():
+          threading.Event().wait(0.05)
+        threading.Event().wait(2.0)  # Let the workers start on rollouts.
+        pid = self.worker_pids()[0]
+        os.kill(pid, signal.SIGKILL)
+        self.killed.append(pid)
+      killer = threading.Thread(target=kill_one)
+      killer.start()
+      results = super().run(specs)
+      killer.join()
+      return results
+    return super().run(specs)
+
+
+def test_a_killed_worker_is_replaced_and_its_rollouts_redone(tmp_path,
+                                                             reference):
+  backend = _KillingBackend()
+  policy = _train(tmp_path, 'run', backend)
+  assert backend.killed
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+
+
+def test_a_killed_ray_actor_is_replaced(tmp_path, reference):
+  pytest.importorskip('ray')
+  backend = rollouts.RayBackend(2)
+  pids = backend.actor_pids()
+  os.kill(pids[0], signal.SIGKILL)
+  policy = _train(tmp_path, 'run', backend)
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+
+
+def test_an_existing_run_is_not_overwritten(tmp_path, reference):
+  _train(tmp_path, 'run', rollouts.LocalBackend(1))
+  with pytest.raises(ValueError, match='--resume'):
+    _train(tmp_path, 'run', rollouts.LocalBackend(1))
+
+
+def test_a_corrupt_checkpoint_is_refused(tmp_path):
+  run = tmp_path / 'run'
+  run.mkdir()
+  (run / training.CHECKPOINT).write_bytes(b'not a checkpoint')
+  with pytest.raises(ValueError, match='unreadable'):
+    _train(tmp_path, 'run', rollouts.LocalBackend(1), resume=True)
+
+
+@pytest.mark.parametrize('change, field', [
+    ({'action_space': 'joints'}, 'action_space'),
+    ({'task': 'flat_walk'}, 'task'),
+    ({'gait': 'wave'}, 'gait'),
+])
+def test_a_checkpoint_of_another_run_is_refused(tmp_path, change, field):
+  first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  _train(tmp_path, 'run', rollouts.LocalBackend(1), config=first)
+  other = training.TrainConfig(**{**_TINY.__dict__, **change})
+  with pytest.raises(ValueError, match=field):
+    _train(tmp_path, 'run', rollouts.LocalBackend(1), config=other,
+           resume=True)
+
+
+@pytest.mark.parametrize('flags, name', [
+    (['--task=swim'], 'task'),
+    (['--iterations=-1'], 'iterations'),
+    (['--num_directions=4', '--top_directions=5'], 'top_directions'),
+    (['--backend=slurm'], 'backend'),
+])
+def test_bad_flags_exit_nonzero_naming_the_flag(tmp_path, flags, name):
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.train', f'--logdir={tmp_path}/run',
+       *flags], capture_output=True, text=True, timeout=120)
+  assert result.returncode != 0
+  assert name in result.stderr
+  assert not (tmp_path / 'run').exists()
