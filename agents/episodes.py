@@ -14,6 +14,7 @@ from agents import policies
 from hexapod_suite import cpg
 from hexapod_suite import rewards
 from hexapod_suite import suite
+from hexapod_suite import tasks
 
 _SETTLE_STEPS = 100  # Contacts of the first second are left out of the duty.
 
@@ -51,7 +52,9 @@ def measure_episode(policy: policies.LinearPolicy, seed: int,
   Returns the walk's figures from the simulator state, the return, the mean
   of every reward term and the control steps per second.
   """
-  env = policy.make_environment(random=seed)
+  env = policy.make_environment(
+      random=seed, time_limit=max(steps * tasks.CONTROL_TIMESTEP,
+                                  tasks.DEFAULT_TIME_LIMIT))
   time_step = env.reset()
   torso = env.physics.bind(env.task.walker.root_body)
   positions, attitudes, contacts = [np.array(torso.xpos)], [], []
@@ -84,6 +87,7 @@ def measure_episode(policy: policies.LinearPolicy, seed: int,
       'lateral_m': metrics.lateral_offset(positions),
       'speed_m_s': metrics.forward_distance(positions) / seconds,
       'final_heading_rad': float(attitudes[-1, 2]),
+      'max_abs_heading_rad': float(np.abs(attitudes[:, 2]).max()),
       'mean_abs_roll_rad': float(sway[0]),
       'mean_abs_pitch_rad': float(sway[1]),
       'duty_factor': metrics.duty_factor(np.array(
@@ -111,8 +115,8 @@ def summarise(episodes: list[dict]) -> list[dict]:
         'mean_abs_lateral_m': float(np.mean([abs(e['lateral_m'])
                                              for e in group])),
         'drift_ratio': float(np.mean([abs(e['lateral_m']) / max(
-            e['forward_m'], 1e-9) for e in group])),
-        'max_abs_heading_rad': float(max(abs(e['final_heading_rad'])
+            abs(e['forward_m']), 1e-9) for e in group])),
+        'max_abs_heading_rad': float(max(e['max_abs_heading_rad']
                                          for e in group)),
         'mean_abs_roll_rad': mean('mean_abs_roll_rad'),
         'mean_abs_pitch_rad': mean('mean_abs_pitch_rad'),

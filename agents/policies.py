@@ -12,6 +12,7 @@ so that zero weights give the pure CPG gait (RL-CPG) or the standing pose
 import dataclasses
 import json
 import os
+import zipfile
 from typing import Mapping, Optional
 
 import dm_env
@@ -108,14 +109,28 @@ class LinearPolicy:
 
   def save(self, path: str) -> None:
     """Writes the policy atomically (a crash leaves the old file or none)."""
-    temporary = f'{path}.tmp.npz'
-    np.savez(temporary, format_version=_FORMAT_VERSION, weights=self.weights,
-             obs_mean=self.obs_mean, obs_std=self.obs_std,
-             observation_keys=np.array(self.observation_keys),
-             action_offset=self.action_offset, action_scale=self.action_scale,
-             task=self.task, action_space=self.action_space, gait=self.gait,
-             metadata=json.dumps(dict(self.metadata)))
-    os.replace(temporary, path)
+    write_npz_atomically(
+        path, format_version=_FORMAT_VERSION, weights=self.weights,
+        obs_mean=self.obs_mean, obs_std=self.obs_std,
+        observation_keys=np.array(self.observation_keys),
+        action_offset=self.action_offset, action_scale=self.action_scale,
+        task=self.task, action_space=self.action_space, gait=self.gait,
+        metadata=json.dumps(dict(self.metadata)))
+
+
+# What np.load raises on a file that is not a complete .npz of plain arrays.
+NPZ_READ_ERRORS = (OSError, KeyError, ValueError, EOFError, TypeError,
+                   AttributeError, zipfile.BadZipFile)
+
+
+def write_npz_atomically(path: str, **arrays) -> None:
+  """np.savez to a temporary file, synced to disk, then renamed over `path`."""
+  temporary = f'{path}.tmp'
+  with open(temporary, 'wb') as f:
+    np.savez(f, **arrays)
+    f.flush()
+    os.fsync(f.fileno())
+  os.replace(temporary, path)
 
 
 def new_policy(env: dm_env.Environment, task: str, action_space: str,
@@ -150,16 +165,22 @@ def read(path: str) -> LinearPolicy:
           action_scale=data['action_scale'], task=str(data['task']),
           action_space=str(data['action_space']), gait=str(data['gait']),
           metadata=json.loads(str(data['metadata'])))
-  except (OSError, KeyError, ValueError, EOFError) as error:
+    valid = (
+        policy.weights.ndim == 2
+        and policy.obs_mean.shape == policy.obs_std.shape
+        == (policy.weights.shape[1],)
+        and policy.action_offset.shape == policy.action_scale.shape
+        == (policy.weights.shape[0],))
+    if not valid:
+      raise ValueError('inconsistent array shapes')
+    arrays = (policy.weights, policy.obs_mean, policy.obs_std,
+              policy.action_offset, policy.action_scale)
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+      raise ValueError('non-finite numbers')
+    if not np.all(policy.obs_std > 0):
+      raise ValueError('a non-positive normaliser std')
+  except NPZ_READ_ERRORS as error:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
-  shapes_agree = (
-      policy.obs_mean.shape == policy.obs_std.shape
-      == (policy.observation_size,)
-      and policy.action_offset.shape == policy.action_scale.shape
-      == (policy.action_size,))
-  if not shapes_agree:
-    raise ValueError(_ERR_CORRUPT.format(path=path,
-                                         error='inconsistent array shapes'))
   return policy
 
 

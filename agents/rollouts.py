@@ -14,6 +14,9 @@ import multiprocessing
 import os
 from typing import Optional, Sequence
 
+from dm_control import composer
+from dm_control.rl import control
+
 from agents import noise
 from agents import normalizer
 from agents import policies
@@ -49,6 +52,11 @@ class RolloutResult:
 
 
 _WORKER_CACHE = {}  # Per process: environments and noise tables.
+# A rollout whose worker dies this many times stops the run: it is not the
+# worker but the rollout (or the machine) that is broken.
+MAX_ATTEMPTS = 3
+_ERR_GIVE_UP = ('A rollout killed its worker {attempts} times (terrain seed '
+                '{seed}, noise offset {offset}, sign {sign}); giving up.')
 
 
 def _cached(key, make):
@@ -72,24 +80,30 @@ def run_rollout(spec: RolloutSpec) -> RolloutResult:
     direction = table.get(spec.offset, weights.size).reshape(weights.shape)
     weights = weights + spec.sign * spec.noise_std * direction
   env.random_state.seed(spec.terrain_seed)
-  time_step = env.reset()
   stats = (normalizer.RunningStats.empty(policy.observation_size)
            if spec.collect_stats else None)
   terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
-  total, steps = 0.0, 0
-  while not time_step.last():
-    observation = policy.flatten(time_step.observation)
-    if stats is not None:
-      stats.push(observation)
-    time_step = env.step(policy.act(observation, weights))
-    total += time_step.reward
-    steps += 1
-    for name, value in env.task.reward_terms.items():
-      terms[name] += value
+  total, steps, diverged = 0.0, 0, False
+  try:
+    time_step = env.reset()
+    while not time_step.last():
+      observation = policy.flatten(time_step.observation)
+      if stats is not None:
+        stats.push(observation)
+      time_step = env.step(policy.act(observation, weights))
+      total += time_step.reward
+      steps += 1
+      for name, value in env.task.reward_terms.items():
+        terms[name] += value
+  except (control.PhysicsError, composer.EpisodeInitializationError):
+    # A perturbed policy that breaks the simulation has failed; the same
+    # rollout would fail again on resume, so it must not stop training.
+    diverged = True
   torso = env.physics.bind(env.task.walker.root_body).xpos
   return RolloutResult(
       total_reward=total, steps=steps,
-      failed=env.task.termination.is_failure, reward_terms=terms,
+      failed=diverged or env.task.termination.is_failure,
+      reward_terms=terms,
       forward_distance=float(torso[1] - env.task.start_position[1]),
       stats=stats)
 
@@ -98,9 +112,12 @@ class LocalBackend:
   """Worker processes on this machine (spawned, so no GL or MuJoCo state is
   forked)."""
 
+  rollout_function = staticmethod(run_rollout)
+
   def __init__(self, num_workers: int):
     self._num_workers = num_workers
     self._pool = None
+    self.restarts = 0  # Pools started again after a worker died.
 
   def _start(self):
     self._pool = concurrent.futures.ProcessPoolExecutor(
@@ -114,21 +131,33 @@ class LocalBackend:
 
   def run(self, specs: Sequence[RolloutSpec]) -> list[RolloutResult]:
     results = [None] * len(specs)
+    attempts = [0] * len(specs)
     pending = list(range(len(specs)))
     while pending:
+      for i in pending:
+        attempts[i] += 1
+        if attempts[i] > MAX_ATTEMPTS:
+          raise RuntimeError(_ERR_GIVE_UP.format(
+              attempts=MAX_ATTEMPTS, seed=specs[i].terrain_seed,
+              offset=specs[i].offset, sign=specs[i].sign))
       if self._pool is None:
         self._start()
-      futures = {self._pool.submit(run_rollout, specs[i]): i for i in pending}
       broken = False
-      for future in concurrent.futures.as_completed(futures):
-        try:
-          results[futures[future]] = future.result()
-        except concurrent.futures.process.BrokenProcessPool:
-          broken = True
+      try:
+        futures = {self._pool.submit(self.rollout_function, specs[i]): i
+                   for i in pending}
+        for future in concurrent.futures.as_completed(futures):
+          try:
+            results[futures[future]] = future.result()
+          except concurrent.futures.process.BrokenProcessPool:
+            broken = True
+      except concurrent.futures.process.BrokenProcessPool:
+        broken = True  # A worker died while the pool was idle.
       pending = [i for i in pending if results[i] is None]
       if broken:
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = None  # A worker died: start afresh, redo what was lost.
+        self.restarts += 1
     return results
 
   def close(self):
@@ -158,19 +187,26 @@ class RayBackend:
   def run(self, specs: Sequence[RolloutSpec]) -> list[RolloutResult]:
     ray = self._ray
     results = [None] * len(specs)
+    attempts = [0] * len(specs)
     queue = list(range(len(specs)))
     running = {}  # Object ref -> (spec index, actor slot).
     idle = list(range(len(self._actors)))
     while queue or running:
       while queue and idle:
         slot, index = idle.pop(), queue.pop(0)
+        attempts[index] += 1
+        if attempts[index] > MAX_ATTEMPTS:
+          raise RuntimeError(_ERR_GIVE_UP.format(
+              attempts=MAX_ATTEMPTS, seed=specs[index].terrain_seed,
+              offset=specs[index].offset, sign=specs[index].sign))
         running[self._actors[slot].run.remote(specs[index])] = (index, slot)
       done, _ = ray.wait(list(running), num_returns=1)
       index, slot = running.pop(done[0])
       try:
         results[index] = ray.get(done[0])
       except ray.exceptions.RayActorError:
-        self._actors[slot] = self._actor_class.remote()  # Replace the dead.
+        ray.kill(self._actors[slot])  # Gone or unreachable: replace it.
+        self._actors[slot] = self._actor_class.remote()
         queue.insert(0, index)
       idle.append(slot)
     return results

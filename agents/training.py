@@ -205,13 +205,11 @@ def write_curves(history, path: str) -> None:
 
 
 def _write_checkpoint(path, next_iteration, weights, stats, history, config):
-  temporary = f'{path}.tmp.npz'
-  np.savez(temporary, version=_CHECKPOINT_VERSION,
-           next_iteration=next_iteration, weights=weights,
-           stats_count=stats.count, stats_mean=stats.mean, stats_m2=stats.m2,
-           history=json.dumps(history),
-           config=json.dumps(_flat_config(config)))
-  os.replace(temporary, path)
+  policies.write_npz_atomically(
+      path, version=_CHECKPOINT_VERSION, next_iteration=next_iteration,
+      weights=weights, stats_count=stats.count, stats_mean=stats.mean,
+      stats_m2=stats.m2, history=json.dumps(history),
+      config=json.dumps(_flat_config(config)))
 
 
 def _read_checkpoint(path, config, policy):
@@ -226,7 +224,14 @@ def _read_checkpoint(path, config, policy):
                                       np.array(data['stats_m2']))
       history = json.loads(str(data['history']))
       start = int(data['next_iteration'])
-  except (OSError, KeyError, ValueError, EOFError) as error:
+    size = policy.observation_size
+    if (stats.mean.shape != (size,) or stats.m2.shape != (size,)
+        or stats.count < 0 or start != len(history) or start < 0):
+      raise ValueError('inconsistent contents')
+    if not (np.all(np.isfinite(weights)) and np.all(np.isfinite(stats.mean))
+            and np.all(np.isfinite(stats.m2))):
+      raise ValueError('non-finite numbers')
+  except policies.NPZ_READ_ERRORS as error:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
   wanted = _flat_config(config)
   for field in _MUST_MATCH:

@@ -22,6 +22,7 @@ from agents import episodes as episodes_lib
 from agents import policies
 from agents import tables
 from hexapod_suite import cpg
+from hexapod_suite import suite
 
 _GAITS = flags.DEFINE_list('gaits', sorted(cpg.GAITS), 'Gaits to measure.')
 _TASKS = flags.DEFINE_list('tasks', ['flat_walk', 'rough_walk'],
@@ -46,6 +47,10 @@ _OUTPUT_JSON = flags.DEFINE_string('output_json', None,
 flags.register_validator(
     'gaits', lambda gaits: set(gaits) <= set(cpg.GAITS),
     message=f'--gaits must name gaits among {sorted(cpg.GAITS)}.')
+flags.register_validator(
+    'tasks', lambda names: set(names) <= {t for _, t in suite.ALL_TASKS},
+    message=f'--tasks must name tasks among '
+    f'{sorted(t for _, t in suite.ALL_TASKS)}.')
 
 
 def main(argv):

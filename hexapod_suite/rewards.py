@@ -16,9 +16,11 @@ TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
 
 def _default_weights():
   # For the pure CPG tripod on the rugged default these make the weighted
-  # means about forward +2.6, rotation -0.15, energy -0.065 and balance +0.03
-  # a step: progress leads and every other term still moves the return.
-  return {'balance': 10.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.01}
+  # means about forward +2.6, rotation -0.15, energy -0.33 and balance +0.03
+  # a step. Energy at 0.01/W let ARS learn a bounding gait of 88 W (13 times
+  # the CPG's) that doubled the speed and fell in 14 of 20 long episodes;
+  # Eq. 10 is there to keep the gait near the CPG's (WORKSPACE.md).
+  return {'balance': 10.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.05}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -80,6 +80,21 @@ def test_unknown_names_and_corrupt_files_are_refused(tmp_path):
   bad.write_bytes(b'garbage')
   with pytest.raises(ValueError, match='Cannot read'):
     policies.load(str(bad))
+  good = tmp_path / 'good.npz'
+  _policy().save(str(good))
+  truncated = tmp_path / 'truncated.npz'
+  truncated.write_bytes(good.read_bytes()[:-100])
+  with pytest.raises(ValueError, match='Cannot read'):
+    policies.load(str(truncated))
+
+
+def test_a_policy_with_broken_numbers_is_refused(tmp_path):
+  policy = _policy()
+  policy.obs_std = np.zeros_like(policy.obs_std)
+  path = str(tmp_path / 'p.npz')
+  policy.save(path)
+  with pytest.raises(ValueError, match='non-positive'):
+    policies.load(path)
 
 
 @pytest.mark.parametrize('name, action_space', [('rl_cpg', 'cpg'),

@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 
 import numpy as np
 import pytest
@@ -76,35 +75,52 @@ def test_resume_ends_with_the_weights_of_an_uninterrupted_run(tmp_path,
   np.testing.assert_array_equal(curves['return/mean'][0], [0, 1])
 
 
-class _KillingBackend(rollouts.LocalBackend):
-  """Kills one of its workers in the middle of the first iteration."""
-
-  def __init__(self):
-    super().__init__(2)
-    self.killed = []
-
-  def run(self, specs):
-    if not self.killed:
-      def kill_one():
-        while not self.worker_pids():
-          threading.Event().wait(0.05)
-        threading.Event().wait(2.0)  # Let the workers start on rollouts.
-        pid = self.worker_pids()[0]
-        os.kill(pid, signal.SIGKILL)
-        self.killed.append(pid)
-      killer = threading.Thread(target=kill_one)
-      killer.start()
-      results = super().run(specs)
-      killer.join()
-      return results
-    return super().run(specs)
+_CRASH_MARKER = 'HEXAPOD_TEST_CRASH_MARKER'
 
 
-def test_a_killed_worker_is_replaced_and_its_rollouts_redone(tmp_path,
-                                                             reference):
-  backend = _KillingBackend()
+def _crash_once_then_roll_out(spec):
+  """Kills its worker the first time any worker calls it, then rolls out."""
+  try:
+    os.close(os.open(os.environ[_CRASH_MARKER], os.O_CREAT | os.O_EXCL))
+  except FileExistsError:
+    return rollouts.run_rollout(spec)
+  os._exit(1)  # pylint: disable=protected-access
+
+
+def _always_crash(spec):
+  del spec  # Unused.
+  os._exit(1)  # pylint: disable=protected-access
+
+
+class _CrashOnceBackend(rollouts.LocalBackend):
+  rollout_function = staticmethod(_crash_once_then_roll_out)
+
+
+class _AlwaysCrashBackend(rollouts.LocalBackend):
+  rollout_function = staticmethod(_always_crash)
+
+
+def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
+    tmp_path, monkeypatch, reference):
+  monkeypatch.setenv(_CRASH_MARKER, str(tmp_path / 'crashed'))
+  backend = _CrashOnceBackend(2)
   policy = _train(tmp_path, 'run', backend)
-  assert backend.killed
+  assert (tmp_path / 'crashed').exists()
+  assert backend.restarts == 1
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+
+
+def test_a_rollout_that_always_kills_its_worker_stops_the_run(tmp_path):
+  with pytest.raises(RuntimeError, match='killed its worker 3 times'):
+    _train(tmp_path, 'run', _AlwaysCrashBackend(1))
+
+
+def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference):
+  backend = rollouts.LocalBackend(2)
+  first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  training.train(first, str(tmp_path / 'run'), backend)
+  os.kill(backend.worker_pids()[0], signal.SIGKILL)
+  policy = _train(tmp_path, 'run', backend, resume=True)
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
@@ -127,6 +143,15 @@ def test_a_corrupt_checkpoint_is_refused(tmp_path):
   run = tmp_path / 'run'
   run.mkdir()
   (run / training.CHECKPOINT).write_bytes(b'not a checkpoint')
+  with pytest.raises(ValueError, match='unreadable'):
+    _train(tmp_path, 'run', rollouts.LocalBackend(1), resume=True)
+
+
+def test_a_truncated_checkpoint_is_refused(tmp_path):
+  first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  _train(tmp_path, 'run', rollouts.LocalBackend(1), config=first)
+  checkpoint = tmp_path / 'run' / training.CHECKPOINT
+  checkpoint.write_bytes(checkpoint.read_bytes()[:-200])
   with pytest.raises(ValueError, match='unreadable'):
     _train(tmp_path, 'run', rollouts.LocalBackend(1), resume=True)
 
