@@ -6,7 +6,7 @@ concatenated) to an action:
     a = action_offset + action_scale * clip(W (o - mean) / std, -1, 1)
 
 so that zero weights give the pure CPG gait (RL-CPG) or the standing pose
-(joint space). Saved as `.npz` of plain arrays and strings, never pickles.
+(joint space), then low-passes it over the episode (`ActionFilter`). Saved as `.npz` of plain arrays and strings, never pickles.
 """
 
 import dataclasses
@@ -19,6 +19,7 @@ import dm_env
 import numpy as np
 
 from hexapod_suite import suite
+from hexapod_suite import tasks
 
 # Trained policies that ship with the package, by name.
 _SHIPPED_DIR = os.path.join(os.path.dirname(__file__), 'trained')
@@ -26,6 +27,7 @@ SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz'}
 # Joint-space actions move each joint at most this far from the standing
 # pose (rad): enough for any stride, not enough to fold a leg into the body.
 JOINT_ACTION_SCALE = 0.5
+ACTION_TIME_CONSTANT = 0.05  # s, of `ActionFilter`.
 _FORMAT_VERSION = 1
 
 _ERR_UNKNOWN = ('No policy {name!r}: neither a file nor one of the shipped '
@@ -57,6 +59,10 @@ class LinearPolicy:
   action_space: str
   gait: str
   metadata: Mapping[str, object] = dataclasses.field(default_factory=dict)
+  action_time_constant: float = ACTION_TIME_CONSTANT
+  control_timestep: float = tasks.CONTROL_TIMESTEP
+  _filter: Optional['ActionFilter'] = dataclasses.field(
+      default=None, repr=False, compare=False)
 
   @property
   def observation_size(self) -> int:
@@ -78,12 +84,21 @@ class LinearPolicy:
     return np.concatenate([np.ravel(observation[key])
                            for key in self.observation_keys])
 
+  def action_filter(self) -> 'ActionFilter':
+    """A fresh low-pass for one episode's actions, starting at zero weights'."""
+    return ActionFilter(self.action_time_constant, self.control_timestep,
+                        self.action_offset)
+
   def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
     """policy(time_step) -> action, as `dm_control.viewer.launch` expects."""
-    return self.act(self.flatten(time_step.observation))
+    if self._filter is None or time_step.first():
+      self._filter = self.action_filter()
+    return self._filter(self.act(self.flatten(time_step.observation)))
 
   def reset(self) -> None:
-    """Linear policies keep no state between steps."""
+    """Starts the action low-pass afresh (also done on a FIRST time step)."""
+    self._filter = None
+
 
   def make_environment(self, random=None, **task_kwargs) -> dm_env.Environment:
     """The environment this policy acts in, on terrain seed `random`."""
@@ -115,7 +130,28 @@ class LinearPolicy:
         observation_keys=np.array(self.observation_keys),
         action_offset=self.action_offset, action_scale=self.action_scale,
         task=self.task, action_space=self.action_space, gait=self.gait,
-        metadata=json.dumps(dict(self.metadata)))
+        metadata=json.dumps(dict(self.metadata)),
+        action_time_constant=self.action_time_constant,
+        control_timestep=self.control_timestep)
+
+
+class ActionFilter:
+  """First-order low-pass of a policy's actions.
+
+  Eq. 5's parameters and joint targets should change at the stride's pace
+  (0.4 s), not at 100 Hz: a linear policy of the noisy torque and velocity
+  sensors, perturbed by ARS, otherwise makes the servos chatter at 60-120 W
+  against the gait's 7 W (WORKSPACE.md). It is part of every learned
+  controller; the environments take actions as the paper defines them.
+  """
+
+  def __init__(self, time_constant: float, dt: float, initial: np.ndarray):
+    self._blend = min(1.0, dt / time_constant) if time_constant > 0 else 1.0
+    self._value = np.array(initial, dtype=float)
+
+  def __call__(self, action: np.ndarray) -> np.ndarray:
+    self._value = self._value + self._blend * (action - self._value)
+    return self._value.copy()
 
 
 # What np.load raises on a file that is not a complete .npz of plain arrays.
@@ -164,7 +200,9 @@ def read(path: str) -> LinearPolicy:
           action_offset=data['action_offset'],
           action_scale=data['action_scale'], task=str(data['task']),
           action_space=str(data['action_space']), gait=str(data['gait']),
-          metadata=json.loads(str(data['metadata'])))
+          metadata=json.loads(str(data['metadata'])),
+          action_time_constant=float(data['action_time_constant']),
+          control_timestep=float(data['control_timestep']))
     valid = (
         policy.weights.ndim == 2
         and policy.obs_mean.shape == policy.obs_std.shape

@@ -84,13 +84,14 @@ def run_rollout(spec: RolloutSpec) -> RolloutResult:
            if spec.collect_stats else None)
   terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
   total, steps, diverged = 0.0, 0, False
+  smooth = policy.action_filter()
   try:
     time_step = env.reset()
     while not time_step.last():
       observation = policy.flatten(time_step.observation)
       if stats is not None:
         stats.push(observation)
-      time_step = env.step(policy.act(observation, weights))
+      time_step = env.step(smooth(policy.act(observation, weights)))
       total += time_step.reward
       steps += 1
       for name, value in env.task.reward_terms.items():

@@ -41,11 +41,6 @@ class MappingParameters:
     turning_gain: at vartheta = +-1 one side's strides grow by this fraction
       and the other's shrink by it; vartheta > 0 lengthens the right side's
       strides and turns the robot left (counter-clockwise).
-    action_time_constant: s, of the first-order low-pass between the action
-      and Eq. 5's parameters (0: none). The parameters should change at the
-      stride's pace (0.4 s), not at 100 Hz: a linear policy of the noisy
-      torque and velocity sensors, with ARS's exploration noise, otherwise
-      makes the servos chatter at 60-120 W against the gait's 7 W.
   """
   stride: float = 0.02
   lift: float = terrain.NOMINAL_FOOT_LIFT
@@ -53,7 +48,6 @@ class MappingParameters:
   stride_direction: float = 0.0
   max_compensation: float = terrain.DEFAULT_MAX_HEIGHT
   turning_gain: float = 0.5
-  action_time_constant: float = 0.05
 
 
 class CPGAction(dm_env.Environment):
@@ -88,7 +82,6 @@ class CPGAction(dm_env.Environment):
         name='turn\t' + '\t'.join(f'{leg}_height'
                                   for leg in kinematics.LEG_NAMES))
     self._x, self._y = cpg.initial_state(self._gait, self._hopf)
-    self._mapping_action = np.zeros(ACTION_SIZE)
     self._joint_targets = walker.standing_joint_angles
     self._reset_next_step = True
 
@@ -102,18 +95,12 @@ class CPGAction(dm_env.Environment):
     return cpg.outputs(self._x, self._y, self._hopf)
 
   @property
-  def mapping_action(self) -> np.ndarray:
-    """The low-passed action (7,) that set Eq. 5's parameters last step."""
-    return self._mapping_action.copy()
-
-  @property
   def joint_targets(self) -> np.ndarray:
     """The 18 joint targets sent on the last step, rad."""
     return self._joint_targets.copy()
 
   def reset(self) -> dm_env.TimeStep:
     self._x, self._y = cpg.initial_state(self._gait, self._hopf)
-    self._mapping_action = np.zeros(ACTION_SIZE)
     self._reset_next_step = False
     return self._observe(self._env.reset())
 
@@ -127,12 +114,7 @@ class CPGAction(dm_env.Environment):
     if not np.all(np.isfinite(action)):
       raise ValueError(_ERR_ACTION_FINITE.format(action=action))
     action = np.clip(action, -1.0, 1.0)
-    time_constant = self._mapping.action_time_constant
-    blend = min(1.0, self._env.control_timestep() / time_constant
-                if time_constant > 0 else 1.0)
-    self._mapping_action = (self._mapping_action
-                            + blend * (action - self._mapping_action))
-    self._joint_targets = self.joint_targets_for(self._mapping_action)
+    self._joint_targets = self.joint_targets_for(action)
     time_step = self._env.step(self._joint_targets)
     self._x, self._y = cpg.step(self._x, self._y, self._gait.duty_factor,
                                 self._ring, self._hopf,
@@ -141,7 +123,7 @@ class CPGAction(dm_env.Environment):
     return self._observe(time_step)
 
   def joint_targets_for(self, action: np.ndarray) -> np.ndarray:
-    """The 18 joint targets of a (low-passed) 7-D action at the CPG's state.
+    """The 18 joint targets of a 7-D action at the current CPG state.
 
     Inverse kinematics keeps every target inside its joint range.
     """

@@ -107,3 +107,24 @@ def test_shipped_policies_load_and_fit_their_environment(name, action_space):
   time_step = env.reset()
   for _ in range(10):
     time_step = env.step(policy(time_step))
+
+
+def test_the_callable_policy_low_passes_its_actions_per_episode():
+  policy = _policy('cpg')
+  env = policy.make_environment(random=1)
+  time_step = env.reset()
+  smooth = policy.action_filter()
+  blend = policy.control_timestep / policy.action_time_constant
+  previous = policy.action_offset
+  for _ in range(10):
+    raw = policy.act(policy.flatten(time_step.observation))
+    expected = smooth(raw)
+    np.testing.assert_allclose(expected, previous + blend * (raw - previous))
+    np.testing.assert_allclose(policy(time_step), expected)
+    previous = expected
+    time_step = env.step(expected)
+  # A new episode starts the filter again from the zero-weight action.
+  first = env.reset()
+  raw = policy.act(policy.flatten(first.observation))
+  np.testing.assert_allclose(
+      policy(first), policy.action_offset + blend * (raw - policy.action_offset))

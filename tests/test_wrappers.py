@@ -128,24 +128,9 @@ def test_out_of_range_actions_are_clipped():
   env = _load()
   env.reset()
   big = np.array([5.0, -7.0, 3.0, 2.0, -2.0, 9.0, -9.0])
-  blend = 0.01 / wrappers.MappingParameters().action_time_constant
-  expected = env.joint_targets_for(blend * np.clip(big, -1, 1))
+  expected = env.joint_targets_for(np.clip(big, -1, 1))
   env.step(big)
-  np.testing.assert_allclose(env.mapping_action, blend * np.clip(big, -1, 1))
   np.testing.assert_array_equal(env.joint_targets, expected)
-
-
-def test_the_action_reaches_the_mapping_through_a_low_pass():
-  env = _load()
-  env.reset()
-  action = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0])
-  time_constant = wrappers.MappingParameters().action_time_constant
-  for step in range(1, 40):
-    env.step(action)
-    expected = 1 - (1 - 0.01 / time_constant)**step
-    np.testing.assert_allclose(env.mapping_action, expected * action)
-  env.reset()
-  np.testing.assert_array_equal(env.mapping_action, np.zeros(7))
 
 
 @pytest.mark.parametrize('action, message', [
@@ -161,7 +146,7 @@ def test_bad_actions_are_refused(action, message):
 
 
 def test_the_pure_cpg_survives_most_rugged_terrains():
-  """A short version of `agents.walk_report`'s measurement (20 s, 6 seeds)."""
+  """A short version of `agents.cpg_report`'s measurement (20 s, 6 seeds)."""
   survived, forward = 0, []
   for seed in range(6):
     env = _load('rough_walk', seed=100 + seed)
