@@ -25,8 +25,9 @@ from hexapod_suite import tasks
 _SHIPPED_DIR = os.path.join(os.path.dirname(__file__), 'trained')
 SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz'}
 # Joint-space actions move each joint at most this far from the standing
-# pose (rad): enough for any stride, not enough to fold a leg into the body.
-JOINT_ACTION_SCALE = 0.5
+# pose (rad): room for a stride and a lift; at 0.5 rad ARS's perturbed
+# policies all rolled the robot over within half a second.
+JOINT_ACTION_SCALE = 0.25
 ACTION_TIME_CONSTANT = 0.05  # s, of `ActionFilter`.
 _FORMAT_VERSION = 1
 
