@@ -16,7 +16,6 @@ import sys
 from absl import app
 from absl import flags
 
-from agents import ars
 from agents import rollouts
 from agents import training
 from hexapod_suite import cpg
