@@ -109,6 +109,15 @@ def run_rollout(spec: RolloutSpec) -> RolloutResult:
       stats=stats)
 
 
+def _count_attempt(attempts: list[int], index: int, spec: RolloutSpec):
+  """Counts one more try of rollout `index`; gives up after MAX_ATTEMPTS."""
+  attempts[index] += 1
+  if attempts[index] > MAX_ATTEMPTS:
+    raise RuntimeError(_ERR_GIVE_UP.format(
+        attempts=MAX_ATTEMPTS, seed=spec.terrain_seed, offset=spec.offset,
+        sign=spec.sign))
+
+
 class LocalBackend:
   """Worker processes on this machine (spawned, so no GL or MuJoCo state is
   forked)."""
@@ -136,11 +145,7 @@ class LocalBackend:
     pending = list(range(len(specs)))
     while pending:
       for i in pending:
-        attempts[i] += 1
-        if attempts[i] > MAX_ATTEMPTS:
-          raise RuntimeError(_ERR_GIVE_UP.format(
-              attempts=MAX_ATTEMPTS, seed=specs[i].terrain_seed,
-              offset=specs[i].offset, sign=specs[i].sign))
+        _count_attempt(attempts, i, specs[i])
       if self._pool is None:
         self._start()
       broken = False
@@ -195,11 +200,7 @@ class RayBackend:
     while queue or running:
       while queue and idle:
         slot, index = idle.pop(), queue.pop(0)
-        attempts[index] += 1
-        if attempts[index] > MAX_ATTEMPTS:
-          raise RuntimeError(_ERR_GIVE_UP.format(
-              attempts=MAX_ATTEMPTS, seed=specs[index].terrain_seed,
-              offset=specs[index].offset, sign=specs[index].sign))
+        _count_attempt(attempts, index, specs[index])
         running[self._actors[slot].run.remote(specs[index])] = (index, slot)
       done, _ = ray.wait(list(running), num_returns=1)
       index, slot = running.pop(done[0])
