@@ -1,11 +1,18 @@
-r"""Measures how fast the suite steps, against MuJoCo's own limit.
+r"""Measures how fast the suite runs, against MuJoCo's own limit.
 
-Prints a table and optionally writes JSON. The limit is raw `mujoco.mj_step`
-on the task's compiled model (same terrain, robot holding its stance);
-`overhead` is how much slower a control step of a dm_env environment (the
-joint-space one, and the CPG one walking) is than the physics steps it
-contains. Then the env steps/s of ARS training (the default run's settings)
-with one worker and with every core, and the scaling between them.
+The limit is raw `mujoco.mj_step` on the task's compiled model (same
+terrain, robot holding its stance), in control steps per second per core
+(raw physics steps / substeps). Measured in one run on this machine:
+
+- each task's environments: control steps/s of the joint-space one and of
+  the CPG one walking, and their overhead over the raw physics they contain;
+- ARS training env steps/s (the default run's settings) with 1 worker and
+  with every core, and the scaling between them; memory per worker;
+- evaluation episodes per minute on every core;
+- how training throughput grows with the number of directions and with the
+  episode length;
+- every rate as a fraction of the limit (times the cores it used);
+- what recording an episode for Rerun costs over not recording it.
 
     python -m agents.benchmark --output_json=benchmark.json
 """
@@ -22,7 +29,7 @@ from agents import speed
 from agents import tables
 
 _TASKS = flags.DEFINE_list('tasks', ['rough_walk', 'flat_walk'],
-                           'Tasks to measure.')
+                           'Tasks to measure; the first is the limit.')
 _STEPS = flags.DEFINE_integer('steps', 2000, 'Control steps per repeat.',
                               lower_bound=1)
 _REPEATS = flags.DEFINE_integer('repeats', 5, 'Repeats; the median is kept.',
@@ -30,18 +37,33 @@ _REPEATS = flags.DEFINE_integer('repeats', 5, 'Repeats; the median is kept.',
 _TRAINING_ITERATIONS = flags.DEFINE_integer(
     'training_iterations', 4,
     'ARS iterations of the default run timed with 1 worker and with every '
-    'core (the first is start-up and not counted); 0 skips it.',
+    'core (the first is start-up and not counted); 0 skips training.',
     lower_bound=0)
+_BACKENDS = flags.DEFINE_list('backends', ['local', 'batched'],
+                              'Training backends to time.')
+_EVALUATION_EPISODES = flags.DEFINE_integer(
+    'evaluation_episodes', 2 * os.cpu_count(),
+    'Pure-CPG evaluation episodes timed on every core; 0 skips them.',
+    lower_bound=0)
+_EVALUATION_STEPS = flags.DEFINE_integer('evaluation_steps', 1000,
+                                         'Control steps per evaluation '
+                                         'episode.', lower_bound=1)
+_DIRECTIONS = flags.DEFINE_list('directions', ['8', '32', '128'],
+                                'Directions per iteration of the scaling '
+                                'sweep; empty skips it.')
+_EPISODE_LENGTHS = flags.DEFINE_list('episode_lengths', ['100', '1000'],
+                                     'Episode lengths of the scaling sweep.')
+_SWEEP_EPISODE_LENGTH = flags.DEFINE_integer(
+    'sweep_episode_length', 200, 'Episode length of the directions sweep.',
+    lower_bound=1)
+_RECORDING_STEPS = flags.DEFINE_list(
+    'recording_steps', ['1000', '5000'],
+    'Episode lengths at which a recorded rl_cpg episode (agents.record) is '
+    'timed against the same episode unrecorded; empty skips it.')
 _OUTPUT_JSON = flags.DEFINE_string('output_json', None,
                                    'Where to write the figures as JSON.')
 
-_TRAINING_COLUMNS = (
-    ('training workers', lambda r: r['num_workers'], 'd'),
-    ('env steps/s', lambda r: r['env_steps_per_second'], '.0f'),
-    ('s per iteration', lambda r: r['seconds_per_iteration'], '.2f'),
-)
-
-_COLUMNS = (
+_ENVIRONMENT_COLUMNS = (
     ('task', lambda r: r['task'], ''),
     ('raw physics steps/s', lambda r: r['raw_physics_steps_per_second'], '.0f'),
     ('raw limit ctrl steps/s',
@@ -54,29 +76,110 @@ _COLUMNS = (
      '.2f'),
     ('overhead cpg', lambda r: r['cpg_env_overhead_vs_raw_physics'], '.2f'),
 )
+_RECORDING_COLUMNS = (
+    ('recorded episode steps', lambda r: r['steps'], 'd'),
+    ('unrecorded s', lambda r: r['unrecorded_episode_s'], '.2f'),
+    ('recorded s', lambda r: r['recorded_episode_s'], '.2f'),
+    ('recording overhead', lambda r: r['recording_overhead'], '.2f'),
+)
+_RATE_COLUMNS = (
+    ('what', lambda r: r['what'], ''),
+    ('cores', lambda r: r['cores'], 'd'),
+    ('env steps/s', lambda r: r['env_steps_per_second'], '.0f'),
+    ('fraction of the limit', lambda r: r['fraction_of_limit'], '.3f'),
+)
+_SWEEP_COLUMNS = (
+    ('directions', lambda r: r['num_directions'], 'd'),
+    ('episode length', lambda r: r['episode_length'], 'd'),
+    ('env steps/s', lambda r: r['env_steps_per_second'], '.0f'),
+    ('s per iteration', lambda r: r['seconds_per_iteration'], '.2f'),
+    ('MiB per worker', lambda r: r['worker_memory_mib'], '.0f'),
+)
+
+
+def _rate(what: str, cores: int, env_steps_per_second: float,
+          limit: float) -> dict:
+  return {'what': what, 'cores': cores,
+          'env_steps_per_second': env_steps_per_second,
+          'fraction_of_limit': env_steps_per_second / (limit * cores)}
 
 
 def main(argv):
   del argv  # Unused.
-  results = [speed.measure_task(task, _STEPS.value, _REPEATS.value)
-             for task in _TASKS.value]
-  print(tables.format_table(results, _COLUMNS))
-  training_rates = []
+  cores = os.cpu_count()
+  environments = [speed.measure_task(task, _STEPS.value, _REPEATS.value)
+                  for task in _TASKS.value]
+  print(tables.format_table(environments, _ENVIRONMENT_COLUMNS))
+  limit_task = environments[0]
+  limit = limit_task['raw_limit_control_steps_per_second']
+  rates = [
+      _rate(f"{limit_task['task']} joint-space env", 1,
+            limit_task['joints_env_control_steps_per_second'], limit),
+      _rate(f"{limit_task['task']} CPG env", 1,
+            limit_task['cpg_env_control_steps_per_second'], limit)]
+  training, evaluation, sweep = [], None, []
   if _TRAINING_ITERATIONS.value:
-    for workers in sorted({1, os.cpu_count()}):
-      training_rates.append(speed.training_rate(
-          workers, iterations=_TRAINING_ITERATIONS.value))
-    print(tables.format_table(training_rates, _TRAINING_COLUMNS))
-    if len(training_rates) > 1:
-      scaling = (training_rates[-1]['env_steps_per_second']
-                 / training_rates[0]['env_steps_per_second'])
-      print(f'training scaling, {os.cpu_count()} workers over 1: '
+    for backend in _BACKENDS.value:
+      for workers in sorted({1, cores}):
+        training.append(speed.training_rate(
+            workers, iterations=_TRAINING_ITERATIONS.value, backend=backend))
+        rates.append(_rate(f'training {backend}, workers={workers}', workers,
+                           training[-1]['env_steps_per_second'], limit))
+  if _EVALUATION_EPISODES.value:
+    evaluation = speed.evaluation_rate(cores, _EVALUATION_EPISODES.value,
+                                       _EVALUATION_STEPS.value)
+    rates.append(_rate(f'evaluation, workers={cores}', cores,
+                       evaluation['env_steps_per_second'], limit))
+  print(f'\nlimit: {limit:.0f} control steps/s per core '
+        f"({limit_task['task']}, raw mj_step)")
+  print(tables.format_table(rates, _RATE_COLUMNS))
+  for backend in _BACKENDS.value:
+    one, every = ([t for t in training if t['backend'] == backend
+                   and t['num_workers'] == w] for w in (1, cores))
+    if one and every and cores > 1:
+      scaling = (every[0]['env_steps_per_second']
+                 / one[0]['env_steps_per_second'])
+      print(f'training scaling ({backend}), {cores} workers over 1: '
             f'{scaling:.2f}x')
+  if _TRAINING_ITERATIONS.value and len(_BACKENDS.value) > 1:
+    first, last = ([t for t in training if t['backend'] == b
+                    and t['num_workers'] == cores][0]
+                   for b in (_BACKENDS.value[0], _BACKENDS.value[-1]))
+    print(f'training on {cores} cores, {_BACKENDS.value[-1]} over '
+          f"{_BACKENDS.value[0]}: "
+          f"{last['env_steps_per_second'] / first['env_steps_per_second']:.2f}x")
+  if evaluation:
+    print(f"evaluation: {evaluation['episodes_per_minute']:.1f} episodes/min "
+          f"of {evaluation['steps']} steps, "
+          f"{evaluation['episodes_per_minute_at_5000_steps']:.1f}/min at "
+          '5000 steps')
+  sweep_backend = _BACKENDS.value[-1] if _BACKENDS.value else 'local'
+  for directions in _DIRECTIONS.value:
+    sweep.append(speed.training_rate(
+        cores, iterations=2, episode_length=_SWEEP_EPISODE_LENGTH.value,
+        num_directions=int(directions), backend=sweep_backend))
+  for length in _EPISODE_LENGTHS.value:
+    sweep.append(speed.training_rate(cores, iterations=2,
+                                     episode_length=int(length),
+                                     backend=sweep_backend))
+  if sweep:
+    print(f'\ntraining throughput ({sweep_backend}) on {cores} workers, by '
+          'directions and episode length (1 timed iteration each)')
+    print(tables.format_table(sweep, _SWEEP_COLUMNS))
+  recordings = [speed.recording_overhead('rl_cpg', _TASKS.value[0],
+                                         int(steps), _REPEATS.value)
+                for steps in _RECORDING_STEPS.value]
+  if recordings:
+    print()
+    print(tables.format_table(recordings, _RECORDING_COLUMNS))
   if _OUTPUT_JSON.value:
     with open(_OUTPUT_JSON.value, 'w') as f:
       json.dump({'numpy': np.__version__, 'mujoco': mujoco.__version__,
-                 'environments': results, 'training': training_rates}, f,
-                indent=2)
+                 'cores': cores,
+                 'limit_control_steps_per_second_per_core': limit,
+                 'environments': environments, 'rates': rates,
+                 'training': training, 'evaluation': evaluation,
+                 'scaling': sweep, 'recording': recordings}, f, indent=2)
 
 
 if __name__ == '__main__':

@@ -5,6 +5,7 @@ RL-CPG action space (`pure_cpg`). Figures come through `agents.metrics`.
 """
 
 import collections
+import dataclasses
 import time
 
 import numpy as np
@@ -45,44 +46,123 @@ def pure_cpg(task: str, gait: str) -> policies.LinearPolicy:
   return policy
 
 
-def measure_episode(policy: policies.LinearPolicy, seed: int,
-                    steps: int) -> dict:
+CONTROLLER_HELP = ("'cpg' (the pure CPG gait), 'rl_cpg' or 'rl' (the shipped "
+                   'policies), or a policy file')
+
+
+def controller(name_or_path: str, task: str,
+               gait: str) -> policies.LinearPolicy:
+  """The pure CPG ('cpg') of `gait` or a trained policy, acting on `task`.
+
+  A trained policy keeps the gait it was trained with. ValueError if there
+  is no such policy or it does not fit the task.
+  """
+  if name_or_path == 'cpg':
+    return pure_cpg(task, gait)
+  policy = dataclasses.replace(policies.load(name_or_path), task=task)
+  policy.make_environment().close()  # Checks observation and action.
+  policy.metadata = dict(policy.metadata, name=name_or_path)
+  return policy
+
+
+@dataclasses.dataclass
+class Trajectory:
+  """One episode step by step, read from the simulator.
+
+  Attributes:
+    positions: (T + 1, 3) torso position in the world, the start first, m.
+    attitudes: (T, 3) roll, pitch and heading after each step, rad.
+    contacts: (T, 6) foot contacts after each step.
+    power: (T,) mechanical power of the 18 joints in each step, W.
+    reward_terms: each unweighted reward term summed over the episode.
+    total_reward: the return.
+    termination: why it ended ('step budget' if it ran out of steps).
+    failed: whether it ended early by a failure.
+    control_timestep: s per step.
+    mass: the robot's mass, kg.
+    elapsed: wall-clock seconds of the steps.
+  """
+  positions: np.ndarray
+  attitudes: np.ndarray
+  contacts: np.ndarray
+  power: np.ndarray
+  reward_terms: dict[str, float]
+  total_reward: float
+  termination: str
+  failed: bool
+  control_timestep: float
+  mass: float
+  elapsed: float
+
+  @property
+  def steps(self) -> int:
+    return len(self.power)
+
+
+def episode_length(steps: int) -> int:
+  """The task's step limit for a measured walk of `steps`: the suite's
+  default episode, or longer; a shorter walk ends by its step budget."""
+  return max(steps, tasks.EPISODE_STEPS)
+
+
+def record_episode(policy: policies.LinearPolicy, seed: int,
+                   steps: int) -> Trajectory:
   """One episode of `policy` on terrain `seed`, at most `steps` long.
 
-  Returns the walk's figures from the simulator state, the return, the mean
-  of every reward term and the control steps per second.
+  The terrain and the start pose depend on `seed` only, so every controller
+  given the same seed walks the same ground from the same place.
   """
   env = policy.make_environment(
-      random=seed, time_limit=max(steps * tasks.CONTROL_TIMESTEP,
-                                  tasks.DEFAULT_TIME_LIMIT))
+      random=seed,
+      time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
   time_step = env.reset()
   torso = env.physics.bind(env.task.walker.root_body)
-  positions, attitudes, contacts = [np.array(torso.xpos)], [], []
+  positions, attitudes, contacts, power = [np.array(torso.xpos)], [], [], []
   terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
   total_reward = 0.0
   start = time.perf_counter()
-  while not time_step.last() and len(positions) <= steps:
+  while not time_step.last() and len(power) < steps:
     time_step = env.step(policy(time_step))
     total_reward += time_step.reward
     for name, value in env.task.reward_terms.items():
       terms[name] += value
+    observation = time_step.observation
     positions.append(np.array(torso.xpos))
-    attitudes.append(time_step.observation['walker/attitude'])
-    contacts.append(time_step.observation['walker/foot_contacts'])
+    attitudes.append(observation['walker/attitude'])
+    contacts.append(observation['walker/foot_contacts'])
+    power.append(-rewards.energy_penalty(observation['walker/joint_torques'],
+                                         observation['walker/joint_velocities']))
   elapsed = time.perf_counter() - start
-  positions, attitudes = np.array(positions), np.array(attitudes)
-  seconds = (len(positions) - 1) * env.control_timestep()
+  trajectory = Trajectory(
+      positions=np.array(positions), attitudes=np.array(attitudes),
+      contacts=np.array(contacts), power=np.array(power),
+      reward_terms=terms, total_reward=total_reward,
+      termination=env.task.termination_reason or 'step budget',
+      failed=env.task.termination.is_failure,
+      control_timestep=env.control_timestep(),
+      mass=float(torso.subtreemass), elapsed=elapsed)
+  env.close()
+  return trajectory
+
+
+def measure_episode(policy: policies.LinearPolicy, seed: int,
+                    steps: int) -> dict:
+  """The figures of `record_episode`'s walk, the return, the mean of every
+  reward term and the control steps per second."""
+  episode = record_episode(policy, seed, steps)
+  positions, attitudes = episode.positions, episode.attitudes
+  seconds = episode.steps * episode.control_timestep
   sway = metrics.mean_absolute(attitudes)
   return {
       'controller': policy.metadata.get('name', policy.action_space),
       'task': policy.task, 'gait': policy.gait, 'seed': seed,
-      'steps': len(positions) - 1,
-      'termination': env.task.termination_reason or 'step budget',
-      'failed': env.task.termination.is_failure,
-      'return': total_reward,
-      'mean_reward_terms': {name: value / (len(positions) - 1)
-                            for name, value in terms.items()},
-      'control_steps_per_second': (len(positions) - 1) / elapsed,
+      'steps': episode.steps,
+      'termination': episode.termination,
+      'failed': episode.failed,
+      'return': episode.total_reward,
+      'mean_reward_terms': {name: value / episode.steps
+                            for name, value in episode.reward_terms.items()},
+      'control_steps_per_second': episode.steps / episode.elapsed,
       'forward_m': metrics.forward_distance(positions),
       'lateral_m': metrics.lateral_offset(positions),
       'speed_m_s': metrics.forward_distance(positions) / seconds,
@@ -90,8 +170,8 @@ def measure_episode(policy: policies.LinearPolicy, seed: int,
       'max_abs_heading_rad': float(np.abs(attitudes[:, 2]).max()),
       'mean_abs_roll_rad': float(sway[0]),
       'mean_abs_pitch_rad': float(sway[1]),
-      'duty_factor': metrics.duty_factor(np.array(
-          contacts[min(_SETTLE_STEPS, len(contacts) // 2):])),
+      'duty_factor': metrics.duty_factor(episode.contacts[
+          min(_SETTLE_STEPS, episode.steps // 2):]),
   }
 
 

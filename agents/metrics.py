@@ -6,6 +6,8 @@ the world, attitudes (T, 3), foot contacts (T, 6).
 
 import numpy as np
 
+GRAVITY = 9.81  # m/s^2, MuJoCo's default, which the MJCF keeps.
+
 
 def forward_distance(positions: np.ndarray) -> float:
   """d_y: displacement along world +y from the first position, m."""
@@ -25,3 +27,20 @@ def mean_absolute(angles: np.ndarray) -> np.ndarray:
 def duty_factor(contacts: np.ndarray) -> float:
   """Fraction of leg-steps with the foot on the ground."""
   return float(np.mean(contacts))
+
+
+def horizontal_displacement(positions: np.ndarray) -> float:
+  """Straight-line distance in the ground plane from the first position, m."""
+  return float(np.linalg.norm(positions[-1, :2] - positions[0, :2]))
+
+
+def energy(power: np.ndarray, control_timestep: float) -> float:
+  """Mechanical work of the joints over the steps, J."""
+  return float(np.sum(power) * control_timestep)
+
+
+def cost_of_transport(work: float, mass: float, distance: float) -> float:
+  """Work per metre per unit weight, E / (m g d); inf where d is not > 0."""
+  if not distance > 0:
+    return float('inf')
+  return work / (mass * GRAVITY * distance)

@@ -1,7 +1,8 @@
-"""Scalar series of a run, buffered and written to a Rerun .rrd file.
+"""Series of a run or an episode, written to a Rerun .rrd file or viewer.
 
-Every Rerun log of the project goes through here. Rows are buffered per
-series and sent as columns (`rr.send_columns`, one call per series): with
+Every Rerun log of the project goes through here: training curves, the
+evaluation's series, recorded episodes. Rows are buffered per series, or
+whole series handed over, and sent as columns (`rr.send_columns`, one call per series): with
 Rerun 0.41 logging each value on its own costs about 3x the run time, columns
 about 1.05x. Each log owns its `rr.RecordingStream`, never the global one, so
 several logs can be written from one process.
@@ -9,7 +10,7 @@ several logs can be written from one process.
 
 import numbers
 import re
-from typing import Mapping
+from typing import Mapping, Optional
 
 import numpy as np
 import rerun as rr
@@ -35,24 +36,31 @@ class RunLog:
   """Buffers scalar rows and writes them to one .rrd file as columns.
 
   `flush()` bounds what a crash can lose to the rows logged since the last
-  flush; `close()` (or leaving a `with` block) finishes the file.
+  flush; `close()` (or leaving a `with` block) finishes the file. With
+  `spawn=True` the log streams to a new Rerun viewer instead of a file.
   """
 
-  def __init__(self, application_id: str, path: str,
-               timeline: str = 'iteration'):
+  def __init__(self, application_id: str, path: Optional[str],
+               timeline: str = 'iteration', spawn: bool = False):
     self._path = path
     self._timeline = timeline
-    self._series: dict[str, tuple[list[int], list[float]]] = {}
+    # (timeline, entity path) -> (steps, values).
+    self._series: dict[tuple[str, str], tuple[list[int], list[float]]] = {}
     self._recording = rr.RecordingStream(application_id)
-    self._recording.save(path)
+    if spawn:
+      self._recording.spawn()
+    else:
+      self._recording.save(path)
     self._closed = False
 
-  def log_scalars(self, step: int, values: Mapping[str, float]) -> None:
+  def log_scalars(self, step: int, values: Mapping[str, float],
+                  timeline: Optional[str] = None) -> None:
     """Buffers one row; `values` maps an entity path to its value at `step`.
 
-    The whole row is checked before any of it is buffered, so a bad value
-    leaves the log as it was.
+    `step` is on `timeline` (default the log's). The whole row is checked
+    before any of it is buffered, so a bad value leaves the log as it was.
     """
+    timeline = timeline or self._timeline
     if self._closed:
       raise RuntimeError(_CLOSED.format(self._path))
     if not isinstance(step, numbers.Integral) or isinstance(step, bool):
@@ -64,7 +72,8 @@ class RunLog:
       if not _is_real(value):
         raise ValueError(_BAD_VALUE.format(value, entity_path))
     for entity_path, value in values.items():
-      steps, series_values = self._series.setdefault(entity_path, ([], []))
+      steps, series_values = self._series.setdefault(
+          (timeline, entity_path), ([], []))
       steps.append(int(step))
       series_values.append(float(value))
 
@@ -72,15 +81,63 @@ class RunLog:
     """Sends the buffered rows as one column per series; waits for the file."""
     if self._closed or not self._series:
       return
-    for entity_path, (steps, values) in self._series.items():
+    for (timeline, entity_path), (steps, values) in self._series.items():
       self._recording.send_columns(
           entity_path,
-          indexes=[rr.TimeColumn(self._timeline,
+          indexes=[rr.TimeColumn(timeline,
                                  sequence=np.asarray(steps, np.int64))],
           columns=rr.Scalars.columns(
               scalars=np.asarray(values, np.float64)))
     self._series = {}
     self._recording.flush()  # Blocks until the chunks reach the file.
+
+  def _check(self, entity_path: str) -> None:
+    if self._closed:
+      raise RuntimeError(_CLOSED.format(self._path))
+    if not _ENTITY_PATH.fullmatch(entity_path):
+      raise ValueError(_BAD_PATH.format(entity_path))
+
+  def send_scalar_columns(self, steps: np.ndarray,
+                          series: Mapping[str, np.ndarray],
+                          seconds: Optional[np.ndarray] = None) -> None:
+    """Sends whole series at once: each maps an entity path to one value per
+    step. Checked like `log_scalars`, but once per series, not per value."""
+    for entity_path, values in series.items():
+      values = np.asarray(values, dtype=np.float64)
+      if values.shape != np.shape(steps):
+        raise ValueError(f'{entity_path}: {values.shape[0]} values for '
+                         f'{len(steps)} steps.')
+      self.send_columns(entity_path, steps,
+                        rr.Scalars.columns(scalars=values), seconds)
+
+  def send_columns(self, entity_path: str, steps: np.ndarray, columns,
+                   seconds: Optional[np.ndarray] = None) -> None:
+    """Sends an archetype's columns (`rr.Points3D.columns(...)`, ...) at
+    `steps` of the log's timeline, and at `seconds` on 'time' if given."""
+    self._check(entity_path)
+    indexes = [rr.TimeColumn(self._timeline,
+                             sequence=np.asarray(steps, np.int64))]
+    if seconds is not None:
+      indexes.append(rr.TimeColumn('time', duration=np.asarray(seconds)))
+    self._recording.send_columns(entity_path, indexes=indexes,
+                                 columns=columns)
+
+  def log_static(self, entity_path: str, archetype) -> None:
+    """Logs what does not change (a mesh, a body's shape) once."""
+    self._check(entity_path)
+    self._recording.log(entity_path, archetype, static=True)
+
+  def log_at(self, step: int, seconds: float, entity_path: str,
+             archetype) -> None:
+    """Logs one value at once (a camera frame), at `step` and `seconds`."""
+    self._check(entity_path)
+    self._recording.set_time(self._timeline, sequence=step)
+    self._recording.set_time('time', duration=seconds)
+    self._recording.log(entity_path, archetype)
+
+  def log_bar_chart(self, entity_path: str, values: np.ndarray) -> None:
+    """Logs a static bar chart (a histogram's counts, say) right away."""
+    self.log_static(entity_path, rr.BarChart(np.asarray(values, float)))
 
   def close(self) -> None:
     """Flushes, then writes the file's footer; closing twice is harmless."""
@@ -128,3 +185,40 @@ def read_scalars(path: str, timeline: str = 'iteration'
     order = np.argsort(steps, kind='stable')
     series[entity_path] = (steps[order], values[order])
   return series
+
+
+def static_entity_paths(path: str) -> set[str]:
+  """Entity paths of an .rrd file's static data (bar charts, meshes)."""
+  return {chunk.entity_path.lstrip('/')
+          for chunk in rr.chunk.RrdReader(path).stream() if chunk.is_static}
+
+
+def read_columns(path: str, entity_path: str, timeline: str = 'step'
+                 ) -> dict[str, np.ndarray]:
+  """Every component column of one entity's data on `timeline`, by step.
+
+  Keyed by Rerun's column name ('Transform3D:translation', ...) and by
+  `timeline`; each value holds one row per logged step, in step order (rows
+  of list components stay lists).
+  """
+  steps: list[np.ndarray] = []
+  columns: dict[str, list] = {}
+  for chunk in rr.chunk.RrdReader(path).stream():
+    if (chunk.is_static or chunk.entity_path.lstrip('/') != entity_path
+        or timeline not in chunk.timeline_names):
+      continue
+    batch = chunk.to_record_batch()
+    steps.append(batch.column(timeline).to_numpy(zero_copy_only=False))
+    for name in batch.schema.names:
+      if ':' in name:  # Components are 'Archetype:field'; indexes are not.
+        columns.setdefault(name, []).extend(batch.column(name).to_pylist())
+  if not steps:
+    return {}
+  steps = np.concatenate(steps)
+  order = np.argsort(steps, kind='stable')
+  result = {timeline: steps[order]}
+  for name, values in columns.items():
+    rows = np.empty(len(values), dtype=object)
+    rows[:] = values
+    result[name] = rows[order]
+  return result

@@ -12,10 +12,11 @@ import concurrent.futures
 import dataclasses
 import multiprocessing
 import os
-from typing import Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 from dm_control import composer
 from dm_control.rl import control
+import numpy as np
 
 from agents import noise
 from agents import normalizer
@@ -40,6 +41,10 @@ class RolloutSpec:
   terrain_seed: int
   collect_stats: bool
 
+  def describe(self) -> str:
+    return (f'terrain seed {self.terrain_seed}, noise offset {self.offset}, '
+            f'sign {self.sign}')
+
 
 @dataclasses.dataclass
 class RolloutResult:
@@ -55,14 +60,25 @@ _WORKER_CACHE = {}  # Per process: environments and noise tables.
 # A rollout whose worker dies this many times stops the run: it is not the
 # worker but the rollout (or the machine) that is broken.
 MAX_ATTEMPTS = 3
-_ERR_GIVE_UP = ('A rollout killed its worker {attempts} times (terrain seed '
-                '{seed}, noise offset {offset}, sign {sign}); giving up.')
+_ERR_GIVE_UP = ('A job killed its worker {attempts} times ({job}); '
+                'giving up.')
 
 
 def _cached(key, make):
   if key not in _WORKER_CACHE:
     _WORKER_CACHE[key] = make()
   return _WORKER_CACHE[key]
+
+
+def perturbed_weights(spec: RolloutSpec) -> np.ndarray:
+  """W + sign * nu * delta(offset): the weights the rollout acts with."""
+  weights = spec.policy.weights
+  if spec.sign:
+    table = _cached(('noise', spec.noise_seed),
+                    lambda: noise.NoiseTable(spec.noise_seed))
+    direction = table.get(spec.offset, weights.size).reshape(weights.shape)
+    weights = weights + spec.sign * spec.noise_std * direction
+  return weights
 
 
 def run_rollout(spec: RolloutSpec) -> RolloutResult:
@@ -73,12 +89,7 @@ def run_rollout(spec: RolloutSpec) -> RolloutResult:
        spec.episode_length),
       lambda: policy.make_environment(
           time_limit=spec.episode_length * tasks.CONTROL_TIMESTEP))
-  weights = policy.weights
-  if spec.sign:
-    table = _cached(('noise', spec.noise_seed),
-                    lambda: noise.NoiseTable(spec.noise_seed))
-    direction = table.get(spec.offset, weights.size).reshape(weights.shape)
-    weights = weights + spec.sign * spec.noise_std * direction
+  weights = perturbed_weights(spec)
   env.random_state.seed(spec.terrain_seed)
   stats = (normalizer.RunningStats.empty(policy.observation_size)
            if spec.collect_stats else None)
@@ -109,13 +120,18 @@ def run_rollout(spec: RolloutSpec) -> RolloutResult:
       stats=stats)
 
 
-def _count_attempt(attempts: list[int], index: int, spec: RolloutSpec):
-  """Counts one more try of rollout `index`; gives up after MAX_ATTEMPTS."""
+def _count_attempt(attempts: list[int], index: int, job):
+  """Counts one more try of job `index`; gives up after MAX_ATTEMPTS."""
   attempts[index] += 1
   if attempts[index] > MAX_ATTEMPTS:
-    raise RuntimeError(_ERR_GIVE_UP.format(
-        attempts=MAX_ATTEMPTS, seed=spec.terrain_seed, offset=spec.offset,
-        sign=spec.sign))
+    raise RuntimeError(_ERR_GIVE_UP.format(attempts=MAX_ATTEMPTS,
+                                           job=job.describe()))
+
+
+def _report(progress: Optional[Callable[[int, int], None]], done: int,
+            total: int) -> None:
+  if progress is not None:
+    progress(done, total)
 
 
 class LocalBackend:
@@ -139,7 +155,13 @@ class LocalBackend:
       return []
     return [p.pid for p in self._pool._processes.values()]  # pylint: disable=protected-access
 
-  def run(self, specs: Sequence[RolloutSpec]) -> list[RolloutResult]:
+  def run(self, specs: Sequence[Any], function: Optional[Callable] = None,
+          progress: Optional[Callable[[int, int], None]] = None) -> list:
+    """`function(spec)` for every spec (default `run_rollout`), in order.
+
+    `progress(done, total)` is called as results arrive.
+    """
+    function = function or self.rollout_function
     results = [None] * len(specs)
     attempts = [0] * len(specs)
     pending = list(range(len(specs)))
@@ -150,11 +172,11 @@ class LocalBackend:
         self._start()
       broken = False
       try:
-        futures = {self._pool.submit(self.rollout_function, specs[i]): i
-                   for i in pending}
+        futures = {self._pool.submit(function, specs[i]): i for i in pending}
         for future in concurrent.futures.as_completed(futures):
           try:
             results[futures[future]] = future.result()
+            _report(progress, sum(r is not None for r in results), len(specs))
           except concurrent.futures.process.BrokenProcessPool:
             broken = True
       except concurrent.futures.process.BrokenProcessPool:
@@ -190,7 +212,10 @@ class RayBackend:
   def actor_pids(self) -> list[int]:
     return self._ray.get([actor.pid.remote() for actor in self._actors])
 
-  def run(self, specs: Sequence[RolloutSpec]) -> list[RolloutResult]:
+  def run(self, specs: Sequence[Any], function: Optional[Callable] = None,
+          progress: Optional[Callable[[int, int], None]] = None) -> list:
+    """As `LocalBackend.run`."""
+    function = function or run_rollout
     ray = self._ray
     results = [None] * len(specs)
     attempts = [0] * len(specs)
@@ -201,11 +226,13 @@ class RayBackend:
       while queue and idle:
         slot, index = idle.pop(), queue.pop(0)
         _count_attempt(attempts, index, specs[index])
-        running[self._actors[slot].run.remote(specs[index])] = (index, slot)
+        running[self._actors[slot].run.remote(function, specs[index])] = (
+            index, slot)
       done, _ = ray.wait(list(running), num_returns=1)
       index, slot = running.pop(done[0])
       try:
         results[index] = ray.get(done[0])
+        _report(progress, sum(r is not None for r in results), len(specs))
       except ray.exceptions.RayActorError:
         ray.kill(self._actors[slot])  # Gone or unreachable: replace it.
         self._actors[slot] = self._actor_class.remote()
@@ -224,17 +251,25 @@ class _RolloutActor:
   def pid(self) -> int:
     return os.getpid()
 
-  def run(self, spec: RolloutSpec) -> RolloutResult:
-    return run_rollout(spec)
+  def run(self, function: Callable, spec):
+    return function(spec)
+
+
+BACKENDS = ('local', 'ray', 'batched')
 
 
 def make_backend(name: str, num_workers: int,
                  ray_address: Optional[str] = None):
+  """'local' processes, 'ray' actors, or 'batched': one process stepping all
+  rollouts of an iteration together on `num_workers` threads."""
   if name == 'local':
     return LocalBackend(num_workers)
   if name == 'ray':
     return RayBackend(num_workers, ray_address)
-  raise ValueError(f"Unknown backend {name!r}; valid: ['local', 'ray'].")
+  if name == 'batched':
+    from agents import batched  # pylint: disable=g-import-not-at-top
+    return batched.BatchedBackend(num_workers)
+  raise ValueError(f'Unknown backend {name!r}; valid: {list(BACKENDS)}.')
 
 
 def stats_of(results: Sequence[RolloutResult], size: int):

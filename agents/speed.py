@@ -1,6 +1,7 @@
 """Step rates of the suite against MuJoCo's own limit, measured."""
 
 import dataclasses
+import os
 import statistics
 import tempfile
 import time
@@ -8,9 +9,15 @@ import time
 import mujoco
 import numpy as np
 
+from agents import ars
+from agents import episodes
+from agents import evaluation
+from agents import recording
+from agents import rerun_log
 from agents import rollouts
 from agents import training
 from hexapod_suite import suite
+from hexapod_suite import tasks
 
 
 def _control_rate(env, action, steps: int) -> float:
@@ -64,25 +71,108 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0) -> dict:
   }
 
 
+def _resident_mib(pid: int) -> float:
+  """Resident memory of process `pid` (Linux /proc), MiB; NaN elsewhere."""
+  try:
+    with open(f'/proc/{pid}/status') as f:
+      for line in f:
+        if line.startswith('VmRSS:'):
+          return int(line.split()[1]) / 1024
+  except OSError:
+    pass
+  return float('nan')
+
+
 def training_rate(num_workers: int, iterations: int = 3,
-                  episode_length: int = 1000, backend: str = 'local') -> dict:
+                  episode_length: int = 1000, backend: str = 'local',
+                  num_directions: int = 8) -> dict:
   """Env steps/s of ARS training with the default run's settings.
 
-  The first iteration (worker start-up) is left out of the rate.
+  The first iteration (worker start-up) is left out of the rate. Also the
+  resident memory of each worker at the end (the one process of a batched
+  run), MiB.
   """
-  config = dataclasses.replace(training.TrainConfig(),
-                               iterations=iterations,
-                               episode_length=episode_length)
+  config = dataclasses.replace(
+      training.TrainConfig(), iterations=iterations,
+      episode_length=episode_length,
+      hyperparameters=dataclasses.replace(
+          ars.ARSConfig(), num_directions=num_directions,
+          top_directions=num_directions))
   figures = []
   runner = rollouts.make_backend(backend, num_workers)
   try:
     with tempfile.TemporaryDirectory() as logdir:
       training.train(config, logdir, runner, report=figures.append)
+    # Local workers are processes of their own; a batched run is this one.
+    pids = {'local': lambda: runner.worker_pids(),
+            'batched': lambda: [os.getpid()]}.get(backend, list)()
+    memory = [_resident_mib(pid) for pid in pids]
   finally:
     runner.close()
   timed = figures[1:] or figures
   steps = sum(f['env_steps_per_second'] * f['wall_time_s'] for f in timed)
   return {'num_workers': num_workers, 'backend': backend,
+          'num_directions': num_directions, 'episode_length': episode_length,
           'env_steps_per_second': steps / sum(f['wall_time_s'] for f in timed),
           'seconds_per_iteration': float(np.mean([f['wall_time_s']
-                                                  for f in timed]))}
+                                                  for f in timed])),
+          'worker_memory_mib': float(np.mean(memory)) if memory else None}
+
+
+def evaluation_rate(num_workers: int, episodes: int, steps: int) -> dict:
+  """Episodes per minute of `agents.evaluation` (pure CPG, rugged terrains).
+
+  The workers are started before the clock does, as in a long evaluation.
+  """
+  controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod',
+                                            {})
+  backend = rollouts.LocalBackend(num_workers)
+  try:
+    evaluation.evaluate(controllers, evaluation.terrain_seeds(1, num_workers),
+                        1, backend)
+    start = time.perf_counter()
+    results = evaluation.evaluate(
+        controllers, evaluation.terrain_seeds(0, episodes), steps, backend)
+    elapsed = time.perf_counter() - start
+  finally:
+    backend.close()
+  env_steps = sum(r.row['steps'] for r in results)
+  return {'num_workers': num_workers, 'episodes': episodes, 'steps': steps,
+          'episodes_per_minute': 60 * episodes / elapsed,
+          'env_steps_per_second': env_steps / elapsed,
+          'episodes_per_minute_at_5000_steps':
+              60 * env_steps / elapsed / tasks.EPISODE_STEPS}
+
+
+def _plain_episode(policy, seed: int, steps: int) -> None:
+  env = policy.make_environment(
+      random=seed,
+      time_limit=episodes.episode_length(steps) * tasks.CONTROL_TIMESTEP)
+  time_step = env.reset()
+  for _ in range(steps):
+    time_step = env.step(policy(time_step))
+    if time_step.last():
+      break
+  env.close()
+
+
+def recording_overhead(controller: str, task: str, steps: int,
+                       repeats: int, seed: int = 0) -> dict:
+  """Wall time of a recorded episode (to a finished .rrd) over the same
+  episode unrecorded, both from building the environment on (medians)."""
+  policy = episodes.controller(controller, task, 'tripod')
+  plain, recorded = [], []
+  with tempfile.TemporaryDirectory() as directory:
+    for _ in range(repeats):
+      start = time.perf_counter()
+      _plain_episode(policy, seed, steps)
+      plain.append(time.perf_counter() - start)
+      start = time.perf_counter()
+      with rerun_log.RunLog('benchmark', f'{directory}/episode.rrd',
+                            timeline='step') as log:
+        recording.record(policy, seed, steps, log)
+      recorded.append(time.perf_counter() - start)
+  plain_s, recorded_s = statistics.median(plain), statistics.median(recorded)
+  return {'controller': controller, 'task': task, 'steps': steps,
+          'unrecorded_episode_s': plain_s, 'recorded_episode_s': recorded_s,
+          'recording_overhead': recorded_s / plain_s}

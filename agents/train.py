@@ -46,8 +46,10 @@ _EPISODE_LENGTH = flags.DEFINE_integer(
     'Control steps per training episode.', lower_bound=1)
 _NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
                                     'Rollout workers.', lower_bound=1)
-_BACKEND = flags.DEFINE_enum('backend', 'local', ['local', 'ray'],
-                             'Worker processes here, or Ray actors.')
+_BACKEND = flags.DEFINE_enum(
+    'backend', 'local', list(rollouts.BACKENDS),
+    'Worker processes here, Ray actors, or one process stepping every rollout '
+    'of an iteration together (batched, on --num_workers threads).')
 _RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
                                    'Ray cluster address (with --backend=ray).')
 _SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.')

@@ -16,11 +16,12 @@ TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
 
 def _default_weights():
   # For the pure CPG tripod on the rugged default these make the weighted
-  # means about forward +2.6, rotation -0.15, energy -0.33 and balance +0.03
-  # a step. Energy at 0.01/W let ARS learn a bounding gait of 88 W (13 times
-  # the CPG's) that doubled the speed and fell in 14 of 20 long episodes;
-  # Eq. 10 is there to keep the gait near the CPG's (WORKSPACE.md).
-  return {'balance': 10.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.05}
+  # means about forward +2.6, rotation -0.15, energy -0.16 and balance +0.003
+  # a step (5000-step episodes). Balance at 10 let joint-space ARS farm Eq. 7
+  # by rocking the body (+3.4 a step); energy at 0.01/W let RL-CPG learn a
+  # bounding gait of 88 W that fell in 14 of 20 long episodes, and at 0.05/W
+  # RL-CPG saved power but walked no farther (WORKSPACE.md, "Reward").
+  return {'balance': 1.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.025}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +48,20 @@ class RewardConfig:
       raise ValueError(f'Reward weights must be finite, got {self}.')
 
 
+def _sum_last(values: np.ndarray) -> np.ndarray:
+  """Sum over the last axis, left to right, whatever the leading shape.
+
+  numpy's own sum takes another order for (18,) than for rows of (n, 18),
+  which changes the last bit; a batched engine must get the very same
+  rewards as one episode at a time.
+  """
+  values = np.asarray(values)
+  total = values[..., 0]
+  for i in range(1, values.shape[-1]):
+    total = total + values[..., i]
+  return total
+
+
 def balance_reward(attitude: np.ndarray,
                    angular_velocity: np.ndarray) -> np.ndarray:
   """Eq. 7: r_balance = |min(phi o omega, 0)|, summed over the three axes.
@@ -55,7 +70,7 @@ def balance_reward(attitude: np.ndarray,
   initial heading), which is what leg compensation should achieve.
   """
   product = np.asarray(attitude) * np.asarray(angular_velocity)
-  return np.sum(np.abs(np.minimum(product, 0.0)), axis=-1)
+  return _sum_last(np.abs(np.minimum(product, 0.0)))
 
 
 def rotation_penalty(attitude: np.ndarray, angular_velocity: np.ndarray,
@@ -64,8 +79,8 @@ def rotation_penalty(attitude: np.ndarray, angular_velocity: np.ndarray,
 
   Keeps Eq. 7 from being farmed by rocking the body back and forth.
   """
-  return -(delta_attitude * np.sum(np.abs(attitude), axis=-1)
-           + delta_rate * np.sum(np.abs(angular_velocity), axis=-1))
+  return -(delta_attitude * _sum_last(np.abs(attitude))
+           + delta_rate * _sum_last(np.abs(angular_velocity)))
 
 
 def forward_reward(forward_velocity: np.ndarray,
@@ -85,8 +100,8 @@ def energy_penalty(joint_torques: np.ndarray,
   The paper writes sum(tau_i * theta_dot_i); a servo cannot bank the negative
   work of braking, so each joint's power counts by its magnitude.
   """
-  return -np.sum(np.abs(np.asarray(joint_torques)
-                        * np.asarray(joint_velocities)), axis=-1)
+  return -_sum_last(np.abs(np.asarray(joint_torques)
+                          * np.asarray(joint_velocities)))
 
 
 def reward_terms(config: RewardConfig, attitude, angular_velocity,
@@ -151,16 +166,14 @@ class TerminationLimits:
                          f'got {value}.')
 
 
-def self_collision(contact_geoms: np.ndarray,
-                   robot_geom_mask: np.ndarray) -> bool:
-  """Whether any contact joins two of the robot's own geoms.
+def self_collision(self_contacts: np.ndarray) -> np.ndarray:
+  """Whether two of the robot's own geoms touch, (...,).
 
   Args:
-    contact_geoms: (ncon, 2) geom ids of the active contacts.
-    robot_geom_mask: (ngeom,) True for the robot's geoms.
+    self_contacts: (...,) the walker's `self_contact` sensor: how many
+      contacts join two robot geoms (MuJoCo leaves out parent-child pairs).
   """
-  pairs = robot_geom_mask[np.asarray(contact_geoms, int).reshape(-1, 2)]
-  return bool(np.any(pairs[:, 0] & pairs[:, 1]))
+  return np.asarray(self_contacts) > 0
 
 
 def termination(limits: TerminationLimits, attitude: np.ndarray,

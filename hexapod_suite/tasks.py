@@ -209,7 +209,7 @@ class Walk(composer.Task):
             position[:2]),
         travelled_distance=np.linalg.norm(position[:2] - self._start),
         self_collision=rewards.self_collision(
-            physics.data.contact.geom, self._walker_geom_mask))
+            physics.bind(walker.self_contact_sensor).sensordata[0]))
     self._termination = rewards.Termination(int(code))
     self._steps += 1
     if (self._termination == rewards.Termination.NONE

@@ -6,6 +6,7 @@ iterations and the implicit-fast integrator.
 """
 
 import abc
+import functools
 
 from dm_control import composer
 from dm_control.mujoco.wrapper import mjbindings
@@ -27,6 +28,7 @@ DEFAULT_BUMP_SIZE = _SAMPLE_SPACING
 DEFAULT_SIZE = 16.0
 _TERRAIN_DEPTH = 0.1  # m of solid below the lowest point.
 _MIN_ELEVATION = 1e-6  # MuJoCo needs a positive elevation range.
+FLAT_MESH_HALF_SIZE = 10.0  # m: the infinite plane, as a viewer draws it.
 
 _ERR_NEGATIVE = '{name} must be {bound}, got {value!r}.'
 
@@ -70,6 +72,11 @@ class _Ground(composer.Arena):
   def ground_geoms(self):
     """The geoms the walker stands on."""
 
+  @abc.abstractmethod
+  def surface_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+    """This episode's ground as vertices (V, 3) and triangles (F, 3), for
+    viewers; the triangles are the collider's."""
+
 
 class Flat(_Ground):
   """An infinite plane at z = 0."""
@@ -82,6 +89,9 @@ class Flat(_Ground):
 
   def ground_height(self, xy):
     return np.zeros(np.shape(xy)[:-1])
+
+  def surface_mesh(self):
+    return heightfield_mesh(np.zeros((2, 2)), FLAT_MESH_HALF_SIZE)
 
   @property
   def ground_geoms(self):
@@ -165,6 +175,9 @@ class Rough(_Ground):
   def ground_height(self, xy):
     return heightfield_height(self._heights, self._half_size, xy)
 
+  def surface_mesh(self):
+    return heightfield_mesh(self._heights, self._half_size)
+
   @property
   def ground_geoms(self):
     return (self._ground_geom,)
@@ -192,9 +205,10 @@ def heightfield_height(heights: np.ndarray, half_size: float,
 
   Interpolates on the same triangles as MuJoCo's collider (each cell split
   along its (0, 0)-(1, 1) diagonal). Points off the terrain take the height of
-  the nearest edge.
+  the nearest edge. `heights` is (nrow, ncol), or (..., nrow, ncol) with one
+  terrain per point (a batch of simulations).
   """
-  nrow, ncol = heights.shape
+  nrow, ncol = heights.shape[-2:]
   xy = np.asarray(xy, float)
   col = np.clip((xy[..., 0] + half_size) / (2 * half_size) * (ncol - 1),
                 0, ncol - 1)
@@ -203,13 +217,48 @@ def heightfield_height(heights: np.ndarray, half_size: float,
   c0 = np.minimum(col.astype(int), ncol - 2)
   r0 = np.minimum(row.astype(int), nrow - 2)
   u, v = col - c0, row - r0
-  h00 = heights[r0, c0]
-  h10 = heights[r0, c0 + 1]
-  h01 = heights[r0 + 1, c0]
-  h11 = heights[r0 + 1, c0 + 1]
+  h00 = _sample(heights, r0, c0)
+  h10 = _sample(heights, r0, c0 + 1)
+  h01 = _sample(heights, r0 + 1, c0)
+  h11 = _sample(heights, r0 + 1, c0 + 1)
   lower = h00 + u * (h10 - h00) + v * (h11 - h10)
   upper = h00 + v * (h01 - h00) + u * (h11 - h01)
   return np.where(u >= v, lower, upper)
+
+
+def _sample(heights: np.ndarray, row: np.ndarray, col: np.ndarray):
+  if heights.ndim == 2:
+    return heights[row, col]
+  flat = heights.reshape(heights.shape[:-2] + (-1,))
+  index = (row * heights.shape[-1] + col)[..., None]
+  return np.take_along_axis(flat, index, axis=-1)[..., 0]
+
+
+def heightfield_mesh(heights: np.ndarray, half_size: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+  """Vertices (nrow * ncol, 3) and triangles of a centred square heightfield.
+
+  Each cell is split along its (0, 0)-(1, 1) diagonal, as in
+  `heightfield_height` and MuJoCo's collider.
+  """
+  nrow, ncol = heights.shape
+  vertices = np.empty((nrow, ncol, 3), np.float32)
+  vertices[..., 0] = np.linspace(-half_size, half_size, ncol)[None, :]
+  vertices[..., 1] = np.linspace(-half_size, half_size, nrow)[:, None]
+  vertices[..., 2] = heights
+  return vertices.reshape(-1, 3), _grid_triangles(nrow, ncol)
+
+
+@functools.lru_cache(maxsize=4)
+def _grid_triangles(nrow: int, ncol: int) -> np.ndarray:
+  """Triangles of a grid of vertices, read-only (shared between episodes)."""
+  index = np.arange(nrow * ncol, dtype=np.uint32).reshape(nrow, ncol)
+  c00, c10 = index[:-1, :-1].ravel(), index[:-1, 1:].ravel()
+  c01, c11 = index[1:, :-1].ravel(), index[1:, 1:].ravel()
+  triangles = np.concatenate([np.stack([c00, c10, c11], axis=1),
+                              np.stack([c00, c11, c01], axis=1)])
+  triangles.flags.writeable = False
+  return triangles
 
 
 def _check(condition, name, bound, value):

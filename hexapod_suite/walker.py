@@ -123,6 +123,11 @@ class Hexapod(legacy_base.Walker):
     return self._mjcf_root.find('sensor', 'torso_quat')
 
   @composer.cached_property
+  def self_contact_sensor(self):
+    """How many contacts join two of the robot's own geoms."""
+    return self._mjcf_root.find('sensor', 'self_contact')
+
+  @composer.cached_property
   def world_velocity_sensor(self):
     return self._mjcf_root.find('sensor', 'torso_world_linvel')
 

@@ -50,6 +50,26 @@ class MappingParameters:
   turning_gain: float = 0.5
 
 
+def joint_targets(action: np.ndarray, x: np.ndarray, y: np.ndarray,
+                  nominal_feet: np.ndarray,
+                  geometry: kinematics.LegGeometry,
+                  mapping: MappingParameters) -> np.ndarray:
+  """RL-CPG actions (..., 7) at oscillator outputs (..., 6) to joint targets
+  (..., 18): Eq. 5 with the action's stride difference and heights, then IK.
+  """
+  action = np.asarray(action, float)
+  turn, heights = action[..., :1], action[..., 1:]
+  side = np.sign(nominal_feet[:, 0])  # +1 right, -1 left.
+  feet = kinematics.map_to_feet(
+      x, y, nominal_feet,
+      stride=mapping.stride * (1 + mapping.turning_gain * turn * side),
+      lift=mapping.lift, stance_depth=mapping.stance_depth,
+      compensation=mapping.max_compensation * heights,
+      stride_direction=mapping.stride_direction)
+  angles = kinematics.inverse_kinematics(geometry, feet)
+  return angles.reshape(angles.shape[:-2] + (-1,))
+
+
 class CPGAction(dm_env.Environment):
   """Drives a hexapod environment with the CPG; forwards `.physics`, `.task`."""
 
@@ -76,7 +96,6 @@ class CPGAction(dm_env.Environment):
     walker = env.task.walker
     self._geometry = walker.leg_geometry
     self._nominal_feet = walker.standing_feet
-    self._side = np.sign(self._nominal_feet[:, 0])  # +1 right, -1 left.
     self._action_spec = specs.BoundedArray(
         shape=(ACTION_SIZE,), dtype=float, minimum=-1.0, maximum=1.0,
         name='turn\t' + '\t'.join(f'{leg}_height'
@@ -88,6 +107,18 @@ class CPGAction(dm_env.Environment):
   @property
   def gait(self) -> cpg.Gait:
     return self._gait
+
+  @property
+  def hopf(self) -> cpg.HopfParameters:
+    return self._hopf
+
+  @property
+  def mapping(self) -> MappingParameters:
+    return self._mapping
+
+  @property
+  def phase_observation(self) -> bool:
+    return self._phase_observation
 
   @property
   def cpg_outputs(self) -> tuple[np.ndarray, np.ndarray]:
@@ -127,17 +158,9 @@ class CPGAction(dm_env.Environment):
 
     Inverse kinematics keeps every target inside its joint range.
     """
-    turn, heights = action[0], action[1:]
-    mapping = self._mapping
     x, y = self.cpg_outputs
-    feet = kinematics.map_to_feet(
-        x, y, self._nominal_feet,
-        stride=mapping.stride * (1 + mapping.turning_gain * turn
-                                 * self._side),
-        lift=mapping.lift, stance_depth=mapping.stance_depth,
-        compensation=mapping.max_compensation * heights,
-        stride_direction=mapping.stride_direction)
-    return kinematics.inverse_kinematics(self._geometry, feet).ravel()
+    return joint_targets(action, x, y, self._nominal_feet, self._geometry,
+                         self._mapping)
 
   def _observe(self, time_step: dm_env.TimeStep) -> dm_env.TimeStep:
     if not self._phase_observation:

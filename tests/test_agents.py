@@ -1,5 +1,10 @@
 """The agents' measuring functions, on the real simulator."""
 
+import json
+import os
+import subprocess
+import sys
+
 from agents import episodes
 from agents import speed
 
@@ -32,3 +37,30 @@ def test_speed_measures_both_environments():
               'joints_env_control_steps_per_second',
               'cpg_env_control_steps_per_second'):
     assert figures[key] > 0
+
+
+def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
+  output = tmp_path / 'benchmark.json'
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.benchmark', '--tasks=rough_walk',
+       '--steps=20', '--repeats=1', '--training_iterations=2',
+       '--evaluation_episodes=2', '--evaluation_steps=20', '--directions=8',
+       '--episode_lengths=20', '--sweep_episode_length=20',
+       '--recording_steps=20', f'--output_json={output}'],
+      capture_output=True, text=True, timeout=600,
+      env=dict(os.environ, MUJOCO_GL='egl'))
+  assert result.returncode == 0, result.stderr
+  assert 'fraction of the limit' in result.stdout
+  figures = json.loads(output.read_text())
+  assert figures['limit_control_steps_per_second_per_core'] > 0
+  whats = [rate['what'] for rate in figures['rates']]
+  assert whats[:2] == ['rough_walk joint-space env', 'rough_walk CPG env']
+  assert 'training local, workers=1' in whats and (
+      'training batched, workers=1' in whats)
+  for rate in figures['rates']:
+    assert 0 < rate['fraction_of_limit'] < 1
+  assert figures['evaluation']['episodes_per_minute'] > 0
+  assert [(s['num_directions'], s['episode_length'])
+          for s in figures['scaling']] == [(8, 20), (8, 20)]
+  assert all(s['worker_memory_mib'] > 50 for s in figures['scaling'])
+  assert figures['recording'][0]['recording_overhead'] > 0

@@ -139,3 +139,27 @@ def test_non_integer_step_and_closed_log_raise(tmp_path):
   log.close()
   with pytest.raises(RuntimeError, match='closed'):
     log.log_scalars(0, {'loss': 1.0})
+
+
+def test_columns_and_timelines_read_back(tmp_path):
+  path = str(tmp_path / 'columns.rrd')
+  with rerun_log.RunLog('test', path, timeline='step') as log:
+    log.send_scalar_columns(np.arange(5), {'a/b': np.arange(5) * 0.5},
+                            seconds=np.arange(5) * 0.01)
+    log.log_scalars(3, {'per_terrain': 7.0}, timeline='terrain')
+    log.send_columns('points', np.arange(2), rr.Points3D.columns(
+        positions=np.arange(9.0).reshape(3, 3)).partition([1, 2]))
+    log.log_static('mesh', rr.Points3D([[0, 0, 0]]))
+    with pytest.raises(ValueError, match='3 values for 5 steps'):
+      log.send_scalar_columns(np.arange(5), {'c': np.zeros(3)})
+  steps, values = rerun_log.read_scalars(path, timeline='step')['a/b']
+  np.testing.assert_array_equal(steps, np.arange(5))
+  np.testing.assert_allclose(values, np.arange(5) * 0.5)
+  per_terrain = rerun_log.read_scalars(path, timeline='terrain')
+  assert list(per_terrain) == ['per_terrain']
+  np.testing.assert_array_equal(per_terrain['per_terrain'][0], [3])
+  np.testing.assert_array_equal(per_terrain['per_terrain'][1], [7.0])
+  points = rerun_log.read_columns(path, 'points')
+  np.testing.assert_array_equal(points['step'], [0, 1])
+  assert [len(p) for p in points['Points3D:positions']] == [1, 2]
+  assert 'mesh' in rerun_log.static_entity_paths(path)

@@ -198,11 +198,17 @@ def test_self_collision_is_a_failure():
   assert time_step.discount == 0.0
 
 
-def test_self_collision_detection_ignores_ground_contacts():
-  mask = np.array([False, True, True, True])
-  assert rewards.self_collision(np.array([[0, 1], [0, 2]]), mask) is False
-  assert rewards.self_collision(np.array([[0, 1], [3, 2]]), mask) is True
-  assert rewards.self_collision(np.zeros((0, 2)), mask) is False
+def test_the_self_contact_sensor_ignores_ground_and_joint_neighbours():
+  env = _load('flat_walk')
+  env.reset()
+  for _ in range(50):  # Standing: feet on the ground, legs at rest.
+    env.step(env.task.walker.standing_joint_angles)
+  physics = env.physics
+  assert physics.data.ncon >= 6  # The feet touch the ground...
+  sensor = physics.bind(env.task.walker.self_contact_sensor).sensordata[0]
+  assert sensor == 0  # ...and no robot geom touches another.
+  np.testing.assert_array_equal(rewards.self_collision(np.array([0., 2.])),
+                                [False, True])
 
 
 def test_travelling_past_the_distance_is_not_a_failure():

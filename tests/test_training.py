@@ -1,5 +1,6 @@
 """Training end to end on tiny runs: backends, resume, dead workers, errors."""
 
+import functools
 import os
 import signal
 import subprocess
@@ -8,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+import crash_once
 from agents import ars
 from agents import policies
 from agents import rerun_log
@@ -75,25 +77,14 @@ def test_resume_ends_with_the_weights_of_an_uninterrupted_run(tmp_path,
   np.testing.assert_array_equal(curves['return/mean'][0], [0, 1])
 
 
-_CRASH_MARKER = 'HEXAPOD_TEST_CRASH_MARKER'
-
-
-def _crash_once_then_roll_out(spec):
-  """Kills its worker the first time any worker calls it, then rolls out."""
-  try:
-    os.close(os.open(os.environ[_CRASH_MARKER], os.O_CREAT | os.O_EXCL))
-  except FileExistsError:
-    return rollouts.run_rollout(spec)
-  os._exit(1)  # pylint: disable=protected-access
-
-
 def _always_crash(spec):
   del spec  # Unused.
   os._exit(1)  # pylint: disable=protected-access
 
 
 class _CrashOnceBackend(rollouts.LocalBackend):
-  rollout_function = staticmethod(_crash_once_then_roll_out)
+  rollout_function = staticmethod(
+      functools.partial(crash_once.crash_once_then, rollouts.run_rollout))
 
 
 class _AlwaysCrashBackend(rollouts.LocalBackend):
@@ -102,7 +93,7 @@ class _AlwaysCrashBackend(rollouts.LocalBackend):
 
 def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
     tmp_path, monkeypatch, reference):
-  monkeypatch.setenv(_CRASH_MARKER, str(tmp_path / 'crashed'))
+  monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'crashed'))
   backend = _CrashOnceBackend(2)
   policy = _train(tmp_path, 'run', backend)
   assert (tmp_path / 'crashed').exists()
@@ -183,3 +174,11 @@ def test_bad_flags_exit_nonzero_naming_the_flag(tmp_path, flags, name):
   assert result.returncode != 0
   assert name in result.stderr
   assert not (tmp_path / 'run').exists()
+
+
+def test_the_batched_engine_gives_the_same_weights(tmp_path, reference):
+  from agents import batched  # pylint: disable=g-import-not-at-top
+  policy = _train(tmp_path, 'run', batched.BatchedBackend(2))
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+  np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
+  np.testing.assert_array_equal(policy.obs_std, reference.obs_std)

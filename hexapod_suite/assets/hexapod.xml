@@ -221,5 +221,8 @@
     <actuatorfrc name="right_middle_hip_torque" actuator="right_middle_hip"/>
     <actuatorfrc name="right_middle_knee_torque" actuator="right_middle_knee"/>
     <actuatorfrc name="right_middle_ankle_torque" actuator="right_middle_ankle"/>
+    <!-- Contacts between two of the robot's own geoms (Section 3.3's
+         self-collision); parent-child pairs are filtered out by MuJoCo. -->
+    <contact name="self_contact" subtree1="torso" subtree2="torso" data="found" num="1"/>
   </sensor>
 </mujoco>

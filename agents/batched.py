@@ -1,0 +1,449 @@
+"""Many episodes at once: the suite's task on one `mujoco.batch.Batch`.
+
+`BatchedWalk` steps n simulations of a task together: MuJoCo advances them
+on a thread pool with the GIL released, and numpy computes the observation,
+the CPG and inverse kinematics, the reward terms and the termination of all
+of them with the very functions the Composer task uses (`observations`,
+`cpg`, `wrappers.joint_targets`, `rewards`, `terrain.heightfield_height`).
+Each episode starts from the Composer environment's own reset (terrain and
+placement from its seed), copied into the batch, so both engines start from
+the same state and, given the same actions, follow the same trajectory.
+
+`BatchedBackend` runs an ARS iteration's rollouts (`rollouts.RolloutSpec`)
+and an evaluation's episodes on it; any other job goes to local worker
+processes.
+"""
+
+import copy
+import time
+from typing import Any, Callable, Optional, Sequence
+
+import mujoco
+from mujoco import batch as mujoco_batch
+import numpy as np
+
+from agents import episodes
+from agents import normalizer
+from agents import policies
+from agents import rollouts
+from hexapod_suite import cpg
+from hexapod_suite import observations
+from hexapod_suite import rewards
+from hexapod_suite import suite
+from hexapod_suite import tasks
+from hexapod_suite import terrain
+from hexapod_suite import wrappers
+
+# Evaluation episodes walked together: each has its own copy of the model
+# (3.3 MB of heightfield on the rugged default).
+EPISODES_PER_BATCH = 32
+_NONE = int(rewards.Termination.NONE)
+_TIME_LIMIT = int(rewards.Termination.TIME_LIMIT)
+
+
+class BatchedWalk:
+  """n episodes of one task, action space and gait, stepped together.
+
+  `reset(seeds)` starts one episode per terrain seed; `step(actions)`
+  advances the episodes that are still running (`running`); an episode ends
+  as the Composer task would end it (`termination`).
+  """
+
+  def __init__(self, task: str, action_space: str, gait: str,
+               episode_length: int, nthread: int = 0,
+               phase_observation: bool = False):
+    self._env = suite.load(suite.DOMAIN, task, task_kwargs={
+        'action_space': action_space, 'gait': gait,
+        'phase_observation': phase_observation,
+        'time_limit': episode_length * tasks.CONTROL_TIMESTEP})
+    self._cpg = action_space == 'cpg'
+    self._nthread = nthread
+    self._env.reset()  # Composer builds its final Physics on the first one.
+    physics, walk = self._env.physics, self._env.task
+    walker = walk.walker
+    self._task, self._walker = walk, walker
+    self._model = physics.model.ptr
+    self._substeps = int(round(self._env.control_timestep()
+                               / physics.model.opt.timestep))
+    self._step_limit = walk.step_limit
+    self._sensors = {
+        name: self._sensor_slice(physics, sensors) for name, sensors in {
+            'quaternion': walker.orientation_sensor,
+            'gyro': walker.gyro_sensor,
+            'velocimeter': walker.velocimeter_sensor,
+            'world_velocity': walker.world_velocity_sensor,
+            'touch': walker.foot_touch_sensors,
+            'torques': walker.joint_torque_sensors,
+            'joint_velocities': walker.joint_velocity_sensors,
+            'self_contact': walker.self_contact_sensor}.items()}
+    self._actuators = np.array(physics.bind(walker.actuators).element_id)
+    self._torso = physics.bind(walker.root_body).element_id
+    self.mass = float(physics.bind(walker.root_body).subtreemass)
+    spec = walker.action_spec
+    self._joint_limits = (spec.minimum, spec.maximum)
+    arena = walk.arena
+    self._rough = isinstance(arena, terrain.Rough)
+    if self._rough:
+      hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
+      self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
+    # Flat ground is a heightfield of zeros as far as heights go.
+    self._half_size = arena.half_size if self._rough else 1.0
+    if self._cpg:
+      wrapper = self._env
+      self._gait, self._hopf = wrapper.gait, wrapper.hopf
+      self._mapping = wrapper.mapping
+      self._phase_observation = wrapper.phase_observation
+      self._ring = cpg.ring_coupling(
+          cpg.coupling_phase_differences(self._gait.phases))
+    self._batch = None
+    self.n = 0
+
+  @staticmethod
+  def _sensor_slice(physics, sensors) -> np.ndarray:
+    bound = physics.bind(sensors if isinstance(sensors, tuple)
+                         else [sensors])
+    return np.concatenate([np.arange(adr, adr + dim) for adr, dim in
+                           zip(bound.adr, bound.dim)])
+
+  @property
+  def observation_spec(self):
+    return self._env.observation_spec()
+
+  @property
+  def control_timestep(self) -> float:
+    return self._env.control_timestep()
+
+  def _make_batch(self, n: int) -> None:
+    if self._batch is None or self._batch.nsim != n:
+      self._batch = mujoco_batch.Batch(self._model, n, nthread=self._nthread,
+                                       persistent=True)
+      # The heightfield is asset data, shared unless each simulation has a
+      # model of its own.
+      self._models = ([copy.copy(self._model) for _ in range(n)]
+                      if self._rough else None)
+      self._state = {name: self._batch.bind(name) for name in (
+          'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
+    self.n = n
+
+  def reset(self, seeds: Sequence[int]) -> dict[str, np.ndarray]:
+    """Starts one episode per seed; returns the first observations (n, ...)."""
+    self._make_batch(len(seeds))
+    walk = self._task
+    first = []
+    self._start = np.zeros((self.n, 2))
+    self._heights = []
+    for i, seed in enumerate(seeds):
+      self._env.random_state.seed(seed)
+      first.append(self._env.reset().observation)
+      physics = self._env.physics
+      for name, rows in self._state.items():
+        rows[i] = getattr(physics.data, name)
+      if self._rough:
+        self._models[i].hfield_data[self._hfield] = (
+            physics.model.hfield_data[self._hfield])
+        self._heights.append(walk.arena.heights.copy())
+      self._start[i] = walk.start_position
+    self._heights = (np.stack(self._heights) if self._rough
+                     else np.zeros((self.n, 2, 2)))
+    if self._rough:
+      self._batch.set_models(self._models)  # Again after every edit.
+    self._batch.forward()
+    if self._cpg:
+      self._x, self._y = cpg.initial_state(self._gait, self._hopf, (self.n,))
+      self._x, self._y = self._x.copy(), self._y.copy()
+    self.termination = np.full(self.n, _NONE)
+    self.steps = np.zeros(self.n, int)
+    self.diverged = np.zeros(self.n, bool)
+    return {key: np.stack([o[key] for o in first]) for key in first[0]}
+
+  @property
+  def running(self) -> np.ndarray:
+    """Indices of the episodes that have not ended.
+
+    An episode whose simulation MuJoCo refused to advance (`diverged`) has
+    ended too, as a failure, as `rollouts.run_rollout` ends it.
+    """
+    return np.flatnonzero((self.termination == _NONE) & ~self.diverged)
+
+  @property
+  def failed(self) -> np.ndarray:
+    """(n,) whether each episode ended by a failure (or diverged)."""
+    return self.diverged | np.array([rewards.Termination(int(c)).is_failure
+                                     for c in self.termination])
+
+  @property
+  def forward_distances(self) -> np.ndarray:
+    """(n,) torso displacement along +y since each episode's start, m."""
+    return self.torso_positions[:, 1] - self._start[:, 1]
+
+  @property
+  def torso_positions(self) -> np.ndarray:
+    """(n, 3) torso positions in the world, m."""
+    return self._batch.bind('xpos')[:, self._torso]
+
+  def joint_targets(self, actions: np.ndarray,
+                    ids: np.ndarray) -> np.ndarray:
+    """The 18 joint targets of episodes `ids` for their actions."""
+    if not self._cpg:
+      return np.asarray(actions, float)
+    x, y = cpg.outputs(self._x[ids], self._y[ids], self._hopf)
+    return wrappers.joint_targets(np.clip(actions, -1.0, 1.0), x, y,
+                                  self._walker.standing_feet,
+                                  self._walker.leg_geometry, self._mapping)
+
+  def step(self, actions: np.ndarray) -> dict[str, Any]:
+    """Advances the running episodes by one control step.
+
+    Args:
+      actions: (len(running), action size), one row per running episode in
+        order.
+
+    Returns:
+      For the episodes that were running (`ids`): their observations,
+      rewards, reward terms and termination codes after the step.
+    """
+    ids = self.running
+    targets = np.clip(self.joint_targets(actions, ids), *self._joint_limits)
+    ctrl = self._state['ctrl']
+    for row, sim in enumerate(ids):
+      ctrl[sim, self._actuators] = targets[row]
+    try:
+      self._batch.step(ids, nstep=self._substeps,
+                       stage=mujoco.mjtStage.mjSTAGE_ACC)
+    except mujoco_batch.SimulationError as error:
+      self.diverged[np.asarray(error.ids)] = True
+    if self._cpg:
+      self._x[ids], self._y[ids] = cpg.step(
+          self._x[ids], self._y[ids], self._gait.duty_factor, self._ring,
+          self._hopf, self.control_timestep)
+    sensors = self._batch.bind('sensordata')[ids]
+    read = {name: sensors[:, index] for name, index in self._sensors.items()}
+    attitude = observations.attitude_from_quaternion(read['quaternion'])
+    positions = self.torso_positions
+    position = positions[ids]
+    # Every simulation's ground height, then the running ones' (indexing the
+    # terrains first would copy them).
+    ground = terrain.heightfield_height(self._heights, self._half_size,
+                                        positions[:, :2])[ids]
+    terms = rewards.reward_terms(
+        self._task.reward_config, attitude=attitude,
+        angular_velocity=read['gyro'],
+        forward_velocity=read['world_velocity'][:, 1],
+        forward_distance=position[:, 1] - self._start[ids, 1],
+        joint_torques=read['torques'],
+        joint_velocities=read['joint_velocities'])
+    code = rewards.termination(
+        self._task.limits, attitude=attitude,
+        height_above_ground=position[:, 2] - ground,
+        travelled_distance=np.linalg.norm(position[:, :2] - self._start[ids],
+                                          axis=-1),
+        self_collision=rewards.self_collision(read['self_contact'][:, 0]))
+    self.steps[ids] += 1
+    code = np.where((code == _NONE) & (self.steps[ids] >= self._step_limit),
+                    _TIME_LIMIT, code)
+    self.termination[ids] = code
+    observation = {
+        'walker/angular_velocity': read['gyro'],
+        'walker/attitude': attitude,
+        'walker/foot_contacts': observations.foot_contacts(read['touch']),
+        'walker/joint_torques': read['torques'],
+        'walker/joint_velocities': read['joint_velocities'],
+        'walker/linear_velocity': read['velocimeter'],
+    }
+    if self._cpg and self._phase_observation:
+      observation[wrappers.PHASE_OBSERVATION] = cpg.phase_observation(
+          self._x[ids], self._y[ids])
+    return {'ids': ids, 'observation': observation,
+            'reward': rewards.total_reward(self._task.reward_config, terms),
+            'terms': terms, 'termination': code}
+
+  def close(self) -> None:
+    self._env.close()
+    self._batch = None
+
+
+class _Stats:
+  """`normalizer.RunningStats.push` for many rollouts at once, with the same
+  arithmetic element by element, so the merged statistics are the same."""
+
+  def __init__(self, n: int, size: int):
+    self.count = np.zeros(n)
+    self.mean = np.zeros((n, size))
+    self.m2 = np.zeros((n, size))
+
+  def push(self, ids: np.ndarray, x: np.ndarray) -> None:
+    self.count[ids] += 1
+    delta = x - self.mean[ids]
+    self.mean[ids] = self.mean[ids] + delta / self.count[ids, None]
+    self.m2[ids] = self.m2[ids] + delta * (x - self.mean[ids])
+
+  def of(self, i: int) -> normalizer.RunningStats:
+    return normalizer.RunningStats(float(self.count[i]), self.mean[i].copy(),
+                                   self.m2[i].copy())
+
+
+def _flatten(policy: policies.LinearPolicy,
+             observation: dict[str, np.ndarray]) -> np.ndarray:
+  rows = len(next(iter(observation.values())))
+  return np.concatenate([observation[key].reshape(rows, -1)
+                         for key in policy.observation_keys], axis=1)
+
+
+def run_rollouts(engine: BatchedWalk,
+                 specs: Sequence[rollouts.RolloutSpec]
+                 ) -> list[rollouts.RolloutResult]:
+  """What `rollouts.run_rollout` returns for each spec, all run at once."""
+  policy = specs[0].policy
+  n = len(specs)
+  weights = [rollouts.perturbed_weights(spec) for spec in specs]
+  flat = _flatten(policy, engine.reset([s.terrain_seed for s in specs]))
+  collect = np.array([spec.collect_stats for spec in specs])
+  stats = _Stats(n, policy.observation_size)
+  filters = [policy.action_filter() for _ in specs]
+  total = np.zeros(n)
+  terms = {name: np.zeros(n) for name in rewards.TERM_NAMES}
+  ids = engine.running
+  while len(ids):
+    pushed = ids[collect[ids]]
+    stats.push(pushed, flat[pushed])
+    actions = np.stack([filters[i](policy.act(flat[i], weights[i]))
+                        for i in ids])
+    result = engine.step(actions)
+    total[ids] += result['reward']
+    for name in rewards.TERM_NAMES:
+      terms[name][ids] += result['terms'][name]
+    flat[ids] = _flatten(policy, result['observation'])
+    ids = engine.running
+  forward = engine.forward_distances
+  failed = engine.failed
+  return [rollouts.RolloutResult(
+      total_reward=float(total[i]), steps=int(engine.steps[i]),
+      failed=bool(failed[i]),
+      reward_terms={name: float(terms[name][i])
+                    for name in rewards.TERM_NAMES},
+      forward_distance=float(forward[i]),
+      stats=stats.of(i) if collect[i] else None) for i in range(n)]
+
+
+class BatchedBackend:
+  """ARS rollouts on `BatchedWalk` in this process, on `nthread` threads.
+
+  Rollout specs of one iteration share their environment, so they all run
+  in one batch, and an evaluation's episodes of one controller run
+  `EPISODES_PER_BATCH` at a time (`record_episodes`); any other job goes to
+  local processes. The results equal `rollouts.LocalBackend`'s.
+  """
+
+  def __init__(self, nthread: int):
+    self._nthread = nthread
+    self._engines = {}
+    self._local = None
+    self.restarts = 0
+
+  def run(self, specs: Sequence[Any], function: Optional[Callable] = None,
+          progress: Optional[Callable[[int, int], None]] = None) -> list:
+    if function not in (None, rollouts.run_rollout):
+      if self._local is None:
+        self._local = rollouts.LocalBackend(self._nthread)
+      return self._local.run(specs, function, progress)
+    results = [None] * len(specs)
+    groups = {}
+    for index, spec in enumerate(specs):
+      groups.setdefault((spec.policy.task, spec.policy.action_space,
+                         spec.policy.gait, spec.episode_length,
+                         wrappers.PHASE_OBSERVATION
+                         in spec.policy.observation_keys), []).append(index)
+    for key, indices in groups.items():
+      for index, result in zip(indices, run_rollouts(
+          self._engine(key), [specs[i] for i in indices])):
+        results[index] = result
+      if progress is not None:
+        progress(sum(r is not None for r in results), len(specs))
+    return results
+
+  def record_episodes(self, policy: policies.LinearPolicy,
+                      seeds: Sequence[int], steps: int,
+                      progress: Optional[Callable[[int, int], None]] = None
+                      ) -> list[episodes.Trajectory]:
+    """`episodes.record_episode` of `policy` on every seed, in batches."""
+    engine = self._engine((policy.task, policy.action_space, policy.gait,
+                           episodes.episode_length(steps),
+                           wrappers.PHASE_OBSERVATION
+                           in policy.observation_keys))
+    trajectories = []
+    for first in range(0, len(seeds), EPISODES_PER_BATCH):
+      trajectories += record_episodes(
+          engine, policy, seeds[first:first + EPISODES_PER_BATCH], steps)
+      if progress is not None:
+        progress(len(trajectories), len(seeds))
+    return trajectories
+
+  def _engine(self, key) -> BatchedWalk:
+    if key not in self._engines:
+      task, action_space, gait, length, phases = key
+      self._engines[key] = BatchedWalk(task, action_space, gait, length,
+                                       self._nthread, phases)
+    return self._engines[key]
+
+  def close(self) -> None:
+    for engine in self._engines.values():
+      engine.close()
+    self._engines = {}
+    if self._local is not None:
+      self._local.close()
+      self._local = None
+
+
+def record_episodes(engine: BatchedWalk, policy: policies.LinearPolicy,
+                    seeds: Sequence[int],
+                    steps: int) -> list[episodes.Trajectory]:
+  """What `episodes.record_episode` returns for each seed, all run at once.
+
+  `engine` must run `policy`'s task, action space and gait with an episode
+  length of `episodes.episode_length(steps)`.
+  """
+  start = time.perf_counter()
+  n = len(seeds)
+  flat = _flatten(policy, engine.reset(seeds))
+  positions = [[p.copy()] for p in engine.torso_positions]
+  attitudes, contacts, power = ([[] for _ in range(n)] for _ in range(3))
+  terms = {name: np.zeros(n) for name in rewards.TERM_NAMES}
+  total = np.zeros(n)
+  filters = [policy.action_filter() for _ in range(n)]
+
+  def still_walking():
+    running = engine.running
+    return running[engine.steps[running] < steps]
+
+  ids = still_walking()
+  while len(ids):
+    actions = np.stack([filters[i](policy.act(flat[i])) for i in ids])
+    result = engine.step(actions)
+    observation = result['observation']
+    step_power = -rewards.energy_penalty(observation['walker/joint_torques'],
+                                         observation['walker/joint_velocities'])
+    torso = engine.torso_positions
+    for row, i in enumerate(ids):
+      positions[i].append(torso[i].copy())
+      attitudes[i].append(observation['walker/attitude'][row])
+      contacts[i].append(observation['walker/foot_contacts'][row])
+      power[i].append(step_power[row])
+    total[ids] += result['reward']
+    for name in rewards.TERM_NAMES:
+      terms[name][ids] += result['terms'][name]
+    flat[ids] = _flatten(policy, observation)
+    ids = still_walking()
+  elapsed = time.perf_counter() - start
+  failed = engine.failed
+  all_steps = max(int(engine.steps.sum()), 1)
+  return [episodes.Trajectory(
+      positions=np.array(positions[i]), attitudes=np.array(attitudes[i]),
+      contacts=np.array(contacts[i]), power=np.array(power[i]),
+      reward_terms={name: float(terms[name][i])
+                    for name in rewards.TERM_NAMES},
+      total_reward=float(total[i]),
+      termination=(rewards.Termination(int(engine.termination[i])).name.lower()
+                   if engine.termination[i] != _NONE else 'step budget'),
+      failed=bool(failed[i]), control_timestep=engine.control_timestep,
+      mass=engine.mass, elapsed=elapsed * engine.steps[i] / all_steps)
+          for i in range(n)]

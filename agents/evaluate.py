@@ -1,0 +1,116 @@
+r"""Table 2 of the paper: RL-CPG vs CPG vs joint-space RL on random terrains.
+
+Every controller walks the same terrains (seeds that no training run uses)
+from the same start; writes results.csv, summary.json, table.md, figures and
+evaluation.rrd to --output_dir.
+
+    python -m agents.evaluate --output_dir=/tmp/evaluation
+    python -m agents.evaluate --num_terrains=2 --steps=100 \
+        --rl_cpg_policy=runs/default/policy.npz --output_dir=/tmp/tiny
+"""
+
+import os
+import sys
+import time
+
+from absl import app
+from absl import flags
+import numpy as np
+
+from agents import evaluation
+from agents import rollouts
+from hexapod_suite import cpg
+from hexapod_suite import suite
+from hexapod_suite import tasks
+
+_CONTROLLERS = flags.DEFINE_list('controllers', list(evaluation.CONTROLLERS),
+                                 'Controllers to compare.')
+_RL_CPG_POLICY = flags.DEFINE_string('rl_cpg_policy', 'rl_cpg',
+                                     'The RL-CPG policy: a file or shipped '
+                                     'name.')
+_RL_POLICY = flags.DEFINE_string('rl_policy', 'rl', 'The joint-space RL '
+                                 'policy: a file or shipped name.')
+_NUM_TERRAINS = flags.DEFINE_integer('num_terrains', 100, 'Random terrains.',
+                                     lower_bound=1)
+_STEPS = flags.DEFINE_integer('steps', 5000, 'Control steps per episode.',
+                              lower_bound=1)
+_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the terrain seeds and the '
+                             'bootstrap.', lower_bound=0)
+_GAIT = flags.DEFINE_enum('gait', 'tripod', sorted(cpg.GAITS),
+                          'Gait of the CPG controllers.')
+_TASK = flags.DEFINE_enum('task', 'rough_walk',
+                          sorted(t for _, t in suite.ALL_TASKS),
+                          'Task to walk.')
+_NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
+                                    'Worker processes or actors.',
+                                    lower_bound=1)
+_BACKEND = flags.DEFINE_enum(
+    'backend', 'local', list(rollouts.BACKENDS),
+    'Where episodes run (batched runs them on local processes).')
+_RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
+                                   'Ray cluster address for --backend=ray.')
+_OUTPUT_DIR = flags.DEFINE_string('output_dir', 'evaluation',
+                                  'Where the results go.')
+
+flags.register_validator(
+    'controllers',
+    lambda names: bool(names) and set(names) <= set(evaluation.CONTROLLERS),
+    message=f'--controllers must name controllers among '
+    f'{list(evaluation.CONTROLLERS)}.')
+
+
+class _Progress:
+  """Prints one line every few seconds: episodes done, rate and ETA."""
+
+  def __init__(self, interval: float = 5.0):
+    self._start = self._last = time.perf_counter()
+    self._interval = interval
+
+  def __call__(self, done: int, total: int) -> None:
+    now = time.perf_counter()
+    if now - self._last < self._interval and done < total:
+      return
+    self._last = now
+    rate = done / (now - self._start)
+    print(f'episodes {done}/{total}, {60 * rate:.1f}/min, '
+          f'ETA {(total - done) / rate / 60:.1f} min', flush=True)
+
+
+def main(argv):
+  del argv  # Unused.
+  try:
+    controllers = evaluation.make_controllers(
+        _CONTROLLERS.value, _TASK.value, _GAIT.value,
+        {'rl_cpg': _RL_CPG_POLICY.value, 'rl': _RL_POLICY.value})
+  except ValueError as error:
+    sys.exit(f'agents.evaluate: {error}')
+  seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
+  backend = rollouts.make_backend(_BACKEND.value, _NUM_WORKERS.value,
+                                  _RAY_ADDRESS.value)
+  start = time.perf_counter()
+  try:
+    results = evaluation.evaluate(controllers, seeds, _STEPS.value, backend,
+                                  progress=_Progress())
+  finally:
+    backend.close()
+  minutes = (time.perf_counter() - start) / 60
+  summary = evaluation.summarise(results, np.random.RandomState(_SEED.value))
+  config = {
+      'controllers': list(controllers), 'task': _TASK.value,
+      'gait': _GAIT.value, 'num_terrains': _NUM_TERRAINS.value,
+      'steps': _STEPS.value, 'seed': _SEED.value,
+      'terrain_seeds': [int(s) for s in seeds],
+      'policies': {name: policy.metadata for name, policy in
+                   controllers.items()},
+      'backend': _BACKEND.value, 'num_workers': _NUM_WORKERS.value,
+      'wall_minutes': minutes,
+  }
+  evaluation.write_outputs(_OUTPUT_DIR.value, results, summary, config,
+                           tasks.CONTROL_TIMESTEP)
+  print(evaluation.table_markdown(summary, _NUM_TERRAINS.value, _STEPS.value))
+  print(f'{len(results)} episodes in {minutes:.1f} min; results in '
+        f'{_OUTPUT_DIR.value}')
+
+
+if __name__ == '__main__':
+  app.run(main)

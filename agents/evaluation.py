@@ -1,0 +1,333 @@
+"""The experiment of Section 4.2: controllers compared on the same terrains.
+
+Every controller walks every terrain from the same start (the terrain seed
+fixes both). Figures come from the simulator state through `agents.metrics`;
+`agents.statistics` gives their intervals and paired tests. The outputs
+(CSV, JSON, Markdown, figures, Rerun) are written by `write_outputs`.
+"""
+
+import collections
+import csv
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from typing import Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from agents import ars
+from agents import episodes
+from agents import figures
+from agents import metrics
+from agents import policies
+from agents import rerun_log
+from agents import statistics
+
+CONTROLLERS = ('rl_cpg', 'cpg', 'rl')
+BASELINE = 'cpg'  # What the paired differences are taken against.
+# Each controller's action space; the shipped policy of that name by default.
+ACTION_SPACES = {'rl_cpg': 'cpg', 'cpg': 'cpg', 'rl': 'joints'}
+
+# Table 2 of the paper: Avg(d_y), Avg(d_x), Mean|phi_x|, Mean|phi_y|, Died of
+# 100 terrains x 5000 steps.
+PAPER_TABLE = {
+    'rl_cpg': (2.63, 0.41, 0.020, 0.019, 15),
+    'cpg': (2.15, 0.46, 0.021, 0.020, 32),
+    'rl': (0.96, 0.73, 0.034, 0.035, 18),
+}
+PAPER_COLUMNS = ('d_y', 'abs_d_x', 'mean_abs_roll', 'mean_abs_pitch', 'died')
+
+# Figure 9's histograms of |roll| and |pitch|: bins up to the roll and pitch
+# termination limit.
+HISTOGRAM_EDGES = np.linspace(0.0, 0.35, 71)
+# Per-episode figures: what results.csv holds for every controller x terrain.
+EPISODE_COLUMNS = ('controller', 'terrain', 'seed', 'steps', 'termination',
+                   'died', 'd_y', 'd_x', 'abs_d_x', 'mean_abs_roll',
+                   'mean_abs_pitch', 'energy_j', 'cost_of_transport',
+                   'return')
+# Figures with a bootstrap interval and a paired test against the baseline.
+COMPARED = ('d_y', 'abs_d_x', 'mean_abs_roll', 'mean_abs_pitch',
+            'cost_of_transport')
+OUTPUT_FILES = ('results.csv', 'summary.json', 'table.md', 'evaluation.rrd',
+                'figure8_attitude.png', 'figure9_distributions.png',
+                'distance_per_terrain.png')
+
+_ERR_CONTROLLER = 'Unknown controller {name!r}; valid: {valid}.'
+_ERR_ACTION_SPACE = ('--{flag}: {path!r} acts on the {got!r} action space; '
+                     'the {name!r} controller needs {expected!r}.')
+_ERR_GAIT = ('--{flag}: {path!r} was trained for the {got!r} gait; this '
+             'evaluation walks the {expected!r} gait.')
+
+
+def terrain_seeds(seed: int, num_terrains: int) -> np.ndarray:
+  """`num_terrains` distinct terrain seeds below the training seeds' range."""
+  rng = np.random.default_rng(seed)
+  return rng.choice(ars.TRAINING_SEEDS[0], size=num_terrains, replace=False)
+
+
+def make_controllers(names: Sequence[str], task: str, gait: str,
+                     policy_paths: Mapping[str, str]
+                     ) -> dict[str, policies.LinearPolicy]:
+  """The policy of each controller name, on `task` and `gait`.
+
+  `policy_paths` maps 'rl_cpg' and 'rl' to a file or shipped name. Raises
+  ValueError for an unknown name or a policy that does not fit.
+  """
+  controllers = {}
+  for name in names:
+    if name not in CONTROLLERS:
+      raise ValueError(_ERR_CONTROLLER.format(name=name,
+                                              valid=list(CONTROLLERS)))
+    if name == BASELINE:
+      policy = episodes.pure_cpg(task, gait)
+    else:
+      path = policy_paths[name]
+      flag = f'{name}_policy'
+      policy = policies.load(path)
+      if policy.action_space != ACTION_SPACES[name]:
+        raise ValueError(_ERR_ACTION_SPACE.format(
+            flag=flag, path=path, got=policy.action_space, name=name,
+            expected=ACTION_SPACES[name]))
+      if policy.action_space == 'cpg' and policy.gait != gait:
+        raise ValueError(_ERR_GAIT.format(flag=flag, path=path,
+                                          got=policy.gait, expected=gait))
+      policy = dataclasses.replace(policy, task=task, gait=gait)
+      policy.make_environment().close()  # Checks observation and action.
+    policy.metadata = dict(policy.metadata, name=name)
+    controllers[name] = policy
+  return controllers
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeJob:
+  """One controller on one terrain, for a rollout backend."""
+  controller: str
+  policy: policies.LinearPolicy
+  terrain: int  # Index among the evaluation's terrains.
+  seed: int
+  steps: int
+
+  def describe(self) -> str:
+    return f'{self.controller} on terrain {self.terrain} (seed {self.seed})'
+
+
+@dataclasses.dataclass
+class EpisodeResult:
+  row: dict  # The EPISODE_COLUMNS of this episode.
+  attitudes: np.ndarray  # (T, 2) roll and pitch, float32, for the figures.
+
+
+def run_episode(job: EpisodeJob) -> EpisodeResult:
+  """Walks `job` in this process and measures it."""
+  return measure(job, episodes.record_episode(job.policy, job.seed, job.steps))
+
+
+def measure(job: EpisodeJob,
+            trajectory: episodes.Trajectory) -> EpisodeResult:
+  """The figures of `job`'s walk, from its trajectory."""
+  positions = trajectory.positions
+  sway = metrics.mean_absolute(trajectory.attitudes)
+  work = metrics.energy(trajectory.power, trajectory.control_timestep)
+  row = {
+      'controller': job.controller, 'terrain': job.terrain, 'seed': job.seed,
+      'steps': trajectory.steps, 'termination': trajectory.termination,
+      'died': trajectory.failed,
+      'd_y': metrics.forward_distance(positions),
+      'd_x': metrics.lateral_offset(positions),
+      'abs_d_x': abs(metrics.lateral_offset(positions)),
+      'mean_abs_roll': float(sway[0]), 'mean_abs_pitch': float(sway[1]),
+      'energy_j': work,
+      'cost_of_transport': metrics.cost_of_transport(
+          work, trajectory.mass, metrics.horizontal_displacement(positions)),
+      'return': trajectory.total_reward,
+  }
+  return EpisodeResult(row=row, attitudes=np.asarray(
+      trajectory.attitudes[:, :2], dtype=np.float32))
+
+
+def evaluate(controllers: Mapping[str, policies.LinearPolicy],
+             seeds: Sequence[int], steps: int, backend,
+             progress: Optional[Callable[[int, int], None]] = None
+             ) -> list[EpisodeResult]:
+  """Every controller on every terrain seed, in (controller, terrain) order.
+
+  A backend that records many episodes at once (`batched`) walks each
+  controller's terrains together; the others run one job per episode.
+  """
+  jobs = [EpisodeJob(name, policy, terrain, int(seed), steps)
+          for name, policy in controllers.items()
+          for terrain, seed in enumerate(seeds)]
+  if not hasattr(backend, 'record_episodes'):
+    return backend.run(jobs, function=run_episode, progress=progress)
+  results = []
+  for name, policy in controllers.items():
+    done = len(results)
+    trajectories = backend.record_episodes(
+        policy, [int(s) for s in seeds], steps,
+        progress=progress and (lambda n, _: progress(done + n, len(jobs))))
+    results += [measure(job, trajectory) for job, trajectory in
+                zip(jobs[done:done + len(seeds)], trajectories)]
+  return results
+
+
+def _finite(values: np.ndarray) -> np.ndarray:
+  return values[np.isfinite(values)]
+
+
+def summarise(results: Sequence[EpisodeResult],
+              random_state: np.random.RandomState) -> dict:
+  """Per controller: Table 2's figures with 95% intervals; paired tests.
+
+  Roll and pitch are means over all steps of all episodes (step-weighted);
+  the cost of transport is the mean over episodes that moved.
+  """
+  by_controller = collections.defaultdict(list)
+  for result in results:
+    by_controller[result.row['controller']].append(result.row)
+  summary = {'controllers': {}, 'paired_vs_' + BASELINE: {}}
+  for name, rows in by_controller.items():
+    steps = np.array([r['steps'] for r in rows], dtype=float)
+    entry = {'episodes': len(rows), 'died': int(sum(r['died'] for r in rows)),
+             'terminations': dict(collections.Counter(
+                 r['termination'] for r in rows))}
+    for column in COMPARED:
+      values = np.array([r[column] for r in rows], dtype=float)
+      weights = steps if column in ('mean_abs_roll', 'mean_abs_pitch') else None
+      if column == 'cost_of_transport':
+        values = _finite(values)
+      if not len(values):
+        entry[column] = {'mean': float('nan'), 'ci95': [float('nan')] * 2}
+        continue
+      entry[column] = {
+          'mean': statistics.weighted_mean(values, weights),
+          'ci95': list(statistics.bootstrap_interval(values, random_state,
+                                                     weights))}
+    summary['controllers'][name] = entry
+  baseline = sorted(by_controller.get(BASELINE, []), key=lambda r: r['terrain'])
+  for name, rows in by_controller.items():
+    if name == BASELINE or not baseline:
+      continue
+    rows = sorted(rows, key=lambda r: r['terrain'])
+    summary['paired_vs_' + BASELINE][name] = {
+        column: statistics.paired_difference(
+            [r[column] for r in rows], [r[column] for r in baseline],
+            random_state)
+        for column in COMPARED if column != 'cost_of_transport'}
+  return summary
+
+
+def _interval(entry: dict, spec: str) -> str:
+  low, high = entry['ci95']
+  return f"{entry['mean']:{spec}} [{low:{spec}}, {high:{spec}}]"
+
+
+def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
+  """Table 2's layout, ours with 95% intervals beside the paper's."""
+  lines = [
+      f'Ours: {num_terrains} terrains x {steps} control steps; mean '
+      '[95% bootstrap interval]. Paper: 100 terrains x 5000 steps.', '',
+      '| controller | Avg(d_y) m | Avg(abs d_x) m | Mean(abs roll) rad | '
+      'Mean(abs pitch) rad | Died | cost of transport |',
+      '| --- | --- | --- | --- | --- | --- | --- |']
+  for name, entry in summary['controllers'].items():
+    lines.append(
+        f"| {name} | {_interval(entry['d_y'], '.3f')} | "
+        f"{_interval(entry['abs_d_x'], '.3f')} | "
+        f"{_interval(entry['mean_abs_roll'], '.4f')} | "
+        f"{_interval(entry['mean_abs_pitch'], '.4f')} | "
+        f"{entry['died']}/{entry['episodes']} | "
+        f"{_interval(entry['cost_of_transport'], '.2f')} |")
+    if name in PAPER_TABLE:
+      d_y, d_x, roll, pitch, died = PAPER_TABLE[name]
+      lines.append(f'| {name} (paper) | {d_y:.2f} | {d_x:.2f} | {roll:.3f} | '
+                   f'{pitch:.3f} | {died}/100 | |')
+  paired = summary['paired_vs_' + BASELINE]
+  if paired:
+    lines += ['', f'Paired differences against {BASELINE} on the same '
+              'terrains: mean [95% interval], Wilcoxon signed-rank p, '
+              'pairs where it is larger / smaller.', '',
+              '| controller | figure | difference | p | larger / smaller |',
+              '| --- | --- | --- | --- | --- |']
+    for name, columns in paired.items():
+      for column, test in columns.items():
+        lines.append(f"| {name} | {column} | {_interval(test, '.4f')} | "
+                     f"{test['wilcoxon_p']:.3g} | "
+                     f"{test['greater']} / {test['less']} |")
+  return '\n'.join(lines) + '\n'
+
+
+def _write_csv(path: str, results: Sequence[EpisodeResult]) -> None:
+  with open(path, 'w', newline='') as f:
+    writer = csv.DictWriter(f, fieldnames=EPISODE_COLUMNS)
+    writer.writeheader()
+    for result in results:
+      writer.writerow(result.row)
+
+
+def histograms(results: Sequence[EpisodeResult]) -> dict[str, np.ndarray]:
+  """Per controller, counts of |roll| (row 0) and |pitch| (row 1) in
+  `HISTOGRAM_EDGES` over all steps; beyond the last edge counts in the last
+  bin."""
+  counts = {}
+  for result in results:
+    name = result.row['controller']
+    angles = np.minimum(np.abs(result.attitudes), HISTOGRAM_EDGES[-1])
+    episode = np.stack([np.histogram(angles[:, axis], HISTOGRAM_EDGES)[0]
+                        for axis in range(2)])
+    counts[name] = counts.get(name, 0) + episode
+  return counts
+
+
+def _write_rerun(path: str, results: Sequence[EpisodeResult],
+                 counts: Mapping[str, np.ndarray]) -> None:
+  with rerun_log.RunLog('hexapod_suite_evaluation', path,
+                        timeline='step') as log:
+    for result in results:
+      name, terrain = result.row['controller'], result.row['terrain']
+      log.log_scalars(terrain, {f'distance/{name}': result.row['d_y'],
+                                f'offset/{name}': result.row['abs_d_x']},
+                      timeline='terrain')
+      if terrain == figures.FIGURE8_TERRAIN:
+        for step, (roll, pitch) in enumerate(result.attitudes):
+          log.log_scalars(step, {f'figure8/{name}/roll': float(roll),
+                                 f'figure8/{name}/pitch': float(pitch)})
+    for name, histogram in counts.items():
+      log.log_bar_chart(f'figure9/{name}/abs_roll', histogram[0])
+      log.log_bar_chart(f'figure9/{name}/abs_pitch', histogram[1])
+
+
+def write_outputs(output_dir: str, results: Sequence[EpisodeResult],
+                  summary: dict, config: dict, timestep: float) -> None:
+  """Writes every file of `OUTPUT_FILES`, all or none.
+
+  They are made in a temporary directory inside `output_dir` and moved in
+  at the end, summary.json last, so an error leaves no partial set behind
+  as if complete.
+  """
+  os.makedirs(output_dir, exist_ok=True)
+  staging = tempfile.mkdtemp(prefix='.evaluation-', dir=output_dir)
+  try:
+    _write_csv(os.path.join(staging, 'results.csv'), results)
+    with open(os.path.join(staging, 'summary.json'), 'w') as f:
+      json.dump({'config': config, **summary}, f, indent=2)
+    with open(os.path.join(staging, 'table.md'), 'w') as f:
+      f.write(table_markdown(summary, config['num_terrains'],
+                             config['steps']))
+    counts = histograms(results)
+    _write_rerun(os.path.join(staging, 'evaluation.rrd'), results, counts)
+    figures.attitude_series(os.path.join(staging, 'figure8_attitude.png'),
+                            results, timestep)
+    figures.distributions(os.path.join(staging, 'figure9_distributions.png'),
+                          counts, HISTOGRAM_EDGES)
+    figures.distance_per_terrain(
+        os.path.join(staging, 'distance_per_terrain.png'), results)
+    # summary.json goes last: where it is new, so is everything else.
+    marker = os.path.join(output_dir, 'summary.json')
+    if os.path.exists(marker):
+      os.remove(marker)
+    for name in sorted(OUTPUT_FILES, key=lambda n: n == 'summary.json'):
+      os.replace(os.path.join(staging, name), os.path.join(output_dir, name))
+  finally:
+    shutil.rmtree(staging, ignore_errors=True)

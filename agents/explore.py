@@ -1,0 +1,34 @@
+r"""Opens the dm_control viewer on a task with a controller acting.
+
+    python -m agents.explore --controller=rl_cpg
+    python -m agents.explore --controller=cpg --gait=wave --task=flat_walk
+
+Without a display it says so and exits (record with `agents.record` instead).
+"""
+
+import sys
+
+from absl import app
+from absl import flags
+
+from agents import controller_flags
+from agents import viewing
+
+_SEED = flags.DEFINE_integer('seed', None, 'Terrain seed; a new terrain on '
+                             'every restart if unset.', lower_bound=0)
+
+
+def main(argv):
+  del argv  # Unused.
+  try:
+    policy = controller_flags.controller()
+  except ValueError as error:
+    sys.exit(f'agents.explore: --controller: {error}')
+  problem = viewing.display_problem(controller_flags.CONTROLLER.value)
+  if problem:
+    sys.exit(f'agents.explore: {problem}')
+  viewing.launch(policy, _SEED.value)
+
+
+if __name__ == '__main__':
+  app.run(main)

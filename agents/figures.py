@@ -1,0 +1,71 @@
+"""The evaluation's figures as PNG files (matplotlib, no display needed)."""
+
+from typing import Mapping, Sequence
+
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+import numpy as np
+
+FIGURE8_TERRAIN = 0  # The terrain whose episode Figure 8 shows.
+_DPI = 120
+
+
+def _save(figure, path: str) -> None:
+  figure.tight_layout()
+  figure.savefig(path, dpi=_DPI)
+  plt.close(figure)
+
+
+def attitude_series(path: str, results: Sequence, timestep: float) -> None:
+  """Figure 8: roll and pitch of each controller's episode on one terrain."""
+  figure, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+  for result in results:
+    if result.row['terrain'] != FIGURE8_TERRAIN:
+      continue
+    time = np.arange(1, len(result.attitudes) + 1) * timestep
+    for axis, label in enumerate(('roll', 'pitch')):
+      axes[axis].plot(time, result.attitudes[:, axis], linewidth=0.6,
+                      label=result.row['controller'])
+      axes[axis].set_ylabel(f'{label} (rad)')
+  axes[0].set_title(f'Roll and pitch on terrain {FIGURE8_TERRAIN}')
+  axes[0].legend(loc='upper right')
+  axes[1].set_xlabel('time (s)')
+  _save(figure, path)
+
+
+def distributions(path: str, counts: Mapping[str, np.ndarray],
+                  edges: np.ndarray) -> None:
+  """Figure 9: the distributions of |roll| and |pitch| over all steps."""
+  figure, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+  centres = (edges[:-1] + edges[1:]) / 2
+  for name, histogram in counts.items():
+    for axis, label in enumerate(('|roll|', '|pitch|')):
+      density = histogram[axis] / max(histogram[axis].sum(), 1)
+      axes[axis].step(centres, density, where='mid', label=name)
+      axes[axis].set_xlabel(f'{label} (rad)')
+      axes[axis].set_ylabel('fraction of steps')
+  seen = max((np.flatnonzero(h.sum(axis=0)).max() for h in counts.values()),
+             default=len(centres) - 1)
+  for axis in axes:  # The bins run to the termination limit; show the data.
+    axis.set_xlim(0, edges[min(seen + 2, len(edges) - 1)])
+  axes[0].legend()
+  _save(figure, path)
+
+
+def distance_per_terrain(path: str, results: Sequence) -> None:
+  """Forward distance of every controller on every terrain; x marks died."""
+  figure, axis = plt.subplots(figsize=(9, 3.8))
+  names = list(dict.fromkeys(r.row['controller'] for r in results))
+  for name in names:
+    rows = [r.row for r in results if r.row['controller'] == name]
+    terrains = np.array([row['terrain'] for row in rows])
+    distance = np.array([row['d_y'] for row in rows])
+    died = np.array([row['died'] for row in rows], dtype=bool)
+    line, = axis.plot(terrains, distance, 'o', markersize=3, label=name)
+    axis.plot(terrains[died], distance[died], 'x', color=line.get_color(),
+              markersize=7)
+  axis.set_xlabel('terrain')
+  axis.set_ylabel('forward distance d_y (m)')
+  axis.legend()
+  _save(figure, path)

@@ -1,0 +1,71 @@
+r"""Records one episode for the Rerun viewer.
+
+    python -m agents.record --controller=rl_cpg --seed=3 --output=episode.rrd
+    rerun episode.rrd
+    python -m agents.record --controller=cpg --gait=wave --spawn
+
+The recording holds the terrain, the robot's geoms moving with the
+simulation, feet and contacts, oscillator outputs, actions, joint targets and
+angles, reward terms, attitude and velocity (`agents.recording`).
+"""
+
+import os
+import sys
+import time
+
+from absl import app
+from absl import flags
+
+from agents import controller_flags
+from agents import recording
+from agents import rerun_log
+
+_SEED = flags.DEFINE_integer('seed', 0, 'Terrain seed.', lower_bound=0)
+_STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps at most.',
+                              lower_bound=1)
+_OUTPUT = flags.DEFINE_string('output', 'episode.rrd', 'The .rrd to write.')
+_SPAWN = flags.DEFINE_bool('spawn', False, 'Stream to a new Rerun viewer '
+                           'instead of writing --output.')
+_RENDER = flags.DEFINE_bool('render', False,
+                            'Also record offscreen camera frames.')
+_RENDER_EVERY = flags.DEFINE_integer('render_every', 5,
+                                     'Steps between camera frames.',
+                                     lower_bound=1)
+
+
+def main(argv):
+  del argv  # Unused.
+  try:
+    policy = controller_flags.controller()
+  except ValueError as error:
+    sys.exit(f'agents.record: --controller: {error}')
+  output = os.path.abspath(_OUTPUT.value)
+  partial = f'{output}.partial'  # Renamed to --output only when complete.
+  if not _SPAWN.value:
+    try:
+      open(partial, 'wb').close()
+    except OSError as error:
+      sys.exit(f'agents.record: cannot write --output={_OUTPUT.value}: '
+               f'{error.strerror}.')
+  start = time.perf_counter()
+  try:
+    with rerun_log.RunLog('hexapod_suite_episode',
+                          None if _SPAWN.value else partial, timeline='step',
+                          spawn=_SPAWN.value) as log:
+      result = recording.record(policy, _SEED.value, _STEPS.value, log,
+                                render=_RENDER.value,
+                                render_every=_RENDER_EVERY.value)
+  except BaseException:
+    if os.path.exists(partial):
+      os.remove(partial)
+    raise
+  if not _SPAWN.value:
+    os.replace(partial, output)
+  print(f"{result['steps']} steps ({result['termination']}), return "
+        f"{result['return']:.1f}, recorded in "
+        f'{time.perf_counter() - start:.1f} s'
+        + ('' if _SPAWN.value else f'; rerun {_OUTPUT.value}'))
+
+
+if __name__ == '__main__':
+  app.run(main)

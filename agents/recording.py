@@ -1,0 +1,211 @@
+"""One episode recorded for the Rerun viewer: the ground, the robot, the gait.
+
+The robot's shapes come from the compiled model's geoms (a changed MJCF needs
+no change here); each body's pose, the feet, the ground contacts and the
+scalar series (oscillator outputs, action, joint targets and angles, reward
+terms, attitude, velocity) are kept in arrays while the episode runs and sent
+as columns at its end through `agents.rerun_log`, so recording costs little
+more than the episode. Entity paths:
+
+    world/terrain                       static mesh
+    world/robot/<body>                  pose per step; geoms static below it
+    world/feet/<leg>, world/contacts    points per step; world/foot_paths
+    cpg/x/<leg>, cpg/y/<leg>, action/<name>, joints/<joint>/{target,angle},
+    reward/<term>, reward/total, attitude/{roll,pitch,yaw}, velocity/{x,y,z}
+    camera                              frames (with render=True)
+"""
+
+import mujoco
+import numpy as np
+import rerun as rr
+
+from agents import episodes
+from agents import policies
+from agents import rerun_log
+from hexapod_suite import kinematics
+from hexapod_suite import rewards
+from hexapod_suite import tasks
+
+ROBOT = 'world/robot'
+RENDER_SIZE = (240, 320)  # Height, width of camera frames.
+RENDER_CAMERA = 'walker/tracking'
+_ATTITUDE = ('roll', 'pitch', 'yaw')
+_AXES = ('x', 'y', 'z')
+
+
+def _xyzw(wxyz: np.ndarray) -> np.ndarray:
+  return np.roll(wxyz, -1, axis=-1)
+
+
+def _shape(model: mujoco.MjModel, geom: int):
+  """The geom as a Rerun archetype in its own frame, None if not drawable."""
+  size, colour = model.geom_size[geom], model.geom_rgba[geom]
+  kind = model.geom_type[geom]
+  if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+    # Rerun's capsules start at their origin; MuJoCo's are centred.
+    return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]],
+                         translations=[[0, 0, -size[1]]], colors=[colour])
+  if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+    return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]],
+                          colors=[colour], fill_mode='solid')
+  if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+    return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[colour],
+                           fill_mode='solid')
+  if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+    return rr.Ellipsoids3D(half_sizes=[size], colors=[colour],
+                           fill_mode='solid')
+  if kind == mujoco.mjtGeom.mjGEOM_BOX:
+    return rr.Boxes3D(half_sizes=[size], colors=[colour], fill_mode='solid')
+  if kind == mujoco.mjtGeom.mjGEOM_MESH:
+    mesh = model.geom_dataid[geom]
+    start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+    face, faces = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+    return rr.Mesh3D(vertex_positions=model.mesh_vert[start:start + count],
+                     triangle_indices=model.mesh_face[face:face + faces],
+                     albedo_factor=colour)
+  return None
+
+
+class _Robot:
+  """Model ids of the walker's bodies, geoms, joints and feet."""
+
+  def __init__(self, physics, walker):
+    model = physics.model.ptr
+    root = physics.bind(walker.root_body).element_id
+    self.bodies = np.array([b for b in range(model.nbody)
+                            if b == root or _descends(model, b, root)])
+    self.body_names = [model.body(b).name.split('/')[-1]
+                       for b in self.bodies]
+    self.geoms = np.flatnonzero(np.isin(model.geom_bodyid, self.bodies))
+    self.feet = np.array([physics.bind(f).element_id for f in walker.feet])
+    joints = physics.bind(walker.joints)
+    self.qpos = np.array(joints.qposadr)
+    self.joint_names = [j.name for j in walker.joints]
+
+  def log_shapes(self, log: rerun_log.RunLog, model: mujoco.MjModel) -> None:
+    for body, name in zip(self.bodies, self.body_names):
+      for geom in self.geoms[model.geom_bodyid[self.geoms] == body]:
+        shape = _shape(model, geom)
+        if shape is None:
+          continue
+        path = f'{ROBOT}/{name}/geom{geom}'
+        log.log_static(path, rr.Transform3D(
+            translation=model.geom_pos[geom],
+            quaternion=_xyzw(model.geom_quat[geom])))
+        log.log_static(f'{path}/shape', shape)
+
+
+def _descends(model, body: int, root: int) -> bool:
+  while body != 0:
+    body = model.body_parentid[body]
+    if body == root:
+      return True
+  return False
+
+
+def record(policy: policies.LinearPolicy, seed: int, steps: int,
+           log: rerun_log.RunLog, render: bool = False,
+           render_every: int = 5) -> dict:
+  """Runs `policy` on terrain `seed` for at most `steps` and logs it all.
+
+  Returns the episode's length, why it ended and its return.
+  """
+  env = policy.make_environment(
+      random=seed,
+      time_limit=episodes.episode_length(steps) * tasks.CONTROL_TIMESTEP)
+  time_step = env.reset()
+  physics, task = env.physics, env.task
+  model, data = physics.model.ptr, physics.data.ptr
+  robot = _Robot(physics, task.walker)
+  is_ground = np.zeros(model.ngeom, bool)
+  is_ground[[physics.bind(g).element_id for g in task.arena.ground_geoms]] = True
+  vertices, triangles = task.arena.surface_mesh()
+  log.log_static('world/terrain', rr.Mesh3D(
+      vertex_positions=vertices, triangle_indices=triangles,
+      albedo_factor=[0.45, 0.42, 0.36, 1.0]))
+  robot.log_shapes(log, model)
+
+  is_cpg = policy.action_space == 'cpg'
+  poses = [(data.xpos[robot.bodies].copy(), data.xquat[robot.bodies].copy())]
+  feet = [data.xpos[robot.feet].copy()]
+  contacts, contact_counts = [], []
+  rows = []  # One row of every scalar series per step.
+  total = 0.0
+  if render:
+    _log_frame(log, physics, 0, env.control_timestep())
+  while not time_step.last() and len(feet) <= steps:
+    if is_cpg:
+      x, y = env.cpg_outputs
+    action = policy(time_step)
+    time_step = env.step(action)
+    total += time_step.reward
+    observation = time_step.observation
+    poses.append((data.xpos[robot.bodies].copy(),
+                  data.xquat[robot.bodies].copy()))
+    feet.append(data.xpos[robot.feet].copy())
+    contact = data.contact
+    touching = contact.pos[is_ground[contact.geom1]
+                           | is_ground[contact.geom2]]
+    contacts.append(touching.copy())
+    contact_counts.append(len(touching))
+    terms = task.reward_terms
+    rows.append(np.concatenate([
+        *((x, y) if is_cpg else ()), action,
+        env.joint_targets if is_cpg else action, data.qpos[robot.qpos],
+        [terms[name] for name in rewards.TERM_NAMES], [time_step.reward],
+        observation['walker/attitude'],
+        observation['walker/linear_velocity']]))
+    if render and (len(feet) - 1) % render_every == 0:
+      _log_frame(log, physics, len(feet) - 1, env.control_timestep())
+  termination = task.termination_reason or 'step budget'
+  env.close()
+
+  dt = policy.control_timestep
+  all_steps = np.arange(len(feet))
+  seconds = all_steps * dt
+  translations = np.array([p for p, _ in poses])
+  quaternions = _xyzw(np.array([q for _, q in poses]))
+  for index, name in enumerate(robot.body_names):
+    log.send_columns(f'{ROBOT}/{name}', all_steps, rr.Transform3D.columns(
+        translation=translations[:, index],
+        quaternion=quaternions[:, index]), seconds)
+  feet = np.array(feet)
+  for leg, name in enumerate(kinematics.LEG_NAMES):
+    log.send_columns(f'world/feet/{name}', all_steps,
+                     rr.Points3D.columns(positions=feet[:, leg]), seconds)
+  log.log_static('world/foot_paths', rr.LineStrips3D(
+      list(np.swapaxes(feet, 0, 1)), radii=0.002))
+  log.send_columns(
+      'world/contacts', all_steps[1:],
+      rr.Points3D.columns(positions=np.concatenate(contacts)).partition(
+          contact_counts), seconds[1:])
+  rows = np.array(rows)
+  log.send_scalar_columns(all_steps[1:], {
+      name: rows[:, column]
+      for column, name in enumerate(_series_names(robot, is_cpg))},
+                          seconds[1:])
+  return {'steps': len(feet) - 1, 'termination': termination,
+          'return': total}
+
+
+def _log_frame(log: rerun_log.RunLog, physics, step: int,
+               timestep: float) -> None:
+  log.log_at(step, step * timestep, 'camera', rr.Image(
+      physics.render(*RENDER_SIZE, camera_id=RENDER_CAMERA)))
+
+
+def _series_names(robot: _Robot, is_cpg: bool) -> list[str]:
+  """The scalar series, in the order `record` fills them each step."""
+  legs = kinematics.LEG_NAMES
+  names = []
+  if is_cpg:
+    names += [f'cpg/x/{leg}' for leg in legs] + [f'cpg/y/{leg}' for leg in legs]
+    names += ['action/turn'] + [f'action/height/{leg}' for leg in legs]
+  else:
+    names += [f'action/{joint}' for joint in robot.joint_names]
+  names += [f'joints/{joint}/target' for joint in robot.joint_names]
+  names += [f'joints/{joint}/angle' for joint in robot.joint_names]
+  names += [f'reward/{term}' for term in rewards.TERM_NAMES] + ['reward/total']
+  names += [f'attitude/{axis}' for axis in _ATTITUDE]
+  names += [f'velocity/{axis}' for axis in _AXES]
+  return names

@@ -1,0 +1,62 @@
+"""Confidence intervals and paired tests for the evaluation's figures.
+
+Episodes are the unit of resampling: a mean over steps (roll, pitch) is a
+step-weighted mean of episodes, and its interval resamples whole episodes,
+because the steps of one episode are not independent.
+"""
+
+from typing import Optional
+
+import numpy as np
+from scipy import stats
+
+RESAMPLES = 10_000
+CONFIDENCE = 0.95
+
+
+def weighted_mean(values: np.ndarray,
+                  weights: Optional[np.ndarray] = None) -> float:
+  """The mean of `values`, each counted `weights` times (default once)."""
+  values = np.asarray(values, dtype=float)
+  weights = np.ones_like(values) if weights is None else np.asarray(
+      weights, dtype=float)
+  return float(np.sum(weights * values) / np.sum(weights))
+
+
+def bootstrap_interval(values: np.ndarray, random_state: np.random.RandomState,
+                       weights: Optional[np.ndarray] = None,
+                       resamples: int = RESAMPLES,
+                       confidence: float = CONFIDENCE) -> tuple[float, float]:
+  """Percentile bootstrap interval of `weighted_mean(values, weights)`."""
+  values = np.asarray(values, dtype=float)
+  weights = np.ones_like(values) if weights is None else np.asarray(
+      weights, dtype=float)
+  picks = random_state.randint(0, len(values), size=(resamples, len(values)))
+  means = (np.sum(weights[picks] * values[picks], axis=1)
+           / np.sum(weights[picks], axis=1))
+  tail = 100 * (1 - confidence) / 2
+  low, high = np.percentile(means, [tail, 100 - tail])
+  return float(low), float(high)
+
+
+def wilcoxon_p_value(differences: np.ndarray) -> float:
+  """Two-sided Wilcoxon signed-rank p-value of paired differences.
+
+  1.0 where every difference is zero: nothing to tell the pairs apart.
+  """
+  differences = np.asarray(differences, dtype=float)
+  if not np.any(differences):
+    return 1.0
+  return float(stats.wilcoxon(differences).pvalue)
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray,
+                      random_state: np.random.RandomState) -> dict:
+  """Mean of a - b over pairs, its bootstrap interval, Wilcoxon p, a > b."""
+  differences = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+  low, high = bootstrap_interval(differences, random_state)
+  return {'mean': float(np.mean(differences)), 'ci95': [low, high],
+          'wilcoxon_p': wilcoxon_p_value(differences),
+          'pairs': len(differences),
+          'greater': int(np.sum(differences > 0)),
+          'less': int(np.sum(differences < 0))}

@@ -1,0 +1,57 @@
+"""The batched engine against the Composer environment, step by step."""
+
+import numpy as np
+import pytest
+
+from agents import batched
+from hexapod_suite import suite
+
+_SEEDS = (11, 12, 13)
+
+
+@pytest.mark.parametrize('task', ['rough_walk', 'flat_walk'])
+@pytest.mark.parametrize('action_space', ['cpg', 'joints'])
+def test_same_trajectory_reward_and_termination_as_composer(task,
+                                                            action_space):
+  steps = 150
+  rng = np.random.default_rng(0)
+  envs = [suite.load('hexapod', task, task_kwargs={
+      'random': seed, 'action_space': action_space,
+      'time_limit': steps * 0.01}) for seed in _SEEDS]
+  first = [env.reset() for env in envs]
+  if action_space == 'cpg':
+    actions = rng.uniform(-0.5, 0.5, size=(len(_SEEDS), steps, 7))
+  else:  # Around the stance, with the last seed folding its legs to fall.
+    stand = envs[0].task.walker.standing_joint_angles
+    actions = stand + rng.uniform(-0.2, 0.2, size=(len(_SEEDS), steps, 18))
+    actions[-1, 20:] = envs[0].task.walker.action_spec.maximum
+  engine = batched.BatchedWalk(task, action_space, 'tripod', steps, nthread=2)
+  observation = engine.reset(_SEEDS)
+  for i, time_step in enumerate(first):
+    for key, value in time_step.observation.items():
+      np.testing.assert_array_equal(observation[key][i], value)
+  step = 0
+  composer_steps = np.zeros(len(_SEEDS), int)
+  while len(engine.running):
+    ids = engine.running
+    result = engine.step(actions[ids, step])
+    step += 1
+    for row, i in enumerate(ids):
+      time_step = envs[i].step(actions[i, step - 1])
+      composer_steps[i] += 1
+      for key, value in time_step.observation.items():
+        np.testing.assert_array_equal(result['observation'][key][row], value)
+      assert result['reward'][row] == time_step.reward
+      for name, value in envs[i].task.reward_terms.items():
+        assert result['terms'][name][row] == value
+      assert result['termination'][row] == int(envs[i].task.termination)
+      np.testing.assert_array_equal(
+          engine.torso_positions[i],
+          envs[i].physics.bind(envs[i].task.walker.root_body).xpos)
+  np.testing.assert_array_equal(engine.steps, composer_steps)
+  for i, env in enumerate(envs):
+    assert env.task.termination_reason is not None  # Every episode ended.
+    assert engine.failed[i] == env.task.termination.is_failure
+  if action_space == 'joints':
+    assert engine.failed[-1] and engine.steps[-1] < steps  # It fell.
+  engine.close()

@@ -1,0 +1,154 @@
+"""Recorded episodes, the viewer's loader and the binaries' bad input."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from agents import episodes
+from agents import rerun_log
+from agents import speed
+from agents import viewing
+from hexapod_suite import kinematics
+from hexapod_suite import rewards
+from hexapod_suite import suite
+
+_STEPS = 60
+
+
+def _run(module, *flags, env=None):
+  return subprocess.run([sys.executable, '-m', module, *flags],
+                        capture_output=True, text=True, timeout=300,
+                        env=env or dict(os.environ, MUJOCO_GL='egl'))
+
+
+def _rows(path, entity_path):
+  columns = rerun_log.read_columns(path, entity_path)
+  return len(columns.get('step', ()))
+
+
+@pytest.fixture(scope='module')
+def rl_cpg_recording(tmp_path_factory):
+  path = str(tmp_path_factory.mktemp('record') / 'episode.rrd')
+  result = _run('agents.record', '--controller=rl_cpg', f'--steps={_STEPS}',
+                '--seed=4', f'--output={path}')
+  assert result.returncode == 0, result.stderr
+  return path
+
+
+def test_the_recording_verifies(rl_cpg_recording):
+  rerun = os.path.join(os.path.dirname(sys.executable), 'rerun')
+  verify = subprocess.run([rerun, 'rrd', 'verify', rl_cpg_recording],
+                          capture_output=True, text=True, timeout=120)
+  assert verify.returncode == 0, verify.stderr
+  assert not os.path.exists(rl_cpg_recording + '.partial')
+
+
+def test_the_recording_holds_every_series_step_by_step(rl_cpg_recording):
+  series = rerun_log.read_scalars(rl_cpg_recording, timeline='step')
+  expected = ([f'cpg/{axis}/{leg}' for axis in 'xy'
+               for leg in kinematics.LEG_NAMES]
+              + ['action/turn']
+              + [f'action/height/{leg}' for leg in kinematics.LEG_NAMES]
+              + [f'reward/{term}' for term in rewards.TERM_NAMES]
+              + ['reward/total', 'attitude/roll', 'attitude/pitch',
+                 'attitude/yaw', 'velocity/x', 'velocity/y', 'velocity/z'])
+  for name in expected:
+    steps, _ = series[name]
+    np.testing.assert_array_equal(steps, np.arange(1, _STEPS + 1))
+  joints = sorted(name for name in series if name.startswith('joints/'))
+  assert len(joints) == 2 * 18
+  # The servos follow the targets: angles near targets, oscillators bounded.
+  for name in joints[:6]:
+    if name.endswith('/angle'):
+      target = series[name.replace('/angle', '/target')][1]
+      assert np.mean(np.abs(series[name][1][10:] - target[10:])) < 0.2
+  assert np.all(np.abs(series['cpg/x/right_front'][1]) <= 1.2)
+
+
+def test_the_robot_moves_with_the_simulation(rl_cpg_recording):
+  torso = rerun_log.read_columns(rl_cpg_recording, 'world/robot/torso')
+  np.testing.assert_array_equal(torso['step'], np.arange(_STEPS + 1))
+  path = np.array([row[0] for row in torso['Transform3D:translation']])
+  assert path[-1, 1] - path[0, 1] > 0.02  # It walked forward (+y).
+  assert np.all(path[:, 2] > 0.07)  # Above the low-body limit.
+  for leg in kinematics.LEG_NAMES:
+    assert _rows(rl_cpg_recording, f'world/feet/{leg}') == _STEPS + 1
+  contacts = rerun_log.read_columns(rl_cpg_recording, 'world/contacts')
+  assert len(contacts['step']) == _STEPS
+  counts = [len(points) for points in contacts['Points3D:positions']]
+  assert 3 <= np.median(counts) <= 12  # A tripod or more on the ground.
+
+
+def test_shapes_and_terrain_come_from_the_model(rl_cpg_recording):
+  static = rerun_log.static_entity_paths(rl_cpg_recording)
+  assert 'world/terrain' in static and 'world/foot_paths' in static
+  shapes = {path for path in static if path.endswith('/shape')}
+  # One shape per geom of the walker's MJCF (torso; coxa, femur, tibia, foot).
+  walker = suite.load('hexapod', 'flat_walk').task.walker
+  assert len(shapes) == len(walker.mjcf_model.find_all('geom')) == 25
+  moving = {path.rsplit('/', 2)[0] for path in shapes}
+  for body in moving:
+    assert _rows(rl_cpg_recording, body) == _STEPS + 1
+
+
+def test_a_joint_space_recording_with_camera_frames(tmp_path):
+  path = str(tmp_path / 'rl.rrd')
+  result = _run('agents.record', '--controller=rl', '--steps=20', '--render',
+                '--render_every=5', f'--output={path}')
+  assert result.returncode == 0, result.stderr
+  series = rerun_log.read_scalars(path, timeline='step')
+  assert 'cpg/x/right_front' not in series
+  assert sum(name.startswith('action/') for name in series) == 18
+  frames = rerun_log.read_columns(path, 'camera')
+  np.testing.assert_array_equal(frames['step'], [0, 5, 10, 15, 20])
+
+
+@pytest.mark.parametrize('case', ['unknown controller', 'unwritable output'])
+def test_bad_input_fails_clearly_and_leaves_no_file(tmp_path, case):
+  blocker = tmp_path / 'a_file'
+  blocker.write_text('not a directory')
+  output = (tmp_path / 'episode.rrd' if case == 'unknown controller'
+            else blocker / 'episode.rrd')
+  flags = {'unknown controller': ['--controller=ppo'],
+           'unwritable output': []}[case]
+  result = _run('agents.record', *flags, '--steps=10', f'--output={output}')
+  assert result.returncode != 0
+  assert ('--controller' if case == 'unknown controller'
+          else '--output') in result.stderr
+  assert 'Traceback' not in result.stderr
+  assert sorted(os.listdir(tmp_path)) == ['a_file']
+
+
+def test_the_viewers_loader_and_policy_run_headless():
+  policy = episodes.controller('rl_cpg', 'rough_walk', 'tripod')
+  env = viewing.environment_loader(policy, seed=2)()
+  time_step = env.reset()
+  start = np.array(env.physics.bind(env.task.walker.root_body).xpos)
+  for _ in range(100):
+    time_step = env.step(policy(time_step))
+  end = env.physics.bind(env.task.walker.root_body).xpos
+  assert end[1] - start[1] > 0.05
+  env.close()
+
+
+def test_explore_without_a_display_says_so(monkeypatch):
+  monkeypatch.delenv('DISPLAY', raising=False)
+  monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
+  assert 'no display' in viewing.display_problem('cpg')
+  environment = {k: v for k, v in os.environ.items()
+                 if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
+  result = _run('agents.explore', '--controller=cpg', env=environment)
+  assert result.returncode != 0
+  assert 'no display' in result.stderr
+  assert 'Traceback' not in result.stderr
+
+
+def test_the_recording_benchmark_reports_its_figures():
+  figures = speed.recording_overhead('cpg', 'flat_walk', steps=20, repeats=1)
+  assert figures['recorded_episode_s'] > 0
+  assert figures['unrecorded_episode_s'] > 0
+  assert figures['recording_overhead'] == pytest.approx(
+      figures['recorded_episode_s'] / figures['unrecorded_episode_s'])
