@@ -42,7 +42,7 @@ _TRAINING_ITERATIONS = flags.DEFINE_integer(
 _BACKENDS = flags.DEFINE_list('backends', ['local', 'batched'],
                               'Training backends to time.')
 _EVALUATION_EPISODES = flags.DEFINE_integer(
-    'evaluation_episodes', 2 * os.cpu_count(),
+    'evaluation_episodes', 32,
     'Pure-CPG evaluation episodes timed on every core; 0 skips them.',
     lower_bound=0)
 _EVALUATION_STEPS = flags.DEFINE_integer('evaluation_steps', 1000,
@@ -78,9 +78,11 @@ _ENVIRONMENT_COLUMNS = (
 )
 _RECORDING_COLUMNS = (
     ('recorded episode steps', lambda r: r['steps'], 'd'),
-    ('unrecorded s', lambda r: r['unrecorded_episode_s'], '.2f'),
-    ('recorded s', lambda r: r['recorded_episode_s'], '.2f'),
+    ('unrecorded s (fastest)', lambda r: r['unrecorded_episode_s'], '.3f'),
+    ('recorded s (fastest)', lambda r: r['recorded_episode_s'], '.3f'),
     ('recording overhead', lambda r: r['recording_overhead'], '.2f'),
+    ('unrecorded s (median)', lambda r: r['unrecorded_median_s'], '.3f'),
+    ('recorded s (median)', lambda r: r['recorded_median_s'], '.3f'),
 )
 _RATE_COLUMNS = (
     ('what', lambda r: r['what'], ''),
@@ -117,7 +119,7 @@ def main(argv):
             limit_task['joints_env_control_steps_per_second'], limit),
       _rate(f"{limit_task['task']} CPG env", 1,
             limit_task['cpg_env_control_steps_per_second'], limit)]
-  training, evaluation, sweep = [], None, []
+  training, sweep = [], []
   if _TRAINING_ITERATIONS.value:
     for backend in _BACKENDS.value:
       for workers in sorted({1, cores}):
@@ -125,11 +127,12 @@ def main(argv):
             workers, iterations=_TRAINING_ITERATIONS.value, backend=backend))
         rates.append(_rate(f'training {backend}, workers={workers}', workers,
                            training[-1]['env_steps_per_second'], limit))
-  if _EVALUATION_EPISODES.value:
-    evaluation = speed.evaluation_rate(cores, _EVALUATION_EPISODES.value,
-                                       _EVALUATION_STEPS.value)
-    rates.append(_rate(f'evaluation, workers={cores}', cores,
-                       evaluation['env_steps_per_second'], limit))
+  evaluations = []
+  for backend in _BACKENDS.value if _EVALUATION_EPISODES.value else ():
+    evaluations.append(speed.evaluation_rate(
+        cores, _EVALUATION_EPISODES.value, _EVALUATION_STEPS.value, backend))
+    rates.append(_rate(f'evaluation {backend}, workers={cores}', cores,
+                       evaluations[-1]['env_steps_per_second'], limit))
   print(f'\nlimit: {limit:.0f} control steps/s per core '
         f"({limit_task['task']}, raw mj_step)")
   print(tables.format_table(rates, _RATE_COLUMNS))
@@ -148,9 +151,10 @@ def main(argv):
     print(f'training on {cores} cores, {_BACKENDS.value[-1]} over '
           f"{_BACKENDS.value[0]}: "
           f"{last['env_steps_per_second'] / first['env_steps_per_second']:.2f}x")
-  if evaluation:
-    print(f"evaluation: {evaluation['episodes_per_minute']:.1f} episodes/min "
-          f"of {evaluation['steps']} steps, "
+  for evaluation in evaluations:
+    print(f"evaluation ({evaluation['backend']}): "
+          f"{evaluation['episodes_per_minute']:.1f} episodes/min of "
+          f"{evaluation['steps']} steps, "
           f"{evaluation['episodes_per_minute_at_5000_steps']:.1f}/min at "
           '5000 steps')
   sweep_backend = _BACKENDS.value[-1] if _BACKENDS.value else 'local'
@@ -178,7 +182,7 @@ def main(argv):
                  'cores': cores,
                  'limit_control_steps_per_second_per_core': limit,
                  'environments': environments, 'rates': rates,
-                 'training': training, 'evaluation': evaluation,
+                 'training': training, 'evaluation': evaluations,
                  'scaling': sweep, 'recording': recordings}, f, indent=2)
 
 

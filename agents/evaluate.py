@@ -45,8 +45,10 @@ _NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
                                     'Worker processes or actors.',
                                     lower_bound=1)
 _BACKEND = flags.DEFINE_enum(
-    'backend', 'local', list(rollouts.BACKENDS),
-    'Where episodes run (batched runs them on local processes).')
+    'backend', 'batched', list(rollouts.BACKENDS),
+    "batched: each controller's terrains walked together on --num_workers "
+    'threads (the fastest here); local: worker processes; ray: Ray actors. '
+    'All give the same results.')
 _RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
                                    'Ray cluster address for --backend=ray.')
 _OUTPUT_DIR = flags.DEFINE_string('output_dir', 'evaluation',

@@ -7,7 +7,7 @@ terms, attitude, velocity) are kept in arrays while the episode runs and sent
 as columns at its end through `agents.rerun_log`, so recording costs little
 more than the episode. Entity paths:
 
-    world/terrain                       static mesh
+    world/terrain                       static mesh, around the feet's paths
     world/robot/<body>                  pose per step; geoms static below it
     world/feet/<leg>, world/contacts    points per step; world/foot_paths
     cpg/x/<leg>, cpg/y/<leg>, action/<name>, joints/<joint>/{target,angle},
@@ -29,6 +29,9 @@ from hexapod_suite import tasks
 ROBOT = 'world/robot'
 RENDER_SIZE = (240, 320)  # Height, width of camera frames.
 RENDER_CAMERA = 'walker/tracking'
+# The terrain is recorded this far (m) around the feet's paths, not whole:
+# 16 m of it at 2.5 cm is 13 MB, which would cost more than a short episode.
+TERRAIN_MARGIN = 1.0
 _ATTITUDE = ('roll', 'pitch', 'yaw')
 _AXES = ('x', 'y', 'z')
 
@@ -119,10 +122,6 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   robot = _Robot(physics, task.walker)
   is_ground = np.zeros(model.ngeom, bool)
   is_ground[[physics.bind(g).element_id for g in task.arena.ground_geoms]] = True
-  vertices, triangles = task.arena.surface_mesh()
-  log.log_static('world/terrain', rr.Mesh3D(
-      vertex_positions=vertices, triangle_indices=triangles,
-      albedo_factor=[0.45, 0.42, 0.36, 1.0]))
   robot.log_shapes(log, model)
 
   is_cpg = policy.action_space == 'cpg'
@@ -158,6 +157,13 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
     if render and (len(feet) - 1) % render_every == 0:
       _log_frame(log, physics, len(feet) - 1, env.control_timestep())
   termination = task.termination_reason or 'step budget'
+  path = np.array(feet).reshape(-1, 3)
+  vertices, triangles = task.arena.surface_mesh(bounds=(
+      path[:, 0].min() - TERRAIN_MARGIN, path[:, 0].max() + TERRAIN_MARGIN,
+      path[:, 1].min() - TERRAIN_MARGIN, path[:, 1].max() + TERRAIN_MARGIN))
+  log.log_static('world/terrain', rr.Mesh3D(
+      vertex_positions=vertices, triangle_indices=triangles,
+      albedo_factor=[0.45, 0.42, 0.36, 1.0]))
   env.close()
 
   dt = policy.control_timestep

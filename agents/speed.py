@@ -19,6 +19,8 @@ from agents import training
 from hexapod_suite import suite
 from hexapod_suite import tasks
 
+_SETTLE_S = 0.3  # s between timed episodes.
+
 
 def _control_rate(env, action, steps: int) -> float:
   env.reset()
@@ -119,14 +121,16 @@ def training_rate(num_workers: int, iterations: int = 3,
           'worker_memory_mib': float(np.mean(memory)) if memory else None}
 
 
-def evaluation_rate(num_workers: int, episodes: int, steps: int) -> dict:
+def evaluation_rate(num_workers: int, episodes: int, steps: int,
+                    backend: str = 'local') -> dict:
   """Episodes per minute of `agents.evaluation` (pure CPG, rugged terrains).
 
   The workers are started before the clock does, as in a long evaluation.
   """
   controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod',
                                             {})
-  backend = rollouts.LocalBackend(num_workers)
+  name = backend
+  backend = rollouts.make_backend(name, num_workers)
   try:
     evaluation.evaluate(controllers, evaluation.terrain_seeds(1, num_workers),
                         1, backend)
@@ -137,8 +141,8 @@ def evaluation_rate(num_workers: int, episodes: int, steps: int) -> dict:
   finally:
     backend.close()
   env_steps = sum(r.row['steps'] for r in results)
-  return {'num_workers': num_workers, 'episodes': episodes, 'steps': steps,
-          'episodes_per_minute': 60 * episodes / elapsed,
+  return {'backend': name, 'num_workers': num_workers, 'episodes': episodes,
+          'steps': steps, 'episodes_per_minute': 60 * episodes / elapsed,
           'env_steps_per_second': env_steps / elapsed,
           'episodes_per_minute_at_5000_steps':
               60 * env_steps / elapsed / tasks.EPISODE_STEPS}
@@ -159,20 +163,29 @@ def _plain_episode(policy, seed: int, steps: int) -> None:
 def recording_overhead(controller: str, task: str, steps: int,
                        repeats: int, seed: int = 0) -> dict:
   """Wall time of a recorded episode (to a finished .rrd) over the same
-  episode unrecorded, both from building the environment on (medians)."""
+  episode unrecorded, both from building the environment on.
+
+  The two alternate, each after a pause that lets Rerun's writer threads
+  finish, and the fastest of each is compared: on a shared machine single
+  runs vary by tens of percent, and the minimum is what the work costs.
+  """
   policy = episodes.controller(controller, task, 'tripod')
   plain, recorded = [], []
   with tempfile.TemporaryDirectory() as directory:
     for _ in range(repeats):
+      time.sleep(_SETTLE_S)
       start = time.perf_counter()
       _plain_episode(policy, seed, steps)
       plain.append(time.perf_counter() - start)
+      time.sleep(_SETTLE_S)
       start = time.perf_counter()
       with rerun_log.RunLog('benchmark', f'{directory}/episode.rrd',
                             timeline='step') as log:
         recording.record(policy, seed, steps, log)
       recorded.append(time.perf_counter() - start)
-  plain_s, recorded_s = statistics.median(plain), statistics.median(recorded)
   return {'controller': controller, 'task': task, 'steps': steps,
-          'unrecorded_episode_s': plain_s, 'recorded_episode_s': recorded_s,
-          'recording_overhead': recorded_s / plain_s}
+          'unrecorded_episode_s': min(plain),
+          'recorded_episode_s': min(recorded),
+          'unrecorded_median_s': statistics.median(plain),
+          'recorded_median_s': statistics.median(recorded),
+          'recording_overhead': min(recorded) / min(plain)}

@@ -47,9 +47,10 @@ _EPISODE_LENGTH = flags.DEFINE_integer(
 _NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
                                     'Rollout workers.', lower_bound=1)
 _BACKEND = flags.DEFINE_enum(
-    'backend', 'local', list(rollouts.BACKENDS),
-    'Worker processes here, Ray actors, or one process stepping every rollout '
-    'of an iteration together (batched, on --num_workers threads).')
+    'backend', 'batched', list(rollouts.BACKENDS),
+    'batched: one process stepping every rollout of an iteration together on '
+    '--num_workers threads (the fastest here); local: worker processes; '
+    'ray: Ray actors, for a cluster. All give the same weights.')
 _RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
                                    'Ray cluster address (with --backend=ray).')
 _SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.')

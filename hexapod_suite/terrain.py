@@ -7,6 +7,7 @@ iterations and the implicit-fast integrator.
 
 import abc
 import functools
+from typing import Optional, Sequence
 
 from dm_control import composer
 from dm_control.mujoco.wrapper import mjbindings
@@ -73,9 +74,11 @@ class _Ground(composer.Arena):
     """The geoms the walker stands on."""
 
   @abc.abstractmethod
-  def surface_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+  def surface_mesh(self, bounds: Optional[Sequence[float]] = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """This episode's ground as vertices (V, 3) and triangles (F, 3), for
-    viewers; the triangles are the collider's."""
+    viewers; the triangles are the collider's. `bounds` (x_min, x_max,
+    y_min, y_max) crops it to a rectangle."""
 
 
 class Flat(_Ground):
@@ -90,7 +93,8 @@ class Flat(_Ground):
   def ground_height(self, xy):
     return np.zeros(np.shape(xy)[:-1])
 
-  def surface_mesh(self):
+  def surface_mesh(self, bounds=None):
+    del bounds  # Two triangles are cheap enough whole.
     return heightfield_mesh(np.zeros((2, 2)), FLAT_MESH_HALF_SIZE)
 
   @property
@@ -175,8 +179,8 @@ class Rough(_Ground):
   def ground_height(self, xy):
     return heightfield_height(self._heights, self._half_size, xy)
 
-  def surface_mesh(self):
-    return heightfield_mesh(self._heights, self._half_size)
+  def surface_mesh(self, bounds=None):
+    return heightfield_mesh(self._heights, self._half_size, bounds)
 
   @property
   def ground_geoms(self):
@@ -234,19 +238,31 @@ def _sample(heights: np.ndarray, row: np.ndarray, col: np.ndarray):
   return np.take_along_axis(flat, index, axis=-1)[..., 0]
 
 
-def heightfield_mesh(heights: np.ndarray, half_size: float
+def heightfield_mesh(heights: np.ndarray, half_size: float,
+                     bounds: Optional[Sequence[float]] = None
                      ) -> tuple[np.ndarray, np.ndarray]:
-  """Vertices (nrow * ncol, 3) and triangles of a centred square heightfield.
+  """Vertices (V, 3) and triangles of a centred square heightfield.
 
   Each cell is split along its (0, 0)-(1, 1) diagonal, as in
-  `heightfield_height` and MuJoCo's collider.
+  `heightfield_height` and MuJoCo's collider. `bounds` (x_min, x_max, y_min,
+  y_max) keeps only the cells over that rectangle (and those it cuts).
   """
   nrow, ncol = heights.shape
-  vertices = np.empty((nrow, ncol, 3), np.float32)
-  vertices[..., 0] = np.linspace(-half_size, half_size, ncol)[None, :]
-  vertices[..., 1] = np.linspace(-half_size, half_size, nrow)[:, None]
+  x = np.linspace(-half_size, half_size, ncol)
+  y = np.linspace(-half_size, half_size, nrow)
+  rows, cols = slice(None), slice(None)
+  if bounds is not None:
+    x_min, x_max, y_min, y_max = bounds
+    cols = slice(max(np.searchsorted(x, x_min) - 1, 0),
+                 np.searchsorted(x, x_max) + 1)
+    rows = slice(max(np.searchsorted(y, y_min) - 1, 0),
+                 np.searchsorted(y, y_max) + 1)
+  heights, x, y = heights[rows, cols], x[cols], y[rows]
+  vertices = np.empty(heights.shape + (3,), np.float32)
+  vertices[..., 0] = x[None, :]
+  vertices[..., 1] = y[:, None]
   vertices[..., 2] = heights
-  return vertices.reshape(-1, 3), _grid_triangles(nrow, ncol)
+  return vertices.reshape(-1, 3), _grid_triangles(*heights.shape)
 
 
 @functools.lru_cache(maxsize=4)

@@ -59,7 +59,8 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
       'training batched, workers=1' in whats)
   for rate in figures['rates']:
     assert 0 < rate['fraction_of_limit'] < 1
-  assert figures['evaluation']['episodes_per_minute'] > 0
+  assert [e['backend'] for e in figures['evaluation']] == ['local', 'batched']
+  assert all(e['episodes_per_minute'] > 0 for e in figures['evaluation'])
   assert [(s['num_directions'], s['episode_length'])
           for s in figures['scaling']] == [(8, 20), (8, 20)]
   assert all(s['worker_memory_mib'] > 50 for s in figures['scaling'])

@@ -138,3 +138,18 @@ def test_ground_height_of_a_batch_of_terrains():
   one_by_one = [terrain.heightfield_height(h, 1.0, p)
                 for h, p in zip(heights, xy)]
   np.testing.assert_array_equal(batched, one_by_one)
+
+
+def test_a_cropped_surface_mesh_covers_the_rectangle_only():
+  heights = np.random.RandomState(2).uniform(0, 0.03, size=(41, 41))
+  whole, _ = terrain.heightfield_mesh(heights, half_size=1.0)
+  vertices, triangles = terrain.heightfield_mesh(
+      heights, half_size=1.0, bounds=(-0.22, 0.31, 0.5, 2.0))
+  assert vertices[:, 0].min() <= -0.22 and vertices[:, 0].max() >= 0.31
+  assert vertices[:, 0].min() > -0.3 and vertices[:, 0].max() < 0.4
+  assert vertices[:, 1].min() <= 0.5 and vertices[:, 1].max() == 1.0
+  assert len(vertices) < len(whole) / 4
+  assert triangles.max() == len(vertices) - 1
+  # Every kept vertex is a vertex of the whole mesh, height included.
+  whole_set = {tuple(v) for v in whole}
+  assert all(tuple(v) in whole_set for v in vertices)
