@@ -14,6 +14,7 @@ and an evaluation's episodes on it; any other job goes to local worker
 processes.
 """
 
+import concurrent.futures
 import copy
 import time
 from typing import Any, Callable, Optional, Sequence
@@ -326,16 +327,21 @@ def run_rollouts(engine: BatchedWalk,
 
 
 class BatchedBackend:
-  """ARS rollouts on `BatchedWalk` in this process, on `nthread` threads.
+  """ARS rollouts and evaluation episodes on `BatchedWalk`, in this process.
 
-  Rollout specs of one iteration share their environment, so they all run
-  in one batch, and an evaluation's episodes of one controller run
-  `EPISODES_PER_BATCH` at a time (`record_episodes`); any other job goes to
-  local processes. The results equal `rollouts.LocalBackend`'s.
+  The jobs of one environment are split into `nthread` lanes, each a batch
+  of its own stepped by one MuJoCo thread: while one lane's simulations step
+  with the GIL released, another lane's numpy runs, so the two overlap. An
+  iteration's rollouts run together, an evaluation's episodes of one
+  controller `EPISODES_PER_BATCH` at a time (`record_episodes`); any other
+  job goes to local processes. The results equal `rollouts.LocalBackend`'s
+  whatever the lanes: every simulation's arithmetic is the same in any batch.
   """
 
   def __init__(self, nthread: int):
-    self._nthread = nthread
+    self._lanes = max(1, nthread)
+    self._threads = (concurrent.futures.ThreadPoolExecutor(self._lanes)
+                     if self._lanes > 1 else None)
     self._engines = {}
     self._local = None
     self.restarts = 0
@@ -344,7 +350,7 @@ class BatchedBackend:
           progress: Optional[Callable[[int, int], None]] = None) -> list:
     if function not in (None, rollouts.run_rollout):
       if self._local is None:
-        self._local = rollouts.LocalBackend(self._nthread)
+        self._local = rollouts.LocalBackend(self._lanes)
       return self._local.run(specs, function, progress)
     results = [None] * len(specs)
     groups = {}
@@ -353,9 +359,10 @@ class BatchedBackend:
                          spec.policy.gait, spec.episode_length,
                          wrappers.PHASE_OBSERVATION
                          in spec.policy.observation_keys), []).append(index)
+    rollouts.perturbed_weights(specs[0])  # The noise table, made once here.
     for key, indices in groups.items():
-      for index, result in zip(indices, run_rollouts(
-          self._engine(key), [specs[i] for i in indices])):
+      for index, result in zip(indices, self._in_lanes(
+          key, [specs[i] for i in indices], run_rollouts)):
         results[index] = result
       if progress is not None:
         progress(sum(r is not None for r in results), len(specs))
@@ -366,24 +373,36 @@ class BatchedBackend:
                       progress: Optional[Callable[[int, int], None]] = None
                       ) -> list[episodes.Trajectory]:
     """`episodes.record_episode` of `policy` on every seed, in batches."""
-    engine = self._engine((policy.task, policy.action_space, policy.gait,
-                           episodes.episode_length(steps),
-                           wrappers.PHASE_OBSERVATION
-                           in policy.observation_keys))
+    key = (policy.task, policy.action_space, policy.gait,
+           episodes.episode_length(steps),
+           wrappers.PHASE_OBSERVATION in policy.observation_keys)
     trajectories = []
     for first in range(0, len(seeds), EPISODES_PER_BATCH):
-      trajectories += record_episodes(
-          engine, policy, seeds[first:first + EPISODES_PER_BATCH], steps)
+      trajectories += self._in_lanes(
+          key, list(seeds[first:first + EPISODES_PER_BATCH]),
+          lambda engine, chunk: record_episodes(engine, policy, chunk, steps))
       if progress is not None:
         progress(len(trajectories), len(seeds))
     return trajectories
 
-  def _engine(self, key) -> BatchedWalk:
-    if key not in self._engines:
+  def _in_lanes(self, key, items: list, work: Callable) -> list:
+    """work(engine, chunk) for the lanes' chunks of `items`, concatenated."""
+    chunks = [list(chunk) for chunk in np.array_split(
+        np.arange(len(items)), min(self._lanes, len(items)))]
+    engines = [self._engine(key, lane) for lane in range(len(chunks))]
+    def run_lane(engine, chunk):
+      return work(engine, [items[i] for i in chunk])
+    if len(chunks) == 1:
+      return run_lane(engines[0], chunks[0])
+    parts = list(self._threads.map(run_lane, engines, chunks))
+    return [result for part in parts for result in part]
+
+  def _engine(self, key, lane: int) -> BatchedWalk:
+    if (key, lane) not in self._engines:
       task, action_space, gait, length, phases = key
-      self._engines[key] = BatchedWalk(task, action_space, gait, length,
-                                       self._nthread, phases)
-    return self._engines[key]
+      self._engines[key, lane] = BatchedWalk(task, action_space, gait, length,
+                                             1, phases)
+    return self._engines[key, lane]
 
   def close(self) -> None:
     for engine in self._engines.values():
@@ -392,6 +411,9 @@ class BatchedBackend:
     if self._local is not None:
       self._local.close()
       self._local = None
+    if self._threads is not None:
+      self._threads.shutdown()
+      self._threads = None
 
 
 def record_episodes(engine: BatchedWalk, policy: policies.LinearPolicy,
