@@ -16,6 +16,7 @@ processes.
 
 import concurrent.futures
 import copy
+import os
 import time
 from typing import Any, Callable, Optional, Sequence
 
@@ -97,7 +98,6 @@ class BatchedWalk:
       self._ring = cpg.ring_coupling(
           cpg.coupling_phase_differences(self._gait.phases))
     self._batch = None
-    self.n = 0
 
   @staticmethod
   def _sensor_slice(physics, sensors) -> np.ndarray:
@@ -107,8 +107,9 @@ class BatchedWalk:
                            zip(bound.adr, bound.dim)])
 
   @property
-  def observation_spec(self):
-    return self._env.observation_spec()
+  def n(self) -> int:
+    """How many episodes the last `reset` started."""
+    return 0 if self._batch is None else self._batch.nsim
 
   @property
   def control_timestep(self) -> float:
@@ -124,7 +125,6 @@ class BatchedWalk:
                       if self._rough else None)
       self._state = {name: self._batch.bind(name) for name in (
           'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
-    self.n = n
 
   def reset(self, seeds: Sequence[int]) -> dict[str, np.ndarray]:
     """Starts one episode per seed; returns the first observations (n, ...)."""
@@ -264,8 +264,8 @@ class BatchedWalk:
 
 
 class _Stats:
-  """`normalizer.RunningStats.push` for many rollouts at once, with the same
-  arithmetic element by element, so the merged statistics are the same."""
+  """`normalizer.RunningStats` of many rollouts at once, pushed with the same
+  `welford_push`, so the merged statistics are the same."""
 
   def __init__(self, n: int, size: int):
     self.count = np.zeros(n)
@@ -273,10 +273,9 @@ class _Stats:
     self.m2 = np.zeros((n, size))
 
   def push(self, ids: np.ndarray, x: np.ndarray) -> None:
-    self.count[ids] += 1
-    delta = x - self.mean[ids]
-    self.mean[ids] = self.mean[ids] + delta / self.count[ids, None]
-    self.m2[ids] = self.m2[ids] + delta * (x - self.mean[ids])
+    count, self.mean[ids], self.m2[ids] = normalizer.welford_push(
+        self.count[ids, None], self.mean[ids], self.m2[ids], x)
+    self.count[ids] = count[:, 0]
 
   def of(self, i: int) -> normalizer.RunningStats:
     return normalizer.RunningStats(float(self.count[i]), self.mean[i].copy(),
@@ -290,31 +289,59 @@ def _flatten(policy: policies.LinearPolicy,
                          for key in policy.observation_keys], axis=1)
 
 
+def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
+          weights: Sequence[np.ndarray], observation: dict[str, np.ndarray],
+          max_steps: float = np.inf,
+          before_step: Optional[Callable] = None,
+          after_step: Optional[Callable] = None):
+  """Drives `engine`'s episodes with `policy` (weights per episode), from
+  their first `observation`, until each ends or has taken `max_steps`.
+
+  As `run_rollout` and `record_episode` do, one filtered `policy.act` per
+  episode and step. `before_step(ids, observations)` and `after_step(ids,
+  result)` see the running episodes. Returns the return and the summed
+  reward terms of each episode.
+  """
+  n = engine.n
+  flat = _flatten(policy, observation)
+  filters = [policy.action_filter() for _ in range(n)]
+  total = np.zeros(n)
+  terms = {name: np.zeros(n) for name in rewards.TERM_NAMES}
+
+  def walking():
+    running = engine.running
+    return running[engine.steps[running] < max_steps]
+
+  ids = walking()
+  while len(ids):
+    if before_step is not None:
+      before_step(ids, flat[ids])
+    result = engine.step(np.stack([filters[i](policy.act(flat[i], weights[i]))
+                                   for i in ids]))
+    total[ids] += result['reward']
+    for name in rewards.TERM_NAMES:
+      terms[name][ids] += result['terms'][name]
+    flat[ids] = _flatten(policy, result['observation'])
+    if after_step is not None:
+      after_step(ids, result)
+    ids = walking()
+  return total, terms
+
+
 def run_rollouts(engine: BatchedWalk,
                  specs: Sequence[rollouts.RolloutSpec]
                  ) -> list[rollouts.RolloutResult]:
   """What `rollouts.run_rollout` returns for each spec, all run at once."""
   policy = specs[0].policy
-  n = len(specs)
-  weights = [rollouts.perturbed_weights(spec) for spec in specs]
-  flat = _flatten(policy, engine.reset([s.terrain_seed for s in specs]))
   collect = np.array([spec.collect_stats for spec in specs])
-  stats = _Stats(n, policy.observation_size)
-  filters = [policy.action_filter() for _ in specs]
-  total = np.zeros(n)
-  terms = {name: np.zeros(n) for name in rewards.TERM_NAMES}
-  ids = engine.running
-  while len(ids):
-    pushed = ids[collect[ids]]
-    stats.push(pushed, flat[pushed])
-    actions = np.stack([filters[i](policy.act(flat[i], weights[i]))
-                        for i in ids])
-    result = engine.step(actions)
-    total[ids] += result['reward']
-    for name in rewards.TERM_NAMES:
-      terms[name][ids] += result['terms'][name]
-    flat[ids] = _flatten(policy, result['observation'])
-    ids = engine.running
+  stats = _Stats(len(specs), policy.observation_size)
+
+  def push(ids, observations):
+    stats.push(ids[collect[ids]], observations[collect[ids]])
+
+  total, terms = _walk(
+      engine, policy, [rollouts.perturbed_weights(spec) for spec in specs],
+      engine.reset([spec.terrain_seed for spec in specs]), before_step=push)
   forward = engine.forward_distances
   failed = engine.failed
   return [rollouts.RolloutResult(
@@ -323,7 +350,58 @@ def run_rollouts(engine: BatchedWalk,
       reward_terms={name: float(terms[name][i])
                     for name in rewards.TERM_NAMES},
       forward_distance=float(forward[i]),
-      stats=stats.of(i) if collect[i] else None) for i in range(n)]
+      stats=stats.of(i) if collect[i] else None) for i in range(len(specs))]
+
+
+def record_episodes(engine: BatchedWalk, policy: policies.LinearPolicy,
+                    seeds: Sequence[int],
+                    steps: int) -> list[episodes.Trajectory]:
+  """What `episodes.record_episode` returns for each seed, all run at once.
+
+  `engine` must run `policy`'s task, action space and gait with an episode
+  length of `episodes.episode_length(steps)`.
+  """
+  start = time.perf_counter()
+  n = len(seeds)
+  observation = engine.reset(seeds)
+  # Running episodes are all at the same step: rows are steps, columns
+  # episodes.
+  positions = np.empty((steps + 1, n, 3))
+  positions[0] = engine.torso_positions
+  attitudes = np.empty((steps, n, 3))
+  contacts = np.empty((steps, n, observation['walker/foot_contacts'].shape[1]))
+  power = np.empty((steps, n))
+
+  def record(ids, result):
+    step = engine.steps[ids[0]]
+    seen = result['observation']
+    positions[step, ids] = engine.torso_positions[ids]
+    attitudes[step - 1, ids] = seen['walker/attitude']
+    contacts[step - 1, ids] = seen['walker/foot_contacts']
+    power[step - 1, ids] = -rewards.energy_penalty(
+        seen['walker/joint_torques'], seen['walker/joint_velocities'])
+
+  total, terms = _walk(engine, policy, [policy.weights] * n, observation,
+                       max_steps=steps, after_step=record)
+  elapsed = time.perf_counter() - start
+  failed = engine.failed
+  all_steps = max(int(engine.steps.sum()), 1)
+  trajectories = []
+  for i in range(n):
+    taken = int(engine.steps[i])
+    trajectories.append(episodes.Trajectory(
+        positions=positions[:taken + 1, i].copy(),
+        attitudes=attitudes[:taken, i].copy(),
+        contacts=contacts[:taken, i].copy(), power=power[:taken, i].copy(),
+        reward_terms={name: float(terms[name][i])
+                      for name in rewards.TERM_NAMES},
+        total_reward=float(total[i]),
+        termination=(rewards.Termination(int(engine.termination[i])).name
+                     .lower() if engine.termination[i] != _NONE
+                     else 'step budget'),
+        failed=bool(failed[i]), control_timestep=engine.control_timestep,
+        mass=engine.mass, elapsed=elapsed * taken / all_steps))
+  return trajectories
 
 
 class BatchedBackend:
@@ -333,8 +411,8 @@ class BatchedBackend:
   of its own stepped by one MuJoCo thread: while one lane's simulations step
   with the GIL released, another lane's numpy runs, so the two overlap. An
   iteration's rollouts run together, an evaluation's episodes of one
-  controller `EPISODES_PER_BATCH` at a time (`record_episodes`); any other
-  job goes to local processes. The results equal `rollouts.LocalBackend`'s
+  controller `EPISODES_PER_BATCH` at a time (`episodes.run_episode` jobs);
+  any other job goes to local processes. The results equal `rollouts.LocalBackend`'s
   whatever the lanes: every simulation's arithmetic is the same in any batch.
   """
 
@@ -348,6 +426,8 @@ class BatchedBackend:
 
   def run(self, specs: Sequence[Any], function: Optional[Callable] = None,
           progress: Optional[Callable[[int, int], None]] = None) -> list:
+    if function is episodes.run_episode:
+      return self._run_episodes(specs, progress)
     if function not in (None, rollouts.run_rollout):
       if self._local is None:
         self._local = rollouts.LocalBackend(self._lanes)
@@ -368,22 +448,35 @@ class BatchedBackend:
         progress(sum(r is not None for r in results), len(specs))
     return results
 
-  def record_episodes(self, policy: policies.LinearPolicy,
-                      seeds: Sequence[int], steps: int,
-                      progress: Optional[Callable[[int, int], None]] = None
-                      ) -> list[episodes.Trajectory]:
-    """`episodes.record_episode` of `policy` on every seed, in batches."""
-    key = (policy.task, policy.action_space, policy.gait,
-           episodes.episode_length(steps),
-           wrappers.PHASE_OBSERVATION in policy.observation_keys)
-    trajectories = []
-    for first in range(0, len(seeds), EPISODES_PER_BATCH):
-      trajectories += self._in_lanes(
-          key, list(seeds[first:first + EPISODES_PER_BATCH]),
-          lambda engine, chunk: record_episodes(engine, policy, chunk, steps))
-      if progress is not None:
-        progress(len(trajectories), len(seeds))
-    return trajectories
+  def _run_episodes(self, jobs: Sequence[episodes.EpisodeJob],
+                    progress: Optional[Callable[[int, int], None]]
+                    ) -> list[episodes.EpisodeResult]:
+    """`episodes.run_episode` of every job; the jobs of one controller walk
+    together, `EPISODES_PER_BATCH` at a time."""
+    results = [None] * len(jobs)
+    groups = {}
+    for index, job in enumerate(jobs):
+      groups.setdefault((job.controller, job.steps), []).append(index)
+    for indices in groups.values():
+      policy, steps = jobs[indices[0]].policy, jobs[indices[0]].steps
+      key = (policy.task, policy.action_space, policy.gait,
+             episodes.episode_length(steps),
+             wrappers.PHASE_OBSERVATION in policy.observation_keys)
+      for first in range(0, len(indices), EPISODES_PER_BATCH):
+        batch = indices[first:first + EPISODES_PER_BATCH]
+        trajectories = self._in_lanes(
+            key, [jobs[i].seed for i in batch],
+            lambda engine, seeds: record_episodes(engine, policy, seeds,
+                                                  steps))
+        for index, trajectory in zip(batch, trajectories):
+          results[index] = episodes.measure(jobs[index], trajectory)
+        if progress is not None:
+          progress(sum(r is not None for r in results), len(jobs))
+    return results
+
+  def worker_pids(self) -> list[int]:
+    """The one process that runs every lane."""
+    return [os.getpid()]
 
   def _in_lanes(self, key, items: list, work: Callable) -> list:
     """work(engine, chunk) for the lanes' chunks of `items`, concatenated."""
@@ -414,58 +507,3 @@ class BatchedBackend:
     if self._threads is not None:
       self._threads.shutdown()
       self._threads = None
-
-
-def record_episodes(engine: BatchedWalk, policy: policies.LinearPolicy,
-                    seeds: Sequence[int],
-                    steps: int) -> list[episodes.Trajectory]:
-  """What `episodes.record_episode` returns for each seed, all run at once.
-
-  `engine` must run `policy`'s task, action space and gait with an episode
-  length of `episodes.episode_length(steps)`.
-  """
-  start = time.perf_counter()
-  n = len(seeds)
-  flat = _flatten(policy, engine.reset(seeds))
-  positions = [[p.copy()] for p in engine.torso_positions]
-  attitudes, contacts, power = ([[] for _ in range(n)] for _ in range(3))
-  terms = {name: np.zeros(n) for name in rewards.TERM_NAMES}
-  total = np.zeros(n)
-  filters = [policy.action_filter() for _ in range(n)]
-
-  def still_walking():
-    running = engine.running
-    return running[engine.steps[running] < steps]
-
-  ids = still_walking()
-  while len(ids):
-    actions = np.stack([filters[i](policy.act(flat[i])) for i in ids])
-    result = engine.step(actions)
-    observation = result['observation']
-    step_power = -rewards.energy_penalty(observation['walker/joint_torques'],
-                                         observation['walker/joint_velocities'])
-    torso = engine.torso_positions
-    for row, i in enumerate(ids):
-      positions[i].append(torso[i].copy())
-      attitudes[i].append(observation['walker/attitude'][row])
-      contacts[i].append(observation['walker/foot_contacts'][row])
-      power[i].append(step_power[row])
-    total[ids] += result['reward']
-    for name in rewards.TERM_NAMES:
-      terms[name][ids] += result['terms'][name]
-    flat[ids] = _flatten(policy, observation)
-    ids = still_walking()
-  elapsed = time.perf_counter() - start
-  failed = engine.failed
-  all_steps = max(int(engine.steps.sum()), 1)
-  return [episodes.Trajectory(
-      positions=np.array(positions[i]), attitudes=np.array(attitudes[i]),
-      contacts=np.array(contacts[i]), power=np.array(power[i]),
-      reward_terms={name: float(terms[name][i])
-                    for name in rewards.TERM_NAMES},
-      total_reward=float(total[i]),
-      termination=(rewards.Termination(int(engine.termination[i])).name.lower()
-                   if engine.termination[i] != _NONE else 'step budget'),
-      failed=bool(failed[i]), control_timestep=engine.control_timestep,
-      mass=engine.mass, elapsed=elapsed * engine.steps[i] / all_steps)
-          for i in range(n)]

@@ -3,6 +3,8 @@
 Defined on import; import it only from a binary (absl flags are global).
 """
 
+import sys
+
 from absl import flags
 
 from agents import episodes
@@ -10,8 +12,9 @@ from agents import policies
 from hexapod_suite import cpg
 from hexapod_suite import suite
 
-CONTROLLER = flags.DEFINE_string('controller', 'rl_cpg',
-                                 episodes.CONTROLLER_HELP + '.')
+CONTROLLER = flags.DEFINE_string(
+    'controller', 'rl_cpg', "'cpg' (the pure CPG gait), 'rl_cpg' or 'rl' (the "
+    'shipped policies), or a policy file.')
 TASK = flags.DEFINE_enum('task', 'rough_walk',
                          sorted(t for _, t in suite.ALL_TASKS), 'Task.')
 GAIT = flags.DEFINE_enum('gait', 'tripod', sorted(cpg.GAITS),
@@ -19,6 +22,10 @@ GAIT = flags.DEFINE_enum('gait', 'tripod', sorted(cpg.GAITS),
                          'its own).')
 
 
-def controller() -> policies.LinearPolicy:
-  """The chosen controller; ValueError if there is no such policy."""
-  return episodes.controller(CONTROLLER.value, TASK.value, GAIT.value)
+def controller(program: str) -> policies.LinearPolicy:
+  """The chosen controller; exits with `program`'s message if there is no
+  such policy or it does not fit the task."""
+  try:
+    return episodes.controller(CONTROLLER.value, TASK.value, GAIT.value)
+  except ValueError as error:
+    sys.exit(f'{program}: --controller: {error}')

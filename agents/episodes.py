@@ -8,6 +8,7 @@ import collections
 import dataclasses
 import time
 
+import dm_env
 import numpy as np
 
 from agents import metrics
@@ -44,10 +45,6 @@ def pure_cpg(task: str, gait: str) -> policies.LinearPolicy:
   policy.metadata = {'name': 'cpg'}
   env.close()
   return policy
-
-
-CONTROLLER_HELP = ("'cpg' (the pure CPG gait), 'rl_cpg' or 'rl' (the shipped "
-                   'policies), or a policy file')
 
 
 def controller(name_or_path: str, task: str,
@@ -105,6 +102,14 @@ def episode_length(steps: int) -> int:
   return max(steps, tasks.EPISODE_STEPS)
 
 
+def walk_environment(policy: policies.LinearPolicy, seed: int,
+                     steps: int) -> dm_env.Environment:
+  """`policy`'s environment on terrain `seed`, for a walk of `steps`."""
+  return policy.make_environment(
+      random=seed,
+      time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
+
+
 def record_episode(policy: policies.LinearPolicy, seed: int,
                    steps: int) -> Trajectory:
   """One episode of `policy` on terrain `seed`, at most `steps` long.
@@ -112,9 +117,7 @@ def record_episode(policy: policies.LinearPolicy, seed: int,
   The terrain and the start pose depend on `seed` only, so every controller
   given the same seed walks the same ground from the same place.
   """
-  env = policy.make_environment(
-      random=seed,
-      time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
+  env = walk_environment(policy, seed, steps)
   time_step = env.reset()
   torso = env.physics.bind(env.task.walker.root_body)
   positions, attitudes, contacts, power = [np.array(torso.xpos)], [], [], []
@@ -207,3 +210,55 @@ def summarise(episodes: list[dict]) -> list[dict]:
   return rows
 
 
+# Per-episode figures: what results.csv holds for every controller x terrain.
+EPISODE_COLUMNS = ('controller', 'terrain', 'seed', 'steps', 'termination',
+                   'died', 'd_y', 'd_x', 'abs_d_x', 'mean_abs_roll',
+                   'mean_abs_pitch', 'energy_j', 'cost_of_transport',
+                   'return')
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeJob:
+  """One controller on one terrain, for a rollout backend (`run_episode`)."""
+  controller: str
+  policy: policies.LinearPolicy
+  terrain: int  # Index among the evaluation's terrains.
+  seed: int
+  steps: int
+
+  def describe(self) -> str:
+    return f'{self.controller} on terrain {self.terrain} (seed {self.seed})'
+
+
+@dataclasses.dataclass
+class EpisodeResult:
+  row: dict  # The EPISODE_COLUMNS of this episode.
+  attitudes: np.ndarray  # (T, 2) roll and pitch, float32, for the figures.
+
+
+def run_episode(job: EpisodeJob) -> EpisodeResult:
+  """Walks `job` in this process and measures it."""
+  return measure(job, record_episode(job.policy, job.seed, job.steps))
+
+
+def measure(job: EpisodeJob,
+            trajectory: Trajectory) -> EpisodeResult:
+  """The figures of `job`'s walk, from its trajectory."""
+  positions = trajectory.positions
+  sway = metrics.mean_absolute(trajectory.attitudes)
+  work = metrics.energy(trajectory.power, trajectory.control_timestep)
+  row = {
+      'controller': job.controller, 'terrain': job.terrain, 'seed': job.seed,
+      'steps': trajectory.steps, 'termination': trajectory.termination,
+      'died': trajectory.failed,
+      'd_y': metrics.forward_distance(positions),
+      'd_x': metrics.lateral_offset(positions),
+      'abs_d_x': abs(metrics.lateral_offset(positions)),
+      'mean_abs_roll': float(sway[0]), 'mean_abs_pitch': float(sway[1]),
+      'energy_j': work,
+      'cost_of_transport': metrics.cost_of_transport(
+          work, trajectory.mass, metrics.horizontal_displacement(positions)),
+      'return': trajectory.total_reward,
+  }
+  return EpisodeResult(row=row, attitudes=np.asarray(
+      trajectory.attitudes[:, :2], dtype=np.float32))

@@ -8,7 +8,6 @@ fixes both). Figures come from the simulator state through `agents.metrics`;
 
 import collections
 import csv
-import dataclasses
 import json
 import os
 import shutil
@@ -20,7 +19,6 @@ import numpy as np
 from agents import ars
 from agents import episodes
 from agents import figures
-from agents import metrics
 from agents import policies
 from agents import rerun_log
 from agents import statistics
@@ -42,11 +40,6 @@ PAPER_COLUMNS = ('d_y', 'abs_d_x', 'mean_abs_roll', 'mean_abs_pitch', 'died')
 # Figure 9's histograms of |roll| and |pitch|: bins up to the roll and pitch
 # termination limit.
 HISTOGRAM_EDGES = np.linspace(0.0, 0.35, 71)
-# Per-episode figures: what results.csv holds for every controller x terrain.
-EPISODE_COLUMNS = ('controller', 'terrain', 'seed', 'steps', 'termination',
-                   'died', 'd_y', 'd_x', 'abs_d_x', 'mean_abs_roll',
-                   'mean_abs_pitch', 'energy_j', 'cost_of_transport',
-                   'return')
 # Figures with a bootstrap interval and a paired test against the baseline.
 COMPARED = ('d_y', 'abs_d_x', 'mean_abs_roll', 'mean_abs_pitch',
             'cost_of_transport')
@@ -80,103 +73,37 @@ def make_controllers(names: Sequence[str], task: str, gait: str,
     if name not in CONTROLLERS:
       raise ValueError(_ERR_CONTROLLER.format(name=name,
                                               valid=list(CONTROLLERS)))
-    if name == BASELINE:
-      policy = episodes.pure_cpg(task, gait)
-    else:
-      path = policy_paths[name]
-      flag = f'{name}_policy'
-      policy = policies.load(path)
-      if policy.action_space != ACTION_SPACES[name]:
-        raise ValueError(_ERR_ACTION_SPACE.format(
-            flag=flag, path=path, got=policy.action_space, name=name,
-            expected=ACTION_SPACES[name]))
-      if policy.action_space == 'cpg' and policy.gait != gait:
-        raise ValueError(_ERR_GAIT.format(flag=flag, path=path,
-                                          got=policy.gait, expected=gait))
-      policy = dataclasses.replace(policy, task=task, gait=gait)
-      policy.make_environment().close()  # Checks observation and action.
+    path = BASELINE if name == BASELINE else policy_paths[name]
+    policy = episodes.controller(path, task, gait)
+    flag = f'{name}_policy'
+    if policy.action_space != ACTION_SPACES[name]:
+      raise ValueError(_ERR_ACTION_SPACE.format(
+          flag=flag, path=path, got=policy.action_space, name=name,
+          expected=ACTION_SPACES[name]))
+    if policy.action_space == 'cpg' and policy.gait != gait:
+      raise ValueError(_ERR_GAIT.format(flag=flag, path=path,
+                                        got=policy.gait, expected=gait))
     policy.metadata = dict(policy.metadata, name=name)
     controllers[name] = policy
   return controllers
 
 
-@dataclasses.dataclass(frozen=True)
-class EpisodeJob:
-  """One controller on one terrain, for a rollout backend."""
-  controller: str
-  policy: policies.LinearPolicy
-  terrain: int  # Index among the evaluation's terrains.
-  seed: int
-  steps: int
-
-  def describe(self) -> str:
-    return f'{self.controller} on terrain {self.terrain} (seed {self.seed})'
-
-
-@dataclasses.dataclass
-class EpisodeResult:
-  row: dict  # The EPISODE_COLUMNS of this episode.
-  attitudes: np.ndarray  # (T, 2) roll and pitch, float32, for the figures.
-
-
-def run_episode(job: EpisodeJob) -> EpisodeResult:
-  """Walks `job` in this process and measures it."""
-  return measure(job, episodes.record_episode(job.policy, job.seed, job.steps))
-
-
-def measure(job: EpisodeJob,
-            trajectory: episodes.Trajectory) -> EpisodeResult:
-  """The figures of `job`'s walk, from its trajectory."""
-  positions = trajectory.positions
-  sway = metrics.mean_absolute(trajectory.attitudes)
-  work = metrics.energy(trajectory.power, trajectory.control_timestep)
-  row = {
-      'controller': job.controller, 'terrain': job.terrain, 'seed': job.seed,
-      'steps': trajectory.steps, 'termination': trajectory.termination,
-      'died': trajectory.failed,
-      'd_y': metrics.forward_distance(positions),
-      'd_x': metrics.lateral_offset(positions),
-      'abs_d_x': abs(metrics.lateral_offset(positions)),
-      'mean_abs_roll': float(sway[0]), 'mean_abs_pitch': float(sway[1]),
-      'energy_j': work,
-      'cost_of_transport': metrics.cost_of_transport(
-          work, trajectory.mass, metrics.horizontal_displacement(positions)),
-      'return': trajectory.total_reward,
-  }
-  return EpisodeResult(row=row, attitudes=np.asarray(
-      trajectory.attitudes[:, :2], dtype=np.float32))
-
-
 def evaluate(controllers: Mapping[str, policies.LinearPolicy],
              seeds: Sequence[int], steps: int, backend,
              progress: Optional[Callable[[int, int], None]] = None
-             ) -> list[EpisodeResult]:
-  """Every controller on every terrain seed, in (controller, terrain) order.
-
-  A backend that records many episodes at once (`batched`) walks each
-  controller's terrains together; the others run one job per episode.
-  """
-  jobs = [EpisodeJob(name, policy, terrain, int(seed), steps)
+             ) -> list[episodes.EpisodeResult]:
+  """Every controller on every terrain seed, in (controller, terrain) order."""
+  jobs = [episodes.EpisodeJob(name, policy, terrain, int(seed), steps)
           for name, policy in controllers.items()
           for terrain, seed in enumerate(seeds)]
-  if not hasattr(backend, 'record_episodes'):
-    return backend.run(jobs, function=run_episode, progress=progress)
-  results = []
-  for name, policy in controllers.items():
-    done = len(results)
-    trajectories = backend.record_episodes(
-        policy, [int(s) for s in seeds], steps,
-        progress=progress and (lambda n, _: progress(done + n, len(jobs))))
-    results += [measure(job, trajectory) for job, trajectory in
-                zip(jobs[done:done + len(seeds)], trajectories)]
-  return results
+  return backend.run(jobs, function=episodes.run_episode, progress=progress)
 
 
 def _finite(values: np.ndarray) -> np.ndarray:
   return values[np.isfinite(values)]
 
 
-def summarise(results: Sequence[EpisodeResult],
+def summarise(results: Sequence[episodes.EpisodeResult],
               random_state: np.random.RandomState) -> dict:
   """Per controller: Table 2's figures with 95% intervals; paired tests.
 
@@ -258,15 +185,15 @@ def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
   return '\n'.join(lines) + '\n'
 
 
-def _write_csv(path: str, results: Sequence[EpisodeResult]) -> None:
+def _write_csv(path: str, results: Sequence[episodes.EpisodeResult]) -> None:
   with open(path, 'w', newline='') as f:
-    writer = csv.DictWriter(f, fieldnames=EPISODE_COLUMNS)
+    writer = csv.DictWriter(f, fieldnames=episodes.EPISODE_COLUMNS)
     writer.writeheader()
     for result in results:
       writer.writerow(result.row)
 
 
-def histograms(results: Sequence[EpisodeResult]) -> dict[str, np.ndarray]:
+def histograms(results: Sequence[episodes.EpisodeResult]) -> dict[str, np.ndarray]:
   """Per controller, counts of |roll| (row 0) and |pitch| (row 1) in
   `HISTOGRAM_EDGES` over all steps; beyond the last edge counts in the last
   bin."""
@@ -280,7 +207,7 @@ def histograms(results: Sequence[EpisodeResult]) -> dict[str, np.ndarray]:
   return counts
 
 
-def _write_rerun(path: str, results: Sequence[EpisodeResult],
+def _write_rerun(path: str, results: Sequence[episodes.EpisodeResult],
                  counts: Mapping[str, np.ndarray]) -> None:
   with rerun_log.RunLog('hexapod_suite_evaluation', path,
                         timeline='step') as log:
@@ -290,15 +217,15 @@ def _write_rerun(path: str, results: Sequence[EpisodeResult],
                                 f'offset/{name}': result.row['abs_d_x']},
                       timeline='terrain')
       if terrain == figures.FIGURE8_TERRAIN:
-        for step, (roll, pitch) in enumerate(result.attitudes):
-          log.log_scalars(step, {f'figure8/{name}/roll': float(roll),
-                                 f'figure8/{name}/pitch': float(pitch)})
+        log.send_scalar_columns(np.arange(len(result.attitudes)), {
+            f'figure8/{name}/roll': result.attitudes[:, 0],
+            f'figure8/{name}/pitch': result.attitudes[:, 1]})
     for name, histogram in counts.items():
       log.log_bar_chart(f'figure9/{name}/abs_roll', histogram[0])
       log.log_bar_chart(f'figure9/{name}/abs_pitch', histogram[1])
 
 
-def write_outputs(output_dir: str, results: Sequence[EpisodeResult],
+def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
                   summary: dict, config: dict, timestep: float) -> None:
   """Writes every file of `OUTPUT_FILES`, all or none.
 

@@ -20,10 +20,7 @@ _SEED = flags.DEFINE_integer('seed', None, 'Terrain seed; a new terrain on '
 
 def main(argv):
   del argv  # Unused.
-  try:
-    policy = controller_flags.controller()
-  except ValueError as error:
-    sys.exit(f'agents.explore: --controller: {error}')
+  policy = controller_flags.controller('agents.explore')
   problem = viewing.display_problem(controller_flags.CONTROLLER.value)
   if problem:
     sys.exit(f'agents.explore: {problem}')

@@ -15,6 +15,18 @@ import numpy as np
 _MIN_STD = 1e-6
 
 
+def welford_push(count, mean: np.ndarray, m2: np.ndarray, x: np.ndarray):
+  """Welford's update by one sample x: the new (count, mean, m2).
+
+  Element by element, so a batch of statistics (count of shape (..., 1))
+  gets the very numbers each would get alone.
+  """
+  count = count + 1
+  delta = x - mean
+  mean = mean + delta / count
+  return count, mean, m2 + delta * (x - mean)
+
+
 @dataclasses.dataclass
 class RunningStats:
   """Count, mean (n,) and sum of squared deviations (n,) of the data seen."""
@@ -28,10 +40,8 @@ class RunningStats:
 
   def push(self, x: np.ndarray) -> None:
     """Adds one sample (n,)."""
-    self.count += 1
-    delta = x - self.mean
-    self.mean = self.mean + delta / self.count
-    self.m2 = self.m2 + delta * (x - self.mean)
+    self.count, self.mean, self.m2 = welford_push(self.count, self.mean,
+                                                  self.m2, x)
 
   def merged(self, other: 'RunningStats') -> 'RunningStats':
     """The statistics of both data sets together."""

@@ -35,10 +35,7 @@ _RENDER_EVERY = flags.DEFINE_integer('render_every', 5,
 
 def main(argv):
   del argv  # Unused.
-  try:
-    policy = controller_flags.controller()
-  except ValueError as error:
-    sys.exit(f'agents.record: --controller: {error}')
+  policy = controller_flags.controller('agents.record')
   output = os.path.abspath(_OUTPUT.value)
   partial = f'{output}.partial'  # Renamed to --output only when complete.
   if not _SPAWN.value:

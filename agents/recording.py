@@ -24,7 +24,6 @@ from agents import policies
 from agents import rerun_log
 from hexapod_suite import kinematics
 from hexapod_suite import rewards
-from hexapod_suite import tasks
 
 ROBOT = 'world/robot'
 RENDER_SIZE = (240, 320)  # Height, width of camera frames.
@@ -113,9 +112,7 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
 
   Returns the episode's length, why it ended and its return.
   """
-  env = policy.make_environment(
-      random=seed,
-      time_limit=episodes.episode_length(steps) * tasks.CONTROL_TIMESTEP)
+  env = episodes.walk_environment(policy, seed, steps)
   time_step = env.reset()
   physics, task = env.physics, env.task
   model, data = physics.model.ptr, physics.data.ptr
@@ -125,8 +122,9 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   robot.log_shapes(log, model)
 
   is_cpg = policy.action_space == 'cpg'
-  poses = [(data.xpos[robot.bodies].copy(), data.xquat[robot.bodies].copy())]
-  feet = [data.xpos[robot.feet].copy()]
+  # Indexing by id arrays copies, so each step's rows stay as they were.
+  poses = [(data.xpos[robot.bodies], data.xquat[robot.bodies])]
+  feet = [data.xpos[robot.feet]]
   contacts, contact_counts = [], []
   rows = []  # One row of every scalar series per step.
   total = 0.0
@@ -139,13 +137,12 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
     time_step = env.step(action)
     total += time_step.reward
     observation = time_step.observation
-    poses.append((data.xpos[robot.bodies].copy(),
-                  data.xquat[robot.bodies].copy()))
-    feet.append(data.xpos[robot.feet].copy())
+    poses.append((data.xpos[robot.bodies], data.xquat[robot.bodies]))
+    feet.append(data.xpos[robot.feet])
     contact = data.contact
     touching = contact.pos[is_ground[contact.geom1]
                            | is_ground[contact.geom2]]
-    contacts.append(touching.copy())
+    contacts.append(touching)
     contact_counts.append(len(touching))
     terms = task.reward_terms
     rows.append(np.concatenate([

@@ -82,12 +82,8 @@ class RunLog:
     if self._closed or not self._series:
       return
     for (timeline, entity_path), (steps, values) in self._series.items():
-      self._recording.send_columns(
-          entity_path,
-          indexes=[rr.TimeColumn(timeline,
-                                 sequence=np.asarray(steps, np.int64))],
-          columns=rr.Scalars.columns(
-              scalars=np.asarray(values, np.float64)))
+      self.send_columns(entity_path, steps, rr.Scalars.columns(
+          scalars=np.asarray(values, np.float64)), timeline=timeline)
     self._series = {}
     self._recording.flush()  # Blocks until the chunks reach the file.
 
@@ -111,11 +107,13 @@ class RunLog:
                         rr.Scalars.columns(scalars=values), seconds)
 
   def send_columns(self, entity_path: str, steps: np.ndarray, columns,
-                   seconds: Optional[np.ndarray] = None) -> None:
+                   seconds: Optional[np.ndarray] = None,
+                   timeline: Optional[str] = None) -> None:
     """Sends an archetype's columns (`rr.Points3D.columns(...)`, ...) at
-    `steps` of the log's timeline, and at `seconds` on 'time' if given."""
+    `steps` of `timeline` (default the log's), and at `seconds` on 'time' if
+    given."""
     self._check(entity_path)
-    indexes = [rr.TimeColumn(self._timeline,
+    indexes = [rr.TimeColumn(timeline or self._timeline,
                              sequence=np.asarray(steps, np.int64))]
     if seconds is not None:
       indexes.append(rr.TimeColumn('time', duration=np.asarray(seconds)))

@@ -209,7 +209,8 @@ class RayBackend:
     self._actor_class = ray.remote(num_cpus=1)(_RolloutActor)
     self._actors = [self._actor_class.remote() for _ in range(num_workers)]
 
-  def actor_pids(self) -> list[int]:
+  def worker_pids(self) -> list[int]:
+    """Process ids of the actors (on this machine or the cluster's)."""
     return self._ray.get([actor.pid.remote() for actor in self._actors])
 
   def run(self, specs: Sequence[Any], function: Optional[Callable] = None,

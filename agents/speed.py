@@ -1,7 +1,6 @@
 """Step rates of the suite against MuJoCo's own limit, measured."""
 
 import dataclasses
-import os
 import statistics
 import tempfile
 import time
@@ -105,10 +104,7 @@ def training_rate(num_workers: int, iterations: int = 3,
   try:
     with tempfile.TemporaryDirectory() as logdir:
       training.train(config, logdir, runner, report=figures.append)
-    # Local workers are processes of their own; a batched run is this one.
-    pids = {'local': lambda: runner.worker_pids(),
-            'batched': lambda: [os.getpid()]}.get(backend, list)()
-    memory = [_resident_mib(pid) for pid in pids]
+    memory = [_resident_mib(pid) for pid in runner.worker_pids()]
   finally:
     runner.close()
   timed = figures[1:] or figures
@@ -149,9 +145,7 @@ def evaluation_rate(num_workers: int, episodes: int, steps: int,
 
 
 def _plain_episode(policy, seed: int, steps: int) -> None:
-  env = policy.make_environment(
-      random=seed,
-      time_limit=episodes.episode_length(steps) * tasks.CONTROL_TIMESTEP)
+  env = episodes.walk_environment(policy, seed, steps)
   time_step = env.reset()
   for _ in range(steps):
     time_step = env.step(policy(time_step))

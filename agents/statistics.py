@@ -14,12 +14,17 @@ RESAMPLES = 10_000
 CONFIDENCE = 0.95
 
 
+def _as_weighted(values, weights) -> tuple[np.ndarray, np.ndarray]:
+  values = np.asarray(values, dtype=float)
+  if weights is None:
+    return values, np.ones_like(values)
+  return values, np.asarray(weights, dtype=float)
+
+
 def weighted_mean(values: np.ndarray,
                   weights: Optional[np.ndarray] = None) -> float:
   """The mean of `values`, each counted `weights` times (default once)."""
-  values = np.asarray(values, dtype=float)
-  weights = np.ones_like(values) if weights is None else np.asarray(
-      weights, dtype=float)
+  values, weights = _as_weighted(values, weights)
   return float(np.sum(weights * values) / np.sum(weights))
 
 
@@ -28,9 +33,7 @@ def bootstrap_interval(values: np.ndarray, random_state: np.random.RandomState,
                        resamples: int = RESAMPLES,
                        confidence: float = CONFIDENCE) -> tuple[float, float]:
   """Percentile bootstrap interval of `weighted_mean(values, weights)`."""
-  values = np.asarray(values, dtype=float)
-  weights = np.ones_like(values) if weights is None else np.asarray(
-      weights, dtype=float)
+  values, weights = _as_weighted(values, weights)
   picks = random_state.randint(0, len(values), size=(resamples, len(values)))
   means = (np.sum(weights[picks] * values[picks], axis=1)
            / np.sum(weights[picks], axis=1))

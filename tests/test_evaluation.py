@@ -13,6 +13,7 @@ import pytest
 
 import crash_once
 from agents import batched
+from agents import episodes
 from agents import evaluation
 from agents import metrics
 from agents import policies
@@ -138,7 +139,7 @@ def test_a_tiny_evaluation_writes_every_output(tmp_path):
     rows = list(csv.DictReader(f))
   assert [(r['controller'], r['terrain']) for r in rows] == [
       (c, str(t)) for c in evaluation.CONTROLLERS for t in range(2)]
-  assert set(rows[0]) == set(evaluation.EPISODE_COLUMNS)
+  assert set(rows[0]) == set(episodes.EPISODE_COLUMNS)
   for row in rows:
     assert int(row['steps']) == 100 or row['died'] == 'True'
   cpg_rows = [r for r in rows if r['controller'] == 'cpg']
@@ -215,7 +216,7 @@ class _CrashOnceBackend(rollouts.LocalBackend):
   def run(self, specs, function=None, progress=None):
     del function  # Replaced by the crashing one.
     return super().run(specs, functools.partial(
-        crash_once.crash_once_then, evaluation.run_episode), progress)
+        crash_once.crash_once_then, episodes.run_episode), progress)
 
 
 def test_a_killed_episode_worker_is_replaced_and_its_episode_redone(

@@ -118,7 +118,7 @@ def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference):
 def test_a_killed_ray_actor_is_replaced(tmp_path, reference):
   pytest.importorskip('ray')
   backend = rollouts.RayBackend(2)
-  pids = backend.actor_pids()
+  pids = backend.worker_pids()
   os.kill(pids[0], signal.SIGKILL)
   policy = _train(tmp_path, 'run', backend)
   np.testing.assert_array_equal(policy.weights, reference.weights)
