@@ -14,8 +14,8 @@ and an evaluation's episodes on it; any other job goes to local worker
 processes.
 """
 
-import concurrent.futures
 import copy
+import dataclasses
 import os
 import time
 from typing import Any, Callable, Optional, Sequence
@@ -88,23 +88,27 @@ class BatchedWalk:
     if self._rough:
       hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
       self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
-    # Flat ground is a heightfield of zeros as far as heights go.
     self._half_size = arena.half_size if self._rough else 1.0
     if self._cpg:
       wrapper = self._env
       self._gait, self._hopf = wrapper.gait, wrapper.hopf
       self._mapping = wrapper.mapping
       self._phase_observation = wrapper.phase_observation
-      self._ring = cpg.ring_coupling(
-          cpg.coupling_phase_differences(self._gait.phases))
+      self._rhythm = cpg.trajectory(self._gait, self._hopf,
+                                    self.control_timestep, self._step_limit)
     self._batch = None
 
   @staticmethod
-  def _sensor_slice(physics, sensors) -> np.ndarray:
+  def _sensor_slice(physics, sensors):
+    """The sensordata columns of `sensors`: a slice where they are
+    contiguous (a view, no copy), else their indices."""
     bound = physics.bind(sensors if isinstance(sensors, tuple)
                          else [sensors])
-    return np.concatenate([np.arange(adr, adr + dim) for adr, dim in
-                           zip(bound.adr, bound.dim)])
+    index = np.concatenate([np.arange(adr, adr + dim) for adr, dim in
+                            zip(bound.adr, bound.dim)])
+    if np.array_equal(index, np.arange(index[0], index[-1] + 1)):
+      return slice(int(index[0]), int(index[-1]) + 1)
+    return index
 
   @property
   def n(self) -> int:
@@ -123,6 +127,9 @@ class BatchedWalk:
       # model of its own.
       self._models = ([copy.copy(self._model) for _ in range(n)]
                       if self._rough else None)
+      # Flat ground is a heightfield of zeros as far as heights go.
+      self._heights = np.zeros((n,) + (self._task.arena.heights.shape
+                                       if self._rough else (2, 2)))
       self._state = {name: self._batch.bind(name) for name in (
           'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
 
@@ -132,7 +139,6 @@ class BatchedWalk:
     walk = self._task
     first = []
     self._start = np.zeros((self.n, 2))
-    self._heights = []
     for i, seed in enumerate(seeds):
       self._env.random_state.seed(seed)
       first.append(self._env.reset().observation)
@@ -142,19 +148,17 @@ class BatchedWalk:
       if self._rough:
         self._models[i].hfield_data[self._hfield] = (
             physics.model.hfield_data[self._hfield])
-        self._heights.append(walk.arena.heights.copy())
+        self._heights[i] = walk.arena.heights
       self._start[i] = walk.start_position
-    self._heights = (np.stack(self._heights) if self._rough
-                     else np.zeros((self.n, 2, 2)))
+    # No ground of the batch is higher.
+    self._top = float(self._heights.max(axis=(1, 2)).max())
     if self._rough:
       self._batch.set_models(self._models)  # Again after every edit.
     self._batch.forward()
-    if self._cpg:
-      self._x, self._y = cpg.initial_state(self._gait, self._hopf, (self.n,))
-      self._x, self._y = self._x.copy(), self._y.copy()
     self.termination = np.full(self.n, _NONE)
     self.steps = np.zeros(self.n, int)
     self.diverged = np.zeros(self.n, bool)
+    self._running = np.arange(self.n)
     return {key: np.stack([o[key] for o in first]) for key in first[0]}
 
   @property
@@ -164,7 +168,7 @@ class BatchedWalk:
     An episode whose simulation MuJoCo refused to advance (`diverged`) has
     ended too, as a failure, as `rollouts.run_rollout` ends it.
     """
-    return np.flatnonzero((self.termination == _NONE) & ~self.diverged)
+    return self._running
 
   @property
   def failed(self) -> np.ndarray:
@@ -187,8 +191,11 @@ class BatchedWalk:
     """The 18 joint targets of episodes `ids` for their actions."""
     if not self._cpg:
       return np.asarray(actions, float)
-    x, y = cpg.outputs(self._x[ids], self._y[ids], self._hopf)
-    return wrappers.joint_targets(np.clip(actions, -1.0, 1.0), x, y,
+    step = self.steps[ids]
+    x, y = cpg.outputs(self._rhythm[0][step], self._rhythm[1][step],
+                       self._hopf)
+    return wrappers.joint_targets(np.minimum(np.maximum(actions, -1.0), 1.0),
+                                  x, y,
                                   self._walker.standing_feet,
                                   self._walker.leg_geometry, self._mapping)
 
@@ -204,28 +211,30 @@ class BatchedWalk:
       rewards, reward terms and termination codes after the step.
     """
     ids = self.running
-    targets = np.clip(self.joint_targets(actions, ids), *self._joint_limits)
-    ctrl = self._state['ctrl']
-    for row, sim in enumerate(ids):
-      ctrl[sim, self._actuators] = targets[row]
+    low, high = self._joint_limits
+    targets = np.minimum(np.maximum(self.joint_targets(actions, ids), low),
+                         high)
+    self._state['ctrl'][ids[:, None], self._actuators] = targets
     try:
       self._batch.step(ids, nstep=self._substeps,
-                       stage=mujoco.mjtStage.mjSTAGE_ACC)
+                       stage=mujoco.mjtStage.mjSTAGE_VEL)
     except mujoco_batch.SimulationError as error:
       self.diverged[np.asarray(error.ids)] = True
-    if self._cpg:
-      self._x[ids], self._y[ids] = cpg.step(
-          self._x[ids], self._y[ids], self._gait.duty_factor, self._ring,
-          self._hopf, self.control_timestep)
     sensors = self._batch.bind('sensordata')[ids]
     read = {name: sensors[:, index] for name, index in self._sensors.items()}
     attitude = observations.attitude_from_quaternion(read['quaternion'])
     positions = self.torso_positions
     position = positions[ids]
-    # Every simulation's ground height, then the running ones' (indexing the
-    # terrains first would copy them).
-    ground = terrain.heightfield_height(self._heights, self._half_size,
-                                        positions[:, :2])[ids]
+    # Only a torso within min_height of the highest ground can be too low;
+    # otherwise the termination is the same with that height for the
+    # ground, and the terrains need no lookup. Else every simulation's
+    # ground, then the running ones' (indexing the terrains first would
+    # copy them).
+    limits = self._task.limits
+    ground = self._top
+    if np.any(position[:, 2] - self._top < limits.min_height):
+      ground = terrain.heightfield_height(self._heights, self._half_size,
+                                          positions[:, :2])[ids]
     terms = rewards.reward_terms(
         self._task.reward_config, attitude=attitude,
         angular_velocity=read['gyro'],
@@ -234,15 +243,16 @@ class BatchedWalk:
         joint_torques=read['torques'],
         joint_velocities=read['joint_velocities'])
     code = rewards.termination(
-        self._task.limits, attitude=attitude,
+        limits, attitude=attitude,
         height_above_ground=position[:, 2] - ground,
-        travelled_distance=np.linalg.norm(position[:, :2] - self._start[ids],
-                                          axis=-1),
+        travelled_distance=rewards.travelled_distance(position[:, :2],
+                                                      self._start[ids]),
         self_collision=rewards.self_collision(read['self_contact'][:, 0]))
     self.steps[ids] += 1
     code = np.where((code == _NONE) & (self.steps[ids] >= self._step_limit),
                     _TIME_LIMIT, code)
     self.termination[ids] = code
+    self._running = ids[(code == _NONE) & ~self.diverged[ids]]
     observation = {
         'walker/angular_velocity': read['gyro'],
         'walker/attitude': attitude,
@@ -252,8 +262,9 @@ class BatchedWalk:
         'walker/linear_velocity': read['velocimeter'],
     }
     if self._cpg and self._phase_observation:
+      step = self.steps[ids]
       observation[wrappers.PHASE_OBSERVATION] = cpg.phase_observation(
-          self._x[ids], self._y[ids])
+          self._rhythm[0][step], self._rhythm[1][step])
     return {'ids': ids, 'observation': observation,
             'reward': rewards.total_reward(self._task.reward_config, terms),
             'terms': terms, 'termination': code}
@@ -297,14 +308,16 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
   """Drives `engine`'s episodes with `policy` (weights per episode), from
   their first `observation`, until each ends or has taken `max_steps`.
 
-  As `run_rollout` and `record_episode` do, one filtered `policy.act` per
-  episode and step. `before_step(ids, observations)` and `after_step(ids,
-  result)` see the running episodes. Returns the return and the summed
+  The arithmetic of `run_rollout` and `record_episode`: `policy.act` and
+  the action filter, batched, give each episode the numbers it would get
+  alone. `before_step(ids, observations)` and `after_step(ids, result)` see
+  the running episodes. Returns the return and the summed
   reward terms of each episode.
   """
   n = engine.n
   flat = _flatten(policy, observation)
-  filters = [policy.action_filter() for _ in range(n)]
+  weights = np.stack(weights)
+  smooth = policy.action_filter(n)
   total = np.zeros(n)
   terms = {name: np.zeros(n) for name in rewards.TERM_NAMES}
 
@@ -316,8 +329,7 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
   while len(ids):
     if before_step is not None:
       before_step(ids, flat[ids])
-    result = engine.step(np.stack([filters[i](policy.act(flat[i], weights[i]))
-                                   for i in ids]))
+    result = engine.step(smooth(policy.act(flat[ids], weights[ids]), ids))
     total[ids] += result['reward']
     for name in rewards.TERM_NAMES:
       terms[name][ids] += result['terms'][name]
@@ -404,106 +416,110 @@ def record_episodes(engine: BatchedWalk, policy: policies.LinearPolicy,
   return trajectories
 
 
-class BatchedBackend:
-  """ARS rollouts and evaluation episodes on `BatchedWalk`, in this process.
+@dataclasses.dataclass(frozen=True)
+class LaneJob:
+  """A share of an iteration's rollouts (`rollouts.RolloutSpec`s) or of an
+  evaluation's episodes of one controller (`episodes.EpisodeJob`s), walked
+  together by one `BatchedWalk` of `engine`'s (task, action space, gait,
+  episode length, phase observation)."""
+  engine: tuple[str, str, str, int, bool]
+  items: tuple
 
-  The jobs of one environment are split into `nthread` lanes, each a batch
-  of its own stepped by one MuJoCo thread: while one lane's simulations step
-  with the GIL released, another lane's numpy runs, so the two overlap. An
-  iteration's rollouts run together, an evaluation's episodes of one
-  controller `EPISODES_PER_BATCH` at a time (`episodes.run_episode` jobs);
-  any other job goes to local processes. The results equal `rollouts.LocalBackend`'s
-  whatever the lanes: every simulation's arithmetic is the same in any batch.
+  def describe(self) -> str:
+    return (f'{len(self.items)} episodes walked together, the first '
+            f'{self.items[0].describe()}')
+
+
+def run_lane(job: LaneJob) -> list:
+  """The results of a lane's items, in this process (whose engines stay
+  between calls, as a local worker's environments do)."""
+  task, action_space, gait, length, phases = job.engine
+  engine = rollouts.cached(('batched', job.engine), lambda: BatchedWalk(
+      task, action_space, gait, length, nthread=1, phase_observation=phases))
+  first = job.items[0]
+  if isinstance(first, rollouts.RolloutSpec):
+    return run_rollouts(engine, job.items)
+  trajectories = record_episodes(engine, first.policy,
+                                 [item.seed for item in job.items],
+                                 first.steps)
+  return [episodes.measure(item, trajectory)
+          for item, trajectory in zip(job.items, trajectories)]
+
+
+def _engine_key(policy: policies.LinearPolicy, episode_length: int) -> tuple:
+  return (policy.task, policy.action_space, policy.gait, episode_length,
+          wrappers.PHASE_OBSERVATION in policy.observation_keys)
+
+
+class BatchedBackend:
+  """ARS rollouts and evaluation episodes on `BatchedWalk`s, one lane per
+  core.
+
+  The jobs are grouped by engine (an iteration's rollouts; an evaluation's
+  episodes of one controller) and each group split into lanes
+  (`LaneJob`), at least one per worker and at most `EPISODES_PER_BATCH`
+  episodes each. With one worker the lanes run in this process; with more,
+  in worker processes (`rollouts.LocalBackend`, which also replaces a worker
+  that dies): a lane alternates its physics and its numpy on one core, and
+  processes share no GIL. Any other job goes to local processes. The results
+  equal `rollouts.LocalBackend`'s whatever the lanes: every simulation's
+  arithmetic is the same in any batch.
   """
 
-  def __init__(self, nthread: int):
-    self._lanes = max(1, nthread)
-    self._threads = (concurrent.futures.ThreadPoolExecutor(self._lanes)
-                     if self._lanes > 1 else None)
-    self._engines = {}
-    self._local = None
+  def __init__(self, num_workers: int):
+    self._num_workers = max(1, num_workers)
+    self._workers = (rollouts.LocalBackend(self._num_workers)
+                     if self._num_workers > 1 else None)
     self.restarts = 0
 
   def run(self, specs: Sequence[Any], function: Optional[Callable] = None,
           progress: Optional[Callable[[int, int], None]] = None) -> list:
     if function is episodes.run_episode:
-      return self._run_episodes(specs, progress)
-    if function not in (None, rollouts.run_rollout):
-      if self._local is None:
-        self._local = rollouts.LocalBackend(self._lanes)
-      return self._local.run(specs, function, progress)
-    results = [None] * len(specs)
+      keys = [(_engine_key(job.policy, episodes.episode_length(job.steps)),
+               job.controller, job.steps) for job in specs]
+    elif function in (None, rollouts.run_rollout):
+      rollouts.perturbed_weights(specs[0])  # The noise table, made once here.
+      keys = [(_engine_key(spec.policy, spec.episode_length),)
+              for spec in specs]
+    else:
+      if self._workers is None:
+        self._workers = rollouts.LocalBackend(self._num_workers)
+      return self._workers.run(specs, function, progress)
     groups = {}
-    for index, spec in enumerate(specs):
-      groups.setdefault((spec.policy.task, spec.policy.action_space,
-                         spec.policy.gait, spec.episode_length,
-                         wrappers.PHASE_OBSERVATION
-                         in spec.policy.observation_keys), []).append(index)
-    rollouts.perturbed_weights(specs[0])  # The noise table, made once here.
+    for index, key in enumerate(keys):
+      groups.setdefault(key, []).append(index)
+    lanes, members = [], []
     for key, indices in groups.items():
-      for index, result in zip(indices, self._in_lanes(
-          key, [specs[i] for i in indices], run_rollouts)):
-        results[index] = result
-      if progress is not None:
-        progress(sum(r is not None for r in results), len(specs))
-    return results
+      count = self._num_workers * int(np.ceil(
+          len(indices) / (self._num_workers * EPISODES_PER_BATCH)))
+      for lane in np.array_split(np.array(indices), min(count, len(indices))):
+        lanes.append(LaneJob(key[0], tuple(specs[i] for i in lane)))
+        members.append(lane)
 
-  def _run_episodes(self, jobs: Sequence[episodes.EpisodeJob],
-                    progress: Optional[Callable[[int, int], None]]
-                    ) -> list[episodes.EpisodeResult]:
-    """`episodes.run_episode` of every job; the jobs of one controller walk
-    together, `EPISODES_PER_BATCH` at a time."""
-    results = [None] * len(jobs)
-    groups = {}
-    for index, job in enumerate(jobs):
-      groups.setdefault((job.controller, job.steps), []).append(index)
-    for indices in groups.values():
-      policy, steps = jobs[indices[0]].policy, jobs[indices[0]].steps
-      key = (policy.task, policy.action_space, policy.gait,
-             episodes.episode_length(steps),
-             wrappers.PHASE_OBSERVATION in policy.observation_keys)
-      for first in range(0, len(indices), EPISODES_PER_BATCH):
-        batch = indices[first:first + EPISODES_PER_BATCH]
-        trajectories = self._in_lanes(
-            key, [jobs[i].seed for i in batch],
-            lambda engine, seeds: record_episodes(engine, policy, seeds,
-                                                  steps))
-        for index, trajectory in zip(batch, trajectories):
-          results[index] = episodes.measure(jobs[index], trajectory)
-        if progress is not None:
-          progress(sum(r is not None for r in results), len(jobs))
+    def lane_progress(done, total):
+      if progress is not None:
+        progress(sum(len(m) for m in members[:done]), len(specs))
+
+    if self._workers is None:
+      parts = []
+      for lane in lanes:
+        parts.append(run_lane(lane))
+        lane_progress(len(parts), len(lanes))
+    else:
+      parts = self._workers.run(lanes, run_lane, lane_progress)
+      self.restarts = self._workers.restarts
+    results = [None] * len(specs)
+    for lane, part in zip(members, parts):
+      for index, result in zip(lane, part):
+        results[index] = result
     return results
 
   def worker_pids(self) -> list[int]:
-    """The one process that runs every lane."""
-    return [os.getpid()]
-
-  def _in_lanes(self, key, items: list, work: Callable) -> list:
-    """work(engine, chunk) for the lanes' chunks of `items`, concatenated."""
-    chunks = [list(chunk) for chunk in np.array_split(
-        np.arange(len(items)), min(self._lanes, len(items)))]
-    engines = [self._engine(key, lane) for lane in range(len(chunks))]
-    def run_lane(engine, chunk):
-      return work(engine, [items[i] for i in chunk])
-    if len(chunks) == 1:
-      return run_lane(engines[0], chunks[0])
-    parts = list(self._threads.map(run_lane, engines, chunks))
-    return [result for part in parts for result in part]
-
-  def _engine(self, key, lane: int) -> BatchedWalk:
-    if (key, lane) not in self._engines:
-      task, action_space, gait, length, phases = key
-      self._engines[key, lane] = BatchedWalk(task, action_space, gait, length,
-                                             1, phases)
-    return self._engines[key, lane]
+    """The worker processes, or this one when it runs the lanes itself."""
+    if self._workers is None:
+      return [os.getpid()]
+    return self._workers.worker_pids()
 
   def close(self) -> None:
-    for engine in self._engines.values():
-      engine.close()
-    self._engines = {}
-    if self._local is not None:
-      self._local.close()
-      self._local = None
-    if self._threads is not None:
-      self._threads.shutdown()
-      self._threads = None
+    if self._workers is not None:
+      self._workers.close()

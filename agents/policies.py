@@ -75,20 +75,28 @@ class LinearPolicy:
 
   def act(self, observation: np.ndarray,
           weights: Optional[np.ndarray] = None) -> np.ndarray:
-    """The action for a flat observation, with these or other weights."""
+    """The action for a flat observation, with these or other weights.
+
+    Batched alike: observations (..., o) and weights (..., a, o) give
+    actions (..., a), each row the very numbers it would get alone (one
+    matrix-vector product per row, as for a single observation).
+    """
     weights = self.weights if weights is None else weights
     normalised = (observation - self.obs_mean) / self.obs_std
-    return self.action_offset + self.action_scale * np.clip(
-        weights @ normalised, -1.0, 1.0)
+    return self.action_offset + self.action_scale * np.minimum(np.maximum(
+        np.matmul(weights, normalised[..., None])[..., 0], -1.0), 1.0)
 
   def flatten(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
     return np.concatenate([np.ravel(observation[key])
                            for key in self.observation_keys])
 
-  def action_filter(self) -> 'ActionFilter':
-    """A fresh low-pass for one episode's actions, starting at zero weights'."""
+  def action_filter(self, episodes: Optional[int] = None) -> 'ActionFilter':
+    """A fresh low-pass for one episode's actions (or for `episodes` at
+    once, (episodes, a)), starting at zero weights'."""
+    initial = (self.action_offset if episodes is None
+               else np.tile(self.action_offset, (episodes, 1)))
     return ActionFilter(self.action_time_constant, self.control_timestep,
-                        self.action_offset)
+                        initial)
 
   def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
     """policy(time_step) -> action, as `dm_control.viewer.launch` expects."""
@@ -144,15 +152,23 @@ class ActionFilter:
   sensors, perturbed by ARS, otherwise makes the servos chatter at 60-120 W
   against the gait's 7 W (WORKSPACE.md). It is part of every learned
   controller; the environments take actions as the paper defines them.
+
+  A batch of filters is one filter of an (n, a) initial value; a call with
+  `rows` advances only those episodes, element by element as alone.
   """
 
   def __init__(self, time_constant: float, dt: float, initial: np.ndarray):
     self._blend = min(1.0, dt / time_constant) if time_constant > 0 else 1.0
     self._value = np.array(initial, dtype=float)
 
-  def __call__(self, action: np.ndarray) -> np.ndarray:
-    self._value = self._value + self._blend * (action - self._value)
-    return self._value.copy()
+  def __call__(self, action: np.ndarray,
+               rows: Optional[np.ndarray] = None) -> np.ndarray:
+    if rows is None:
+      self._value = self._value + self._blend * (action - self._value)
+      return self._value.copy()
+    value = self._value[rows]
+    self._value[rows] = value = value + self._blend * (action - value)
+    return value
 
 
 # What np.load raises on a file that is not a complete .npz of plain arrays.

@@ -64,7 +64,8 @@ _ERR_GIVE_UP = ('A job killed its worker {attempts} times ({job}); '
                 'giving up.')
 
 
-def _cached(key, make):
+def cached(key, make):
+  """This process's object for `key`, made on first use and kept."""
   if key not in _WORKER_CACHE:
     _WORKER_CACHE[key] = make()
   return _WORKER_CACHE[key]
@@ -74,7 +75,7 @@ def perturbed_weights(spec: RolloutSpec) -> np.ndarray:
   """W + sign * nu * delta(offset): the weights the rollout acts with."""
   weights = spec.policy.weights
   if spec.sign:
-    table = _cached(('noise', spec.noise_seed),
+    table = cached(('noise', spec.noise_seed),
                     lambda: noise.NoiseTable(spec.noise_seed))
     direction = table.get(spec.offset, weights.size).reshape(weights.shape)
     weights = weights + spec.sign * spec.noise_std * direction
@@ -84,7 +85,7 @@ def perturbed_weights(spec: RolloutSpec) -> np.ndarray:
 def run_rollout(spec: RolloutSpec) -> RolloutResult:
   """Runs one episode in this process."""
   policy = spec.policy
-  env = _cached(
+  env = cached(
       ('env', policy.task, policy.action_space, policy.gait,
        spec.episode_length),
       lambda: policy.make_environment(

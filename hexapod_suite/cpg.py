@@ -13,6 +13,7 @@ foot in it.
 """
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -189,6 +190,26 @@ def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
     y = y + h * params.coupling * coupling_term(x, y, ring)
     x, y = relax_amplitude(x, y, rate, mu, h / 2)
   return x, y
+
+
+@functools.lru_cache(maxsize=16)
+def trajectory(gait_: Gait, params: HopfParameters, dt: float,
+               steps: int) -> tuple[np.ndarray, np.ndarray]:
+  """The offset-free states (steps + 1, 6) of one network from
+  `initial_state`, a row per control step dt: `step` applied as
+  `wrappers.CPGAction` applies it.
+
+  No action or sensor enters Eq. 3: the network runs open loop, so every
+  episode of a gait has this rhythm, and a batch of episodes reads it from
+  one table instead of integrating it once per episode. Read-only, shared.
+  """
+  ring = ring_coupling(coupling_phase_differences(gait_.phases))
+  states = [initial_state(gait_, params)]
+  for _ in range(steps):
+    states.append(step(*states[-1], gait_.duty_factor, ring, params, dt))
+  xs, ys = (np.stack(values) for values in zip(*states))
+  xs.flags.writeable = ys.flags.writeable = False
+  return xs, ys
 
 
 def outputs(x: np.ndarray, y: np.ndarray,

@@ -10,6 +10,7 @@ Positions are in the torso frame (x right, y forward, z up), in metres.
 """
 
 import dataclasses
+import math
 
 import mujoco
 import numpy as np
@@ -93,18 +94,21 @@ def inverse_kinematics(geometry: LegGeometry,
   # A foot behind the hip axis is reached with the leg pointing outward and
   # the knee-ankle chain folded back under it.
   behind = np.abs(hip) > np.pi / 2
-  hip = np.where(behind, _wrap(hip + np.pi), hip)
-  reach = np.where(behind, -radial, radial) - geometry.coxa
+  if behind.any():
+    hip = np.where(behind, _wrap(hip + np.pi), hip)
+    radial = np.where(behind, -radial, radial)
+  reach = radial - geometry.coxa
   height = local[..., 2]
   femur, tibia = geometry.femur, geometry.tibia
   cos_bend = ((reach**2 + height**2 - femur**2 - tibia**2)
               / (2 * femur * tibia))
-  bend = -np.arccos(np.clip(cos_bend, -1.0, 1.0))  # Tibia relative to femur.
+  # Tibia relative to femur.
+  bend = -np.arccos(np.minimum(np.maximum(cos_bend, -1.0), 1.0))
   knee = _wrap(np.arctan2(height, reach)
                - np.arctan2(tibia * np.sin(bend), femur + tibia * np.cos(bend)))
   angles = np.stack([hip, knee, bend + np.pi / 2], axis=-1)
-  return np.clip(angles, geometry.joint_ranges[..., 0],
-                 geometry.joint_ranges[..., 1])
+  return np.minimum(np.maximum(angles, geometry.joint_ranges[..., 0]),
+                    geometry.joint_ranges[..., 1])
 
 
 def _wrap(angle):
@@ -136,7 +140,7 @@ def map_to_feet(x: np.ndarray, y: np.ndarray, nominal_feet: np.ndarray,
   x, y = np.asarray(x, float), np.asarray(y, float)
   along = np.asarray(stride) * x
   height = -np.where(y < 0, lift, stance_depth) * y
-  offset = np.stack([along * np.sin(stride_direction),
-                     along * np.cos(stride_direction),
+  offset = np.stack([along * math.sin(stride_direction),
+                     along * math.cos(stride_direction),
                      height + np.asarray(compensation)], axis=-1)
   return nominal_feet + offset

@@ -24,7 +24,8 @@ def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
   w, x, y, z = (quaternion[..., i] for i in range(4))
   attitude = np.empty(quaternion.shape[:-1] + (3,))
   attitude[..., 0] = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-  attitude[..., 1] = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+  attitude[..., 1] = np.arcsin(
+      np.minimum(np.maximum(2 * (w * y - z * x), -1.0), 1.0))
   attitude[..., 2] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
   return attitude
 

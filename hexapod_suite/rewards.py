@@ -53,13 +53,9 @@ def _sum_last(values: np.ndarray) -> np.ndarray:
 
   numpy's own sum takes another order for (18,) than for rows of (n, 18),
   which changes the last bit; a batched engine must get the very same
-  rewards as one episode at a time.
+  rewards as one episode at a time. A running sum has one order only.
   """
-  values = np.asarray(values)
-  total = values[..., 0]
-  for i in range(1, values.shape[-1]):
-    total = total + values[..., i]
-  return total
+  return np.cumsum(values, axis=-1)[..., -1]
 
 
 def balance_reward(attitude: np.ndarray,
@@ -176,6 +172,12 @@ def self_collision(self_contacts: np.ndarray) -> np.ndarray:
   return np.asarray(self_contacts) > 0
 
 
+def travelled_distance(xy: np.ndarray, start: np.ndarray) -> np.ndarray:
+  """Horizontal distance (...,) of positions (..., 2) from the start (2,)."""
+  offset = np.asarray(xy) - start
+  return np.sqrt(offset[..., 0]**2 + offset[..., 1]**2)
+
+
 def termination(limits: TerminationLimits, attitude: np.ndarray,
                 height_above_ground: np.ndarray,
                 travelled_distance: np.ndarray,
@@ -189,18 +191,13 @@ def termination(limits: TerminationLimits, attitude: np.ndarray,
     travelled_distance: (...,) horizontal distance from the start.
     self_collision: (...,) whether two of the robot's own geoms touch.
   """
-  attitude = np.abs(np.asarray(attitude))
-  conditions = [
-      (Termination.SELF_COLLISION, np.asarray(self_collision, bool)),
-      (Termination.ROLL, attitude[..., 0] > limits.max_roll),
-      (Termination.PITCH, attitude[..., 1] > limits.max_pitch),
-      (Termination.YAW, attitude[..., 2] > limits.max_yaw),
-      (Termination.LOW_BODY,
-       np.asarray(height_above_ground) < limits.min_height),
-      (Termination.DISTANCE,
-       np.asarray(travelled_distance) > limits.max_distance),
-  ]
-  code = np.full(np.shape(height_above_ground), Termination.NONE, int)
-  for reason, triggered in reversed(conditions):
-    code = np.where(triggered, int(reason), code)
-  return code
+  # One column per condition, in the order of their codes (1, 2, ...): the
+  # first that holds is the reason.
+  triggered = np.concatenate([
+      np.asarray(self_collision, bool)[..., None],
+      np.abs(attitude) > (limits.max_roll, limits.max_pitch, limits.max_yaw),
+      (np.asarray(height_above_ground) < limits.min_height)[..., None],
+      (np.asarray(travelled_distance) > limits.max_distance)[..., None]],
+                             axis=-1)
+  return np.where(triggered.any(axis=-1), triggered.argmax(axis=-1) + 1,
+                  int(Termination.NONE))

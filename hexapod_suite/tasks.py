@@ -207,7 +207,8 @@ class Walk(composer.Task):
         attitude=attitude,
         height_above_ground=position[2] - self._arena.ground_height(
             position[:2]),
-        travelled_distance=np.linalg.norm(position[:2] - self._start),
+        travelled_distance=rewards.travelled_distance(position[:2],
+                                                      self._start),
         self_collision=rewards.self_collision(
             physics.bind(walker.self_contact_sensor).sensordata[0]))
     self._termination = rewards.Termination(int(code))

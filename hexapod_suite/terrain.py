@@ -193,14 +193,21 @@ def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
   """Smooth random heights (nrow, ncol) spanning exactly [0, max_height].
 
   Independent uniform heights every `bump_size` metres are interpolated by a
-  cubic spline onto the heightfield grid of side `size`.
+  cubic spline onto the heightfield grid of side `size`. With a height at
+  every sample (the default) the spline is the heights themselves, and the
+  zoom, which would return them unchanged, is skipped.
   """
   knots = int(np.ceil(size / bump_size)) + 1
-  coarse = random_state.uniform(0.0, 1.0, size=(knots, knots))
-  fine = ndimage.zoom(coarse, (shape[0] / knots, shape[1] / knots), order=3,
-                      mode='nearest', grid_mode=True)
-  span = fine.max() - fine.min()
-  return (fine - fine.min()) / span * max_height
+  fine = random_state.uniform(0.0, 1.0, size=(knots, knots))
+  if fine.shape != tuple(shape):
+    fine = ndimage.zoom(fine, (shape[0] / knots, shape[1] / knots), order=3,
+                        mode='nearest', grid_mode=True)
+  low = fine.min()
+  span = fine.max() - low
+  fine -= low
+  fine /= span
+  fine *= max_height
+  return fine
 
 
 def heightfield_height(heights: np.ndarray, half_size: float,
@@ -213,29 +220,33 @@ def heightfield_height(heights: np.ndarray, half_size: float,
   terrain per point (a batch of simulations).
   """
   nrow, ncol = heights.shape[-2:]
-  xy = np.asarray(xy, float)
-  col = np.clip((xy[..., 0] + half_size) / (2 * half_size) * (ncol - 1),
-                0, ncol - 1)
-  row = np.clip((xy[..., 1] + half_size) / (2 * half_size) * (nrow - 1),
-                0, nrow - 1)
-  c0 = np.minimum(col.astype(int), ncol - 2)
-  r0 = np.minimum(row.astype(int), nrow - 2)
-  u, v = col - c0, row - r0
-  h00 = _sample(heights, r0, c0)
-  h10 = _sample(heights, r0, c0 + 1)
-  h01 = _sample(heights, r0 + 1, c0)
-  h11 = _sample(heights, r0 + 1, c0 + 1)
+  last = np.array([ncol - 1, nrow - 1])
+  # Grid coordinates (column, row) of each point, on the terrain.
+  grid = np.minimum(np.maximum(
+      (np.asarray(xy, float) + half_size) / (2 * half_size) * last, 0), last)
+  cell = np.minimum(grid.astype(int), last - 1)
+  u, v = (grid - cell)[..., 0], (grid - cell)[..., 1]
+  # The cell's corners (0, 0), (1, 0), (0, 1), (1, 1) in one gather.
+  corners = _sample(heights, cell[..., 1:] + _CORNER_ROWS,
+                    cell[..., :1] + _CORNER_COLS)
+  h00, h10, h01, h11 = (corners[..., i] for i in range(4))
   lower = h00 + u * (h10 - h00) + v * (h11 - h10)
   upper = h00 + v * (h01 - h00) + u * (h11 - h01)
   return np.where(u >= v, lower, upper)
 
 
+_CORNER_ROWS = np.array([0, 0, 1, 1])
+_CORNER_COLS = np.array([0, 1, 0, 1])
+
+
 def _sample(heights: np.ndarray, row: np.ndarray, col: np.ndarray):
+  """heights at (row, col) (..., k); one terrain, or one per point."""
+  nrow, ncol = heights.shape[-2:]
   if heights.ndim == 2:
     return heights[row, col]
-  flat = heights.reshape(heights.shape[:-2] + (-1,))
-  index = (row * heights.shape[-1] + col)[..., None]
-  return np.take_along_axis(flat, index, axis=-1)[..., 0]
+  terrain = np.arange(heights.size // (nrow * ncol)).reshape(
+      heights.shape[:-2] + (1,))
+  return heights.reshape(-1)[(terrain * nrow + row) * ncol + col]
 
 
 def heightfield_mesh(heights: np.ndarray, half_size: float,

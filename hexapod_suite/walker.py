@@ -153,7 +153,17 @@ class Hexapod(legacy_base.Walker):
     self._prev_action = self._standing_qpos.copy()
 
   def apply_action(self, physics, action, random_state):
-    super().apply_action(physics, action, random_state)
+    """Sets the servo targets, straight into MjData.
+
+    Written through a binding, the controls would mark the physics dirty and
+    dm_control would run a full `mj_forward` at the next sensor read: one
+    per control step, ~40% of its physics, for values the next `mj_step`
+    recomputes anyway. So after a step the sensors are what MuJoCo's step
+    leaves: positions and velocities of the new state, forces (touch,
+    actuator) of the last substep, which is when they acted.
+    """
+    del random_state  # Unused.
+    physics.data.ctrl[physics.bind(self.actuators).element_id] = action
     self._prev_action = np.array(action, dtype=float)
 
   @property
