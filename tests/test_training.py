@@ -106,8 +106,10 @@ def test_a_rollout_that_always_kills_its_worker_stops_the_run(tmp_path):
     _train(tmp_path, 'run', _AlwaysCrashBackend(1))
 
 
-def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference):
-  backend = rollouts.LocalBackend(2)
+@pytest.mark.parametrize('backend_name', ['local', 'batched'])
+def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference,
+                                                        backend_name):
+  backend = rollouts.make_backend(backend_name, 2)
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
   training.train(first, str(tmp_path / 'run'), backend)
   os.kill(backend.worker_pids()[0], signal.SIGKILL)
@@ -176,9 +178,12 @@ def test_bad_flags_exit_nonzero_naming_the_flag(tmp_path, flags, name):
   assert not (tmp_path / 'run').exists()
 
 
-def test_the_batched_engine_gives_the_same_weights(tmp_path, reference):
+@pytest.mark.parametrize('num_workers', [1, 2])
+def test_the_batched_engine_gives_the_same_weights(tmp_path, reference,
+                                                   num_workers):
   from agents import batched  # pylint: disable=g-import-not-at-top
-  policy = _train(tmp_path, 'run', batched.BatchedBackend(2))
+  policy = _train(tmp_path, 'run', batched.BatchedBackend(num_workers))
   np.testing.assert_array_equal(policy.weights, reference.weights)
   np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
   np.testing.assert_array_equal(policy.obs_std, reference.obs_std)
+
