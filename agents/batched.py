@@ -14,6 +14,7 @@ and an evaluation's episodes on it; any other job goes to local worker
 processes.
 """
 
+import copy
 import dataclasses
 import os
 import time
@@ -38,8 +39,6 @@ from hexapod_suite import wrappers
 # Evaluation episodes walked together: each has its own copy of the model
 # (3.3 MB of heightfield on the rugged default).
 EPISODES_PER_BATCH = 32
-# What a Composer reset leaves that the next step reads.
-_STATE_FIELDS = ('qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')
 _NONE = int(rewards.Termination.NONE)
 _TIME_LIMIT = int(rewards.Termination.TIME_LIMIT)
 
@@ -89,8 +88,6 @@ class BatchedWalk:
     if self._rough:
       hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
       self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
-      self._terrain_geom = physics.bind(arena.ground_geoms[0]).element_id
-      self._terrains = None
     self._half_size = arena.half_size if self._rough else 1.0
     if self._cpg:
       wrapper = self._env
@@ -122,65 +119,41 @@ class BatchedWalk:
   def control_timestep(self) -> float:
     return self._env.control_timestep()
 
-  def _terrains_model(self, n: int) -> tuple[mujoco.MjModel, np.ndarray]:
-    """The task's model holding n heightfields, and their ids.
-
-    A heightfield is asset data: simulations on different terrains need a
-    model each (2 MB apiece, whose cache use made steps ~10% slower,
-    measured) or one model holding every terrain, each simulation's terrain
-    geom reading its own (`geom_dataid`, given per simulation). This is the
-    latter, compiled from the task's MJCF with n - 1 more heightfields of
-    the same size; only name addresses differ from the Composer model.
-    """
-    if self._terrains is None or len(self._terrains[1]) < n:
-      root = self._task.root_entity.mjcf_model
-      spec = mujoco.MjSpec.from_string(root.to_xml_string(),
-                                       root.get_assets())
-      first = spec.hfields[0]
-      for k in range(1, n):
-        spec.add_hfield(name=f'terrain_of_simulation_{k}', nrow=first.nrow,
-                        ncol=first.ncol, size=first.size,
-                        userdata=[0.0] * (first.nrow * first.ncol))
-      model = spec.compile()
-      if model.nq != self._model.nq or model.ngeom != self._model.ngeom:
-        raise RuntimeError('The terrains model does not match the task.')
-      self._terrains = model, np.arange(model.nhfield)
-    return self._terrains
+  def _make_batch(self, n: int) -> None:
+    if self._batch is None or self._batch.nsim != n:
+      self._batch = mujoco_batch.Batch(self._model, n, nthread=self._nthread,
+                                       persistent=True)
+      # The heightfield is asset data, shared unless each simulation has a
+      # model of its own.
+      self._models = ([copy.copy(self._model) for _ in range(n)]
+                      if self._rough else None)
+      # Flat ground is a heightfield of zeros as far as heights go.
+      self._heights = np.zeros((n,) + (self._task.arena.heights.shape
+                                       if self._rough else (2, 2)))
+      self._state = {name: self._batch.bind(name) for name in (
+          'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
 
   def reset(self, seeds: Sequence[int]) -> dict[str, np.ndarray]:
     """Starts one episode per seed; returns the first observations (n, ...)."""
-    n = len(seeds)
+    self._make_batch(len(seeds))
     walk = self._task
-    model = self._model
-    if self._rough:
-      model, hfields = self._terrains_model(n)
-    # Flat ground is a heightfield of zeros as far as heights go.
-    self._heights = np.zeros((n,) + (walk.arena.heights.shape
-                                     if self._rough else (2, 2)))
-    first, state = [], {name: [] for name in _STATE_FIELDS}
-    self._start = np.zeros((n, 2))
+    first = []
+    self._start = np.zeros((self.n, 2))
     for i, seed in enumerate(seeds):
       self._env.random_state.seed(seed)
       first.append(self._env.reset().observation)
       physics = self._env.physics
-      for name, rows in state.items():
-        rows.append(np.array(getattr(physics.data, name)))
+      for name, rows in self._state.items():
+        rows[i] = getattr(physics.data, name)
       if self._rough:
-        adr = model.hfield_adr[hfields[i]]
-        model.hfield_data[adr:adr + self._hfield.stop - self._hfield.start] = (
+        self._models[i].hfield_data[self._hfield] = (
             physics.model.hfield_data[self._hfield])
         self._heights[i] = walk.arena.heights
       self._start[i] = walk.start_position
     # No ground of the batch is higher.
     self._top = float(self._heights.max(axis=(1, 2)).max())
-    # A batch copies its model, terrains included: a new one each reset.
-    self._batch = mujoco_batch.Batch(model, n, nthread=self._nthread,
-                                     persistent=True)
     if self._rough:
-      self._batch.expand('geom_dataid')[:, self._terrain_geom] = hfields[:n]
-    self._state = {name: self._batch.bind(name) for name in _STATE_FIELDS}
-    for name, rows in state.items():
-      self._state[name][:] = rows
+      self._batch.set_models(self._models)  # Again after every edit.
     self._batch.forward()
     self.termination = np.full(self.n, _NONE)
     self.steps = np.zeros(self.n, int)
@@ -346,10 +319,12 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
   weights = np.stack(weights)
   smooth = policy.action_filter(n)
   total = np.zeros(n)
-  terms = {name: np.zeros(n) for name in rewards.TERM_NAMES}
+  terms = np.zeros((len(rewards.TERM_NAMES), n))
 
   def walking():
     running = engine.running
+    if max_steps == np.inf:
+      return running
     return running[engine.steps[running] < max_steps]
 
   ids = walking()
@@ -358,13 +333,13 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
       before_step(ids, flat[ids])
     result = engine.step(smooth(policy.act(flat[ids], weights[ids]), ids))
     total[ids] += result['reward']
-    for name in rewards.TERM_NAMES:
-      terms[name][ids] += result['terms'][name]
+    terms[:, ids] += np.stack([result['terms'][name]
+                               for name in rewards.TERM_NAMES])
     flat[ids] = _flatten(policy, result['observation'])
     if after_step is not None:
       after_step(ids, result)
     ids = walking()
-  return total, terms
+  return total, dict(zip(rewards.TERM_NAMES, terms))
 
 
 def run_rollouts(engine: BatchedWalk,

@@ -2,10 +2,12 @@ r"""Measures how fast the suite runs, against MuJoCo's own limit.
 
 The limit is raw `mujoco.mj_step` on the task's compiled model (same
 terrain, robot holding its stance), in control steps per second per core
-(raw physics steps / substeps). Measured in one run on this machine:
+(raw physics steps / substeps), sampled throughout the run (median). Measured
+in one run on this machine:
 
 - each task's environments: control steps/s of the joint-space one and of
-  the CPG one walking, and their overhead over the raw physics they contain;
+  the CPG one walking, and of the batched engine walking 16 CPG episodes on
+  one thread, and their overhead over the raw physics they contain;
 - ARS training env steps/s (the default run's settings) with 1 worker and
   with every core, and the scaling between them; memory per worker;
 - evaluation episodes per minute on every core;
@@ -35,7 +37,7 @@ _STEPS = flags.DEFINE_integer('steps', 2000, 'Control steps per repeat.',
 _REPEATS = flags.DEFINE_integer('repeats', 5, 'Repeats; the median is kept.',
                                 lower_bound=1)
 _TRAINING_ITERATIONS = flags.DEFINE_integer(
-    'training_iterations', 4,
+    'training_iterations', 6,
     'ARS iterations of the default run timed with 1 worker and with every '
     'core (the first is start-up and not counted); 0 skips training.',
     lower_bound=0)
@@ -75,6 +77,10 @@ _ENVIRONMENT_COLUMNS = (
     ('overhead joints', lambda r: r['joints_env_overhead_vs_raw_physics'],
      '.2f'),
     ('overhead cpg', lambda r: r['cpg_env_overhead_vs_raw_physics'], '.2f'),
+    ('batched cpg ctrl steps/s (1 thread)',
+     lambda r: r['batched_cpg_control_steps_per_second'], '.0f'),
+    ('overhead batched cpg',
+     lambda r: r['batched_cpg_overhead_vs_raw_physics'], '.2f'),
 )
 _RECORDING_COLUMNS = (
     ('recorded episode steps', lambda r: r['steps'], 'd'),
@@ -113,28 +119,42 @@ def main(argv):
                   for task in _TASKS.value]
   print(tables.format_table(environments, _ENVIRONMENT_COLUMNS))
   limit_task = environments[0]
-  limit = limit_task['raw_limit_control_steps_per_second']
-  rates = [
-      _rate(f"{limit_task['task']} joint-space env", 1,
-            limit_task['joints_env_control_steps_per_second'], limit),
-      _rate(f"{limit_task['task']} CPG env", 1,
-            limit_task['cpg_env_control_steps_per_second'], limit)]
+  # This machine's speed drifts by tens of percent from one second to the
+  # next: the limit is sampled before every measurement and after the last,
+  # and its median is the limit of them all.
+  raw = speed.RawPhysics(limit_task['task'])
+  limit_samples = list(limit_task['raw_limit_samples'])
+  measured = [  # (what, cores, env steps/s)
+      (f"{limit_task['task']} joint-space env", 1,
+       limit_task['joints_env_control_steps_per_second']),
+      (f"{limit_task['task']} CPG env", 1,
+       limit_task['cpg_env_control_steps_per_second']),
+      (f"{limit_task['task']} CPG, batched engine "
+       f"({limit_task['batched_episodes']} episodes)", 1,
+       limit_task['batched_cpg_control_steps_per_second'])]
   training, sweep = [], []
   if _TRAINING_ITERATIONS.value:
     for backend in _BACKENDS.value:
       for workers in sorted({1, cores}):
+        limit_samples.append(raw.control_rate(_STEPS.value))
         training.append(speed.training_rate(
             workers, iterations=_TRAINING_ITERATIONS.value, backend=backend))
-        rates.append(_rate(f'training {backend}, workers={workers}', workers,
-                           training[-1]['env_steps_per_second'], limit))
+        measured.append((f'training {backend}, workers={workers}', workers,
+                         training[-1]['env_steps_per_second']))
   evaluations = []
   for backend in _BACKENDS.value if _EVALUATION_EPISODES.value else ():
+    limit_samples.append(raw.control_rate(_STEPS.value))
     evaluations.append(speed.evaluation_rate(
         cores, _EVALUATION_EPISODES.value, _EVALUATION_STEPS.value, backend))
-    rates.append(_rate(f'evaluation {backend}, workers={cores}', cores,
-                       evaluations[-1]['env_steps_per_second'], limit))
+    measured.append((f'evaluation {backend}, workers={cores}', cores,
+                     evaluations[-1]['env_steps_per_second']))
+  limit_samples.append(raw.control_rate(_STEPS.value))
+  limit = float(np.median(limit_samples))
+  rates = [_rate(what, used, rate, limit) for what, used, rate in measured]
   print(f'\nlimit: {limit:.0f} control steps/s per core '
-        f"({limit_task['task']}, raw mj_step)")
+        f"({limit_task['task']}, raw mj_step; median of "
+        f'{len(limit_samples)} samples, {min(limit_samples):.0f} to '
+        f'{max(limit_samples):.0f})')
   print(tables.format_table(rates, _RATE_COLUMNS))
   for backend in _BACKENDS.value:
     one, every = ([t for t in training if t['backend'] == backend
@@ -160,15 +180,15 @@ def main(argv):
   sweep_backend = _BACKENDS.value[-1] if _BACKENDS.value else 'local'
   for directions in _DIRECTIONS.value:
     sweep.append(speed.training_rate(
-        cores, iterations=2, episode_length=_SWEEP_EPISODE_LENGTH.value,
+        cores, iterations=3, episode_length=_SWEEP_EPISODE_LENGTH.value,
         num_directions=int(directions), backend=sweep_backend))
   for length in _EPISODE_LENGTHS.value:
-    sweep.append(speed.training_rate(cores, iterations=2,
+    sweep.append(speed.training_rate(cores, iterations=3,
                                      episode_length=int(length),
                                      backend=sweep_backend))
   if sweep:
     print(f'\ntraining throughput ({sweep_backend}) on {cores} workers, by '
-          'directions and episode length (1 timed iteration each)')
+          'directions and episode length (median of 2 timed iterations each)')
     print(tables.format_table(sweep, _SWEEP_COLUMNS))
   recordings = [speed.recording_overhead('rl_cpg', _TASKS.value[0],
                                          int(steps), _REPEATS.value)
@@ -181,6 +201,7 @@ def main(argv):
       json.dump({'numpy': np.__version__, 'mujoco': mujoco.__version__,
                  'cores': cores,
                  'limit_control_steps_per_second_per_core': limit,
+                 'limit_samples': limit_samples,
                  'environments': environments, 'rates': rates,
                  'training': training, 'evaluation': evaluations,
                  'scaling': sweep, 'recording': recordings}, f, indent=2)

@@ -4,11 +4,13 @@ import dataclasses
 import statistics
 import tempfile
 import time
+from typing import Sequence
 
 import mujoco
 import numpy as np
 
 from agents import ars
+from agents import batched
 from agents import episodes
 from agents import evaluation
 from agents import recording
@@ -21,6 +23,30 @@ from hexapod_suite import tasks
 _SETTLE_S = 0.3  # s between timed episodes.
 
 
+class RawPhysics:
+  """The limit: raw `mujoco.mj_step` of a task's compiled model (its start
+  terrain, the robot holding its stance), as control steps/s."""
+
+  def __init__(self, task: str, seed: int = 0):
+    self._env = suite.load(suite.DOMAIN, task, task_kwargs={
+        'random': seed, 'action_space': 'joints'})
+    self._env.reset()
+    physics = self._env.physics
+    self.substeps = int(round(self._env.control_timestep()
+                              / physics.model.opt.timestep))
+
+  def control_rate(self, steps: int) -> float:
+    """Measured now, over `steps` control steps from the start state."""
+    physics = self._env.physics
+    model = physics.model.ptr
+    data = mujoco.MjData(model)
+    data.qpos[:] = physics.data.qpos
+    data.ctrl[:] = physics.data.ctrl
+    start = time.perf_counter()
+    mujoco.mj_step(model, data, steps * self.substeps)
+    return steps / (time.perf_counter() - start)
+
+
 def _control_rate(env, action, steps: int) -> float:
   env.reset()
   start = time.perf_counter()
@@ -30,45 +56,59 @@ def _control_rate(env, action, steps: int) -> float:
   return steps / (time.perf_counter() - start)
 
 
-def measure_task(task: str, steps: int, repeats: int, seed: int = 0) -> dict:
+def _batched_rate(engine, seeds: Sequence[int], action_size: int) -> float:
+  """Control steps/s of `engine` walking every seed's episode to its end."""
+  engine.reset(seeds)
+  zero = np.zeros((len(seeds), action_size))
+  start = time.perf_counter()
+  while len(engine.running):
+    engine.step(zero[:len(engine.running)])
+  return int(engine.steps.sum()) / (time.perf_counter() - start)
+
+
+def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
+                 batch: int = 16) -> dict:
   """Median raw physics and control step rates of one task (steps/s).
 
   The joint-space environment holds the standing pose; the CPG environment
-  walks the pure tripod gait (zero action).
+  walks the pure tripod gait (zero action), and so does the batched engine,
+  `batch` episodes at once on one thread: the same task and gait, as a
+  trainer or an evaluation steps them.
   """
+  raw = RawPhysics(task, seed)
   joints = suite.load(suite.DOMAIN, task,
                       task_kwargs={'random': seed, 'action_space': 'joints'})
   walking = suite.load(suite.DOMAIN, task, task_kwargs={'random': seed})
-  substeps = int(round(joints.control_timestep()
-                       / joints.physics.model.opt.timestep))
+  substeps = raw.substeps
   stand = joints.task.walker.standing_joint_angles
   zero = np.zeros(walking.action_spec().shape)
-  raw_rates, joint_rates, cpg_rates = [], [], []
-  for _ in range(repeats):
-    joints.reset()
-    model = joints.physics.model.ptr
-    data = mujoco.MjData(model)
-    data.qpos[:] = joints.physics.data.qpos
-    data.ctrl[:] = joints.physics.data.ctrl
-    physics_steps = steps * substeps
-    start = time.perf_counter()
-    for _ in range(physics_steps):
-      mujoco.mj_step(model, data)
-    raw_rates.append(physics_steps / (time.perf_counter() - start))
+  engine = batched.BatchedWalk(task, 'cpg', 'tripod', steps, nthread=1)
+  limit_rates, joint_rates, cpg_rates, batched_rates = [], [], [], []
+  for repeat in range(repeats):
+    limit_rates.append(raw.control_rate(steps))
     joint_rates.append(_control_rate(joints, stand, steps))
     cpg_rates.append(_control_rate(walking, zero, steps))
-  raw = statistics.median(raw_rates)
+    batched_rates.append(_batched_rate(
+        engine, range(seed + repeat * batch, seed + (repeat + 1) * batch),
+        zero.size))
+  engine.close()
+  limit = statistics.median(limit_rates)
   joint_rate = statistics.median(joint_rates)
   cpg_rate = statistics.median(cpg_rates)
+  batched_rate = statistics.median(batched_rates)
   return {
       'task': task,
       'substeps_per_control_step': substeps,
-      'raw_physics_steps_per_second': raw,
-      'raw_limit_control_steps_per_second': raw / substeps,
+      'raw_physics_steps_per_second': limit * substeps,
+      'raw_limit_control_steps_per_second': limit,
+      'raw_limit_samples': limit_rates,
       'joints_env_control_steps_per_second': joint_rate,
       'cpg_env_control_steps_per_second': cpg_rate,
-      'joints_env_overhead_vs_raw_physics': raw / substeps / joint_rate,
-      'cpg_env_overhead_vs_raw_physics': raw / substeps / cpg_rate,
+      'joints_env_overhead_vs_raw_physics': limit / joint_rate,
+      'cpg_env_overhead_vs_raw_physics': limit / cpg_rate,
+      'batched_episodes': batch,
+      'batched_cpg_control_steps_per_second': batched_rate,
+      'batched_cpg_overhead_vs_raw_physics': limit / batched_rate,
   }
 
 
@@ -89,9 +129,10 @@ def training_rate(num_workers: int, iterations: int = 3,
                   num_directions: int = 8) -> dict:
   """Env steps/s of ARS training with the default run's settings.
 
-  The first iteration (worker start-up) is left out of the rate. Also the
-  resident memory of each worker at the end (the one process of a batched
-  run), MiB.
+  The median over iterations (this machine's iterations vary by tens of
+  percent) and the mean; the first iteration (worker start-up) is left
+  out. Also the resident memory of each worker at the end (this process
+  when it runs the rollouts itself), MiB.
   """
   config = dataclasses.replace(
       training.TrainConfig(), iterations=iterations,
@@ -111,7 +152,10 @@ def training_rate(num_workers: int, iterations: int = 3,
   steps = sum(f['env_steps_per_second'] * f['wall_time_s'] for f in timed)
   return {'num_workers': num_workers, 'backend': backend,
           'num_directions': num_directions, 'episode_length': episode_length,
-          'env_steps_per_second': steps / sum(f['wall_time_s'] for f in timed),
+          'env_steps_per_second': statistics.median(
+              f['env_steps_per_second'] for f in timed),
+          'mean_env_steps_per_second':
+              steps / sum(f['wall_time_s'] for f in timed),
           'seconds_per_iteration': float(np.mean([f['wall_time_s']
                                                   for f in timed])),
           'worker_memory_mib': float(np.mean(memory)) if memory else None}
