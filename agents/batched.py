@@ -75,10 +75,11 @@ class BatchedWalk:
             'velocimeter': walker.velocimeter_sensor,
             'world_velocity': walker.world_velocity_sensor,
             'touch': walker.foot_touch_sensors,
-            'torques': walker.joint_torque_sensors,
             'joint_velocities': walker.joint_velocity_sensors,
             'self_contact': walker.self_contact_sensor}.items()}
     self._actuators = np.array(physics.bind(walker.actuators).element_id)
+    self._servo_angles = np.array(physics.bind(walker.servo_joints).qposadr)
+    self._servo = walker.servo_parameters(physics)
     self._torso = physics.bind(walker.root_body).element_id
     self.mass = float(physics.bind(walker.root_body).subtreemass)
     spec = walker.action_spec
@@ -222,6 +223,9 @@ class BatchedWalk:
       self.diverged[np.asarray(error.ids)] = True
     sensors = self._batch.bind('sensordata')[ids]
     read = {name: sensors[:, index] for name, index in self._sensors.items()}
+    read['torques'] = observations.servo_torques(
+        targets, self._state['qpos'][ids[:, None], self._servo_angles],
+        read['joint_velocities'], *self._servo)
     attitude = observations.attitude_from_quaternion(read['quaternion'])
     positions = self.torso_positions
     position = positions[ids]

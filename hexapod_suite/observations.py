@@ -30,6 +30,24 @@ def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
   return attitude
 
 
+def servo_torques(targets: np.ndarray, angles: np.ndarray,
+                  velocities: np.ndarray, gain: np.ndarray, bias: np.ndarray,
+                  force_range: np.ndarray) -> np.ndarray:
+  """The torques tau (..., n) that position servos apply at this instant.
+
+  MuJoCo's affine actuator on a joint (gear 1): gain * target + bias_0 +
+  bias_1 * angle + bias_2 * velocity, within the force range (for a servo
+  of stiffness kp and damping kv: kp (target - angle) - kv velocity). MuJoCo
+  computes its actuator forces, and its actuatorfrc sensors, in the
+  acceleration stage, which after `mj_step` describes the start of the last
+  substep; the servo law gives them at the state the other sensors read.
+  """
+  force = gain * targets + (bias[..., 0] + bias[..., 1] * angles
+                            + bias[..., 2] * velocities)
+  return np.minimum(np.maximum(force, force_range[..., 0]),
+                    force_range[..., 1])
+
+
 def foot_contacts(touch_forces: np.ndarray) -> np.ndarray:
   """The 6-D boolean touchdown vector S (..., 6), as floats 0 or 1."""
   return (np.asarray(touch_forces) > CONTACT_FORCE_THRESHOLD).astype(float)

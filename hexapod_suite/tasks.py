@@ -197,7 +197,7 @@ class Walk(composer.Task):
         angular_velocity=angular_velocity,
         forward_velocity=walker.world_velocity(physics)[1],
         forward_distance=position[1] - self._start[1],
-        joint_torques=physics.bind(walker.joint_torque_sensors).sensordata,
+        joint_torques=walker.servo_torques(physics),
         joint_velocities=physics.bind(
             walker.joint_velocity_sensors).sensordata)
     self._reward_terms = {name: float(value) for name, value in terms.items()}

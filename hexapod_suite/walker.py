@@ -107,8 +107,26 @@ class Hexapod(legacy_base.Walker):
     return tuple(self._mjcf_root.sensor.get_children('jointvel'))
 
   @composer.cached_property
-  def joint_torque_sensors(self):
-    return tuple(self._mjcf_root.sensor.get_children('actuatorfrc'))
+  def servo_joints(self):
+    """The joint each actuator drives, in actuator order."""
+    return tuple(actuator.joint for actuator in self.actuators)
+
+  def servo_parameters(self, physics):
+    """(gain (18,), bias (18, 3), force range (18, 2)) of the servos, as
+    `observations.servo_torques` takes them."""
+    actuators = physics.bind(self.actuators)
+    return (np.array(actuators.gainprm[:, 0]),
+            np.array(actuators.biasprm[:, :3]),
+            np.array(actuators.forcerange))
+
+  def servo_torques(self, physics) -> np.ndarray:
+    """tau: the 18 servo torques at this instant, N m (see
+    `observations.servo_torques`)."""
+    return observations.servo_torques(
+        physics.data.ctrl[physics.bind(self.actuators).element_id],
+        physics.bind(self.servo_joints).qpos,
+        physics.bind(self.joint_velocity_sensors).sensordata,
+        *self.servo_parameters(physics))
 
   @composer.cached_property
   def gyro_sensor(self):
@@ -211,8 +229,7 @@ class HexapodObservables(legacy_base.WalkerObservables):
   @composer.observable
   def joint_torques(self):
     """tau: the 18 servo torques, N m."""
-    return observable.MJCFFeature('sensordata',
-                                  self._entity.joint_torque_sensors)
+    return observable.Generic(self._entity.servo_torques)
 
   @composer.observable
   def joint_velocities(self):

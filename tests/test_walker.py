@@ -123,3 +123,25 @@ def test_walker_exposes_its_parts(hexapod):
   assert len(hexapod.feet) == len(hexapod.ground_contact_geoms) == 6
   assert len(hexapod.foot_touch_sensors) == 6
   assert [a.joint for a in hexapod.actuators] == list(hexapod.joints)
+
+
+def test_servo_torques_are_mujocos_actuator_forces_at_the_observed_state():
+  from hexapod_suite import suite  # pylint: disable=g-import-not-at-top
+  env = suite.load('hexapod', 'rough_walk',
+                   task_kwargs={'random': 5, 'action_space': 'joints'})
+  env.reset()
+  physics, hexapod = env.physics, env.task.walker
+  model, data = physics.model.ptr, physics.data.ptr
+  servos = physics.bind(hexapod.actuators).element_id
+  scratch = mujoco.MjData(model)
+  rng = np.random.default_rng(0)
+  saturated = 0
+  for _ in range(60):
+    env.step(hexapod.standing_joint_angles
+             + rng.uniform(-0.4, 0.4, size=18))
+    torques = hexapod.servo_torques(physics)
+    mujoco.mj_copyData(scratch, model, data)
+    mujoco.mj_forward(model, scratch)
+    np.testing.assert_array_equal(torques, scratch.actuator_force[servos])
+    saturated += np.sum(np.abs(torques) == 4.0)
+  assert saturated > 0  # The force range was exercised.

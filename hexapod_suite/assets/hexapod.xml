@@ -203,24 +203,6 @@
     <jointvel name="right_middle_hip_velocity" joint="right_middle_hip"/>
     <jointvel name="right_middle_knee_velocity" joint="right_middle_knee"/>
     <jointvel name="right_middle_ankle_velocity" joint="right_middle_ankle"/>
-    <actuatorfrc name="right_front_hip_torque" actuator="right_front_hip"/>
-    <actuatorfrc name="right_front_knee_torque" actuator="right_front_knee"/>
-    <actuatorfrc name="right_front_ankle_torque" actuator="right_front_ankle"/>
-    <actuatorfrc name="left_front_hip_torque" actuator="left_front_hip"/>
-    <actuatorfrc name="left_front_knee_torque" actuator="left_front_knee"/>
-    <actuatorfrc name="left_front_ankle_torque" actuator="left_front_ankle"/>
-    <actuatorfrc name="left_middle_hip_torque" actuator="left_middle_hip"/>
-    <actuatorfrc name="left_middle_knee_torque" actuator="left_middle_knee"/>
-    <actuatorfrc name="left_middle_ankle_torque" actuator="left_middle_ankle"/>
-    <actuatorfrc name="left_rear_hip_torque" actuator="left_rear_hip"/>
-    <actuatorfrc name="left_rear_knee_torque" actuator="left_rear_knee"/>
-    <actuatorfrc name="left_rear_ankle_torque" actuator="left_rear_ankle"/>
-    <actuatorfrc name="right_rear_hip_torque" actuator="right_rear_hip"/>
-    <actuatorfrc name="right_rear_knee_torque" actuator="right_rear_knee"/>
-    <actuatorfrc name="right_rear_ankle_torque" actuator="right_rear_ankle"/>
-    <actuatorfrc name="right_middle_hip_torque" actuator="right_middle_hip"/>
-    <actuatorfrc name="right_middle_knee_torque" actuator="right_middle_knee"/>
-    <actuatorfrc name="right_middle_ankle_torque" actuator="right_middle_ankle"/>
     <!-- Contacts between two of the robot's own geoms (Section 3.3's
          self-collision); parent-child pairs are filtered out by MuJoCo. -->
     <contact name="self_contact" subtree1="torso" subtree2="torso" data="found" num="1"/>
