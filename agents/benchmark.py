@@ -56,7 +56,7 @@ _DIRECTIONS = flags.DEFINE_list('directions', ['8', '32', '128'],
 _EPISODE_LENGTHS = flags.DEFINE_list('episode_lengths', ['100', '1000'],
                                      'Episode lengths of the scaling sweep.')
 _SWEEP_EPISODE_LENGTH = flags.DEFINE_integer(
-    'sweep_episode_length', 200, 'Episode length of the directions sweep.',
+    'sweep_episode_length', 1000, 'Episode length of the directions sweep.',
     lower_bound=1)
 _RECORDING_STEPS = flags.DEFINE_list(
     'recording_steps', ['1000', '5000'],
