@@ -1,17 +1,17 @@
 """Many episodes at once: the suite's task on one `mujoco.batch.Batch`.
 
 `BatchedWalk` steps n simulations of a task together: MuJoCo advances them
-on a thread pool with the GIL released, and numpy computes the observation,
-the CPG and inverse kinematics, the reward terms and the termination of all
-of them with the very functions the Composer task uses (`observations`,
-`cpg`, `wrappers.joint_targets`, `rewards`, `terrain.heightfield_height`).
+with the GIL released, and numpy computes the observation, the CPG and
+inverse kinematics, the reward terms and the termination of all of them at
+once with the very functions the Composer task uses (`observations`, `cpg`,
+`wrappers.joint_targets`, `rewards`, `terrain.heightfield_height`).
 Each episode starts from the Composer environment's own reset (terrain and
 placement from its seed), copied into the batch, so both engines start from
 the same state and, given the same actions, follow the same trajectory.
 
 `BatchedBackend` runs an ARS iteration's rollouts (`rollouts.RolloutSpec`)
-and an evaluation's episodes on it; any other job goes to local worker
-processes.
+and an evaluation's episodes on such engines, one per worker process; any
+other job goes to local worker processes.
 """
 
 import copy
@@ -315,8 +315,8 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
   The arithmetic of `run_rollout` and `record_episode`: `policy.act` and
   the action filter, batched, give each episode the numbers it would get
   alone. `before_step(ids, observations)` and `after_step(ids, result)` see
-  the running episodes. Returns the return and the summed
-  reward terms of each episode.
+  the running episodes. Returns the return and the summed reward terms of
+  each episode.
   """
   n = engine.n
   flat = _flatten(policy, observation)

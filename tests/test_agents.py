@@ -5,6 +5,9 @@ import os
 import subprocess
 import sys
 
+import numpy as np
+import pytest
+
 from agents import episodes
 from agents import speed
 
@@ -35,8 +38,10 @@ def test_speed_measures_both_environments():
   assert figures['substeps_per_control_step'] == 2
   for key in ('raw_physics_steps_per_second',
               'joints_env_control_steps_per_second',
-              'cpg_env_control_steps_per_second'):
+              'cpg_env_control_steps_per_second',
+              'batched_cpg_control_steps_per_second'):
     assert figures[key] > 0
+  assert len(figures['raw_limit_samples']) == 1
 
 
 def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
@@ -53,12 +58,19 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   assert 'fraction of the limit' in result.stdout
   figures = json.loads(output.read_text())
   assert figures['limit_control_steps_per_second_per_core'] > 0
+  limit = figures['limit_control_steps_per_second_per_core']
+  # One sample with the environments, one before each of 4 training and 2
+  # evaluation measurements, one after the last.
+  assert len(figures['limit_samples']) == 8
+  assert limit == np.median(figures['limit_samples'])
   whats = [rate['what'] for rate in figures['rates']]
-  assert whats[:2] == ['rough_walk joint-space env', 'rough_walk CPG env']
+  assert whats[:3] == ['rough_walk joint-space env', 'rough_walk CPG env',
+                       'rough_walk CPG, batched engine (16 episodes)']
   assert 'training local, workers=1' in whats and (
       'training batched, workers=1' in whats)
   for rate in figures['rates']:
-    assert 0 < rate['fraction_of_limit'] < 1
+    assert rate['fraction_of_limit'] == pytest.approx(
+        rate['env_steps_per_second'] / (limit * rate['cores']))
   assert [e['backend'] for e in figures['evaluation']] == ['local', 'batched']
   assert all(e['episodes_per_minute'] > 0 for e in figures['evaluation'])
   assert [(s['num_directions'], s['episode_length'])
