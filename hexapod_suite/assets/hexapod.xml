@@ -173,6 +173,9 @@
     <position name="right_middle_ankle" class="tibia" joint="right_middle_ankle"/>
   </actuator>
 
+  <!-- No actuatorfrc sensors: MuJoCo computes them in the acceleration stage,
+       which after a step describes the last substep's start. The joint torques
+       are the servo law at the observed state (observations.servo_torques). -->
   <sensor>
     <framequat name="torso_quat" objtype="site" objname="imu"/>
     <gyro name="torso_gyro" site="imu"/>
