@@ -225,7 +225,8 @@ def heightfield_height(heights: np.ndarray, half_size: float,
   grid = np.minimum(np.maximum(
       (np.asarray(xy, float) + half_size) / (2 * half_size) * last, 0), last)
   cell = np.minimum(grid.astype(int), last - 1)
-  u, v = (grid - cell)[..., 0], (grid - cell)[..., 1]
+  within = grid - cell
+  u, v = within[..., 0], within[..., 1]
   # The cell's corners (0, 0), (1, 0), (0, 1), (1, 1) in one gather.
   corners = _sample(heights, cell[..., 1:] + _CORNER_ROWS,
                     cell[..., :1] + _CORNER_COLS)
