@@ -135,12 +135,30 @@ class BatchedWalk:
           'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
 
   def reset(self, seeds: Sequence[int]) -> dict[str, np.ndarray]:
-    """Starts one episode per seed; returns the first observations (n, ...)."""
+    """Starts one episode per seed; returns the first observations (n, ...).
+
+    A seed fixes the whole reset, so a seed met again (the two signs of an
+    ARS direction share a terrain) is copied from its first episode rather
+    than reset again.
+    """
     self._make_batch(len(seeds))
     walk = self._task
     first = []
     self._start = np.zeros((self.n, 2))
+    first_of = {}
     for i, seed in enumerate(seeds):
+      if seed in first_of:
+        source = first_of[seed]
+        first.append(first[source])
+        for rows in self._state.values():
+          rows[i] = rows[source]
+        if self._rough:
+          self._models[i].hfield_data[self._hfield] = (
+              self._models[source].hfield_data[self._hfield])
+          self._heights[i] = self._heights[source]
+        self._start[i] = self._start[source]
+        continue
+      first_of[seed] = i
       self._env.random_state.seed(seed)
       first.append(self._env.reset().observation)
       physics = self._env.physics
