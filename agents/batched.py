@@ -65,8 +65,7 @@ class BatchedWalk:
     walker = walk.walker
     self._task, self._walker = walk, walker
     self._model = physics.model.ptr
-    self._substeps = int(round(self._env.control_timestep()
-                               / physics.model.opt.timestep))
+    self._substeps = walk.physics_steps_per_control_step
     self._step_limit = walk.step_limit
     self._sensors = {
         name: self._sensor_slice(physics, sensors) for name, sensors in {
@@ -414,8 +413,7 @@ def record_episodes(engine: BatchedWalk, policy: policies.LinearPolicy,
     positions[step, ids] = engine.torso_positions[ids]
     attitudes[step - 1, ids] = seen['walker/attitude']
     contacts[step - 1, ids] = seen['walker/foot_contacts']
-    power[step - 1, ids] = -rewards.energy_penalty(
-        seen['walker/joint_torques'], seen['walker/joint_velocities'])
+    power[step - 1, ids] = -result['terms']['energy']
 
   total, terms = _walk(engine, policy, [policy.weights] * n, observation,
                        max_steps=steps, after_step=record)
@@ -494,6 +492,7 @@ class BatchedBackend:
     self._num_workers = max(1, num_workers)
     self._workers = (rollouts.LocalBackend(self._num_workers)
                      if self._num_workers > 1 else None)
+    self._other = None  # Local processes for jobs that are not episodes.
     self.restarts = 0
 
   def run(self, specs: Sequence[Any], function: Optional[Callable] = None,
@@ -502,13 +501,12 @@ class BatchedBackend:
       keys = [(_engine_key(job.policy, episodes.episode_length(job.steps)),
                job.controller, job.steps) for job in specs]
     elif function in (None, rollouts.run_rollout):
-      rollouts.perturbed_weights(specs[0])  # The noise table, made once here.
       keys = [(_engine_key(spec.policy, spec.episode_length),)
               for spec in specs]
     else:
-      if self._workers is None:
-        self._workers = rollouts.LocalBackend(self._num_workers)
-      return self._workers.run(specs, function, progress)
+      if self._other is None:
+        self._other = rollouts.LocalBackend(self._num_workers)
+      return self._other.run(specs, function, progress)
     groups = {}
     for index, key in enumerate(keys):
       groups.setdefault(key, []).append(index)
@@ -545,5 +543,6 @@ class BatchedBackend:
     return self._workers.worker_pids()
 
   def close(self) -> None:
-    if self._workers is not None:
-      self._workers.close()
+    for backend in (self._workers, self._other):
+      if backend is not None:
+        backend.close()

@@ -21,18 +21,18 @@ from hexapod_suite import tasks
 _SETTLE_STEPS = 100  # Contacts of the first second are left out of the duty.
 
 SUMMARY_COLUMNS = (
-    ('controller', lambda r: r['controller'], ''),
-    ('task', lambda r: r['task'], ''),
-    ('gait', lambda r: r['gait'], ''),
-    ('d_y m', lambda r: r['forward_m'], '.3f'),
-    ('speed m/s', lambda r: r['speed_m_s'], '.3f'),
-    ('duty', lambda r: r['duty_factor'], '.3f'),
-    ('duty expected', lambda r: r['duty_factor_expected'], '.3f'),
-    ('mean |d_x| m', lambda r: r['mean_abs_lateral_m'], '.3f'),
-    ('|d_x|/d_y', lambda r: r['drift_ratio'], '.3f'),
-    ('max |heading| rad', lambda r: r['max_abs_heading_rad'], '.3f'),
-    ('mean |roll| rad', lambda r: r['mean_abs_roll_rad'], '.4f'),
-    ('mean |pitch| rad', lambda r: r['mean_abs_pitch_rad'], '.4f'),
+    ('controller', 'controller', ''),
+    ('task', 'task', ''),
+    ('gait', 'gait', ''),
+    ('d_y m', 'forward_m', '.3f'),
+    ('speed m/s', 'speed_m_s', '.3f'),
+    ('duty', 'duty_factor', '.3f'),
+    ('duty expected', 'duty_factor_expected', '.3f'),
+    ('mean |d_x| m', 'mean_abs_lateral_m', '.3f'),
+    ('|d_x|/d_y', 'drift_ratio', '.3f'),
+    ('max |heading| rad', 'max_abs_heading_rad', '.3f'),
+    ('mean |roll| rad', 'mean_abs_roll_rad', '.4f'),
+    ('mean |pitch| rad', 'mean_abs_pitch_rad', '.4f'),
     ('failures', lambda r: f"{r['failures']}/{r['episodes']}", ''),
     ('ends', lambda r: str(r['terminations']), ''),
 )
@@ -127,14 +127,14 @@ def record_episode(policy: policies.LinearPolicy, seed: int,
   while not time_step.last() and len(power) < steps:
     time_step = env.step(policy(time_step))
     total_reward += time_step.reward
-    for name, value in env.task.reward_terms.items():
+    step_terms = env.task.reward_terms
+    for name, value in step_terms.items():
       terms[name] += value
     observation = time_step.observation
     positions.append(np.array(torso.xpos))
     attitudes.append(observation['walker/attitude'])
     contacts.append(observation['walker/foot_contacts'])
-    power.append(-rewards.energy_penalty(observation['walker/joint_torques'],
-                                         observation['walker/joint_velocities']))
+    power.append(-step_terms['energy'])  # Eq. 10 is the joints' power.
   elapsed = time.perf_counter() - start
   trajectory = Trajectory(
       positions=np.array(positions), attitudes=np.array(attitudes),

@@ -9,7 +9,6 @@ evaluation.rrd to --output_dir.
         --rl_cpg_policy=runs/default/policy.npz --output_dir=/tmp/tiny
 """
 
-import os
 import sys
 import time
 
@@ -17,8 +16,8 @@ from absl import app
 from absl import flags
 import numpy as np
 
+from agents import backend_flags
 from agents import evaluation
-from agents import rollouts
 from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import tasks
@@ -41,16 +40,6 @@ _GAIT = flags.DEFINE_enum('gait', 'tripod', sorted(cpg.GAITS),
 _TASK = flags.DEFINE_enum('task', 'rough_walk',
                           sorted(t for _, t in suite.ALL_TASKS),
                           'Task to walk.')
-_NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
-                                    'Worker processes or actors.',
-                                    lower_bound=1)
-_BACKEND = flags.DEFINE_enum(
-    'backend', 'batched', list(rollouts.BACKENDS),
-    "batched: each controller's terrains walked together on --num_workers "
-    'threads (the fastest here); local: worker processes; ray: Ray actors. '
-    'All give the same results.')
-_RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
-                                   'Ray cluster address for --backend=ray.')
 _OUTPUT_DIR = flags.DEFINE_string('output_dir', 'evaluation',
                                   'Where the results go.')
 
@@ -87,8 +76,7 @@ def main(argv):
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
-  backend = rollouts.make_backend(_BACKEND.value, _NUM_WORKERS.value,
-                                  _RAY_ADDRESS.value)
+  backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:
     results = evaluation.evaluate(controllers, seeds, _STEPS.value, backend,
@@ -104,7 +92,8 @@ def main(argv):
       'terrain_seeds': [int(s) for s in seeds],
       'policies': {name: policy.metadata for name, policy in
                    controllers.items()},
-      'backend': _BACKEND.value, 'num_workers': _NUM_WORKERS.value,
+      'backend': backend_flags.BACKEND.value,
+      'num_workers': backend_flags.NUM_WORKERS.value,
       'wall_minutes': minutes,
   }
   evaluation.write_outputs(_OUTPUT_DIR.value, results, summary, config,

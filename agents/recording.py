@@ -80,9 +80,9 @@ class _Robot:
                        for b in self.bodies]
     self.geoms = np.flatnonzero(np.isin(model.geom_bodyid, self.bodies))
     self.feet = np.array([physics.bind(f).element_id for f in walker.feet])
-    joints = physics.bind(walker.joints)
-    self.qpos = np.array(joints.qposadr)
-    self.joint_names = [j.name for j in walker.joints]
+    # In actuator order, beside the joint targets.
+    self.qpos = np.array(physics.bind(walker.servo_joints).qposadr)
+    self.joint_names = [j.name for j in walker.servo_joints]
 
   def log_shapes(self, log: rerun_log.RunLog, model: mujoco.MjModel) -> None:
     for body, name in zip(self.bodies, self.body_names):
@@ -154,7 +154,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
     if render and (len(feet) - 1) % render_every == 0:
       _log_frame(log, physics, len(feet) - 1, env.control_timestep())
   termination = task.termination_reason or 'step budget'
-  path = np.array(feet).reshape(-1, 3)
+  feet = np.array(feet)
+  path = feet.reshape(-1, 3)
   vertices, triangles = task.arena.surface_mesh(bounds=(
       path[:, 0].min() - TERRAIN_MARGIN, path[:, 0].max() + TERRAIN_MARGIN,
       path[:, 1].min() - TERRAIN_MARGIN, path[:, 1].max() + TERRAIN_MARGIN))
@@ -172,7 +173,6 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
     log.send_columns(f'{ROBOT}/{name}', all_steps, rr.Transform3D.columns(
         translation=translations[:, index],
         quaternion=quaternions[:, index]), seconds)
-  feet = np.array(feet)
   for leg, name in enumerate(kinematics.LEG_NAMES):
     log.send_columns(f'world/feet/{name}', all_steps,
                      rr.Points3D.columns(positions=feet[:, leg]), seconds)

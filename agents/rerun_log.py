@@ -2,9 +2,9 @@
 
 Every Rerun log of the project goes through here: training curves, the
 evaluation's series, recorded episodes. Rows are buffered per series, or
-whole series handed over, and sent as columns (`rr.send_columns`, one call per series): with
-Rerun 0.41 logging each value on its own costs about 3x the run time, columns
-about 1.05x. Each log owns its `rr.RecordingStream`, never the global one, so
+whole series handed over, and sent as columns (`rr.send_columns`, one call
+per series): with Rerun 0.41 logging each value on its own costs about 3x
+the run time, columns about 1.05x. Each log owns its `rr.RecordingStream`, never the global one, so
 several logs can be written from one process.
 """
 
@@ -66,9 +66,7 @@ class RunLog:
     if not isinstance(step, numbers.Integral) or isinstance(step, bool):
       raise ValueError(_BAD_STEP.format(step))
     for entity_path, value in values.items():
-      if (not isinstance(entity_path, str)
-          or not _ENTITY_PATH.fullmatch(entity_path)):
-        raise ValueError(_BAD_PATH.format(entity_path))
+      self._check(entity_path)
       if not _is_real(value):
         raise ValueError(_BAD_VALUE.format(value, entity_path))
     for entity_path, value in values.items():
@@ -90,7 +88,8 @@ class RunLog:
   def _check(self, entity_path: str) -> None:
     if self._closed:
       raise RuntimeError(_CLOSED.format(self._path))
-    if not _ENTITY_PATH.fullmatch(entity_path):
+    if (not isinstance(entity_path, str)
+        or not _ENTITY_PATH.fullmatch(entity_path)):
       raise ValueError(_BAD_PATH.format(entity_path))
 
   def send_scalar_columns(self, steps: np.ndarray,

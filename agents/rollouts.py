@@ -76,7 +76,7 @@ def perturbed_weights(spec: RolloutSpec) -> np.ndarray:
   weights = spec.policy.weights
   if spec.sign:
     table = cached(('noise', spec.noise_seed),
-                    lambda: noise.NoiseTable(spec.noise_seed))
+                   lambda: noise.NoiseTable(spec.noise_seed))
     direction = table.get(spec.offset, weights.size).reshape(weights.shape)
     weights = weights + spec.sign * spec.noise_std * direction
   return weights
@@ -262,8 +262,8 @@ BACKENDS = ('local', 'ray', 'batched')
 
 def make_backend(name: str, num_workers: int,
                  ray_address: Optional[str] = None):
-  """'local' processes, 'ray' actors, or 'batched': one process stepping all
-  rollouts of an iteration together on `num_workers` threads."""
+  """'local' processes, 'ray' actors, or 'batched': the episodes of a job
+  list walked together, one `mujoco.batch.Batch` per worker process."""
   if name == 'local':
     return LocalBackend(num_workers)
   if name == 'ray':

@@ -31,9 +31,7 @@ class RawPhysics:
     self._env = suite.load(suite.DOMAIN, task, task_kwargs={
         'random': seed, 'action_space': 'joints'})
     self._env.reset()
-    physics = self._env.physics
-    self.substeps = int(round(self._env.control_timestep()
-                              / physics.model.opt.timestep))
+    self.substeps = self._env.task.physics_steps_per_control_step
 
   def control_rate(self, steps: int) -> float:
     """Measured now, over `steps` control steps from the start state."""

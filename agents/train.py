@@ -16,7 +16,7 @@ import sys
 from absl import app
 from absl import flags
 
-from agents import rollouts
+from agents import backend_flags
 from agents import training
 from hexapod_suite import cpg
 from hexapod_suite import suite
@@ -44,15 +44,6 @@ _NOISE = flags.DEFINE_float('noise', _DEFAULTS.hyperparameters.noise,
 _EPISODE_LENGTH = flags.DEFINE_integer(
     'episode_length', _DEFAULTS.episode_length,
     'Control steps per training episode.', lower_bound=1)
-_NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
-                                    'Rollout workers.', lower_bound=1)
-_BACKEND = flags.DEFINE_enum(
-    'backend', 'batched', list(rollouts.BACKENDS),
-    'batched: one process stepping every rollout of an iteration together on '
-    '--num_workers threads (the fastest here); local: worker processes; '
-    'ray: Ray actors, for a cluster. All give the same weights.')
-_RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
-                                   'Ray cluster address (with --backend=ray).')
 _SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.')
 _LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
 _RESUME = flags.DEFINE_bool('resume', False,
@@ -87,8 +78,7 @@ def main(argv):
             noise=_NOISE.value))
   except ValueError as error:
     sys.exit(f'agents.train: {error}')
-  backend = rollouts.make_backend(_BACKEND.value, _NUM_WORKERS.value,
-                                  _RAY_ADDRESS.value)
+  backend = backend_flags.make_backend()
   try:
     training.train(config, _LOGDIR.value, backend, resume=_RESUME.value,
                    report=_print_progress)

@@ -177,8 +177,9 @@ class Hexapod(legacy_base.Walker):
     dm_control would run a full `mj_forward` at the next sensor read: one
     per control step, ~40% of its physics, for values the next `mj_step`
     recomputes anyway. So after a step the sensors are what MuJoCo's step
-    leaves: positions and velocities of the new state, forces (touch,
-    actuator) of the last substep, which is when they acted.
+    leaves: positions and velocities of the new state, touch forces of the
+    last substep; the torques are the servo law at the new state
+    (`servo_torques`).
     """
     del random_state  # Unused.
     physics.data.ctrl[physics.bind(self.actuators).element_id] = action
