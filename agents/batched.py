@@ -67,19 +67,8 @@ class BatchedWalk:
     self._model = physics.model.ptr
     self._substeps = walk.physics_steps_per_control_step
     self._step_limit = walk.step_limit
-    self._sensors = {
-        name: self._sensor_slice(physics, sensors) for name, sensors in {
-            'quaternion': walker.orientation_sensor,
-            'gyro': walker.gyro_sensor,
-            'velocimeter': walker.velocimeter_sensor,
-            'world_velocity': walker.world_velocity_sensor,
-            'touch': walker.foot_touch_sensors,
-            'joint_velocities': walker.joint_velocity_sensors,
-            'self_contact': walker.self_contact_sensor}.items()}
-    self._actuators = np.array(physics.bind(walker.actuators).element_id)
-    self._servo_angles = np.array(physics.bind(walker.servo_joints).qposadr)
-    self._servo = walker.servo_parameters(physics)
-    self._torso = physics.bind(walker.root_body).element_id
+    self._layout = walker.layout(physics)
+    self._servo = tuple(np.array(p) for p in walker.servo_parameters(physics))
     self.mass = float(physics.bind(walker.root_body).subtreemass)
     spec = walker.action_spec
     self._joint_limits = (spec.minimum, spec.maximum)
@@ -94,21 +83,10 @@ class BatchedWalk:
       self._gait, self._hopf = wrapper.gait, wrapper.hopf
       self._mapping = wrapper.mapping
       self._phase_observation = wrapper.phase_observation
-      self._rhythm = cpg.trajectory(self._gait, self._hopf,
-                                    self.control_timestep, self._step_limit)
+      self._rhythm = cpg.rhythm(self._gait, self._hopf,
+                                self.control_timestep).states(
+                                    self._step_limit)
     self._batch = None
-
-  @staticmethod
-  def _sensor_slice(physics, sensors):
-    """The sensordata columns of `sensors`: a slice where they are
-    contiguous (a view, no copy), else their indices."""
-    bound = physics.bind(sensors if isinstance(sensors, tuple)
-                         else [sensors])
-    index = np.concatenate([np.arange(adr, adr + dim) for adr, dim in
-                            zip(bound.adr, bound.dim)])
-    if np.array_equal(index, np.arange(index[0], index[-1] + 1)):
-      return slice(int(index[0]), int(index[-1]) + 1)
-    return index
 
   @property
   def n(self) -> int:
@@ -202,14 +180,14 @@ class BatchedWalk:
   @property
   def torso_positions(self) -> np.ndarray:
     """(n, 3) torso positions in the world, m."""
-    return self._batch.bind('xpos')[:, self._torso]
+    return self._batch.bind('xpos')[:, self._layout.torso]
 
   def joint_targets(self, actions: np.ndarray,
-                    ids: np.ndarray) -> np.ndarray:
-    """The 18 joint targets of episodes `ids` for their actions."""
+                    rows: np.ndarray | slice) -> np.ndarray:
+    """The 18 joint targets of episodes `rows` for their actions."""
     if not self._cpg:
       return np.asarray(actions, float)
-    step = self.steps[ids]
+    step = self.steps[rows]
     x, y = cpg.outputs(self._rhythm[0][step], self._rhythm[1][step],
                        self._hopf)
     return wrappers.joint_targets(np.minimum(np.maximum(actions, -1.0), 1.0),
@@ -229,61 +207,66 @@ class BatchedWalk:
       rewards, reward terms and termination codes after the step.
     """
     ids = self.running
+    # While every episode runs (most steps), whole rows: views, not copies.
+    rows = _rows(ids, self.n)
     low, high = self._joint_limits
-    targets = np.minimum(np.maximum(self.joint_targets(actions, ids), low),
+    targets = np.minimum(np.maximum(self.joint_targets(actions, rows), low),
                          high)
-    self._state['ctrl'][ids[:, None], self._actuators] = targets
+    layout = self._layout
+    self._state['ctrl'][_cells(rows, layout.actuators)] = targets
     try:
-      self._batch.step(ids, nstep=self._substeps,
+      self._batch.step(None if isinstance(rows, slice) else ids,
+                       nstep=self._substeps,
                        stage=mujoco.mjtStage.mjSTAGE_VEL)
     except mujoco_batch.SimulationError as error:
       self.diverged[np.asarray(error.ids)] = True
-    sensors = self._batch.bind('sensordata')[ids]
-    read = {name: sensors[:, index] for name, index in self._sensors.items()}
+    # A copy: the batch rewrites its outputs at its next call.
+    sensors = np.array(self._batch.bind('sensordata')[rows])
+    read = {name: sensors[:, getattr(layout, name)] for name in (
+        'quaternion', 'gyro', 'velocimeter', 'world_velocity', 'foot_touch',
+        'joint_velocities', 'self_contact')}
     read['torques'] = observations.servo_torques(
-        targets, self._state['qpos'][ids[:, None], self._servo_angles],
+        targets, self._state['qpos'][_cells(rows, layout.servo_angles)],
         read['joint_velocities'], *self._servo)
     attitude = observations.attitude_from_quaternion(read['quaternion'])
     positions = self.torso_positions
-    position = positions[ids]
-    # Only a torso within min_height of the highest ground can be too low;
-    # otherwise the termination is the same with that height for the
-    # ground, and the terrains need no lookup. Else every simulation's
-    # ground, then the running ones' (indexing the terrains first would
-    # copy them).
+    position = positions[rows]
+    start = self._start[rows]
+    # Every simulation's ground, then the running ones' (indexing the
+    # terrains first would copy them).
     limits = self._task.limits
-    ground = self._top
-    if np.any(position[:, 2] - self._top < limits.min_height):
-      ground = terrain.heightfield_height(self._heights, self._half_size,
-                                          positions[:, :2])[ids]
+    height_above_ground = rewards.height_above_ground(
+        limits, position[:, 2], self._top,
+        lambda: terrain.heightfield_height(self._heights, self._half_size,
+                                           positions[:, :2])[rows])
     terms = rewards.reward_terms(
         self._task.reward_config, attitude=attitude,
         angular_velocity=read['gyro'],
         forward_velocity=read['world_velocity'][:, 1],
-        forward_distance=position[:, 1] - self._start[ids, 1],
+        forward_distance=position[:, 1] - start[:, 1],
         joint_torques=read['torques'],
         joint_velocities=read['joint_velocities'])
     code = rewards.termination(
         limits, attitude=attitude,
-        height_above_ground=position[:, 2] - ground,
-        travelled_distance=rewards.travelled_distance(position[:, :2],
-                                                      self._start[ids]),
+        height_above_ground=height_above_ground,
+        travelled_distance=rewards.travelled_distance(position[:, :2], start),
         self_collision=rewards.self_collision(read['self_contact'][:, 0]))
-    self.steps[ids] += 1
-    code = np.where((code == _NONE) & (self.steps[ids] >= self._step_limit),
+    steps = self.steps[rows] + 1
+    self.steps[rows] = steps
+    code = np.where((code == _NONE) & (steps >= self._step_limit),
                     _TIME_LIMIT, code)
-    self.termination[ids] = code
-    self._running = ids[(code == _NONE) & ~self.diverged[ids]]
+    self.termination[rows] = code
+    self._running = ids[(code == _NONE) & ~self.diverged[rows]]
     observation = {
         'walker/angular_velocity': read['gyro'],
         'walker/attitude': attitude,
-        'walker/foot_contacts': observations.foot_contacts(read['touch']),
+        'walker/foot_contacts': observations.foot_contacts(read['foot_touch']),
         'walker/joint_torques': read['torques'],
         'walker/joint_velocities': read['joint_velocities'],
         'walker/linear_velocity': read['velocimeter'],
     }
     if self._cpg and self._phase_observation:
-      step = self.steps[ids]
+      step = steps
       observation[wrappers.PHASE_OBSERVATION] = cpg.phase_observation(
           self._rhythm[0][step], self._rhythm[1][step])
     return {'ids': ids, 'observation': observation,
@@ -295,6 +278,19 @@ class BatchedWalk:
     self._batch = None
 
 
+def _rows(ids: np.ndarray, n: int) -> np.ndarray | slice:
+  """`ids` of n episodes as an index: all of them as a slice, so that
+  reading their rows is a view and writing them needs no gather."""
+  return slice(None) if len(ids) == n else ids
+
+
+def _cells(rows: np.ndarray | slice, columns: slice | np.ndarray):
+  """The index of `columns` (a `walker.DataLayout` entry) in each of `rows`."""
+  if isinstance(columns, slice) or isinstance(rows, slice):
+    return rows, columns
+  return rows[:, None], columns
+
+
 class _Stats:
   """`normalizer.RunningStats` of many rollouts at once, pushed with the same
   `welford_push`, so the merged statistics are the same."""
@@ -304,7 +300,7 @@ class _Stats:
     self.mean = np.zeros((n, size))
     self.m2 = np.zeros((n, size))
 
-  def push(self, ids: np.ndarray, x: np.ndarray) -> None:
+  def push(self, ids: np.ndarray | slice, x: np.ndarray) -> None:
     count, self.mean[ids], self.m2[ids] = normalizer.welford_push(
         self.count[ids, None], self.mean[ids], self.m2[ids], x)
     self.count[ids] = count[:, 0]
@@ -350,13 +346,16 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
 
   ids = walking()
   while len(ids):
+    rows = _rows(ids, n)
     if before_step is not None:
-      before_step(ids, flat[ids])
-    result = engine.step(smooth(policy.act(flat[ids], weights[ids]), ids))
-    total[ids] += result['reward']
-    terms[:, ids] += np.stack([result['terms'][name]
-                               for name in rewards.TERM_NAMES])
-    flat[ids] = _flatten(policy, result['observation'])
+      before_step(ids, flat[rows])
+    result = engine.step(smooth(
+        policy.act(flat[rows], weights[rows]),
+        None if isinstance(rows, slice) else ids))
+    total[rows] += result['reward']
+    terms[:, rows] += np.stack([result['terms'][name]
+                                for name in rewards.TERM_NAMES])
+    flat[rows] = _flatten(policy, result['observation'])
     if after_step is not None:
       after_step(ids, result)
     ids = walking()
@@ -372,7 +371,10 @@ def run_rollouts(engine: BatchedWalk,
   stats = _Stats(len(specs), policy.observation_size)
 
   def push(ids, observations):
-    stats.push(ids[collect[ids]], observations[collect[ids]])
+    if collect.all():  # The usual case: whole rows.
+      stats.push(_rows(ids, len(specs)), observations)
+    else:
+      stats.push(ids[collect[ids]], observations[collect[ids]])
 
   total, terms = _walk(
       engine, policy, [rollouts.perturbed_weights(spec) for spec in specs],

@@ -192,24 +192,53 @@ def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
   return x, y
 
 
-@functools.lru_cache(maxsize=16)
-def trajectory(gait_: Gait, params: HopfParameters, dt: float,
-               steps: int) -> tuple[np.ndarray, np.ndarray]:
-  """The offset-free states (steps + 1, 6) of one network from
-  `initial_state`, a row per control step dt: `step` applied as
-  `wrappers.CPGAction` applies it.
+class Rhythm:
+  """The offset-free states of one network from `initial_state`, a row per
+  control step dt: `step` applied step after step, as far as asked.
 
   No action or sensor enters Eq. 3: the network runs open loop, so every
-  episode of a gait has this rhythm, and a batch of episodes reads it from
-  one table instead of integrating it once per episode. Read-only, shared.
+  episode of a gait has this rhythm, and an environment or a batch of
+  episodes reads its rows instead of integrating the network every step.
+  Rows are computed on demand, in growing chunks, and kept (read-only).
   """
-  ring = ring_coupling(coupling_phase_differences(gait_.phases))
-  states = [initial_state(gait_, params)]
-  for _ in range(steps):
-    states.append(step(*states[-1], gait_.duty_factor, ring, params, dt))
-  xs, ys = (np.stack(values) for values in zip(*states))
-  xs.flags.writeable = ys.flags.writeable = False
-  return xs, ys
+
+  _FIRST_CHUNK = 256
+
+  def __init__(self, gait_: Gait, params: HopfParameters, dt: float):
+    self._gait, self._params, self._dt = gait_, params, dt
+    self._ring = ring_coupling(coupling_phase_differences(gait_.phases))
+    x, y = initial_state(gait_, params)
+    self._x, self._y = x[None], y[None]
+    self._x.flags.writeable = self._y.flags.writeable = False
+
+  def states(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y), each (steps + 1, 6): the states after 0..steps steps."""
+    if steps >= len(self._x):
+      self._extend(max(steps + 1, 2 * len(self._x), self._FIRST_CHUNK))
+    return self._x[:steps + 1], self._y[:steps + 1]
+
+  def state(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y), each (6,): the state after `steps` steps."""
+    if steps >= len(self._x):
+      self.states(steps)
+    return self._x[steps], self._y[steps]
+
+  def _extend(self, rows: int) -> None:
+    xs, ys = [self._x], [self._y]
+    x, y = self._x[-1], self._y[-1]
+    for _ in range(rows - len(self._x)):
+      x, y = step(x, y, self._gait.duty_factor, self._ring, self._params,
+                  self._dt)
+      xs.append(x[None])
+      ys.append(y[None])
+    self._x, self._y = np.concatenate(xs), np.concatenate(ys)
+    self._x.flags.writeable = self._y.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=16)
+def rhythm(gait_: Gait, params: HopfParameters, dt: float) -> Rhythm:
+  """The `Rhythm` of a gait, shared by everything in this process."""
+  return Rhythm(gait_, params, dt)
 
 
 def outputs(x: np.ndarray, y: np.ndarray,

@@ -89,8 +89,9 @@ def inverse_kinematics(geometry: LegGeometry,
   joint range, so the result is always finite and valid.
   """
   local = np.asarray(foot_positions, float) - geometry.hip_positions
-  hip = _wrap(np.arctan2(local[..., 1], local[..., 0]) - geometry.hip_yaws)
-  radial = np.hypot(local[..., 0], local[..., 1])
+  across, along, height = local[..., 0], local[..., 1], local[..., 2]
+  hip = _wrap(np.arctan2(along, across) - geometry.hip_yaws)
+  radial = np.hypot(across, along)
   # A foot behind the hip axis is reached with the leg pointing outward and
   # the knee-ankle chain folded back under it.
   behind = np.abs(hip) > np.pi / 2
@@ -98,17 +99,20 @@ def inverse_kinematics(geometry: LegGeometry,
     hip = np.where(behind, _wrap(hip + np.pi), hip)
     radial = np.where(behind, -radial, radial)
   reach = radial - geometry.coxa
-  height = local[..., 2]
   femur, tibia = geometry.femur, geometry.tibia
   cos_bend = ((reach**2 + height**2 - femur**2 - tibia**2)
               / (2 * femur * tibia))
   # Tibia relative to femur.
   bend = -np.arccos(np.minimum(np.maximum(cos_bend, -1.0), 1.0))
-  knee = _wrap(np.arctan2(height, reach)
-               - np.arctan2(tibia * np.sin(bend), femur + tibia * np.cos(bend)))
-  angles = np.stack([hip, knee, bend + np.pi / 2], axis=-1)
-  return np.minimum(np.maximum(angles, geometry.joint_ranges[..., 0]),
-                    geometry.joint_ranges[..., 1])
+  angles = np.empty(hip.shape + (3,))
+  angles[..., 0] = hip
+  angles[..., 1] = _wrap(
+      np.arctan2(height, reach)
+      - np.arctan2(tibia * np.sin(bend), femur + tibia * np.cos(bend)))
+  angles[..., 2] = bend + np.pi / 2
+  ranges = geometry.joint_ranges
+  return np.minimum(np.maximum(angles, ranges[..., 0], out=angles),
+                    ranges[..., 1], out=angles)
 
 
 def _wrap(angle):
@@ -139,8 +143,10 @@ def map_to_feet(x: np.ndarray, y: np.ndarray, nominal_feet: np.ndarray,
   """
   x, y = np.asarray(x, float), np.asarray(y, float)
   along = np.asarray(stride) * x
-  height = -np.where(y < 0, lift, stance_depth) * y
-  offset = np.stack([along * math.sin(stride_direction),
-                     along * math.cos(stride_direction),
-                     height + np.asarray(compensation)], axis=-1)
-  return nominal_feet + offset
+  feet = np.empty(np.broadcast_shapes(along.shape, y.shape,
+                                      np.shape(compensation)) + (3,))
+  feet[..., 0] = along * math.sin(stride_direction)
+  feet[..., 1] = along * math.cos(stride_direction)
+  feet[..., 2] = -np.where(y < 0, lift, stance_depth) * y + compensation
+  feet += nominal_feet
+  return feet

@@ -7,7 +7,7 @@ same numbers. Angles in rad, angular velocities in rad/s, distances in m.
 
 import dataclasses
 import enum
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -176,6 +176,23 @@ def travelled_distance(xy: np.ndarray, start: np.ndarray) -> np.ndarray:
   """Horizontal distance (...,) of positions (..., 2) from the start (2,)."""
   offset = np.asarray(xy) - start
   return np.sqrt(offset[..., 0]**2 + offset[..., 1]**2)
+
+
+def height_above_ground(limits: TerminationLimits, torso_height: np.ndarray,
+                        highest_ground: float,
+                        ground_height: Callable[[], np.ndarray]
+                        ) -> np.ndarray:
+  """The torso heights (...,) above the ground that `termination` needs.
+
+  Exact (`torso_height - ground_height()`) when some torso is within
+  `limits.min_height` of the highest ground; otherwise the lower bound
+  `torso_height - highest_ground`, with which the termination is the same,
+  and the terrain lookup is skipped (most steps of a walk).
+  """
+  above_highest = np.asarray(torso_height) - highest_ground
+  if np.any(above_highest < limits.min_height):
+    return np.asarray(torso_height) - ground_height()
+  return above_highest
 
 
 def termination(limits: TerminationLimits, attitude: np.ndarray,

@@ -180,37 +180,36 @@ class Walk(composer.Task):
     if action.shape != spec.shape:
       raise ValueError(_ERR_ACTION_SHAPE.format(expected=spec.shape,
                                                 got=action.shape))
-    if not np.all(np.isfinite(action)):
+    if not np.isfinite(action).all():
       raise ValueError(_ERR_ACTION_FINITE.format(action=action))
     self._walker.apply_action(
-        physics, np.clip(action, spec.minimum, spec.maximum), random_state)
+        physics, np.minimum(np.maximum(action, spec.minimum), spec.maximum),
+        random_state)
 
   def after_step(self, physics, random_state):
     del random_state  # Unused.
     walker = self._walker
     attitude = walker.attitude(physics)
-    angular_velocity = physics.bind(walker.gyro_sensor).sensordata
-    position = physics.bind(walker.root_body).xpos
+    position = physics.data.xpos[walker.layout(physics).torso]
     terms = rewards.reward_terms(
         self._reward_config,
         attitude=attitude,
-        angular_velocity=angular_velocity,
+        angular_velocity=walker.angular_velocity(physics),
         forward_velocity=walker.world_velocity(physics)[1],
         forward_distance=position[1] - self._start[1],
         joint_torques=walker.servo_torques(physics),
-        joint_velocities=physics.bind(
-            walker.joint_velocity_sensors).sensordata)
+        joint_velocities=walker.joint_velocities(physics))
     self._reward_terms = {name: float(value) for name, value in terms.items()}
     self._reward = float(rewards.total_reward(self._reward_config, terms))
     code = rewards.termination(
         self._limits,
         attitude=attitude,
-        height_above_ground=position[2] - self._arena.ground_height(
-            position[:2]),
+        height_above_ground=rewards.height_above_ground(
+            self._limits, position[2], self._arena.highest_ground,
+            lambda: self._arena.ground_height(position[:2])),
         travelled_distance=rewards.travelled_distance(position[:2],
                                                       self._start),
-        self_collision=rewards.self_collision(
-            physics.bind(walker.self_contact_sensor).sensordata[0]))
+        self_collision=rewards.self_collision(walker.self_contacts(physics)))
     self._termination = rewards.Termination(int(code))
     self._steps += 1
     if (self._termination == rewards.Termination.NONE

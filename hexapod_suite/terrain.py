@@ -70,6 +70,12 @@ class _Ground(composer.Arena):
 
   @property
   @abc.abstractmethod
+  def highest_ground(self) -> float:
+    """The height of this episode's highest ground, m: where nothing stands
+    higher above it, no lookup is needed to know nothing is too low."""
+
+  @property
+  @abc.abstractmethod
   def ground_geoms(self):
     """The geoms the walker stands on."""
 
@@ -92,6 +98,10 @@ class Flat(_Ground):
 
   def ground_height(self, xy):
     return np.zeros(np.shape(xy)[:-1])
+
+  @property
+  def highest_ground(self):
+    return 0.0
 
   def surface_mesh(self, bounds=None):
     del bounds  # Two triangles are cheap enough whole.
@@ -137,6 +147,7 @@ class Rough(_Ground):
         'geom', name='terrain', type='hfield', hfield=self._hfield,
         rgba=(0.45, 0.42, 0.36, 1))
     self._heights = np.zeros((samples, samples))
+    self._highest = 0.0
     self._drawn_this_episode = False
 
   @property
@@ -161,6 +172,7 @@ class Rough(_Ground):
     self._heights = rough_heights(random_state, self._heights.shape,
                                   2 * self._half_size, self._bump_size,
                                   self._max_height)
+    self._highest = float(self._heights.max())
     hfield = physics.bind(self._hfield)
     physics.model.hfield_data[hfield.adr:hfield.adr + self._heights.size] = (
         self._heights.ravel() / hfield.size[2])
@@ -178,6 +190,10 @@ class Rough(_Ground):
 
   def ground_height(self, xy):
     return heightfield_height(self._heights, self._half_size, xy)
+
+  @property
+  def highest_ground(self):
+    return self._highest
 
   def surface_mesh(self, bounds=None):
     return heightfield_mesh(self._heights, self._half_size, bounds)

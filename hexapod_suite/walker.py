@@ -1,6 +1,8 @@
 """The hexapod as a Composer walker, with the paper's observables."""
 
+import dataclasses
 import os
+from typing import Sequence
 
 from dm_control import composer
 from dm_control import mjcf
@@ -36,6 +38,7 @@ class Hexapod(legacy_base.Walker):
     self._standing_qpos = kinematics.inverse_kinematics(
         self._geometry, self._standing_feet).ravel()
     self._prev_action = self._standing_qpos.copy()
+    self._layout_model = None
 
   def _build_observables(self):
     return HexapodObservables(self)
@@ -111,23 +114,6 @@ class Hexapod(legacy_base.Walker):
     """The joint each actuator drives, in actuator order."""
     return tuple(actuator.joint for actuator in self.actuators)
 
-  def servo_parameters(self, physics):
-    """(gain (18,), bias (18, 3), force range (18, 2)) of the servos, as
-    `observations.servo_torques` takes them."""
-    actuators = physics.bind(self.actuators)
-    return (np.array(actuators.gainprm[:, 0]),
-            np.array(actuators.biasprm[:, :3]),
-            np.array(actuators.forcerange))
-
-  def servo_torques(self, physics) -> np.ndarray:
-    """tau: the 18 servo torques at this instant, N m (see
-    `observations.servo_torques`)."""
-    return observations.servo_torques(
-        physics.data.ctrl[physics.bind(self.actuators).element_id],
-        physics.bind(self.servo_joints).qpos,
-        physics.bind(self.joint_velocity_sensors).sensordata,
-        *self.servo_parameters(physics))
-
   @composer.cached_property
   def gyro_sensor(self):
     return self._mjcf_root.find('sensor', 'torso_gyro')
@@ -149,14 +135,63 @@ class Hexapod(legacy_base.Walker):
   def world_velocity_sensor(self):
     return self._mjcf_root.find('sensor', 'torso_world_linvel')
 
+  def layout(self, physics) -> 'DataLayout':
+    """Where this walker's readings sit in `physics`' arrays.
+
+    Found once per compiled model: a sensor read through a binding costs
+    ~4 us, a slice of `data.sensordata` 0.4 us.
+    """
+    model = physics.model.ptr
+    if self._layout_model is not model:
+      self._layout = data_layout(self, physics)
+      self._layout_model = model
+    return self._layout
+
   def attitude(self, physics) -> np.ndarray:
     """Body Euler angles (phi_x, phi_y, phi_z), rad."""
     return observations.attitude_from_quaternion(
-        physics.bind(self.orientation_sensor).sensordata)
+        physics.data.sensordata[self.layout(physics).quaternion])
+
+  def angular_velocity(self, physics) -> np.ndarray:
+    """The torso gyro, torso frame, rad/s (a view into MjData)."""
+    return physics.data.sensordata[self.layout(physics).gyro]
+
+  def linear_velocity(self, physics) -> np.ndarray:
+    """The torso velocimeter, torso frame, m/s (a view into MjData)."""
+    return physics.data.sensordata[self.layout(physics).velocimeter]
 
   def world_velocity(self, physics) -> np.ndarray:
-    """Torso linear velocity in the world frame, m/s."""
-    return np.array(physics.bind(self.world_velocity_sensor).sensordata)
+    """Torso linear velocity in the world frame, m/s (a view into MjData)."""
+    return physics.data.sensordata[self.layout(physics).world_velocity]
+
+  def foot_touch(self, physics) -> np.ndarray:
+    """Normal force on each foot, ring order, N (a view into MjData)."""
+    return physics.data.sensordata[self.layout(physics).foot_touch]
+
+  def joint_velocities(self, physics) -> np.ndarray:
+    """The 18 joint velocities, actuator order, rad/s (a view into MjData)."""
+    return physics.data.sensordata[self.layout(physics).joint_velocities]
+
+  def self_contacts(self, physics) -> float:
+    """How many contacts join two of the robot's own geoms."""
+    return physics.data.sensordata[self.layout(physics).self_contact][0]
+
+  def servo_parameters(self, physics):
+    """(gain (18,), bias (18, 3), force range (18, 2)) of the servos, as
+    `observations.servo_torques` takes them."""
+    model, actuators = physics.model, self.layout(physics).actuators
+    return (model.actuator_gainprm[actuators, 0],
+            model.actuator_biasprm[actuators, :3],
+            model.actuator_forcerange[actuators])
+
+  def servo_torques(self, physics) -> np.ndarray:
+    """tau: the 18 servo torques at this instant, N m (see
+    `observations.servo_torques`)."""
+    layout, data = self.layout(physics), physics.data
+    return observations.servo_torques(
+        data.ctrl[layout.actuators], data.qpos[layout.servo_angles],
+        data.sensordata[layout.joint_velocities],
+        *self.servo_parameters(physics))
 
   @composer.cached_property
   def action_spec(self):
@@ -182,7 +217,7 @@ class Hexapod(legacy_base.Walker):
     (`servo_torques`).
     """
     del random_state  # Unused.
-    physics.data.ctrl[physics.bind(self.actuators).element_id] = action
+    physics.data.ctrl[self.layout(physics).actuators] = action
     self._prev_action = np.array(action, dtype=float)
 
   @property
@@ -200,6 +235,56 @@ def standing_feet(geometry: kinematics.LegGeometry) -> np.ndarray:
   return feet
 
 
+@dataclasses.dataclass(frozen=True)
+class DataLayout:
+  """Columns of one compiled model's arrays that hold a walker's readings:
+  slices where they are contiguous (views, no copy), else index arrays.
+
+  Attributes:
+    quaternion, gyro, velocimeter, world_velocity, foot_touch,
+      joint_velocities, self_contact: its sensors' `sensordata` columns.
+    actuators: its servos' rows of `ctrl` and of the actuator arrays.
+    servo_angles: the `qpos` address of the joint each servo drives.
+    torso: the torso's body id.
+  """
+  quaternion: slice | np.ndarray
+  gyro: slice | np.ndarray
+  velocimeter: slice | np.ndarray
+  world_velocity: slice | np.ndarray
+  foot_touch: slice | np.ndarray
+  joint_velocities: slice | np.ndarray
+  self_contact: slice | np.ndarray
+  actuators: slice | np.ndarray
+  servo_angles: slice | np.ndarray
+  torso: int
+
+
+def data_layout(walker: Hexapod, physics) -> DataLayout:
+  """`walker`'s `DataLayout` in `physics`."""
+  def sensor_columns(sensors):
+    bound = physics.bind(sensors)
+    return _columns(np.concatenate([np.arange(adr, adr + dim) for adr, dim
+                                    in zip(bound.adr, bound.dim)]))
+  return DataLayout(
+      quaternion=sensor_columns([walker.orientation_sensor]),
+      gyro=sensor_columns([walker.gyro_sensor]),
+      velocimeter=sensor_columns([walker.velocimeter_sensor]),
+      world_velocity=sensor_columns([walker.world_velocity_sensor]),
+      foot_touch=sensor_columns(walker.foot_touch_sensors),
+      joint_velocities=sensor_columns(walker.joint_velocity_sensors),
+      self_contact=sensor_columns([walker.self_contact_sensor]),
+      actuators=_columns(physics.bind(walker.actuators).element_id),
+      servo_angles=_columns(physics.bind(walker.servo_joints).qposadr),
+      torso=int(physics.bind(walker.root_body).element_id))
+
+
+def _columns(index: Sequence[int]) -> slice | np.ndarray:
+  index = np.asarray(index, int)
+  if np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+    return slice(int(index[0]), int(index[0]) + len(index))
+  return index
+
+
 class HexapodObservables(legacy_base.WalkerObservables):
   """The paper's o_t (Section 3.1) plus the legacy walker observables."""
 
@@ -211,20 +296,18 @@ class HexapodObservables(legacy_base.WalkerObservables):
   @composer.observable
   def angular_velocity(self):
     """omega: body angular velocity from the IMU gyro, torso frame, rad/s."""
-    return observable.MJCFFeature('sensordata', self._entity.gyro_sensor)
+    return observable.Generic(self._entity.angular_velocity)
 
   @composer.observable
   def linear_velocity(self):
     """v: body linear velocity from the IMU velocimeter, torso frame, m/s."""
-    return observable.MJCFFeature('sensordata',
-                                  self._entity.velocimeter_sensor)
+    return observable.Generic(self._entity.linear_velocity)
 
   @composer.observable
   def foot_contacts(self):
     """S: 1 where a foot touches the ground, in ring order."""
     def contacts(physics):
-      return observations.foot_contacts(
-          physics.bind(self._entity.foot_touch_sensors).sensordata)
+      return observations.foot_contacts(self._entity.foot_touch(physics))
     return observable.Generic(contacts)
 
   @composer.observable
@@ -235,8 +318,7 @@ class HexapodObservables(legacy_base.WalkerObservables):
   @composer.observable
   def joint_velocities(self):
     """theta_dot: the 18 joint velocities, rad/s."""
-    return observable.MJCFFeature('sensordata',
-                                  self._entity.joint_velocity_sensors)
+    return observable.Generic(self._entity.joint_velocities)
 
   @property
   def paper_observation(self):

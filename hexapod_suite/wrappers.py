@@ -91,8 +91,8 @@ class CPGAction(dm_env.Environment):
     self._hopf = hopf
     self._mapping = mapping
     self._phase_observation = phase_observation
-    self._ring = cpg.ring_coupling(
-        cpg.coupling_phase_differences(self._gait.phases))
+    # The rhythm is open loop: its rows are read, not integrated per step.
+    self._rhythm = cpg.rhythm(self._gait, hopf, env.control_timestep())
     walker = env.task.walker
     self._geometry = walker.leg_geometry
     self._nominal_feet = walker.standing_feet
@@ -100,7 +100,7 @@ class CPGAction(dm_env.Environment):
         shape=(ACTION_SIZE,), dtype=float, minimum=-1.0, maximum=1.0,
         name='turn\t' + '\t'.join(f'{leg}_height'
                                   for leg in kinematics.LEG_NAMES))
-    self._x, self._y = cpg.initial_state(self._gait, self._hopf)
+    self._steps = 0
     self._joint_targets = walker.standing_joint_angles
     self._reset_next_step = True
 
@@ -123,7 +123,7 @@ class CPGAction(dm_env.Environment):
   @property
   def cpg_outputs(self) -> tuple[np.ndarray, np.ndarray]:
     """The oscillator outputs (x_i, y_i) the next step will map, (6,) each."""
-    return cpg.outputs(self._x, self._y, self._hopf)
+    return cpg.outputs(*self._state(), self._hopf)
 
   @property
   def joint_targets(self) -> np.ndarray:
@@ -131,7 +131,7 @@ class CPGAction(dm_env.Environment):
     return self._joint_targets.copy()
 
   def reset(self) -> dm_env.TimeStep:
-    self._x, self._y = cpg.initial_state(self._gait, self._hopf)
+    self._steps = 0
     self._reset_next_step = False
     return self._observe(self._env.reset())
 
@@ -142,16 +142,18 @@ class CPGAction(dm_env.Environment):
     if action.shape != (ACTION_SIZE,):
       raise ValueError(_ERR_ACTION_SHAPE.format(size=ACTION_SIZE,
                                                 got=action.shape))
-    if not np.all(np.isfinite(action)):
+    if not np.isfinite(action).all():
       raise ValueError(_ERR_ACTION_FINITE.format(action=action))
-    action = np.clip(action, -1.0, 1.0)
+    action = np.minimum(np.maximum(action, -1.0), 1.0)
     self._joint_targets = self.joint_targets_for(action)
     time_step = self._env.step(self._joint_targets)
-    self._x, self._y = cpg.step(self._x, self._y, self._gait.duty_factor,
-                                self._ring, self._hopf,
-                                self._env.control_timestep())
+    self._steps += 1
     self._reset_next_step = time_step.last()
     return self._observe(time_step)
+
+  def _state(self) -> tuple[np.ndarray, np.ndarray]:
+    """The oscillators' offset-free state (x, y) (6,) after `_steps` steps."""
+    return self._rhythm.state(self._steps)
 
   def joint_targets_for(self, action: np.ndarray) -> np.ndarray:
     """The 18 joint targets of a 7-D action at the current CPG state.
@@ -166,7 +168,7 @@ class CPGAction(dm_env.Environment):
     if not self._phase_observation:
       return time_step
     observation = collections.OrderedDict(time_step.observation)
-    observation[PHASE_OBSERVATION] = cpg.phase_observation(self._x, self._y)
+    observation[PHASE_OBSERVATION] = cpg.phase_observation(*self._state())
     return time_step._replace(observation=observation)
 
   def action_spec(self):

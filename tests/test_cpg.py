@@ -149,3 +149,22 @@ def test_tripod_tetrapod_and_wave_tables():
 def test_unknown_gait_is_refused():
   with pytest.raises(ValueError, match="valid gaits: \\['tetrapod', 'tripod'"):
     cpg.gait('gallop')
+
+
+def test_the_rhythm_is_the_network_stepped_step_after_step():
+  gait = cpg.gait('tetrapod')
+  params = cpg.HopfParameters()
+  ring = cpg.ring_coupling(cpg.coupling_phase_differences(gait.phases))
+  rhythm = cpg.Rhythm(gait, params, 0.01)
+  x, y = cpg.initial_state(gait, params)
+  # Past the first chunk, and read back after it has grown.
+  for step in range(700):
+    row_x, row_y = rhythm.state(step)
+    np.testing.assert_array_equal(row_x, x)
+    np.testing.assert_array_equal(row_y, y)
+    x, y = cpg.step(x, y, gait.duty_factor, ring, params, 0.01)
+  xs, ys = rhythm.states(300)
+  assert xs.shape == ys.shape == (301, 6)
+  np.testing.assert_array_equal(xs[-1], rhythm.state(300)[0])
+  assert not xs.flags.writeable
+  assert cpg.rhythm(gait, params, 0.01) is cpg.rhythm(gait, params, 0.01)

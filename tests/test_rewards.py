@@ -124,3 +124,32 @@ def test_attitude_inverts_the_euler_convention():
   quaternions = np.array([_quaternion_xyz(*a) for a in angles])
   np.testing.assert_allclose(observations.attitude_from_quaternion(quaternions),
                              angles, atol=1e-12)
+
+
+def test_the_height_bound_ends_episodes_exactly_as_the_exact_height():
+  """Above min_height over the highest ground the lookup is skipped; the
+  termination cannot tell."""
+  limits = rewards.TerminationLimits()
+  rng = np.random.default_rng(3)
+  highest = 0.03
+  lookups = []
+  for _ in range(200):
+    torso = rng.uniform(0.0, 0.2, size=5)
+    ground = rng.uniform(0.0, highest, size=5)
+
+    def exact():
+      lookups.append(1)
+      return ground
+
+    bound = rewards.height_above_ground(limits, torso, highest, exact)
+    attitude = np.zeros((5, 3))
+    np.testing.assert_array_equal(
+        rewards.termination(limits, attitude, bound, np.zeros(5),
+                            np.zeros(5, bool)),
+        rewards.termination(limits, attitude, torso - ground, np.zeros(5),
+                            np.zeros(5, bool)))
+    if np.all(torso - highest >= limits.min_height):
+      np.testing.assert_array_equal(bound, torso - highest)
+    else:
+      np.testing.assert_array_equal(bound, torso - ground)
+  assert 0 < len(lookups) < 200  # Both branches ran.

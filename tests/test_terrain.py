@@ -153,3 +153,13 @@ def test_a_cropped_surface_mesh_covers_the_rectangle_only():
   # Every kept vertex is a vertex of the whole mesh, height included.
   whole_set = {tuple(v) for v in whole}
   assert all(tuple(v) in whole_set for v in vertices)
+
+
+def test_the_highest_ground_is_the_episodes_highest_sample():
+  env = suite.load('hexapod', 'rough_walk', task_kwargs={'random': 4})
+  arena = env.task.arena
+  for _ in range(2):
+    env.reset()
+    assert arena.highest_ground == arena.heights.max()
+    assert arena.highest_ground == pytest.approx(arena.max_height)
+  assert terrain.Flat().highest_ground == 0.0

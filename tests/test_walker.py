@@ -145,3 +145,53 @@ def test_servo_torques_are_mujocos_actuator_forces_at_the_observed_state():
     np.testing.assert_array_equal(torques, scratch.actuator_force[servos])
     saturated += np.sum(np.abs(torques) == 4.0)
   assert saturated > 0  # The force range was exercised.
+
+
+def test_readings_are_the_named_sensors_also_inside_a_bigger_model():
+  """The data layout points at the walker's own sensors, actuators and joints
+  wherever the arena puts them (here after another robot's elements)."""
+  from hexapod_suite import observations  # pylint: disable=g-import-not-at-top
+  from hexapod_suite import terrain  # pylint: disable=g-import-not-at-top
+  arena = terrain.Flat()
+  first, second = walker_module.Hexapod(name='first'), walker_module.Hexapod(
+      name='second')
+  for hexapod in (first, second):
+    arena.attach(hexapod).add('freejoint')
+  physics = mjcf.Physics.from_mjcf_model(arena.mjcf_model)
+  rng = np.random.default_rng(1)
+  physics.data.qpos[:] = rng.uniform(-0.3, 0.3, physics.model.nq)
+  physics.data.qvel[:] = rng.uniform(-1, 1, physics.model.nv)
+  physics.data.ctrl[:] = rng.uniform(-0.5, 0.5, physics.model.nu)
+  physics.forward()
+
+  def sensed(sensors):
+    return np.array(physics.bind(sensors).sensordata)
+
+  for hexapod in (first, second):
+    np.testing.assert_array_equal(hexapod.angular_velocity(physics),
+                                  sensed(hexapod.gyro_sensor))
+    np.testing.assert_array_equal(hexapod.linear_velocity(physics),
+                                  sensed(hexapod.velocimeter_sensor))
+    np.testing.assert_array_equal(hexapod.world_velocity(physics),
+                                  sensed(hexapod.world_velocity_sensor))
+    np.testing.assert_array_equal(hexapod.foot_touch(physics),
+                                  sensed(hexapod.foot_touch_sensors))
+    np.testing.assert_array_equal(hexapod.joint_velocities(physics),
+                                  sensed(hexapod.joint_velocity_sensors))
+    np.testing.assert_array_equal(
+        hexapod.attitude(physics), observations.attitude_from_quaternion(
+            sensed(hexapod.orientation_sensor)))
+    layout = hexapod.layout(physics)
+    np.testing.assert_array_equal(
+        physics.data.ctrl[layout.actuators],
+        physics.bind(hexapod.actuators).ctrl)
+    np.testing.assert_array_equal(
+        physics.data.qpos[layout.servo_angles],
+        physics.bind(hexapod.servo_joints).qpos)
+    assert layout.torso == physics.bind(hexapod.root_body).element_id
+  assert first.layout(physics).gyro != second.layout(physics).gyro
+
+
+def test_columns_are_slices_where_contiguous_and_indices_elsewhere():
+  assert walker_module._columns([4, 5, 6]) == slice(4, 7)
+  np.testing.assert_array_equal(walker_module._columns([4, 6, 5]), [4, 6, 5])
