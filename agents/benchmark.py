@@ -8,6 +8,9 @@ in one run on this machine:
 - each task's environments: control steps/s of the joint-space one and of
   the CPG one walking, and of the batched engine walking 16 CPG episodes on
   one thread, and their overhead over the raw physics they contain;
+- where a Composer control step goes: its cost as Composer, the observables,
+  the reward and termination, the action checks and the CPG wrapper are
+  added one by one;
 - ARS training env steps/s (the default run's settings) with 1 worker and
   with every core, and the scaling between them; memory per worker;
 - evaluation episodes per minute on every core;
@@ -91,6 +94,12 @@ _RATE_COLUMNS = (
     ('env steps/s', 'env_steps_per_second', '.0f'),
     ('fraction of the limit', 'fraction_of_limit', '.3f'),
 )
+_STAGE_COLUMNS = (
+    ('stage', 'stage', ''),
+    ('us per ctrl step (fastest)', 'microseconds_per_control_step', '.0f'),
+    ('added us', 'added_microseconds', '.0f'),
+    ('over raw physics', 'overhead_vs_raw_physics', '.2f'),
+)
 _SWEEP_COLUMNS = (
     ('directions', 'num_directions', 'd'),
     ('episode length', 'episode_length', 'd'),
@@ -114,6 +123,10 @@ def main(argv):
                   for task in _TASKS.value]
   print(tables.format_table(environments, _ENVIRONMENT_COLUMNS))
   limit_task = environments[0]
+  stages = speed.composer_step_costs(limit_task['task'], _STEPS.value // 2,
+                                     2 * _REPEATS.value)
+  print(f"\nwhere a Composer control step goes ({limit_task['task']})")
+  print(tables.format_table(stages, _STAGE_COLUMNS))
   # This machine's speed drifts by tens of percent from one second to the
   # next: the limit is sampled before every measurement and after the last,
   # and its median is the limit of them all.
@@ -197,7 +210,8 @@ def main(argv):
                  'cores': cores,
                  'limit_control_steps_per_second_per_core': limit,
                  'limit_samples': limit_samples,
-                 'environments': environments, 'rates': rates,
+                 'environments': environments,
+                 'composer_step_costs': stages, 'rates': rates,
                  'training': training, 'evaluation': evaluations,
                  'scaling': sweep, 'recording': recordings}, f, indent=2)
 

@@ -17,8 +17,10 @@ from agents import recording
 from agents import rerun_log
 from agents import rollouts
 from agents import training
+from dm_control import composer
 from hexapod_suite import suite
 from hexapod_suite import tasks
+from hexapod_suite import walker as walker_module
 
 _SETTLE_S = 0.3  # s between timed episodes.
 
@@ -108,6 +110,76 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
       'batched_cpg_control_steps_per_second': batched_rate,
       'batched_cpg_overhead_vs_raw_physics': limit / batched_rate,
   }
+
+
+class _ControlsOnly(tasks.Walk):
+  """The task without its action checks: the targets go straight to MjData."""
+
+  def before_step(self, physics, action, random_state):
+    del random_state  # Unused.
+    physics.data.ctrl[self.walker.layout(physics).actuators] = action
+
+
+class _Passive(_ControlsOnly):
+  """Nor any reward or termination: what Composer's step costs by itself."""
+
+  def after_step(self, physics, random_state):
+    del physics, random_state  # Unused.
+
+
+def _stage_environment(task_class, arena_class, observables: bool, seed: int):
+  walk = task_class(walker_module.Hexapod(), arena_class())
+  for observable in walk.walker.observables.paper_observation:
+    observable.enabled = observables
+  return composer.Environment(walk, random_state=seed,
+                              recompile_mjcf_every_episode=False,
+                              strip_singleton_obs_buffer_dim=True)
+
+
+def composer_step_costs(task: str, steps: int, repeats: int,
+                        seed: int = 0) -> list[dict]:
+  """Where a Composer control step goes: its cost (us) as the parts are
+  added one by one, from raw `mj_step` to the CPG environment.
+
+  Each stage holds the standing pose (the CPG one walks the pure gait); the
+  stages alternate, and the fastest of `repeats` is kept: the differences
+  between stages are the point, and noise only ever adds time.
+  """
+  raw = RawPhysics(task, seed)
+  joints = suite.load(suite.DOMAIN, task,
+                      task_kwargs={'random': seed, 'action_space': 'joints'})
+  walking = suite.load(suite.DOMAIN, task, task_kwargs={'random': seed})
+  arena_class = type(joints.task.arena)
+  stand = joints.task.walker.standing_joint_angles
+  zero = np.zeros(walking.action_spec().shape)
+  stages = [
+      ('composer.Environment.step, a task that does nothing',
+       _stage_environment(_Passive, arena_class, False, seed), stand),
+      ('+ the six observables of o_t',
+       _stage_environment(_Passive, arena_class, True, seed), stand),
+      ('+ reward terms and termination (Walk.after_step)',
+       _stage_environment(_ControlsOnly, arena_class, True, seed), stand),
+      ('+ action checks: the joint-space environment', joints, stand),
+      ('+ CPGAction: the CPG environment', walking, zero)]
+  fastest = {'raw mj_step': raw.control_rate(steps)}
+  for _ in range(repeats):
+    fastest['raw mj_step'] = max(fastest['raw mj_step'],
+                                 raw.control_rate(steps))
+    for name, env, action in stages:
+      fastest[name] = max(fastest.get(name, 0.0),
+                          _control_rate(env, action, steps))
+  for _, env, _ in stages:
+    env.close()
+  rows, previous = [], None
+  for name, rate in fastest.items():
+    microseconds = 1e6 / rate
+    rows.append({'task': task, 'stage': name,
+                 'microseconds_per_control_step': microseconds,
+                 'added_microseconds': (microseconds - previous
+                                        if previous is not None else 0.0),
+                 'overhead_vs_raw_physics': fastest['raw mj_step'] / rate})
+    previous = microseconds
+  return rows
 
 
 def _resident_mib(pid: int) -> float:

@@ -44,6 +44,20 @@ def test_speed_measures_both_environments():
   assert len(figures['raw_limit_samples']) == 1
 
 
+def test_the_composer_step_costs_add_up_stage_by_stage():
+  rows = speed.composer_step_costs('flat_walk', steps=30, repeats=1)
+  assert [row['stage'] for row in rows][0] == 'raw mj_step'
+  assert rows[-1]['stage'] == '+ CPGAction: the CPG environment'
+  assert len(rows) == 6
+  assert rows[0]['overhead_vs_raw_physics'] == 1.0
+  total = rows[0]['microseconds_per_control_step']
+  for row in rows[1:]:
+    total += row['added_microseconds']
+    assert row['microseconds_per_control_step'] == pytest.approx(total)
+  # Composer and the suite's code add time to the physics they step.
+  assert rows[-1]['overhead_vs_raw_physics'] > 1.0
+
+
 def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   output = tmp_path / 'benchmark.json'
   result = subprocess.run(
@@ -56,7 +70,9 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
       env=dict(os.environ, MUJOCO_GL='egl'))
   assert result.returncode == 0, result.stderr
   assert 'fraction of the limit' in result.stdout
+  assert 'where a Composer control step goes' in result.stdout
   figures = json.loads(output.read_text())
+  assert len(figures['composer_step_costs']) == 6
   assert figures['limit_control_steps_per_second_per_core'] > 0
   limit = figures['limit_control_steps_per_second_per_core']
   # One sample with the environments, one before each of 4 training and 2
