@@ -190,7 +190,7 @@ def height_above_ground(limits: TerminationLimits, torso_height: np.ndarray,
   and the terrain lookup is skipped (most steps of a walk).
   """
   above_highest = np.asarray(torso_height) - highest_ground
-  if np.any(above_highest < limits.min_height):
+  if (above_highest < limits.min_height).any():
     return np.asarray(torso_height) - ground_height()
   return above_highest
 
