@@ -87,6 +87,9 @@ class BatchedWalk:
                                 self.control_timestep).states(
                                     self._step_limit)
     self._batch = None
+    # Wall time spent since construction: resetting, stepping, and of the
+    # stepping in MuJoCo (what `agents.speed` reports of a lane).
+    self.seconds = {'reset': 0.0, 'step': 0.0, 'physics': 0.0}
 
   @property
   def n(self) -> int:
@@ -118,6 +121,7 @@ class BatchedWalk:
     ARS direction share a terrain) is copied from its first episode rather
     than reset again.
     """
+    began = time.perf_counter()
     self._make_batch(len(seeds))
     walk = self._task
     first = []
@@ -155,7 +159,9 @@ class BatchedWalk:
     self.steps = np.zeros(self.n, int)
     self.diverged = np.zeros(self.n, bool)
     self._running = np.arange(self.n)
-    return {key: np.stack([o[key] for o in first]) for key in first[0]}
+    observation = {key: np.stack([o[key] for o in first]) for key in first[0]}
+    self.seconds['reset'] += time.perf_counter() - began
+    return observation
 
   @property
   def running(self) -> np.ndarray:
@@ -206,6 +212,7 @@ class BatchedWalk:
       For the episodes that were running (`ids`): their observations,
       rewards, reward terms and termination codes after the step.
     """
+    began = time.perf_counter()
     ids = self.running
     # While every episode runs (most steps), whole rows: views, not copies.
     rows = _rows(ids, self.n)
@@ -214,12 +221,14 @@ class BatchedWalk:
                          high)
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
+    physics_began = time.perf_counter()
     try:
       self._batch.step(None if isinstance(rows, slice) else ids,
                        nstep=self._substeps,
                        stage=mujoco.mjtStage.mjSTAGE_VEL)
     except mujoco_batch.SimulationError as error:
       self.diverged[np.asarray(error.ids)] = True
+    self.seconds['physics'] += time.perf_counter() - physics_began
     # A copy: the batch rewrites its outputs at its next call.
     sensors = np.array(self._batch.bind('sensordata')[rows])
     read = {name: sensors[:, getattr(layout, name)] for name in (
@@ -269,9 +278,11 @@ class BatchedWalk:
       step = steps
       observation[wrappers.PHASE_OBSERVATION] = cpg.phase_observation(
           self._rhythm[0][step], self._rhythm[1][step])
-    return {'ids': ids, 'observation': observation,
-            'reward': rewards.total_reward(self._task.reward_config, terms),
-            'terms': terms, 'termination': code}
+    result = {'ids': ids, 'observation': observation,
+              'reward': rewards.total_reward(self._task.reward_config, terms),
+              'terms': terms, 'termination': code}
+    self.seconds['step'] += time.perf_counter() - began
+    return result
 
   def close(self) -> None:
     self._env.close()

@@ -11,6 +11,8 @@ in one run on this machine:
 - where a Composer control step goes: its cost as Composer, the observables,
   the reward and termination, the action checks and the CPG wrapper are
   added one by one;
+- where a training lane's control step goes: MuJoCo, the batched engine's
+  numpy, the policy and statistics, the resets;
 - ARS training env steps/s (the default run's settings) with 1 worker and
   with every core, and the scaling between them; memory per worker;
 - evaluation episodes per minute on every core;
@@ -65,6 +67,10 @@ _RECORDING_STEPS = flags.DEFINE_list(
     'recording_steps', ['1000', '5000'],
     'Episode lengths at which a recorded rl_cpg episode (agents.record) is '
     'timed against the same episode unrecorded; empty skips it.')
+_LANE_ROLLOUTS = flags.DEFINE_integer(
+    'lane_rollouts', 8,
+    "Rollouts of the training lane timed part by part (the default run's "
+    'share of one of 2 workers); 0 skips it.', lower_bound=0)
 _OUTPUT_JSON = flags.DEFINE_string('output_json', None,
                                    'Where to write the figures as JSON.')
 
@@ -100,6 +106,18 @@ _STAGE_COLUMNS = (
     ('added us', 'added_microseconds', '.0f'),
     ('over raw physics', 'overhead_vs_raw_physics', '.2f'),
 )
+_LANE_COLUMNS = (
+    ('rollouts', 'rollouts', 'd'),
+    ('env steps/s', 'env_steps_per_second', '.0f'),
+    ('fraction of the limit', 'fraction_of_limit', '.2f'),
+    ('MuJoCo us/step', 'physics_us_per_control_step', '.0f'),
+    ('per simulation', 'physics_us_per_simulation_step', '.1f'),
+    ('limit us/step', 'limit_us_per_control_step', '.1f'),
+    ('engine numpy us/step', 'engine_numpy_us_per_control_step', '.0f'),
+    ('policy+statistics us/step',
+     'policy_and_statistics_us_per_control_step', '.0f'),
+    ('resets s', 'resets_s', '.3f'),
+)
 _SWEEP_COLUMNS = (
     ('directions', 'num_directions', 'd'),
     ('episode length', 'episode_length', 'd'),
@@ -127,6 +145,13 @@ def main(argv):
                                      2 * _REPEATS.value)
   print(f"\nwhere a Composer control step goes ({limit_task['task']})")
   print(tables.format_table(stages, _STAGE_COLUMNS))
+  lanes = []
+  if _LANE_ROLLOUTS.value and _TRAINING_ITERATIONS.value:
+    lanes.append(speed.lane_step_costs(
+        _LANE_ROLLOUTS.value, episode_length=_SWEEP_EPISODE_LENGTH.value))
+    print("\nwhere a training lane's control step goes (one worker's "
+          'rollouts, shipped rl_cpg perturbed, in this process; median of 3)')
+    print(tables.format_table(lanes, _LANE_COLUMNS))
   # This machine's speed drifts by tens of percent from one second to the
   # next: the limit is sampled before every measurement and after the last,
   # and its median is the limit of them all.
@@ -211,7 +236,8 @@ def main(argv):
                  'limit_control_steps_per_second_per_core': limit,
                  'limit_samples': limit_samples,
                  'environments': environments,
-                 'composer_step_costs': stages, 'rates': rates,
+                 'composer_step_costs': stages, 'lane_step_costs': lanes,
+                 'rates': rates,
                  'training': training, 'evaluation': evaluations,
                  'scaling': sweep, 'recording': recordings}, f, indent=2)
 

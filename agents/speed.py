@@ -6,6 +6,7 @@ import tempfile
 import time
 from typing import Sequence
 
+from dm_control import composer
 import mujoco
 import numpy as np
 
@@ -13,11 +14,12 @@ from agents import ars
 from agents import batched
 from agents import episodes
 from agents import evaluation
+from agents import noise
+from agents import policies
 from agents import recording
 from agents import rerun_log
 from agents import rollouts
 from agents import training
-from dm_control import composer
 from hexapod_suite import suite
 from hexapod_suite import tasks
 from hexapod_suite import walker as walker_module
@@ -180,6 +182,69 @@ def composer_step_costs(task: str, steps: int, repeats: int,
                  'overhead_vs_raw_physics': fastest['raw mj_step'] / rate})
     previous = microseconds
   return rows
+
+
+def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
+                    repeats: int = 3, policy: str = 'rl_cpg',
+                    seed: int = 0) -> dict:
+  """Where a training lane's control step goes.
+
+  A lane is one worker's share of an ARS iteration (the default run's 16
+  rollouts on 2 workers: 8), here the shipped `policy` perturbed as training
+  perturbs it, on training terrains, walked by the batched engine in this
+  process. Per control step of the lane: MuJoCo (and per simulation), the
+  engine's numpy, and the policy, filter and statistics around it; the resets;
+  the lane's env steps/s against the limit sampled before and after it.
+  Medians over `repeats` lanes after one that warms up.
+  """
+  if rollouts_per_lane < 2 or rollouts_per_lane % 2:
+    raise ValueError('A lane walks both signs of each direction: '
+                     f'rollouts_per_lane must be even, got {rollouts_per_lane}.')
+  walker_policy = policies.load(policy)
+  raw = RawPhysics(walker_policy.task, seed)
+  engine = batched.BatchedWalk(walker_policy.task, walker_policy.action_space,
+                               walker_policy.gait, episode_length, nthread=1)
+  noise_std = ars.ARSConfig().noise
+  samples = []
+  for repeat in range(repeats + 1):
+    offsets, terrains = ars.iteration_plan(
+        seed, repeat, rollouts_per_lane // 2, walker_policy.weights.size,
+        noise.DEFAULT_SIZE)
+    specs = [rollouts.RolloutSpec(
+        episode_length=episode_length, noise_seed=seed, policy=walker_policy,
+        offset=int(offset), sign=sign, noise_std=noise_std,
+        terrain_seed=int(terrain), collect_stats=True)
+             for offset, terrain in zip(offsets, terrains) for sign in (1, -1)]
+    limit = raw.control_rate(episode_length)
+    before = dict(engine.seconds)
+    start = time.perf_counter()
+    results = batched.run_rollouts(engine, specs)
+    wall = time.perf_counter() - start
+    limit = (limit + raw.control_rate(episode_length)) / 2
+    spent = {key: engine.seconds[key] - before[key] for key in before}
+    simulation_steps = sum(result.steps for result in results)
+    control_steps = max(result.steps for result in results)
+    rate = simulation_steps / wall
+    samples.append({
+        'limit_control_steps_per_second': limit,
+        'env_steps_per_second': rate,
+        'fraction_of_limit': rate / limit,
+        'physics_us_per_simulation_step':
+            1e6 * spent['physics'] / simulation_steps,
+        'limit_us_per_control_step': 1e6 / limit,
+        'physics_us_per_control_step': 1e6 * spent['physics'] / control_steps,
+        'engine_numpy_us_per_control_step':
+            1e6 * (spent['step'] - spent['physics']) / control_steps,
+        'policy_and_statistics_us_per_control_step':
+            1e6 * (wall - spent['reset'] - spent['step']) / control_steps,
+        'resets_s': spent['reset'],
+    })
+  engine.close()
+  timed = samples[1:] or samples
+  figures = {key: statistics.median(sample[key] for sample in timed)
+             for key in timed[0]}
+  return dict(figures, rollouts=rollouts_per_lane,
+              episode_length=episode_length, samples=timed)
 
 
 def _resident_mib(pid: int) -> float:

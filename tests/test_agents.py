@@ -58,6 +58,21 @@ def test_the_composer_step_costs_add_up_stage_by_stage():
   assert rows[-1]['overhead_vs_raw_physics'] > 1.0
 
 
+def test_a_training_lane_is_timed_part_by_part():
+  figures = speed.lane_step_costs(rollouts_per_lane=2, episode_length=20,
+                                  repeats=1)
+  assert figures['rollouts'] == 2 and len(figures['samples']) == 1
+  for key in ('env_steps_per_second', 'physics_us_per_simulation_step',
+              'engine_numpy_us_per_control_step',
+              'policy_and_statistics_us_per_control_step', 'resets_s'):
+    assert figures[key] > 0
+  # Both rollouts walk all 20 steps: MuJoCo steps two simulations a step.
+  assert figures['physics_us_per_control_step'] == pytest.approx(
+      2 * figures['physics_us_per_simulation_step'])
+  with pytest.raises(ValueError, match='even'):
+    speed.lane_step_costs(rollouts_per_lane=3)
+
+
 def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   output = tmp_path / 'benchmark.json'
   result = subprocess.run(
@@ -73,6 +88,8 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   assert 'where a Composer control step goes' in result.stdout
   figures = json.loads(output.read_text())
   assert len(figures['composer_step_costs']) == 6
+  assert "where a training lane's control step goes" in result.stdout
+  assert figures['lane_step_costs'][0]['rollouts'] == 8
   assert figures['limit_control_steps_per_second_per_core'] > 0
   limit = figures['limit_control_steps_per_second_per_core']
   # One sample with the environments, one before each of 4 training and 2
