@@ -68,6 +68,7 @@ class BatchedWalk:
     self._substeps = walk.physics_steps_per_control_step
     self._step_limit = walk.step_limit
     self._layout = walker.layout(physics)
+    self._standing_feet = walker.standing_feet  # A copy per call otherwise.
     self._servo = tuple(np.array(p) for p in walker.servo_parameters(physics))
     self.mass = float(physics.bind(walker.root_body).subtreemass)
     spec = walker.action_spec
@@ -198,7 +199,7 @@ class BatchedWalk:
                        self._hopf)
     return wrappers.joint_targets(np.minimum(np.maximum(actions, -1.0), 1.0),
                                   x, y,
-                                  self._walker.standing_feet,
+                                  self._standing_feet,
                                   self._walker.leg_geometry, self._mapping)
 
   def step(self, actions: np.ndarray) -> dict[str, Any]:
@@ -379,10 +380,11 @@ def run_rollouts(engine: BatchedWalk,
   """What `rollouts.run_rollout` returns for each spec, all run at once."""
   policy = specs[0].policy
   collect = np.array([spec.collect_stats for spec in specs])
+  collect_all = bool(collect.all())  # The usual case: whole rows.
   stats = _Stats(len(specs), policy.observation_size)
 
   def push(ids, observations):
-    if collect.all():  # The usual case: whole rows.
+    if collect_all:
       stats.push(_rows(ids, len(specs)), observations)
     else:
       stats.push(ids[collect[ids]], observations[collect[ids]])
