@@ -322,13 +322,6 @@ class _Stats:
                                    self.m2[i].copy())
 
 
-def _flatten(policy: policies.LinearPolicy,
-             observation: dict[str, np.ndarray]) -> np.ndarray:
-  rows = len(next(iter(observation.values())))
-  return np.concatenate([observation[key].reshape(rows, -1)
-                         for key in policy.observation_keys], axis=1)
-
-
 def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
           weights: Sequence[np.ndarray], observation: dict[str, np.ndarray],
           max_steps: float = np.inf,
@@ -344,7 +337,7 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
   each episode.
   """
   n = engine.n
-  flat = _flatten(policy, observation)
+  flat = policy.flatten(observation, batch_dims=1)
   weights = np.stack(weights)
   smooth = policy.action_filter(n)
   total = np.zeros(n)
@@ -361,13 +354,11 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
     rows = _rows(ids, n)
     if before_step is not None:
       before_step(ids, flat[rows])
-    result = engine.step(smooth(
-        policy.act(flat[rows], weights[rows]),
-        None if isinstance(rows, slice) else ids))
+    result = engine.step(smooth(policy.act(flat[rows], weights[rows]), rows))
     total[rows] += result['reward']
     terms[:, rows] += np.stack([result['terms'][name]
                                 for name in rewards.TERM_NAMES])
-    flat[rows] = _flatten(policy, result['observation'])
+    flat[rows] = policy.flatten(result['observation'], batch_dims=1)
     if after_step is not None:
       after_step(ids, result)
     ids = walking()

@@ -146,7 +146,7 @@ def main(argv):
   print(f"\nwhere a Composer control step goes ({limit_task['task']})")
   print(tables.format_table(stages, _STAGE_COLUMNS))
   lanes = []
-  if _LANE_ROLLOUTS.value and _TRAINING_ITERATIONS.value:
+  if _LANE_ROLLOUTS.value:
     lanes.append(speed.lane_step_costs(
         _LANE_ROLLOUTS.value, episode_length=_SWEEP_EPISODE_LENGTH.value))
     print("\nwhere a training lane's control step goes (one worker's "

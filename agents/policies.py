@@ -86,9 +86,14 @@ class LinearPolicy:
     return self.action_offset + self.action_scale * np.minimum(np.maximum(
         np.matmul(weights, normalised[..., None])[..., 0], -1.0), 1.0)
 
-  def flatten(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
-    return np.concatenate([np.ravel(observation[key])
-                           for key in self.observation_keys])
+  def flatten(self, observation: Mapping[str, np.ndarray],
+              batch_dims: int = 0) -> np.ndarray:
+    """The observation keys' values end to end, (..., o); the first
+    `batch_dims` axes of every value are a batch of observations."""
+    return np.concatenate([
+        np.reshape(observation[key],
+                   np.shape(observation[key])[:batch_dims] + (-1,))
+        for key in self.observation_keys], axis=-1)
 
   def action_filter(self, episodes: Optional[int] = None) -> 'ActionFilter':
     """A fresh low-pass for one episode's actions (or for `episodes` at
@@ -162,10 +167,7 @@ class ActionFilter:
     self._value = np.array(initial, dtype=float)
 
   def __call__(self, action: np.ndarray,
-               rows: Optional[np.ndarray] = None) -> np.ndarray:
-    if rows is None:
-      self._value = self._value + self._blend * (action - self._value)
-      return self._value.copy()
+               rows: np.ndarray | slice = slice(None)) -> np.ndarray:
     value = self._value[rows]
     self._value[rows] = value = value + self._blend * (action - value)
     return value

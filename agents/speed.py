@@ -134,8 +134,7 @@ def _stage_environment(task_class, arena_class, observables: bool, seed: int):
   for observable in walk.walker.observables.paper_observation:
     observable.enabled = observables
   return composer.Environment(walk, random_state=seed,
-                              recompile_mjcf_every_episode=False,
-                              strip_singleton_obs_buffer_dim=True)
+                              **suite.COMPOSER_OPTIONS)
 
 
 def composer_step_costs(task: str, steps: int, repeats: int,
@@ -204,17 +203,15 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
   raw = RawPhysics(walker_policy.task, seed)
   engine = batched.BatchedWalk(walker_policy.task, walker_policy.action_space,
                                walker_policy.gait, episode_length, nthread=1)
-  noise_std = ars.ARSConfig().noise
+  config = dataclasses.replace(
+      training.TrainConfig(), seed=seed, episode_length=episode_length,
+      hyperparameters=dataclasses.replace(
+          ars.ARSConfig(), num_directions=rollouts_per_lane // 2,
+          top_directions=rollouts_per_lane // 2))
   samples = []
   for repeat in range(repeats + 1):
-    offsets, terrains = ars.iteration_plan(
-        seed, repeat, rollouts_per_lane // 2, walker_policy.weights.size,
-        noise.DEFAULT_SIZE)
-    specs = [rollouts.RolloutSpec(
-        episode_length=episode_length, noise_seed=seed, policy=walker_policy,
-        offset=int(offset), sign=sign, noise_std=noise_std,
-        terrain_seed=int(terrain), collect_stats=True)
-             for offset, terrain in zip(offsets, terrains) for sign in (1, -1)]
+    _, specs = training.iteration_rollouts(config, walker_policy, repeat,
+                                           noise.DEFAULT_SIZE)
     limit = raw.control_rate(episode_length)
     before = dict(engine.seconds)
     start = time.perf_counter()

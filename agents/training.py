@@ -119,16 +119,7 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
   for iteration in range(start, config.iterations):
     began = time.perf_counter()
     frozen = _with(policy, weights, stats, hyper.normalize_observations)
-    offsets, terrains = ars.iteration_plan(
-        config.seed, iteration, hyper.num_directions, weights.size,
-        table.size)
-    specs = [rollouts.RolloutSpec(
-        episode_length=config.episode_length, noise_seed=config.seed,
-        policy=frozen, offset=int(offset), sign=sign, noise_std=hyper.noise,
-        terrain_seed=int(terrain),
-        collect_stats=hyper.normalize_observations)
-             for offset, terrain in zip(offsets, terrains)
-             for sign in (1, -1)]
+    offsets, specs = iteration_rollouts(config, frozen, iteration, table.size)
     results = backend.run(specs)
     returns = np.array([r.total_reward for r in results]).reshape(-1, 2)
     directions = np.stack([table.get(int(o), weights.size)
@@ -154,6 +145,23 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
                                          if history else None}
   final.save(os.path.join(logdir, POLICY))
   return final
+
+
+def iteration_rollouts(config: TrainConfig, policy: policies.LinearPolicy,
+                       iteration: int, noise_table_size: int
+                       ) -> tuple[np.ndarray, list[rollouts.RolloutSpec]]:
+  """Iteration `iteration`'s noise offsets (N,) and its 2N rollouts of
+  `policy`: each direction with both signs, on the direction's terrain."""
+  hyper = config.hyperparameters
+  offsets, terrains = ars.iteration_plan(
+      config.seed, iteration, hyper.num_directions, policy.weights.size,
+      noise_table_size)
+  specs = [rollouts.RolloutSpec(
+      episode_length=config.episode_length, noise_seed=config.seed,
+      policy=policy, offset=int(offset), sign=sign, noise_std=hyper.noise,
+      terrain_seed=int(terrain), collect_stats=hyper.normalize_observations)
+           for offset, terrain in zip(offsets, terrains) for sign in (1, -1)]
+  return offsets, specs
 
 
 def _with(policy, weights, stats, normalize):

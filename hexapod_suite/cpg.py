@@ -213,17 +213,19 @@ class Rhythm:
 
   def states(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(x, y), each (steps + 1, 6): the states after 0..steps steps."""
-    if steps >= len(self._x):
-      self._extend(max(steps + 1, 2 * len(self._x), self._FIRST_CHUNK))
+    self._reach(steps)
     return self._x[:steps + 1], self._y[:steps + 1]
 
   def state(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(x, y), each (6,): the state after `steps` steps."""
-    if steps >= len(self._x):
-      self.states(steps)
+    self._reach(steps)
     return self._x[steps], self._y[steps]
 
-  def _extend(self, rows: int) -> None:
+  def _reach(self, steps: int) -> None:
+    """Integrates on, in a chunk at least as long as the table, to `steps`."""
+    if steps < len(self._x):
+      return
+    rows = max(steps + 1, 2 * len(self._x), self._FIRST_CHUNK)
     xs, ys = [self._x], [self._y]
     x, y = self._x[-1], self._y[-1]
     for _ in range(rows - len(self._x)):

@@ -28,6 +28,11 @@ _ERR_ACTION_SPACE = 'Unknown action_space {name!r}; valid: {valid}.'
 _ERR_PHASES = ("phase_observation needs action_space='cpg': only the CPG "
                'action space has oscillators.')
 ACTION_SPACES = ('cpg', 'joints')
+# What every environment of the suite asks of `composer.Environment`: the
+# MJCF compiled once (a new terrain needs no recompilation), observations
+# without Composer's buffer axis of length 1.
+COMPOSER_OPTIONS = {'recompile_mjcf_every_episode': False,
+                    'strip_singleton_obs_buffer_dim': True}
 # Set by `load` itself, so not accepted in environment_kwargs.
 _RESERVED_ENVIRONMENT_KWARGS = ('task', 'time_limit', 'random_state')
 
@@ -134,9 +139,7 @@ def _environment(arena, time_limit, random, action_space, gait,
   _check_names(environment_kwargs, valid, 'environment_kwargs', arena.mjcf_model.model)
   task = tasks.Walk(walker.Hexapod(), arena, reward_config=reward_config,
                     limits=limits, time_limit=time_limit)
-  options = dict(recompile_mjcf_every_episode=False,
-                 strip_singleton_obs_buffer_dim=True)
-  options.update(environment_kwargs)
+  options = dict(COMPOSER_OPTIONS, **environment_kwargs)
   # The task ends episodes at its time limit itself (counting steps).
   env = composer.Environment(task, random_state=random, **options)
   if action_space == 'joints':
