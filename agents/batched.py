@@ -67,6 +67,7 @@ class BatchedWalk:
     self._model = physics.model.ptr
     self._substeps = walk.physics_steps_per_control_step
     self._step_limit = walk.step_limit
+    self._limits, self._reward_config = walk.limits, walk.reward_config
     self._layout = walker.layout(physics)
     self._standing_feet = walker.standing_feet  # A copy per call otherwise.
     self._servo = tuple(np.array(p) for p in walker.servo_parameters(physics))
@@ -158,6 +159,7 @@ class BatchedWalk:
     self._batch.forward()
     self.termination = np.full(self.n, _NONE)
     self.steps = np.zeros(self.n, int)
+    self._taken = 0  # Steps since the reset, of every running episode.
     self.diverged = np.zeros(self.n, bool)
     self._running = np.arange(self.n)
     observation = {key: np.stack([o[key] for o in first]) for key in first[0]}
@@ -189,17 +191,16 @@ class BatchedWalk:
     """(n, 3) torso positions in the world, m."""
     return self._batch.bind('xpos')[:, self._layout.torso]
 
-  def joint_targets(self, actions: np.ndarray,
-                    rows: np.ndarray | slice) -> np.ndarray:
-    """The 18 joint targets of episodes `rows` for their actions."""
+  def joint_targets(self, actions: np.ndarray) -> np.ndarray:
+    """The 18 joint targets of the running episodes for their actions."""
     if not self._cpg:
       return np.asarray(actions, float)
-    step = self.steps[rows]
-    x, y = cpg.outputs(self._rhythm[0][step], self._rhythm[1][step],
-                       self._hopf)
+    # Every running episode has taken the same number of steps: one row of
+    # the rhythm serves them all.
+    x, y = cpg.outputs(self._rhythm[0][self._taken],
+                       self._rhythm[1][self._taken], self._hopf)
     return wrappers.joint_targets(np.minimum(np.maximum(actions, -1.0), 1.0),
-                                  x, y,
-                                  self._standing_feet,
+                                  x, y, self._standing_feet,
                                   self._walker.leg_geometry, self._mapping)
 
   def step(self, actions: np.ndarray) -> dict[str, Any]:
@@ -218,7 +219,7 @@ class BatchedWalk:
     # While every episode runs (most steps), whole rows: views, not copies.
     rows = _rows(ids, self.n)
     low, high = self._joint_limits
-    targets = np.minimum(np.maximum(self.joint_targets(actions, rows), low),
+    targets = np.minimum(np.maximum(self.joint_targets(actions), low),
                          high)
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
@@ -244,13 +245,13 @@ class BatchedWalk:
     start = self._start[rows]
     # Every simulation's ground, then the running ones' (indexing the
     # terrains first would copy them).
-    limits = self._task.limits
+    limits = self._limits
     height_above_ground = rewards.height_above_ground(
         limits, position[:, 2], self._top,
         lambda: terrain.heightfield_height(self._heights, self._half_size,
                                            positions[:, :2])[rows])
     terms = rewards.reward_terms(
-        self._task.reward_config, attitude=attitude,
+        self._reward_config, attitude=attitude,
         angular_velocity=read['gyro'],
         forward_velocity=read['world_velocity'][:, 1],
         forward_distance=position[:, 1] - start[:, 1],
@@ -261,10 +262,10 @@ class BatchedWalk:
         height_above_ground=height_above_ground,
         travelled_distance=rewards.travelled_distance(position[:, :2], start),
         self_collision=rewards.self_collision(read['self_contact'][:, 0]))
-    steps = self.steps[rows] + 1
-    self.steps[rows] = steps
-    code = np.where((code == _NONE) & (steps >= self._step_limit),
-                    _TIME_LIMIT, code)
+    self._taken += 1
+    self.steps[rows] = self._taken
+    if self._taken >= self._step_limit:
+      code = np.where(code == _NONE, _TIME_LIMIT, code)
     self.termination[rows] = code
     self._running = ids[(code == _NONE) & ~self.diverged[rows]]
     observation = {
@@ -276,11 +277,11 @@ class BatchedWalk:
         'walker/linear_velocity': read['velocimeter'],
     }
     if self._cpg and self._phase_observation:
-      step = steps
-      observation[wrappers.PHASE_OBSERVATION] = cpg.phase_observation(
-          self._rhythm[0][step], self._rhythm[1][step])
+      phases = cpg.phase_observation(self._rhythm[0][self._taken],
+                                     self._rhythm[1][self._taken])
+      observation[wrappers.PHASE_OBSERVATION] = np.tile(phases, (len(ids), 1))
     result = {'ids': ids, 'observation': observation,
-              'reward': rewards.total_reward(self._task.reward_config, terms),
+              'reward': rewards.total_reward(self._reward_config, terms),
               'terms': terms, 'termination': code}
     self.seconds['step'] += time.perf_counter() - began
     return result
@@ -356,8 +357,8 @@ def _walk(engine: BatchedWalk, policy: policies.LinearPolicy,
       before_step(ids, flat[rows])
     result = engine.step(smooth(policy.act(flat[rows], weights[rows]), rows))
     total[rows] += result['reward']
-    terms[:, rows] += np.stack([result['terms'][name]
-                                for name in rewards.TERM_NAMES])
+    for row, name in enumerate(rewards.TERM_NAMES):
+      terms[row, rows] += result['terms'][name]
     flat[rows] = policy.flatten(result['observation'], batch_dims=1)
     if after_step is not None:
       after_step(ids, result)

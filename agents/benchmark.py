@@ -11,14 +11,16 @@ in one run on this machine:
 - where a Composer control step goes: its cost as Composer, the observables,
   the reward and termination, the action checks and the CPG wrapper are
   added one by one;
-- where a training lane's control step goes: MuJoCo, the batched engine's
-  numpy, the policy and statistics, the resets;
+- where a training lane's control step goes: MuJoCo, the batched engine
+  outside MuJoCo, the policy and statistics, the resets;
 - ARS training env steps/s (the default run's settings) with 1 worker and
   with every core, and the scaling between them; memory per worker;
 - evaluation episodes per minute on every core;
 - how training throughput grows with the number of directions and with the
   episode length;
-- every rate as a fraction of the limit (times the cores it used);
+- every rate as a fraction of the limit (times the cores it used), and of
+  raw physics stepped on as many cores at once (what this machine's cores
+  give together, which can be less than the cores times one core's);
 - what recording an episode for Rerun costs over not recording it.
 
     python -m agents.benchmark --output_json=benchmark.json
@@ -30,6 +32,7 @@ import os
 from absl import app
 from absl import flags
 import mujoco
+import numba
 import numpy as np
 
 from agents import speed
@@ -99,6 +102,7 @@ _RATE_COLUMNS = (
     ('cores', 'cores', 'd'),
     ('env steps/s', 'env_steps_per_second', '.0f'),
     ('fraction of the limit', 'fraction_of_limit', '.3f'),
+    ('of raw on its cores at once', 'fraction_of_raw_on_its_cores', '.3f'),
 )
 _STAGE_COLUMNS = (
     ('stage', 'stage', ''),
@@ -113,7 +117,8 @@ _LANE_COLUMNS = (
     ('MuJoCo us/step', 'physics_us_per_control_step', '.0f'),
     ('per simulation', 'physics_us_per_simulation_step', '.1f'),
     ('limit us/step', 'limit_us_per_control_step', '.1f'),
-    ('engine numpy us/step', 'engine_numpy_us_per_control_step', '.0f'),
+    ('engine outside MuJoCo us/step',
+     'engine_outside_mujoco_us_per_control_step', '.0f'),
     ('policy+statistics us/step',
      'policy_and_statistics_us_per_control_step', '.0f'),
     ('resets s', 'resets_s', '.3f'),
@@ -128,10 +133,12 @@ _SWEEP_COLUMNS = (
 
 
 def _rate(what: str, cores: int, env_steps_per_second: float,
-          limit: float) -> dict:
+          limit: float, raw_on_cores: dict[int, float]) -> dict:
   return {'what': what, 'cores': cores,
           'env_steps_per_second': env_steps_per_second,
-          'fraction_of_limit': env_steps_per_second / (limit * cores)}
+          'fraction_of_limit': env_steps_per_second / (limit * cores),
+          'fraction_of_raw_on_its_cores':
+              env_steps_per_second / raw_on_cores[cores]}
 
 
 def main(argv):
@@ -157,6 +164,14 @@ def main(argv):
   # and its median is the limit of them all.
   raw = speed.RawPhysics(limit_task['task'])
   limit_samples = list(limit_task['raw_limit_samples'])
+  together_samples = []
+
+  def sample_limits():
+    limit_samples.append(raw.control_rate(_STEPS.value))
+    if cores > 1:
+      together_samples.append(speed.raw_rate_on_cores(
+          limit_task['task'], cores, _STEPS.value))
+
   measured = [  # (what, cores, env steps/s)
       (f"{limit_task['task']} joint-space env", 1,
        limit_task['joints_env_control_steps_per_second']),
@@ -169,25 +184,34 @@ def main(argv):
   if _TRAINING_ITERATIONS.value:
     for backend in _BACKENDS.value:
       for workers in sorted({1, cores}):
-        limit_samples.append(raw.control_rate(_STEPS.value))
+        sample_limits()
         training.append(speed.training_rate(
             workers, iterations=_TRAINING_ITERATIONS.value, backend=backend))
         measured.append((f'training {backend}, workers={workers}', workers,
                          training[-1]['env_steps_per_second']))
   evaluations = []
   for backend in _BACKENDS.value if _EVALUATION_EPISODES.value else ():
-    limit_samples.append(raw.control_rate(_STEPS.value))
+    sample_limits()
     evaluations.append(speed.evaluation_rate(
         cores, _EVALUATION_EPISODES.value, _EVALUATION_STEPS.value, backend))
     measured.append((f'evaluation {backend}, workers={cores}', cores,
                      evaluations[-1]['env_steps_per_second']))
-  limit_samples.append(raw.control_rate(_STEPS.value))
+  sample_limits()
   limit = float(np.median(limit_samples))
-  rates = [_rate(what, used, rate, limit) for what, used, rate in measured]
+  raw_on_cores = {1: limit, cores: (float(np.median(together_samples))
+                                    if together_samples else limit)}
+  rates = [_rate(what, used, rate, limit, raw_on_cores)
+           for what, used, rate in measured]
   print(f'\nlimit: {limit:.0f} control steps/s per core '
         f"({limit_task['task']}, raw mj_step; median of "
         f'{len(limit_samples)} samples, {min(limit_samples):.0f} to '
         f'{max(limit_samples):.0f})')
+  if together_samples:
+    print(f'raw mj_step on {cores} cores at once: '
+          f'{raw_on_cores[cores]:.0f} control steps/s '
+          f'({raw_on_cores[cores] / (cores * limit):.2f} of {cores} x the '
+          f'limit; median of {len(together_samples)}, '
+          f'{min(together_samples):.0f} to {max(together_samples):.0f})')
   print(tables.format_table(rates, _RATE_COLUMNS))
   for backend in _BACKENDS.value:
     one, every = ([t for t in training if t['backend'] == backend
@@ -231,10 +255,14 @@ def main(argv):
     print(tables.format_table(recordings, _RECORDING_COLUMNS))
   if _OUTPUT_JSON.value:
     with open(_OUTPUT_JSON.value, 'w') as f:
-      json.dump({'numpy': np.__version__, 'mujoco': mujoco.__version__,
+      json.dump({'numpy': np.__version__, 'numba': numba.__version__,
+                 'mujoco': mujoco.__version__,
                  'cores': cores,
                  'limit_control_steps_per_second_per_core': limit,
                  'limit_samples': limit_samples,
+                 'raw_on_all_cores_control_steps_per_second':
+                     raw_on_cores[cores],
+                 'raw_on_all_cores_samples': together_samples,
                  'environments': environments,
                  'composer_step_costs': stages, 'lane_step_costs': lanes,
                  'rates': rates,

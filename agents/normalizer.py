@@ -10,11 +10,14 @@ import dataclasses
 
 import numpy as np
 
+from hexapod_suite import compiled
+
 # Below this std a coordinate is treated as constant (std 1), so that a
 # sensor that never moved (a foot contact that stayed down) is not blown up.
 _MIN_STD = 1e-6
 
 
+@compiled.formula
 def welford_push(count, mean: np.ndarray, m2: np.ndarray, x: np.ndarray):
   """Welford's update by one sample x: the new (count, mean, m2).
 

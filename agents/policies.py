@@ -18,6 +18,7 @@ from typing import Mapping, Optional
 import dm_env
 import numpy as np
 
+from hexapod_suite import compiled
 from hexapod_suite import suite
 from hexapod_suite import tasks
 
@@ -78,22 +79,21 @@ class LinearPolicy:
     """The action for a flat observation, with these or other weights.
 
     Batched alike: observations (..., o) and weights (..., a, o) give
-    actions (..., a), each row the very numbers it would get alone (one
-    matrix-vector product per row, as for a single observation).
+    actions (..., a), each row the very numbers it would get alone
+    (`linear_action`).
     """
-    weights = self.weights if weights is None else weights
-    normalised = (observation - self.obs_mean) / self.obs_std
-    return self.action_offset + self.action_scale * np.minimum(np.maximum(
-        np.matmul(weights, normalised[..., None])[..., 0], -1.0), 1.0)
+    return linear_action(np.asarray(observation, float),
+                         self.weights if weights is None else weights,
+                         self.obs_mean, self.obs_std, self.action_offset,
+                         self.action_scale)
 
   def flatten(self, observation: Mapping[str, np.ndarray],
               batch_dims: int = 0) -> np.ndarray:
     """The observation keys' values end to end, (..., o); the first
     `batch_dims` axes of every value are a batch of observations."""
-    return np.concatenate([
-        np.reshape(observation[key],
-                   np.shape(observation[key])[:batch_dims] + (-1,))
-        for key in self.observation_keys], axis=-1)
+    values = [np.asarray(observation[key]) for key in self.observation_keys]
+    return np.concatenate([value.reshape(value.shape[:batch_dims] + (-1,))
+                           for value in values], axis=-1)
 
   def action_filter(self, episodes: Optional[int] = None) -> 'ActionFilter':
     """A fresh low-pass for one episode's actions (or for `episodes` at
@@ -147,6 +147,23 @@ class LinearPolicy:
         metadata=json.dumps(dict(self.metadata)),
         action_time_constant=self.action_time_constant,
         control_timestep=self.control_timestep)
+
+
+@compiled.formula
+def linear_action(observation: np.ndarray, weights: np.ndarray,
+                  mean: np.ndarray, std: np.ndarray, offset: np.ndarray,
+                  scale: np.ndarray) -> np.ndarray:
+  """a = offset + scale * clip(W (o - mean) / std, -1, 1), (..., a).
+
+  Observations (..., o) and weights (..., a, o): W's products are summed
+  observation by observation, in order, so that a row of a batch gets the very
+  numbers it would get alone.
+  """
+  normalised = (observation - mean) / std
+  product = np.zeros(weights.shape[:-1])
+  for k in range(weights.shape[-1]):
+    product = product + weights[..., k] * normalised[..., k:k + 1]
+  return offset + scale * np.minimum(np.maximum(product, -1.0), 1.0)
 
 
 class ActionFilter:

@@ -1,6 +1,7 @@
 """Step rates of the suite against MuJoCo's own limit, measured."""
 
 import dataclasses
+import multiprocessing
 import statistics
 import tempfile
 import time
@@ -47,6 +48,38 @@ class RawPhysics:
     start = time.perf_counter()
     mujoco.mj_step(model, data, steps * self.substeps)
     return steps / (time.perf_counter() - start)
+
+
+def _raw_rate_at_once(task: str, seed: int, steps: int, barrier,
+                      rates) -> None:
+  """One process of `raw_rate_on_cores`: builds, waits for the others,
+  measures."""
+  raw = RawPhysics(task, seed)
+  raw.control_rate(steps // 10 + 1)
+  barrier.wait()
+  rates.put(raw.control_rate(steps))
+
+
+def raw_rate_on_cores(task: str, cores: int, steps: int,
+                      seed: int = 0) -> float:
+  """Raw `mj_step` control steps/s of `cores` processes stepping at once,
+  summed: what MuJoCo itself reaches on that many cores of this machine.
+
+  Cores of a virtual machine can share a physical core or its cache and
+  power budget, so this can fall short of `cores` times the one-core limit;
+  a trainer on every core can only come near this.
+  """
+  context = multiprocessing.get_context('spawn')
+  barrier, rates = context.Barrier(cores), context.Queue()
+  processes = [context.Process(target=_raw_rate_at_once,
+                               args=(task, seed, steps, barrier, rates))
+               for _ in range(cores)]
+  for process in processes:
+    process.start()
+  total = sum(rates.get() for _ in processes)
+  for process in processes:
+    process.join()
+  return total
 
 
 def _control_rate(env, action, steps: int) -> float:
@@ -192,8 +225,9 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
   rollouts on 2 workers: 8), here the shipped `policy` perturbed as training
   perturbs it, on training terrains, walked by the batched engine in this
   process. Per control step of the lane: MuJoCo (and per simulation), the
-  engine's numpy, and the policy, filter and statistics around it; the resets;
-  the lane's env steps/s against the limit sampled before and after it.
+  engine outside MuJoCo, and the policy, filter and statistics around it; the
+  resets; the lane's env steps/s against the limit sampled before and after
+  it.
   Medians over `repeats` lanes after one that warms up.
   """
   if rollouts_per_lane < 2 or rollouts_per_lane % 2:
@@ -230,7 +264,7 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
             1e6 * spent['physics'] / simulation_steps,
         'limit_us_per_control_step': 1e6 / limit,
         'physics_us_per_control_step': 1e6 * spent['physics'] / control_steps,
-        'engine_numpy_us_per_control_step':
+        'engine_outside_mujoco_us_per_control_step':
             1e6 * (spent['step'] - spent['physics']) / control_steps,
         'policy_and_statistics_us_per_control_step':
             1e6 * (wall - spent['reset'] - spent['step']) / control_steps,

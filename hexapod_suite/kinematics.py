@@ -9,20 +9,21 @@ second-to-last axis (6) and (hip, knee, ankle) or (x, y, z) the last (3).
 Positions are in the torso frame (x right, y forward, z up), in metres.
 """
 
-import dataclasses
 import math
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
+
+from hexapod_suite import compiled
 
 LEG_NAMES = ('right_front', 'left_front', 'left_middle',
              'left_rear', 'right_rear', 'right_middle')
 JOINT_NAMES = ('hip', 'knee', 'ankle')
 
 
-@dataclasses.dataclass(frozen=True)
-class LegGeometry:
-  """Dimensions of the six legs.
+class LegGeometry(NamedTuple):
+  """Dimensions of the six legs (a named tuple: compiled formulas take it).
 
   Attributes:
     hip_positions: (6, 3) hip joint positions in the torso frame, m.
@@ -80,6 +81,7 @@ def forward_kinematics(geometry: LegGeometry,
   return geometry.hip_positions + offset
 
 
+@compiled.formula
 def inverse_kinematics(geometry: LegGeometry,
                        foot_positions: np.ndarray) -> np.ndarray:
   """Joint angles (..., 6, 3) that put the foot centres at (..., 6, 3).
@@ -88,7 +90,7 @@ def inverse_kinematics(geometry: LegGeometry,
   reachable pose (a stretched or folded leg), and every angle is clipped to its
   joint range, so the result is always finite and valid.
   """
-  local = np.asarray(foot_positions, float) - geometry.hip_positions
+  local = foot_positions - geometry.hip_positions
   across, along, height = local[..., 0], local[..., 1], local[..., 2]
   hip = _wrap(np.arctan2(along, across) - geometry.hip_yaws)
   radial = np.hypot(across, along)
@@ -111,14 +113,15 @@ def inverse_kinematics(geometry: LegGeometry,
       - np.arctan2(tibia * np.sin(bend), femur + tibia * np.cos(bend)))
   angles[..., 2] = bend + np.pi / 2
   ranges = geometry.joint_ranges
-  return np.minimum(np.maximum(angles, ranges[..., 0], out=angles),
-                    ranges[..., 1], out=angles)
+  return np.minimum(np.maximum(angles, ranges[..., 0]), ranges[..., 1])
 
 
+@compiled.formula
 def _wrap(angle):
   return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
+@compiled.formula
 def map_to_feet(x: np.ndarray, y: np.ndarray, nominal_feet: np.ndarray,
                 stride: np.ndarray, lift: float, stance_depth: float,
                 compensation: np.ndarray,
@@ -141,12 +144,11 @@ def map_to_feet(x: np.ndarray, y: np.ndarray, nominal_feet: np.ndarray,
     compensation: b per leg, (..., 6), m.
     stride_direction: phi, rad from the torso's +y axis towards +x.
   """
-  x, y = np.asarray(x, float), np.asarray(y, float)
-  along = np.asarray(stride) * x
-  feet = np.empty(np.broadcast_shapes(along.shape, y.shape,
-                                      np.shape(compensation)) + (3,))
+  along = stride * x
+  height = -np.where(y < 0, lift, stance_depth) * y + compensation
+  feet = np.empty(np.broadcast_shapes(along.shape, height.shape) + (3,))
   feet[..., 0] = along * math.sin(stride_direction)
   feet[..., 1] = along * math.cos(stride_direction)
-  feet[..., 2] = -np.where(y < 0, lift, stance_depth) * y + compensation
+  feet[..., 2] = height
   feet += nominal_feet
   return feet

@@ -1,17 +1,20 @@
 """The paper's observation o_t = {phi, omega, v, S, tau, theta_dot} (Section 3.1).
 
-Pure functions of raw sensor arrays, so that the Composer walker and any
-batched engine compute the observation the same way. A leading batch shape
-`...` is allowed everywhere.
+Pure functions of raw sensor arrays (compiled, `compiled.formula`), so that
+the Composer walker and any batched engine compute the observation the same
+way. A leading batch shape `...` is allowed everywhere.
 """
 
 import numpy as np
+
+from hexapod_suite import compiled
 
 # Normal force (N) above which a foot counts as touching the ground: about 1%
 # of the load one foot carries when three feet hold the 2.4 kg robot.
 CONTACT_FORCE_THRESHOLD = 0.1
 
 
+@compiled.formula
 def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
   """Body Euler angles phi = (phi_x, phi_y, phi_z) (..., 3) from (..., 4) wxyz.
 
@@ -20,8 +23,8 @@ def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
   roll and phi_y pitch (Table 2); phi_z is the heading, 0 when the robot faces
   world +y.
   """
-  quaternion = np.asarray(quaternion, float)
-  w, x, y, z = (quaternion[..., i] for i in range(4))
+  w, x, y, z = (quaternion[..., 0], quaternion[..., 1], quaternion[..., 2],
+                quaternion[..., 3])
   attitude = np.empty(quaternion.shape[:-1] + (3,))
   attitude[..., 0] = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
   attitude[..., 1] = np.arcsin(
@@ -30,6 +33,7 @@ def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
   return attitude
 
 
+@compiled.formula
 def servo_torques(targets: np.ndarray, angles: np.ndarray,
                   velocities: np.ndarray, gain: np.ndarray, bias: np.ndarray,
                   force_range: np.ndarray) -> np.ndarray:
@@ -48,6 +52,7 @@ def servo_torques(targets: np.ndarray, angles: np.ndarray,
                     force_range[..., 1])
 
 
+@compiled.formula
 def foot_contacts(touch_forces: np.ndarray) -> np.ndarray:
   """The 6-D boolean touchdown vector S (..., 6), as floats 0 or 1."""
-  return (np.asarray(touch_forces) > CONTACT_FORCE_THRESHOLD).astype(float)
+  return (touch_forces > CONTACT_FORCE_THRESHOLD).astype(np.float64)

@@ -1,8 +1,8 @@
 """The paper's reward terms (Section 3.2) and termination tests (Section 3.3).
 
-Pure functions of arrays with an optional leading batch shape `...`, so that
-the Composer task, a batched trainer and the evaluation all compute the very
-same numbers. Angles in rad, angular velocities in rad/s, distances in m.
+Pure functions of arrays with an optional leading batch shape `...`, compiled
+(`compiled.formula`), so that the Composer task, a batched trainer and the
+evaluation all compute the very same numbers, fast. Angles in rad, angular velocities in rad/s, distances in m.
 """
 
 import dataclasses
@@ -10,6 +10,8 @@ import enum
 from typing import Callable, Mapping
 
 import numpy as np
+
+from hexapod_suite import compiled
 
 TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
 
@@ -48,6 +50,7 @@ class RewardConfig:
       raise ValueError(f'Reward weights must be finite, got {self}.')
 
 
+@compiled.formula
 def _sum_last(values: np.ndarray) -> np.ndarray:
   """Sum over the last axis, left to right, whatever the leading shape.
 
@@ -55,9 +58,13 @@ def _sum_last(values: np.ndarray) -> np.ndarray:
   which changes the last bit; a batched engine must get the very same
   rewards as one episode at a time. A running sum has one order only.
   """
-  return np.cumsum(values, axis=-1)[..., -1]
+  total = values[..., 0] + 0.0
+  for k in range(1, values.shape[-1]):
+    total = total + values[..., k]
+  return total
 
 
+@compiled.formula
 def balance_reward(attitude: np.ndarray,
                    angular_velocity: np.ndarray) -> np.ndarray:
   """Eq. 7: r_balance = |min(phi o omega, 0)|, summed over the three axes.
@@ -65,10 +72,10 @@ def balance_reward(attitude: np.ndarray,
   Positive exactly when the body rotates back towards level (and towards the
   initial heading), which is what leg compensation should achieve.
   """
-  product = np.asarray(attitude) * np.asarray(angular_velocity)
-  return _sum_last(np.abs(np.minimum(product, 0.0)))
+  return _sum_last(np.abs(np.minimum(attitude * angular_velocity, 0.0)))
 
 
+@compiled.formula
 def rotation_penalty(attitude: np.ndarray, angular_velocity: np.ndarray,
                      delta_attitude: float, delta_rate: float) -> np.ndarray:
   """Eq. 8: r_rotation = -(delta_1 sum|phi| + delta_2 sum|omega|).
@@ -79,6 +86,7 @@ def rotation_penalty(attitude: np.ndarray, angular_velocity: np.ndarray,
            + delta_rate * _sum_last(np.abs(angular_velocity)))
 
 
+@compiled.formula
 def forward_reward(forward_velocity: np.ndarray,
                    forward_distance: np.ndarray) -> np.ndarray:
   """Eq. 9: r_forward = v + d, both along world +y.
@@ -86,9 +94,10 @@ def forward_reward(forward_velocity: np.ndarray,
   `forward_distance` is measured from the episode's start, so the return
   rewards covering ground early, not only being fast.
   """
-  return np.asarray(forward_velocity) + np.asarray(forward_distance)
+  return forward_velocity + forward_distance
 
 
+@compiled.formula
 def energy_penalty(joint_torques: np.ndarray,
                    joint_velocities: np.ndarray) -> np.ndarray:
   """Eq. 10: the mechanical power of the 18 joints, as a penalty (W).
@@ -96,27 +105,42 @@ def energy_penalty(joint_torques: np.ndarray,
   The paper writes sum(tau_i * theta_dot_i); a servo cannot bank the negative
   work of braking, so each joint's power counts by its magnitude.
   """
-  return -_sum_last(np.abs(np.asarray(joint_torques)
-                          * np.asarray(joint_velocities)))
+  return -_sum_last(np.abs(joint_torques * joint_velocities))
 
 
 def reward_terms(config: RewardConfig, attitude, angular_velocity,
                  forward_velocity, forward_distance, joint_torques,
                  joint_velocities) -> dict[str, np.ndarray]:
   """The four unweighted terms of Section 3.2, keyed by `TERM_NAMES`."""
-  return {
-      'balance': balance_reward(attitude, angular_velocity),
-      'rotation': rotation_penalty(attitude, angular_velocity,
-                                   config.delta_attitude, config.delta_rate),
-      'forward': forward_reward(forward_velocity, forward_distance),
-      'energy': energy_penalty(joint_torques, joint_velocities),
-  }
+  return dict(zip(TERM_NAMES, _terms(
+      attitude, angular_velocity, forward_velocity, forward_distance,
+      joint_torques, joint_velocities, config.delta_attitude,
+      config.delta_rate)))
+
+
+@compiled.formula
+def _terms(attitude, angular_velocity, forward_velocity, forward_distance,
+           joint_torques, joint_velocities, delta_attitude, delta_rate):
+  """`reward_terms` in `TERM_NAMES` order, in one compiled call."""
+  return (balance_reward(attitude, angular_velocity),
+          rotation_penalty(attitude, angular_velocity, delta_attitude,
+                           delta_rate),
+          forward_reward(forward_velocity, forward_distance),
+          energy_penalty(joint_torques, joint_velocities))
 
 
 def total_reward(config: RewardConfig,
                  terms: Mapping[str, np.ndarray]) -> np.ndarray:
   """The weighted sum of the terms: the reward the agent receives."""
-  return sum(config.weights[name] * terms[name] for name in TERM_NAMES)
+  return _weighted_sum(tuple(terms[name] for name in TERM_NAMES),
+                       tuple(config.weights[name] for name in TERM_NAMES))
+
+
+@compiled.formula
+def _weighted_sum(terms, weights):
+  """sum_k weights[k] * terms[k] over the four terms, in their order."""
+  return (0.0 + weights[0] * terms[0] + weights[1] * terms[1]
+          + weights[2] * terms[2] + weights[3] * terms[3])
 
 
 class Termination(enum.IntEnum):
@@ -162,6 +186,7 @@ class TerminationLimits:
                          f'got {value}.')
 
 
+@compiled.formula
 def self_collision(self_contacts: np.ndarray) -> np.ndarray:
   """Whether two of the robot's own geoms touch, (...,).
 
@@ -169,12 +194,13 @@ def self_collision(self_contacts: np.ndarray) -> np.ndarray:
     self_contacts: (...,) the walker's `self_contact` sensor: how many
       contacts join two robot geoms (MuJoCo leaves out parent-child pairs).
   """
-  return np.asarray(self_contacts) > 0
+  return self_contacts > 0
 
 
+@compiled.formula
 def travelled_distance(xy: np.ndarray, start: np.ndarray) -> np.ndarray:
   """Horizontal distance (...,) of positions (..., 2) from the start (2,)."""
-  offset = np.asarray(xy) - start
+  offset = xy - start
   return np.sqrt(offset[..., 0]**2 + offset[..., 1]**2)
 
 
@@ -208,13 +234,29 @@ def termination(limits: TerminationLimits, attitude: np.ndarray,
     travelled_distance: (...,) horizontal distance from the start.
     self_collision: (...,) whether two of the robot's own geoms touch.
   """
-  # One column per condition, in the order of their codes (1, 2, ...): the
-  # first that holds is the reason.
-  triggered = np.concatenate([
-      np.asarray(self_collision, bool)[..., None],
-      np.abs(attitude) > (limits.max_roll, limits.max_pitch, limits.max_yaw),
-      (np.asarray(height_above_ground) < limits.min_height)[..., None],
-      (np.asarray(travelled_distance) > limits.max_distance)[..., None]],
-                             axis=-1)
-  return np.where(triggered.any(axis=-1), triggered.argmax(axis=-1) + 1,
-                  int(Termination.NONE))
+  return _first_condition(np.asarray(attitude),
+                          np.asarray(height_above_ground),
+                          np.asarray(travelled_distance),
+                          np.asarray(self_collision), limits.max_roll,
+                          limits.max_pitch, limits.max_yaw, limits.min_height,
+                          limits.max_distance)
+
+
+_NONE, _SELF_COLLISION, _ROLL, _PITCH, _YAW, _LOW_BODY, _DISTANCE = (
+    int(code) for code in (Termination.NONE, Termination.SELF_COLLISION, Termination.ROLL,
+                           Termination.PITCH, Termination.YAW,
+                           Termination.LOW_BODY, Termination.DISTANCE))
+
+
+@compiled.formula
+def _first_condition(attitude, height_above_ground, travelled_distance,
+                     self_collision, max_roll, max_pitch, max_yaw, min_height,
+                     max_distance):
+  """The code of the first of `termination`'s conditions that holds."""
+  # From the last condition to the first, each overriding those after it.
+  code = np.where(travelled_distance > max_distance, _DISTANCE, _NONE)
+  code = np.where(height_above_ground < min_height, _LOW_BODY, code)
+  code = np.where(np.abs(attitude[..., 2]) > max_yaw, _YAW, code)
+  code = np.where(np.abs(attitude[..., 1]) > max_pitch, _PITCH, code)
+  code = np.where(np.abs(attitude[..., 0]) > max_roll, _ROLL, code)
+  return np.where(self_collision, _SELF_COLLISION, code)

@@ -7,12 +7,13 @@ joint targets of the inner environment. The zero action is the pure CPG gait.
 """
 
 import collections
-import dataclasses
+from typing import NamedTuple
 
 import dm_env
 from dm_env import specs
 import numpy as np
 
+from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
 from hexapod_suite import terrain
@@ -24,9 +25,9 @@ _ERR_ACTION_SHAPE = 'Expected a CPG action of shape ({size},), got {got}.'
 _ERR_ACTION_FINITE = 'The CPG action must be finite, got {action}.'
 
 
-@dataclasses.dataclass(frozen=True)
-class MappingParameters:
-  """Eq. 5's constants and the scale of the action.
+class MappingParameters(NamedTuple):
+  """Eq. 5's constants and the scale of the action (a named tuple: compiled
+  formulas take it).
 
   The defaults are the paper's flat-ground example (k0 = 0.02, k1 = 0.04,
   k2 = 0), which fits this robot's leg workspace as it is (sqrt(mu) = 1).
@@ -50,6 +51,7 @@ class MappingParameters:
   turning_gain: float = 0.5
 
 
+@compiled.formula
 def joint_targets(action: np.ndarray, x: np.ndarray, y: np.ndarray,
                   nominal_feet: np.ndarray,
                   geometry: kinematics.LegGeometry,
@@ -57,7 +59,6 @@ def joint_targets(action: np.ndarray, x: np.ndarray, y: np.ndarray,
   """RL-CPG actions (..., 7) at oscillator outputs (..., 6) to joint targets
   (..., 18): Eq. 5 with the action's stride difference and heights, then IK.
   """
-  action = np.asarray(action, float)
   turn, heights = action[..., :1], action[..., 1:]
   side = np.sign(nominal_feet[:, 0])  # +1 right, -1 left.
   feet = kinematics.map_to_feet(

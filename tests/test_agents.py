@@ -63,7 +63,7 @@ def test_a_training_lane_is_timed_part_by_part():
                                   repeats=1)
   assert figures['rollouts'] == 2 and len(figures['samples']) == 1
   for key in ('env_steps_per_second', 'physics_us_per_simulation_step',
-              'engine_numpy_us_per_control_step',
+              'engine_outside_mujoco_us_per_control_step',
               'policy_and_statistics_us_per_control_step', 'resets_s'):
     assert figures[key] > 0
   # Both rollouts walk all 20 steps: MuJoCo steps two simulations a step.
@@ -101,9 +101,20 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
                        'rough_walk CPG, batched engine (16 episodes)']
   assert 'training local, workers=1' in whats and (
       'training batched, workers=1' in whats)
+  cores = figures['cores']
+  together = figures['raw_on_all_cores_control_steps_per_second']
+  if cores > 1:
+    # MuJoCo on every core at once, sampled with each of the limit's
+    # samples after the first.
+    assert len(figures['raw_on_all_cores_samples']) == 7
+    assert together == np.median(figures['raw_on_all_cores_samples']) > 0
+    assert 'raw mj_step on' in result.stdout
   for rate in figures['rates']:
     assert rate['fraction_of_limit'] == pytest.approx(
         rate['env_steps_per_second'] / (limit * rate['cores']))
+    assert rate['fraction_of_raw_on_its_cores'] == pytest.approx(
+        rate['env_steps_per_second']
+        / (limit if rate['cores'] == 1 else together))
   assert [e['backend'] for e in figures['evaluation']] == ['local', 'batched']
   assert all(e['episodes_per_minute'] > 0 for e in figures['evaluation'])
   assert [(s['num_directions'], s['episode_length'])

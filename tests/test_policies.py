@@ -128,3 +128,19 @@ def test_the_callable_policy_low_passes_its_actions_per_episode():
   raw = policy.act(policy.flatten(first.observation))
   np.testing.assert_allclose(
       policy(first), policy.action_offset + blend * (raw - policy.action_offset))
+
+
+def test_a_batch_of_actions_is_each_observation_acting_alone():
+  rng = np.random.default_rng(4)
+  observations = rng.normal(size=(5, 11))
+  weights = rng.normal(scale=0.1, size=(5, 3, 11))  # Mostly unclipped.
+  mean, std = rng.normal(size=11), rng.uniform(0.5, 2.0, size=11)
+  offset, scale = rng.normal(size=3), rng.uniform(0.5, 2.0, size=3)
+  batch = policies.linear_action(observations, weights, mean, std, offset,
+                                 scale)
+  for i in range(5):
+    np.testing.assert_array_equal(batch[i], policies.linear_action(
+        observations[i], weights[i], mean, std, offset, scale))
+  expected = offset + scale * np.clip(
+      np.einsum('nao,no->na', weights, (observations - mean) / std), -1, 1)
+  np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)

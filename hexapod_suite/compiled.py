@@ -1,0 +1,28 @@
+"""How the suite's per-step formulas run: compiled by numba, cached on disk.
+
+A control step evaluates the observation, the CPG mapping and inverse
+kinematics, the reward terms and the termination: over a hundred small array
+operations. Dispatched one by one by numpy they cost, with the policy around
+them, two fifths of what MuJoCo spends on the physics of a batch of eight
+robots (WORKSPACE.md, "Measured speed"). A compiled formula is one call for one robot (the Composer
+task) or for a batch (the batched engine) alike, and it is still the one
+implementation both use.
+
+Compiled formulas take arrays and numbers, not lists; their arithmetic is
+IEEE's, operation by operation as written (no fast-math), and their
+transcendental functions are the C library's.
+"""
+
+from typing import Callable
+
+import numba
+
+
+def formula(function: Callable) -> Callable:
+  """Compiles `function` (numpy code on arrays of any leading shape).
+
+  Each argument type is compiled once per machine and kept in `__pycache__`
+  (or numba's user cache), so a new process loads it instead of compiling.
+  Division by zero gives inf or nan, as in numpy.
+  """
+  return numba.njit(cache=True, error_model='numpy')(function)
