@@ -199,8 +199,7 @@ class BatchedWalk:
     # the rhythm serves them all.
     x, y = cpg.outputs(self._rhythm[0][self._taken],
                        self._rhythm[1][self._taken], self._hopf)
-    return wrappers.joint_targets(np.minimum(np.maximum(actions, -1.0), 1.0),
-                                  x, y, self._standing_feet,
+    return wrappers.joint_targets(actions, x, y, self._standing_feet,
                                   self._walker.leg_geometry, self._mapping)
 
   def step(self, actions: np.ndarray) -> dict[str, Any]:

@@ -4,8 +4,8 @@ Every Rerun log of the project goes through here: training curves, the
 evaluation's series, recorded episodes. Rows are buffered per series, or
 whole series handed over, and sent as columns (`rr.send_columns`, one call
 per series): with Rerun 0.41 logging each value on its own costs about 3x
-the run time, columns about 1.05x. Each log owns its `rr.RecordingStream`, never the global one, so
-several logs can be written from one process.
+the run time, columns about 1.05x. Each log owns its `rr.RecordingStream`,
+never the global one, so several logs can be written from one process.
 """
 
 import numbers

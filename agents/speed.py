@@ -232,7 +232,8 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
   """
   if rollouts_per_lane < 2 or rollouts_per_lane % 2:
     raise ValueError('A lane walks both signs of each direction: '
-                     f'rollouts_per_lane must be even, got {rollouts_per_lane}.')
+                     'rollouts_per_lane must be even, got '
+                     f'{rollouts_per_lane}.')
   walker_policy = policies.load(policy)
   raw = RawPhysics(walker_policy.task, seed)
   engine = batched.BatchedWalk(walker_policy.task, walker_policy.action_space,

@@ -4,9 +4,9 @@ A control step evaluates the observation, the CPG mapping and inverse
 kinematics, the reward terms and the termination: over a hundred small array
 operations. Dispatched one by one by numpy they cost, with the policy around
 them, two fifths of what MuJoCo spends on the physics of a batch of eight
-robots (WORKSPACE.md, "Measured speed"). A compiled formula is one call for one robot (the Composer
-task) or for a batch (the batched engine) alike, and it is still the one
-implementation both use.
+robots (WORKSPACE.md, "Measured speed"). A compiled formula is one call for
+one robot (the Composer task) or for a batch (the batched engine) alike, and
+it is still the one implementation both use.
 
 Compiled formulas take arrays and numbers, not lists; their arithmetic is
 IEEE's, operation by operation as written (no fast-math), and their

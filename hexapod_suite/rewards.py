@@ -215,9 +215,10 @@ def height_above_ground(limits: TerminationLimits, torso_height: np.ndarray,
   `torso_height - highest_ground`, with which the termination is the same,
   and the terrain lookup is skipped (most steps of a walk).
   """
-  above_highest = np.asarray(torso_height) - highest_ground
+  torso_height = np.asarray(torso_height)
+  above_highest = torso_height - highest_ground
   if (above_highest < limits.min_height).any():
-    return np.asarray(torso_height) - ground_height()
+    return torso_height - ground_height()
   return above_highest
 
 
@@ -242,10 +243,10 @@ def termination(limits: TerminationLimits, attitude: np.ndarray,
                           limits.max_distance)
 
 
-_NONE, _SELF_COLLISION, _ROLL, _PITCH, _YAW, _LOW_BODY, _DISTANCE = (
-    int(code) for code in (Termination.NONE, Termination.SELF_COLLISION, Termination.ROLL,
-                           Termination.PITCH, Termination.YAW,
-                           Termination.LOW_BODY, Termination.DISTANCE))
+# The codes as plain ints: compiled formulas read them as constants.
+(_NONE, _SELF_COLLISION, _ROLL, _PITCH, _YAW, _LOW_BODY,
+ _DISTANCE) = (int(Termination[name]) for name in (
+     'NONE', 'SELF_COLLISION', 'ROLL', 'PITCH', 'YAW', 'LOW_BODY', 'DISTANCE'))
 
 
 @compiled.formula

@@ -58,7 +58,9 @@ def joint_targets(action: np.ndarray, x: np.ndarray, y: np.ndarray,
                   mapping: MappingParameters) -> np.ndarray:
   """RL-CPG actions (..., 7) at oscillator outputs (..., 6) to joint targets
   (..., 18): Eq. 5 with the action's stride difference and heights, then IK.
+  Actions are clipped to the action spec's [-1, 1] first.
   """
+  action = np.minimum(np.maximum(action, -1.0), 1.0)
   turn, heights = action[..., :1], action[..., 1:]
   side = np.sign(nominal_feet[:, 0])  # +1 right, -1 left.
   feet = kinematics.map_to_feet(
@@ -145,7 +147,6 @@ class CPGAction(dm_env.Environment):
                                                 got=action.shape))
     if not np.isfinite(action).all():
       raise ValueError(_ERR_ACTION_FINITE.format(action=action))
-    action = np.minimum(np.maximum(action, -1.0), 1.0)
     self._joint_targets = self.joint_targets_for(action)
     time_step = self._env.step(self._joint_targets)
     self._steps += 1
