@@ -39,6 +39,9 @@ from hexapod_suite import wrappers
 # Evaluation episodes walked together: each has its own copy of the model
 # (3.3 MB of heightfield on the rugged default).
 EPISODES_PER_BATCH = 32
+# Engines a worker keeps (each holds a model copy per simulation: ~105 MB on
+# the 641 x 641 terrains); a sweep over terrain families meets more.
+_ENGINES_KEPT = 4
 _NONE = int(rewards.Termination.NONE)
 _TIME_LIMIT = int(rewards.Termination.TIME_LIMIT)
 
@@ -53,9 +56,10 @@ class BatchedWalk:
 
   def __init__(self, task: str, action_space: str, gait: str,
                episode_length: int, nthread: int = 0,
-               phase_observation: bool = False):
+               phase_observation: bool = False,
+               task_kwargs: tuple[tuple[str, Any], ...] = ()):
     self._env = suite.load(suite.DOMAIN, task, task_kwargs={
-        'action_space': action_space, 'gait': gait,
+        **dict(task_kwargs), 'action_space': action_space, 'gait': gait,
         'phase_observation': phase_observation,
         'time_limit': episode_length * tasks.CONTROL_TIMESTEP})
     self._cpg = action_space == 'cpg'
@@ -75,11 +79,11 @@ class BatchedWalk:
     spec = walker.action_spec
     self._joint_limits = (spec.minimum, spec.maximum)
     arena = walk.arena
-    self._rough = isinstance(arena, terrain.Rough)
+    self._rough = isinstance(arena, terrain.Heightfield)
     if self._rough:
       hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
       self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
-    self._half_size = arena.half_size if self._rough else 1.0
+    self._half_size = arena.half_extents if self._rough else 1.0
     if self._cpg:
       wrapper = self._env
       self._gait, self._hopf = wrapper.gait, wrapper.hopf
@@ -116,12 +120,15 @@ class BatchedWalk:
       self._state = {name: self._batch.bind(name) for name in (
           'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
 
-  def reset(self, seeds: Sequence[int]) -> dict[str, np.ndarray]:
+  def reset(self, seeds: Sequence[int],
+            difficulties: Optional[Sequence[Optional[float]]] = None
+            ) -> dict[str, np.ndarray]:
     """Starts one episode per seed; returns the first observations (n, ...).
 
-    A seed fixes the whole reset, so a seed met again (the two signs of an
-    ARS direction share a terrain) is copied from its first episode rather
-    than reset again.
+    `difficulties` sets each episode's terrain difficulty (None: the
+    task's own). A seed and difficulty fix the whole reset, so a pair met
+    again (the two signs of an ARS direction share a terrain) is copied from
+    its first episode rather than reset again.
     """
     began = time.perf_counter()
     self._make_batch(len(seeds))
@@ -129,9 +136,11 @@ class BatchedWalk:
     first = []
     self._start = np.zeros((self.n, 2))
     first_of = {}
-    for i, seed in enumerate(seeds):
-      if seed in first_of:
-        source = first_of[seed]
+    if difficulties is None:
+      difficulties = [None] * len(seeds)
+    for i, (seed, difficulty) in enumerate(zip(seeds, difficulties)):
+      if (seed, difficulty) in first_of:
+        source = first_of[seed, difficulty]
         first.append(first[source])
         for rows in self._state.values():
           rows[i] = rows[source]
@@ -141,7 +150,8 @@ class BatchedWalk:
           self._heights[i] = self._heights[source]
         self._start[i] = self._start[source]
         continue
-      first_of[seed] = i
+      first_of[seed, difficulty] = i
+      walk.arena.difficulty = difficulty
       self._env.random_state.seed(seed)
       first.append(self._env.reset().observation)
       physics = self._env.physics
@@ -382,7 +392,8 @@ def run_rollouts(engine: BatchedWalk,
 
   total, terms = _walk(
       engine, policy, [rollouts.perturbed_weights(spec) for spec in specs],
-      engine.reset([spec.terrain_seed for spec in specs]), before_step=push)
+      engine.reset([spec.terrain_seed for spec in specs],
+                   [spec.difficulty for spec in specs]), before_step=push)
   forward = engine.forward_distances
   failed = engine.failed
   return [rollouts.RolloutResult(
@@ -395,16 +406,18 @@ def run_rollouts(engine: BatchedWalk,
 
 
 def record_episodes(engine: BatchedWalk, policy: policies.LinearPolicy,
-                    seeds: Sequence[int],
-                    steps: int) -> list[episodes.Trajectory]:
-  """What `episodes.record_episode` returns for each seed, all run at once.
+                    seeds: Sequence[int], steps: int,
+                    difficulties: Optional[Sequence[Optional[float]]] = None
+                    ) -> list[episodes.Trajectory]:
+  """What `episodes.record_episode` returns for each seed (and terrain
+  difficulty), all run at once.
 
   `engine` must run `policy`'s task, action space and gait with an episode
   length of `episodes.episode_length(steps)`.
   """
   start = time.perf_counter()
   n = len(seeds)
-  observation = engine.reset(seeds)
+  observation = engine.reset(seeds, difficulties)
   # Running episodes are all at the same step: rows are steps, columns
   # episodes.
   positions = np.empty((steps + 1, n, 3))
@@ -449,8 +462,8 @@ class LaneJob:
   """A share of an iteration's rollouts (`rollouts.RolloutSpec`s) or of an
   evaluation's episodes of one controller (`episodes.EpisodeJob`s), walked
   together by one `BatchedWalk` of `engine`'s (task, action space, gait,
-  episode length, phase observation)."""
-  engine: tuple[str, str, str, int, bool]
+  episode length, phase observation, task keyword arguments)."""
+  engine: tuple[str, str, str, int, bool, tuple]
   items: tuple
 
   def describe(self) -> str:
@@ -461,22 +474,27 @@ class LaneJob:
 def run_lane(job: LaneJob) -> list:
   """The results of a lane's items, in this process (whose engines stay
   between calls, as a local worker's environments do)."""
-  task, action_space, gait, length, phases = job.engine
-  engine = rollouts.cached(('batched', job.engine), lambda: BatchedWalk(
-      task, action_space, gait, length, nthread=1, phase_observation=phases))
+  task, action_space, gait, length, phases, task_kwargs = job.engine
+  engine = rollouts.cached(
+      ('batched', job.engine),
+      lambda: BatchedWalk(task, action_space, gait, length, nthread=1,
+                          phase_observation=phases, task_kwargs=task_kwargs),
+      keep=_ENGINES_KEPT)
   first = job.items[0]
   if isinstance(first, rollouts.RolloutSpec):
     return run_rollouts(engine, job.items)
   trajectories = record_episodes(engine, first.policy,
                                  [item.seed for item in job.items],
-                                 first.steps)
+                                 first.steps,
+                                 [item.difficulty for item in job.items])
   return [episodes.measure(item, trajectory)
           for item, trajectory in zip(job.items, trajectories)]
 
 
 def _engine_key(policy: policies.LinearPolicy, episode_length: int) -> tuple:
   return (policy.task, policy.action_space, policy.gait, episode_length,
-          wrappers.PHASE_OBSERVATION in policy.observation_keys)
+          wrappers.PHASE_OBSERVATION in policy.observation_keys,
+          policy.task_kwargs)
 
 
 class BatchedBackend:

@@ -7,6 +7,7 @@ RL-CPG action space (`pure_cpg`). Figures come through `agents.metrics`.
 import collections
 import dataclasses
 import time
+from typing import Mapping, Optional
 
 import dm_env
 import numpy as np
@@ -38,25 +39,31 @@ SUMMARY_COLUMNS = (
 )
 
 
-def pure_cpg(task: str, gait: str) -> policies.LinearPolicy:
+def pure_cpg(task: str, gait: str,
+             task_kwargs: Mapping[str, object] = ()) -> policies.LinearPolicy:
   """The paper's CPG baseline: zero weights on the RL-CPG action space."""
-  env = suite.load(suite.DOMAIN, task, task_kwargs={'gait': gait})
-  policy = policies.new_policy(env, task, 'cpg', gait)
+  env = suite.load(suite.DOMAIN, task,
+                   task_kwargs={**dict(task_kwargs), 'gait': gait})
+  policy = policies.new_policy(env, task, 'cpg', gait, task_kwargs)
   policy.metadata = {'name': 'cpg'}
   env.close()
   return policy
 
 
-def controller(name_or_path: str, task: str,
-               gait: str) -> policies.LinearPolicy:
-  """The pure CPG ('cpg') of `gait` or a trained policy, acting on `task`.
+def controller(name_or_path: str, task: str, gait: str,
+               task_kwargs: Mapping[str, object] = ()
+               ) -> policies.LinearPolicy:
+  """The pure CPG ('cpg') of `gait` or a trained policy, acting on `task`
+  with `task_kwargs` (whatever it was trained on).
 
   A trained policy keeps the gait it was trained with. ValueError if there
   is no such policy or it does not fit the task.
   """
   if name_or_path == 'cpg':
-    return pure_cpg(task, gait)
-  policy = dataclasses.replace(policies.load(name_or_path), task=task)
+    return pure_cpg(task, gait, task_kwargs)
+  policy = dataclasses.replace(
+      policies.load(name_or_path), task=task,
+      task_kwargs=policies.task_kwargs_tuple(task_kwargs))
   policy.make_environment().close()  # Checks observation and action.
   policy.metadata = dict(policy.metadata, name=name_or_path)
   return policy
@@ -110,14 +117,17 @@ def walk_environment(policy: policies.LinearPolicy, seed: int,
       time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
 
 
-def record_episode(policy: policies.LinearPolicy, seed: int,
-                   steps: int) -> Trajectory:
-  """One episode of `policy` on terrain `seed`, at most `steps` long.
+def record_episode(policy: policies.LinearPolicy, seed: int, steps: int,
+                   difficulty: Optional[float] = None) -> Trajectory:
+  """One episode of `policy` on terrain `seed`, at most `steps` long, at
+  terrain difficulty `difficulty` (None: the task's own).
 
-  The terrain and the start pose depend on `seed` only, so every controller
-  given the same seed walks the same ground from the same place.
+  The terrain and the start pose depend on `seed` (and the difficulty) only,
+  so every controller given the same seed walks the same ground from the
+  same place.
   """
   env = walk_environment(policy, seed, steps)
+  env.task.arena.difficulty = difficulty
   time_step = env.reset()
   torso = env.physics.bind(env.task.walker.root_body)
   positions, attitudes, contacts, power = [np.array(torso.xpos)], [], [], []
@@ -225,9 +235,11 @@ class EpisodeJob:
   terrain: int  # Index among the evaluation's terrains.
   seed: int
   steps: int
+  difficulty: Optional[float] = None  # Of the terrain; None: the task's.
 
   def describe(self) -> str:
-    return f'{self.controller} on terrain {self.terrain} (seed {self.seed})'
+    return (f'{self.controller} on terrain {self.terrain} (seed {self.seed}, '
+            f'difficulty {self.difficulty})')
 
 
 @dataclasses.dataclass
@@ -238,7 +250,8 @@ class EpisodeResult:
 
 def run_episode(job: EpisodeJob) -> EpisodeResult:
   """Walks `job` in this process and measures it."""
-  return measure(job, record_episode(job.policy, job.seed, job.steps))
+  return measure(job, record_episode(job.policy, job.seed, job.steps,
+                                     job.difficulty))
 
 
 def measure(job: EpisodeJob,

@@ -7,6 +7,14 @@ evaluation.rrd to --output_dir.
     python -m agents.evaluate --output_dir=/tmp/evaluation
     python -m agents.evaluate --num_terrains=2 --steps=100 \
         --rl_cpg_policy=runs/default/policy.npz --output_dir=/tmp/tiny
+    python -m agents.evaluate --terrain=steps --difficulty=0.6 \
+        --controllers=rl_cpg_curriculum,cpg,rl --output_dir=/tmp/steps
+    python -m agents.evaluate --sweep --num_terrains=50 --output_dir=/tmp/sweep
+
+--terrain walks a family of `terrain_walk` at --difficulty; --sweep walks
+every family x --sweep_difficulties x controller (default: the pure
+tripod, tetrapod and wave CPGs and the shipped RL-CPG) and writes
+difficulty_sweep.csv / .png / .json.
 """
 
 import sys
@@ -18,9 +26,12 @@ import numpy as np
 
 from agents import backend_flags
 from agents import evaluation
+from agents import sweep
 from hexapod_suite import cpg
 from hexapod_suite import suite
+from hexapod_suite import terrain
 from hexapod_suite import tasks
+from hexapod_suite import terrain_families
 
 _CONTROLLERS = flags.DEFINE_list('controllers', list(evaluation.CONTROLLERS),
                                  'Controllers to compare.')
@@ -29,6 +40,26 @@ _RL_CPG_POLICY = flags.DEFINE_string('rl_cpg_policy', 'rl_cpg',
                                      'name.')
 _RL_POLICY = flags.DEFINE_string('rl_policy', 'rl', 'The joint-space RL '
                                  'policy: a file or shipped name.')
+_RL_CPG_CURRICULUM_POLICY = flags.DEFINE_string(
+    'rl_cpg_curriculum_policy', 'rl_cpg_curriculum',
+    'The RL-CPG policy trained across the ladder: a file or shipped name.')
+_RL_CURRICULUM_POLICY = flags.DEFINE_string(
+    'rl_curriculum_policy', 'rl_curriculum',
+    'The joint-space policy trained across the ladder: a file or shipped '
+    'name.')
+_TERRAIN = flags.DEFINE_enum(
+    'terrain', None, sorted(terrain_families.FAMILIES),
+    'Terrain family: walks terrain_walk (overrides --task).')
+_DIFFICULTY = flags.DEFINE_float('difficulty', 0.5,
+                                 'Terrain difficulty (with --terrain).',
+                                 lower_bound=0, upper_bound=1)
+_SWEEP = flags.DEFINE_bool('sweep', False, 'Every family x difficulty x '
+                           'controller.')
+_SWEEP_DIFFICULTIES = flags.DEFINE_list(
+    'sweep_difficulties', [str(d) for d in sweep.DIFFICULTIES],
+    'Difficulties of --sweep.')
+_FAMILIES = flags.DEFINE_list('families', list(sweep.FAMILIES),
+                              'Terrain families of --sweep.')
 _NUM_TERRAINS = flags.DEFINE_integer('num_terrains', 100, 'Random terrains.',
                                      lower_bound=1)
 _STEPS = flags.DEFINE_integer('steps', 5000, 'Control steps per episode.',
@@ -45,9 +76,13 @@ _OUTPUT_DIR = flags.DEFINE_string('output_dir', 'evaluation',
 
 flags.register_validator(
     'controllers',
-    lambda names: bool(names) and set(names) <= set(evaluation.CONTROLLERS),
+    lambda names: bool(names) and set(names) <= set(
+        evaluation.ALL_CONTROLLERS),
     message=f'--controllers must name controllers among '
-    f'{list(evaluation.CONTROLLERS)}.')
+    f'{list(evaluation.ALL_CONTROLLERS)}.')
+flags.register_validator(
+    'families', lambda names: set(names) <= set(sweep.FAMILIES),
+    message=f'--families must name families among {list(sweep.FAMILIES)}.')
 
 
 class _Progress:
@@ -67,26 +102,69 @@ class _Progress:
           f'ETA {(total - done) / rate / 60:.1f} min', flush=True)
 
 
-def main(argv):
-  del argv  # Unused.
+def _policy_paths() -> dict[str, str]:
+  return {'rl_cpg': _RL_CPG_POLICY.value, 'rl': _RL_POLICY.value,
+          'rl_cpg_curriculum': _RL_CPG_CURRICULUM_POLICY.value,
+          'rl_curriculum': _RL_CURRICULUM_POLICY.value}
+
+
+def _run_sweep(seeds) -> None:
+  names = (_CONTROLLERS.value if _CONTROLLERS.present
+           else list(sweep.CALIBRATION))
   try:
-    controllers = evaluation.make_controllers(
-        _CONTROLLERS.value, _TASK.value, _GAIT.value,
-        {'rl_cpg': _RL_CPG_POLICY.value, 'rl': _RL_POLICY.value})
+    difficulties = [terrain.check_difficulty(float(d))
+                    for d in _SWEEP_DIFFICULTIES.value]
+  except ValueError as error:
+    sys.exit(f'agents.evaluate: --sweep_difficulties: {error}')
+  backend = backend_flags.make_backend()
+  start = time.perf_counter()
+  try:
+    rows = sweep.run(names, _FAMILIES.value, difficulties, seeds,
+                     _STEPS.value, backend, _policy_paths(),
+                     progress=_Progress())
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
+  finally:
+    backend.close()
+  minutes = (time.perf_counter() - start) / 60
+  summary = sweep.summarise(rows, np.random.RandomState(_SEED.value))
+  config = {'controllers': names, 'families': _FAMILIES.value,
+            'difficulties': difficulties, 'num_terrains': len(seeds),
+            'steps': _STEPS.value, 'seed': _SEED.value,
+            'terrain_seeds': [int(s) for s in seeds],
+            'wall_minutes': minutes}
+  sweep.write_outputs(_OUTPUT_DIR.value, rows, summary, config)
+  print(sweep.markdown(summary, names))
+  print(f'{len(rows)} episodes in {minutes:.1f} min; results in '
+        f'{_OUTPUT_DIR.value}')
+
+
+def main(argv):
+  del argv  # Unused.
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
+  if _SWEEP.value:
+    _run_sweep(seeds)
+    return
+  task = 'terrain_walk' if _TERRAIN.value else _TASK.value
+  task_kwargs = {'terrain': _TERRAIN.value} if _TERRAIN.value else {}
+  difficulty = _DIFFICULTY.value if _TERRAIN.value else None
+  try:
+    controllers = evaluation.make_controllers(
+        _CONTROLLERS.value, task, _GAIT.value, _policy_paths(), task_kwargs)
+  except ValueError as error:
+    sys.exit(f'agents.evaluate: {error}')
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:
     results = evaluation.evaluate(controllers, seeds, _STEPS.value, backend,
-                                  progress=_Progress())
+                                  progress=_Progress(), difficulty=difficulty)
   finally:
     backend.close()
   minutes = (time.perf_counter() - start) / 60
   summary = evaluation.summarise(results, np.random.RandomState(_SEED.value))
   config = {
-      'controllers': list(controllers), 'task': _TASK.value,
+      'controllers': list(controllers), 'task': task,
+      'terrain': _TERRAIN.value, 'difficulty': difficulty,
       'gait': _GAIT.value, 'num_terrains': _NUM_TERRAINS.value,
       'steps': _STEPS.value, 'seed': _SEED.value,
       'terrain_seeds': [int(s) for s in seeds],

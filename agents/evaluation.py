@@ -23,10 +23,17 @@ from agents import policies
 from agents import rerun_log
 from agents import statistics
 
-CONTROLLERS = ('rl_cpg', 'cpg', 'rl')
+CONTROLLERS = ('rl_cpg', 'cpg', 'rl')  # Table 2's, the default.
 BASELINE = 'cpg'  # What the paired differences are taken against.
-# Each controller's action space; the shipped policy of that name by default.
-ACTION_SPACES = {'rl_cpg': 'cpg', 'cpg': 'cpg', 'rl': 'joints'}
+# The pure CPG of each gait by name ('cpg' walks the evaluation's gait).
+PURE_CPG_GAITS = {'cpg_tripod': 'tripod', 'cpg_tetrapod': 'tetrapod',
+                  'cpg_wave': 'wave'}
+# Each learned controller's action space; the shipped policy of that name by
+# default.
+ACTION_SPACES = {'rl_cpg': 'cpg', 'rl_cpg_curriculum': 'cpg', 'rl': 'joints',
+                 'rl_curriculum': 'joints'}
+ALL_CONTROLLERS = ('rl_cpg', 'rl_cpg_curriculum', 'cpg', *PURE_CPG_GAITS,
+                   'rl', 'rl_curriculum')
 
 # Table 2 of the paper: Avg(d_y), Avg(d_x), Mean|phi_x|, Mean|phi_y|, Died of
 # 100 terrains x 5000 steps.
@@ -36,6 +43,13 @@ PAPER_TABLE = {
     'rl': (0.96, 0.73, 0.034, 0.035, 18),
 }
 PAPER_COLUMNS = ('d_y', 'abs_d_x', 'mean_abs_roll', 'mean_abs_pitch', 'died')
+
+# Success (issue 14): the episode reached the distance limit, or walked this
+# far along +y in the horizon, m. Reported beside Died: a stuck robot is not
+# a dead one.
+SUCCESS_DISTANCE = 2.0
+# Binary outcomes with an exact paired test (McNemar) against the baseline.
+OUTCOMES = ('died', 'success')
 
 # Figure 9's histograms of |roll| and |pitch|: bins up to the roll and pitch
 # termination limit.
@@ -61,20 +75,29 @@ def terrain_seeds(seed: int, num_terrains: int) -> np.ndarray:
 
 
 def make_controllers(names: Sequence[str], task: str, gait: str,
-                     policy_paths: Mapping[str, str]
+                     policy_paths: Mapping[str, str],
+                     task_kwargs: Mapping[str, object] = ()
                      ) -> dict[str, policies.LinearPolicy]:
-  """The policy of each controller name, on `task` and `gait`.
+  """The policy of each controller name, on `task` (with `task_kwargs`)
+  and `gait`.
 
-  `policy_paths` maps 'rl_cpg' and 'rl' to a file or shipped name. Raises
-  ValueError for an unknown name or a policy that does not fit.
+  `policy_paths` maps learned controllers ('rl_cpg', 'rl', ...) to a file or
+  shipped name (default: the shipped policy of the controller's name).
+  Raises ValueError for an unknown name or a policy that does not fit.
   """
   controllers = {}
   for name in names:
-    if name not in CONTROLLERS:
+    if name not in ALL_CONTROLLERS:
       raise ValueError(_ERR_CONTROLLER.format(name=name,
-                                              valid=list(CONTROLLERS)))
-    path = BASELINE if name == BASELINE else policy_paths[name]
-    policy = episodes.controller(path, task, gait)
+                                              valid=list(ALL_CONTROLLERS)))
+    if name == BASELINE or name in PURE_CPG_GAITS:
+      policy = episodes.controller(
+          'cpg', task, PURE_CPG_GAITS.get(name, gait), task_kwargs)
+      policy.metadata = dict(policy.metadata, name=name)
+      controllers[name] = policy
+      continue
+    path = policy_paths.get(name, name)
+    policy = episodes.controller(path, task, gait, task_kwargs)
     flag = f'{name}_policy'
     if policy.action_space != ACTION_SPACES[name]:
       raise ValueError(_ERR_ACTION_SPACE.format(
@@ -90,13 +113,22 @@ def make_controllers(names: Sequence[str], task: str, gait: str,
 
 def evaluate(controllers: Mapping[str, policies.LinearPolicy],
              seeds: Sequence[int], steps: int, backend,
-             progress: Optional[Callable[[int, int], None]] = None
+             progress: Optional[Callable[[int, int], None]] = None,
+             difficulty: Optional[float] = None
              ) -> list[episodes.EpisodeResult]:
-  """Every controller on every terrain seed, in (controller, terrain) order."""
-  jobs = [episodes.EpisodeJob(name, policy, terrain, int(seed), steps)
+  """Every controller on every terrain seed, in (controller, terrain) order
+  (at terrain `difficulty`; None: the task's own)."""
+  jobs = [episodes.EpisodeJob(name, policy, terrain, int(seed), steps,
+                              difficulty)
           for name, policy in controllers.items()
           for terrain, seed in enumerate(seeds)]
   return backend.run(jobs, function=episodes.run_episode, progress=progress)
+
+
+def succeeded(row: Mapping) -> bool:
+  """Whether an episode's row (`episodes.EPISODE_COLUMNS`) is a success."""
+  return bool(row['termination'] == 'distance'
+              or row['d_y'] >= SUCCESS_DISTANCE)
 
 
 def _finite(values: np.ndarray) -> np.ndarray:
@@ -117,6 +149,7 @@ def summarise(results: Sequence[episodes.EpisodeResult],
   for name, rows in by_controller.items():
     steps = np.array([r['steps'] for r in rows], dtype=float)
     entry = {'episodes': len(rows), 'died': int(sum(r['died'] for r in rows)),
+             'success': int(sum(succeeded(r) for r in rows)),
              'terminations': dict(collections.Counter(
                  r['termination'] for r in rows))}
     for column in COMPARED:
@@ -142,7 +175,16 @@ def summarise(results: Sequence[episodes.EpisodeResult],
             [r[column] for r in rows], [r[column] for r in baseline],
             random_state)
         for column in COMPARED if column != 'cost_of_transport'}
+    summary.setdefault('mcnemar_vs_' + BASELINE, {})[name] = {
+        outcome: statistics.mcnemar_exact(_outcome(rows, outcome),
+                                          _outcome(baseline, outcome))
+        for outcome in OUTCOMES}
   return summary
+
+
+def _outcome(rows, outcome: str) -> np.ndarray:
+  return np.array([succeeded(r) if outcome == 'success' else bool(r['died'])
+                   for r in rows])
 
 
 def _interval(entry: dict, spec: str) -> str:
@@ -156,8 +198,8 @@ def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
       f'Ours: {num_terrains} terrains x {steps} control steps; mean '
       '[95% bootstrap interval]. Paper: 100 terrains x 5000 steps.', '',
       '| controller | Avg(d_y) m | Avg(abs d_x) m | Mean(abs roll) rad | '
-      'Mean(abs pitch) rad | Died | cost of transport |',
-      '| --- | --- | --- | --- | --- | --- | --- |']
+      'Mean(abs pitch) rad | Died | Success | cost of transport |',
+      '| --- | --- | --- | --- | --- | --- | --- | --- |']
   for name, entry in summary['controllers'].items():
     lines.append(
         f"| {name} | {_interval(entry['d_y'], '.3f')} | "
@@ -165,11 +207,12 @@ def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
         f"{_interval(entry['mean_abs_roll'], '.4f')} | "
         f"{_interval(entry['mean_abs_pitch'], '.4f')} | "
         f"{entry['died']}/{entry['episodes']} | "
+        f"{entry['success']}/{entry['episodes']} | "
         f"{_interval(entry['cost_of_transport'], '.2f')} |")
     if name in PAPER_TABLE:
       d_y, d_x, roll, pitch, died = PAPER_TABLE[name]
       lines.append(f'| {name} (paper) | {d_y:.2f} | {d_x:.2f} | {roll:.3f} | '
-                   f'{pitch:.3f} | {died}/100 | |')
+                   f'{pitch:.3f} | {died}/100 | | |')
   paired = summary['paired_vs_' + BASELINE]
   if paired:
     lines += ['', f'Paired differences against {BASELINE} on the same '
@@ -182,6 +225,19 @@ def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
         lines.append(f"| {name} | {column} | {_interval(test, '.4f')} | "
                      f"{test['wilcoxon_p']:.3g} | "
                      f"{test['greater']} / {test['less']} |")
+  mcnemar = summary.get('mcnemar_vs_' + BASELINE)
+  if mcnemar:
+    lines += ['', f'Died and success against {BASELINE} on the same '
+              'terrains: exact McNemar test (terrains where only this '
+              f'controller / only {BASELINE} had the outcome). Success: '
+              f'the distance limit, or at least {SUCCESS_DISTANCE:g} m along '
+              '+y.', '',
+              '| controller | outcome | only this / only baseline | p |',
+              '| --- | --- | --- | --- |']
+    for name, outcomes in mcnemar.items():
+      for outcome, test in outcomes.items():
+        lines.append(f"| {name} | {outcome} | {test['only_first']} / "
+                     f"{test['only_second']} | {test['p']:.3g} |")
   return '\n'.join(lines) + '\n'
 
 

@@ -69,3 +69,36 @@ def distance_per_terrain(path: str, results: Sequence) -> None:
   axis.set_ylabel('forward distance d_y (m)')
   axis.legend()
   _save(figure, path)
+
+
+def difficulty_sweep(path: str, summary: Sequence[Mapping]) -> None:
+  """Distance, Died and success against difficulty, a column of panels per
+  terrain family, a line per controller, with 95% intervals."""
+  families = list(dict.fromkeys(e['family'] for e in summary))
+  controllers = list(dict.fromkeys(e['controller'] for e in summary))
+  figure, axes = plt.subplots(3, len(families), sharex=True, sharey='row',
+                              figsize=(3.2 * len(families), 8), squeeze=False)
+  rows = (('d_y', 'distance along +y (m)', 1.0),
+          ('died', 'Died (fraction)', None), ('success', 'success (fraction)',
+                                              None))
+  for column, family in enumerate(families):
+    for name in controllers:
+      cells = sorted((e for e in summary if e['family'] == family
+                      and e['controller'] == name),
+                     key=lambda e: e['difficulty'])
+      x = np.array([e['difficulty'] for e in cells])
+      for row, (key, label, _) in enumerate(rows):
+        scale = 1.0 if key == 'd_y' else np.array(
+            [1.0 / e['episodes'] for e in cells])
+        value = np.array([e[key] for e in cells]) * scale
+        low = np.array([e[f'{key}_low'] for e in cells])
+        high = np.array([e[f'{key}_high'] for e in cells])
+        axis = axes[row, column]
+        axis.plot(x, value, marker='o', markersize=3, label=name)
+        axis.fill_between(x, low, high, alpha=0.2)
+        axis.set_ylabel(label if column == 0 else '')
+        axis.grid(alpha=0.3)
+    axes[0, column].set_title(family)
+    axes[-1, column].set_xlabel('difficulty')
+  axes[0, 0].legend(fontsize=7)
+  _save(figure, path)

@@ -49,6 +49,8 @@ class LinearPolicy:
     observation_keys: the observation entries, in concatenation order.
     action_offset, action_scale: (action_size,) the affine output map.
     task, action_space, gait: the environment the policy was trained on.
+    task_kwargs: the task's other keyword arguments, (name, value) pairs
+      (`terrain_walk`'s terrain family and difficulty).
     metadata: free-form facts (iterations, seed, returns), JSON-serialisable.
   """
   weights: np.ndarray
@@ -61,6 +63,7 @@ class LinearPolicy:
   action_space: str
   gait: str
   metadata: Mapping[str, object] = dataclasses.field(default_factory=dict)
+  task_kwargs: tuple[tuple[str, object], ...] = ()
   action_time_constant: float = ACTION_TIME_CONSTANT
   control_timestep: float = tasks.CONTROL_TIMESTEP
   _filter: Optional['ActionFilter'] = dataclasses.field(
@@ -118,7 +121,7 @@ class LinearPolicy:
     """The environment this policy acts in, on terrain seed `random`."""
     env = suite.load(suite.DOMAIN, self.task, task_kwargs={
         'random': random, 'action_space': self.action_space,
-        'gait': self.gait, **task_kwargs})
+        'gait': self.gait, **dict(self.task_kwargs), **task_kwargs})
     self.check_environment(env)
     return env
 
@@ -144,6 +147,7 @@ class LinearPolicy:
         observation_keys=np.array(self.observation_keys),
         action_offset=self.action_offset, action_scale=self.action_scale,
         task=self.task, action_space=self.action_space, gait=self.gait,
+        task_kwargs=json.dumps(dict(self.task_kwargs)),
         metadata=json.dumps(dict(self.metadata)),
         action_time_constant=self.action_time_constant,
         control_timestep=self.control_timestep)
@@ -205,8 +209,16 @@ def write_npz_atomically(path: str, **arrays) -> None:
   os.replace(temporary, path)
 
 
+def task_kwargs_tuple(task_kwargs: Mapping[str, object]
+                      ) -> tuple[tuple[str, object], ...]:
+  """Task keyword arguments as sorted (name, value) pairs: hashable, so
+  they can key a worker's cached environments."""
+  return tuple(sorted(dict(task_kwargs).items()))
+
+
 def new_policy(env: dm_env.Environment, task: str, action_space: str,
-               gait: str) -> LinearPolicy:
+               gait: str, task_kwargs: Mapping[str, object] = ()
+               ) -> LinearPolicy:
   """Zero weights and an identity normaliser for `env`'s spaces."""
   spec = env.observation_spec()
   keys = tuple(sorted(spec))
@@ -220,7 +232,8 @@ def new_policy(env: dm_env.Environment, task: str, action_space: str,
   return LinearPolicy(
       weights=np.zeros((action_size, size)), obs_mean=np.zeros(size),
       obs_std=np.ones(size), observation_keys=keys, action_offset=offset,
-      action_scale=scale, task=task, action_space=action_space, gait=gait)
+      action_scale=scale, task=task, action_space=action_space, gait=gait,
+      task_kwargs=task_kwargs_tuple(task_kwargs))
 
 
 def read(path: str) -> LinearPolicy:
@@ -237,6 +250,8 @@ def read(path: str) -> LinearPolicy:
           action_scale=data['action_scale'], task=str(data['task']),
           action_space=str(data['action_space']), gait=str(data['gait']),
           metadata=json.loads(str(data['metadata'])),
+          task_kwargs=task_kwargs_tuple(json.loads(
+              str(data['task_kwargs'])) if 'task_kwargs' in data else {}),
           action_time_constant=float(data['action_time_constant']),
           control_timestep=float(data['control_timestep']))
     valid = (

@@ -29,8 +29,9 @@ from hexapod_suite import tasks
 class RolloutSpec:
   """One episode: W + sign * nu * delta(offset), on terrain `terrain_seed`.
 
-  The policy names its environment (task, action space, gait); the episode
-  lasts at most `episode_length` control steps.
+  The policy names its environment (task, action space, gait, task keyword
+  arguments); the episode lasts at most `episode_length` control steps, on
+  ground of terrain difficulty `difficulty` (None: the task's own).
   """
   episode_length: int
   noise_seed: int
@@ -40,10 +41,11 @@ class RolloutSpec:
   noise_std: float
   terrain_seed: int
   collect_stats: bool
+  difficulty: Optional[float] = None
 
   def describe(self) -> str:
     return (f'terrain seed {self.terrain_seed}, noise offset {self.offset}, '
-            f'sign {self.sign}')
+            f'sign {self.sign}, difficulty {self.difficulty}')
 
 
 @dataclasses.dataclass
@@ -64,10 +66,22 @@ _ERR_GIVE_UP = ('A job killed its worker {attempts} times ({job}); '
                 'giving up.')
 
 
-def cached(key, make):
-  """This process's object for `key`, made on first use and kept."""
-  if key not in _WORKER_CACHE:
-    _WORKER_CACHE[key] = make()
+def cached(key, make, keep: Optional[int] = None):
+  """This process's object for `key`, made on first use and kept.
+
+  With `keep`, at most that many objects of this key's kind (`key[0]`) stay:
+  the least recently used is closed and dropped.
+  """
+  if key in _WORKER_CACHE:
+    _WORKER_CACHE[key] = _WORKER_CACHE.pop(key)  # The most recent now.
+    return _WORKER_CACHE[key]
+  if keep is not None:
+    same_kind = [k for k in _WORKER_CACHE if k[0] == key[0]]
+    for old in same_kind[:max(0, len(same_kind) - keep + 1)]:
+      dropped = _WORKER_CACHE.pop(old)
+      if hasattr(dropped, 'close'):
+        dropped.close()
+  _WORKER_CACHE[key] = make()
   return _WORKER_CACHE[key]
 
 
@@ -87,10 +101,11 @@ def run_rollout(spec: RolloutSpec) -> RolloutResult:
   policy = spec.policy
   env = cached(
       ('env', policy.task, policy.action_space, policy.gait,
-       spec.episode_length),
+       spec.episode_length, policy.task_kwargs),
       lambda: policy.make_environment(
           time_limit=spec.episode_length * tasks.CONTROL_TIMESTEP))
   weights = perturbed_weights(spec)
+  env.task.arena.difficulty = spec.difficulty
   env.random_state.seed(spec.terrain_seed)
   stats = (normalizer.RunningStats.empty(policy.observation_size)
            if spec.collect_stats else None)

@@ -63,3 +63,29 @@ def paired_difference(a: np.ndarray, b: np.ndarray,
           'pairs': len(differences),
           'greater': int(np.sum(differences > 0)),
           'less': int(np.sum(differences < 0))}
+
+
+def mcnemar_exact(a: np.ndarray, b: np.ndarray) -> dict:
+  """Exact McNemar test of paired binary outcomes (a_i, b_i).
+
+  Only the discordant pairs tell the two apart: under the null each is
+  equally likely to be (True, False) or (False, True), so their split is
+  Binomial(n, 1/2); the p-value is the two-sided binomial test's.
+  """
+  a, b = np.asarray(a, bool), np.asarray(b, bool)
+  only_a, only_b = int(np.sum(a & ~b)), int(np.sum(~a & b))
+  discordant = only_a + only_b
+  p = (1.0 if discordant == 0 else
+       float(stats.binomtest(only_a, discordant, 0.5).pvalue))
+  return {'pairs': len(a), 'only_first': only_a, 'only_second': only_b,
+          'p': p}
+
+
+def proportion_interval(successes: int, trials: int,
+                        confidence: float = CONFIDENCE) -> tuple[float, float]:
+  """Clopper-Pearson (exact) interval of a proportion."""
+  if trials == 0:
+    return float('nan'), float('nan')
+  interval = stats.binomtest(successes, trials).proportion_ci(
+      confidence, method='exact')
+  return float(interval.low), float(interval.high)

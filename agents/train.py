@@ -7,6 +7,13 @@ directions, step 0.015, noise 0.05), in worker processes on every core.
     python -m agents.train --action_space=joints --logdir=runs/rl
     python -m agents.train --backend=ray --ray_address=auto --num_workers=64
     python -m agents.train --logdir=runs/rl_cpg --resume
+    python -m agents.train --terrain=mixed --curriculum --iterations=600 \
+        --logdir=runs/rl_cpg_curriculum
+    python -m agents.train --terrain=steps --difficulty=0.6
+
+--terrain picks a family of the `terrain_walk` task (and that task);
+--curriculum walks each direction at a level that rises with its progress,
+--uniform_difficulty at a random difficulty (agents/curriculum.py).
 """
 
 import dataclasses
@@ -20,6 +27,7 @@ from agents import backend_flags
 from agents import training
 from hexapod_suite import cpg
 from hexapod_suite import suite
+from hexapod_suite import terrain_families
 
 _DEFAULTS = training.TrainConfig()
 _TASK = flags.DEFINE_enum('task', _DEFAULTS.task,
@@ -45,10 +53,29 @@ _EPISODE_LENGTH = flags.DEFINE_integer(
     'episode_length', _DEFAULTS.episode_length,
     'Control steps per training episode.', lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.')
+_TERRAIN = flags.DEFINE_enum(
+    'terrain', None, sorted(terrain_families.FAMILIES),
+    'Terrain family: trains on terrain_walk (overrides --task).')
+_DIFFICULTY = flags.DEFINE_float(
+    'difficulty', _DEFAULTS.difficulty,
+    'Terrain difficulty in [0, 1] (with --terrain, without a schedule).',
+    lower_bound=0, upper_bound=1)
+_CURRICULUM = flags.DEFINE_bool(
+    'curriculum', False, 'Difficulty by curriculum (with --terrain).')
+_UNIFORM = flags.DEFINE_bool(
+    'uniform_difficulty', False,
+    'Difficulty drawn uniformly per direction (with --terrain).')
 _LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
 _RESUME = flags.DEFINE_bool('resume', False,
                             'Continue the run in --logdir from its checkpoint.')
 
+flags.register_multi_flags_validator(
+    ['curriculum', 'uniform_difficulty', 'terrain'],
+    lambda values: (not (values['curriculum'] and values['uniform_difficulty'])
+                    and (values['terrain'] is not None or not (
+                        values['curriculum'] or values['uniform_difficulty']))),
+    message='--curriculum and --uniform_difficulty exclude each other and '
+            'need --terrain.')
 flags.register_validator(
     'top_directions',
     lambda _: _TOP_DIRECTIONS.value <= _NUM_DIRECTIONS.value,
@@ -58,18 +85,25 @@ flags.register_validator(
 def _print_progress(figures: dict) -> None:
   done = figures['iteration'] + 1
   remaining = (figures['iterations'] - done) * figures['wall_time_s']
+  level = (f", difficulty {figures['difficulty_mean']:.2f}"
+           if 'difficulty_mean' in figures else '')
   print(f"iteration {done}/{figures['iterations']}: return "
         f"{figures['return_mean']:.1f} (max {figures['return_max']:.1f}), "
         f"forward {figures['forward_distance_mean']:.2f} m, falls "
-        f"{figures['falls']}, {figures['env_steps_per_second']:.0f} env "
-        f'steps/s, ETA {remaining / 60:.1f} min', flush=True)
+        f"{figures['falls']}{level}, {figures['env_steps_per_second']:.0f} "
+        f'env steps/s, ETA {remaining / 60:.1f} min', flush=True)
 
 
 def main(argv):
   del argv  # Unused.
   try:
+    schedule = ('curriculum' if _CURRICULUM.value else
+                'uniform' if _UNIFORM.value else 'fixed')
     config = training.TrainConfig(
-        task=_TASK.value, gait=_GAIT.value, action_space=_ACTION_SPACE.value,
+        task='terrain_walk' if _TERRAIN.value else _TASK.value,
+        terrain=_TERRAIN.value, difficulty=_DIFFICULTY.value,
+        schedule=schedule,
+        gait=_GAIT.value, action_space=_ACTION_SPACE.value,
         iterations=_ITERATIONS.value, episode_length=_EPISODE_LENGTH.value,
         seed=_SEED.value,
         hyperparameters=dataclasses.replace(

@@ -15,6 +15,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from agents import ars
+from agents import curriculum
 from agents import noise
 from agents import normalizer
 from agents import policies
@@ -23,6 +24,9 @@ from agents import rollouts
 from hexapod_suite import cpg
 from hexapod_suite import rewards
 from hexapod_suite import suite
+from hexapod_suite import tasks
+from hexapod_suite import terrain
+from hexapod_suite import terrain_families
 
 CHECKPOINT = 'checkpoint.npz'
 POLICY = 'policy.npz'
@@ -49,6 +53,11 @@ class TrainConfig:
   episode_length: int = 1000
   seed: int = 0
   hyperparameters: ars.ARSConfig = ars.ARSConfig()
+  # `terrain_walk`'s family (None on the other tasks), its difficulty, and
+  # how each direction's difficulty is chosen (`curriculum.SCHEDULES`).
+  terrain: Optional[str] = None
+  difficulty: float = 0.5
+  schedule: str = 'fixed'
 
   def __post_init__(self):
     if (suite.DOMAIN, self.task) not in suite.ALL_TASKS:
@@ -63,6 +72,24 @@ class TrainConfig:
     if self.episode_length < 1:
       raise ValueError(
           f'episode_length must be >= 1, got {self.episode_length}.')
+    curriculum.check_schedule(self.schedule)
+    if (self.terrain is None) != (self.task != 'terrain_walk'):
+      raise ValueError('A terrain family goes with the terrain_walk task, and '
+                       f'only with it; got task {self.task!r} and terrain '
+                       f'{self.terrain!r}.')
+    if self.terrain is not None:
+      terrain_families.family(self.terrain)
+      terrain.check_difficulty(self.difficulty)
+    elif self.schedule != 'fixed':
+      raise ValueError(f'The {self.schedule!r} schedule needs a terrain '
+                       'family (terrain_walk).')
+
+  @property
+  def task_kwargs(self) -> dict:
+    """The task's keyword arguments beyond action space and gait."""
+    if self.terrain is None:
+      return {}
+    return {'terrain': self.terrain, 'difficulty': self.difficulty}
 
   def to_json(self) -> dict:
     return dataclasses.asdict(self)
@@ -71,7 +98,7 @@ class TrainConfig:
 # Fields of the checkpoint that must equal the resuming run's.
 _MUST_MATCH = ('task', 'gait', 'action_space', 'episode_length', 'seed',
                'num_directions', 'top_directions', 'step_size', 'noise',
-               'normalize_observations')
+               'normalize_observations', 'terrain', 'difficulty', 'schedule')
 
 
 def _flat_config(config: TrainConfig) -> dict:
@@ -95,14 +122,17 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
   """
   checkpoint_path = os.path.join(logdir, CHECKPOINT)
   env = suite.load(suite.DOMAIN, config.task, task_kwargs={
-      'action_space': config.action_space, 'gait': config.gait})
+      'action_space': config.action_space, 'gait': config.gait,
+      **config.task_kwargs})
   policy = policies.new_policy(env, config.task, config.action_space,
-                               config.gait)
+                               config.gait, config.task_kwargs)
   env.close()
+  hyper = config.hyperparameters
+  levels = curriculum.initial_levels(hyper.num_directions)
   if resume:
     if not os.path.exists(checkpoint_path):
       raise ValueError(_ERR_NO_CHECKPOINT.format(path=checkpoint_path))
-    start, weights, stats, history = _read_checkpoint(
+    start, weights, stats, history, levels = _read_checkpoint(
         checkpoint_path, config, policy)
   else:
     if os.path.exists(checkpoint_path):
@@ -115,11 +145,15 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
     json.dump(config.to_json(), f, indent=2)
 
   table = noise.NoiseTable(config.seed)
-  hyper = config.hyperparameters
+  episode_seconds = config.episode_length * tasks.CONTROL_TIMESTEP
   for iteration in range(start, config.iterations):
     began = time.perf_counter()
     frozen = _with(policy, weights, stats, hyper.normalize_observations)
-    offsets, specs = iteration_rollouts(config, frozen, iteration, table.size)
+    difficulties = (curriculum.difficulties(
+        config.schedule, config.difficulty, levels, config.seed, iteration)
+                    if config.terrain is not None else None)
+    offsets, specs = iteration_rollouts(config, frozen, iteration, table.size,
+                                        difficulties)
     results = backend.run(specs)
     returns = np.array([r.total_reward for r in results]).reshape(-1, 2)
     directions = np.stack([table.get(int(o), weights.size)
@@ -130,9 +164,14 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
                              hyper.step_size)
     stats = stats.merged(rollouts.stats_of(results, policy.observation_size))
     history.append(_figures(iteration, results, returns, history,
-                            time.perf_counter() - began))
+                            time.perf_counter() - began, difficulties))
+    if config.schedule == 'curriculum':
+      distances = np.array([r.forward_distance for r in results])
+      levels = curriculum.next_levels(
+          levels, distances.reshape(-1, 2).mean(axis=1), episode_seconds,
+          config.seed, iteration)
     _write_checkpoint(checkpoint_path, iteration + 1, weights, stats,
-                      history, config)
+                      history, config, levels)
     if report:
       report(dict(history[-1], iterations=config.iterations))
     if (iteration + 1) % _CURVES_EVERY == 0:
@@ -148,19 +187,26 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
 
 
 def iteration_rollouts(config: TrainConfig, policy: policies.LinearPolicy,
-                       iteration: int, noise_table_size: int
+                       iteration: int, noise_table_size: int,
+                       difficulties: Optional[np.ndarray] = None
                        ) -> tuple[np.ndarray, list[rollouts.RolloutSpec]]:
   """Iteration `iteration`'s noise offsets (N,) and its 2N rollouts of
-  `policy`: each direction with both signs, on the direction's terrain."""
+  `policy`: each direction with both signs, on the direction's terrain (at
+  its difficulty, (N,), where the task has one)."""
   hyper = config.hyperparameters
   offsets, terrains = ars.iteration_plan(
       config.seed, iteration, hyper.num_directions, policy.weights.size,
       noise_table_size)
+  if difficulties is None:
+    difficulties = [None] * len(offsets)
   specs = [rollouts.RolloutSpec(
       episode_length=config.episode_length, noise_seed=config.seed,
       policy=policy, offset=int(offset), sign=sign, noise_std=hyper.noise,
-      terrain_seed=int(terrain), collect_stats=hyper.normalize_observations)
-           for offset, terrain in zip(offsets, terrains) for sign in (1, -1)]
+      terrain_seed=int(seed), collect_stats=hyper.normalize_observations,
+      difficulty=None if difficulty is None else float(difficulty))
+           for offset, seed, difficulty in zip(offsets, terrains,
+                                               difficulties)
+           for sign in (1, -1)]
   return offsets, specs
 
 
@@ -172,7 +218,8 @@ def _with(policy, weights, stats, normalize):
       obs_std=stats.std.copy() if normalize else policy.obs_std)
 
 
-def _figures(iteration, results, returns, history, wall_time) -> dict:
+def _figures(iteration, results, returns, history, wall_time,
+             difficulties) -> dict:
   steps = sum(r.steps for r in results)
   previous = history[-1]['env_steps'] if history else 0
   figures = {
@@ -188,6 +235,8 @@ def _figures(iteration, results, returns, history, wall_time) -> dict:
       'wall_time_s': wall_time,
       'env_steps_per_second': steps / wall_time,
   }
+  if difficulties is not None:
+    figures['difficulty_mean'] = float(np.mean(difficulties))
   for name, value in rollouts.mean_terms(results).items():
     figures[f'reward_{name}'] = value
   return figures
@@ -207,14 +256,18 @@ def write_curves(history, path: str) -> None:
           'env/steps': row['env_steps'],
           'env/steps_per_second': row['env_steps_per_second'],
           'time/iteration_s': row['wall_time_s'],
+          **({'terrain/difficulty': row['difficulty_mean']}
+             if 'difficulty_mean' in row else {}),
           **{f'reward_terms/{name}': row[f'reward_{name}']
              for name in rewards.TERM_NAMES}})
   os.replace(temporary, path)
 
 
-def _write_checkpoint(path, next_iteration, weights, stats, history, config):
+def _write_checkpoint(path, next_iteration, weights, stats, history, config,
+                      levels):
   policies.write_npz_atomically(
       path, version=_CHECKPOINT_VERSION, next_iteration=next_iteration,
+      levels=levels,
       weights=weights, stats_count=stats.count, stats_mean=stats.mean,
       stats_m2=stats.m2, history=json.dumps(history),
       config=json.dumps(_flat_config(config)))
@@ -232,6 +285,10 @@ def _read_checkpoint(path, config, policy):
                                       np.array(data['stats_m2']))
       history = json.loads(str(data['history']))
       start = int(data['next_iteration'])
+      num_directions = config.hyperparameters.num_directions
+      # Checkpoints from before curricula hold no levels.
+      levels = (np.array(data['levels']) if 'levels' in data
+                else curriculum.initial_levels(num_directions))
     size = policy.observation_size
     if (stats.mean.shape != (size,) or stats.m2.shape != (size,)
         or stats.count < 0 or start != len(history) or start < 0):
@@ -242,8 +299,10 @@ def _read_checkpoint(path, config, policy):
   except policies.NPZ_READ_ERRORS as error:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
   wanted = _flat_config(config)
+  defaults = _flat_config(TrainConfig())
   for field in _MUST_MATCH:
-    if saved.get(field) != wanted[field]:
+    # A field older checkpoints lack had its default value.
+    if saved.get(field, defaults[field]) != wanted[field]:
       raise ValueError(_ERR_MISMATCH.format(path=path, field=field,
                                             saved=saved.get(field),
                                             wanted=wanted[field]))
@@ -251,4 +310,7 @@ def _read_checkpoint(path, config, policy):
     raise ValueError(_ERR_MISMATCH.format(
         path=path, field='weight shape', saved=weights.shape,
         wanted=policy.weights.shape))
-  return start, weights, stats, history
+  if levels.shape != (num_directions,):
+    raise ValueError(_ERR_CORRUPT.format(path=path, error='curriculum levels '
+                                         f'of shape {levels.shape}'))
+  return start, weights, stats, history, levels

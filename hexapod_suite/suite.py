@@ -10,12 +10,15 @@ import inspect
 from typing import Any, Mapping, Optional
 
 from dm_control import composer
+from dm_control.composer import variation
 import dm_env
+import numpy as np
 
 from hexapod_suite import cpg
 from hexapod_suite import rewards
 from hexapod_suite import tasks
-from hexapod_suite import terrain
+from hexapod_suite import terrain as terrain_module
+from hexapod_suite import terrain_families
 from hexapod_suite import walker
 from hexapod_suite import wrappers
 
@@ -42,9 +45,9 @@ def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
                action_space: str = 'cpg',
                gait: str = 'tripod',
                phase_observation: bool = False,
-               max_height: float = terrain.DEFAULT_MAX_HEIGHT,
-               bump_size: float = terrain.DEFAULT_BUMP_SIZE,
-               terrain_size: float = terrain.DEFAULT_SIZE,
+               max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
+               bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
+               terrain_size: float = terrain_module.DEFAULT_SIZE,
                reward_config: rewards.RewardConfig = rewards.RewardConfig(),
                limits: rewards.TerminationLimits = rewards.TerminationLimits(),
                environment_kwargs: Optional[Mapping[str, Any]] = None
@@ -65,7 +68,7 @@ def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
     limits: termination limits.
     environment_kwargs: more keyword arguments of `composer.Environment`.
   """
-  arena = terrain.Rough(max_height=max_height, bump_size=bump_size,
+  arena = terrain_module.Rough(max_height=max_height, bump_size=bump_size,
                         size=terrain_size)
   return _environment(arena, time_limit, random, action_space, gait,
                       phase_observation, reward_config, limits,
@@ -82,12 +85,65 @@ def flat_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
               environment_kwargs: Optional[Mapping[str, Any]] = None
               ) -> dm_env.Environment:
   """Walk along +y on a flat plane; arguments as for `rough_walk`."""
-  return _environment(terrain.Flat(), time_limit, random, action_space, gait,
+  return _environment(terrain_module.Flat(), time_limit, random, action_space, gait,
                       phase_observation, reward_config, limits,
                       environment_kwargs)
 
 
-_TASKS = {'rough_walk': rough_walk, 'flat_walk': flat_walk}
+def terrain_walk(terrain='rugged',
+                 difficulty=0.5,
+                 terrain_spacing: float = terrain_families.SPACING,
+                 terrain_size: float = terrain_module.DEFAULT_SIZE,
+                 time_limit: float = tasks.DEFAULT_TIME_LIMIT,
+                 random=None,
+                 action_space: str = 'cpg',
+                 gait: str = 'tripod',
+                 phase_observation: bool = False,
+                 reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+                 limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+                 environment_kwargs: Optional[Mapping[str, Any]] = None
+                 ) -> dm_env.Environment:
+  """Walk along +y on a terrain family of the difficulty ladder, or your own.
+
+  Args:
+    terrain: a family of `terrain_families.FAMILIES` ('rugged', 'steps',
+      'stairs', 'slopes', 'mixed'); a function f(random_state, difficulty)
+      -> heights, called every episode; or a fixed array of heights. Heights
+      are (nrow, ncol) m, rows along +y, columns along +x, centred on the
+      start. A function is called once more when the task is built (with
+      `np.random.RandomState(0)` at difficulty 1) to size the heightfield:
+      every episode must have that shape and at most twice its relief.
+    difficulty: in [0, 1], or a `composer.variation` drawn every episode.
+    terrain_spacing: m between samples (a family's, or your array's).
+    terrain_size: side of a family's square terrain, m.
+    Others: as for `rough_walk`.
+  """
+  if not isinstance(difficulty, variation.Variation):
+    difficulty = terrain_module.check_difficulty(difficulty)
+  if isinstance(terrain, str):
+    samples = int(round(terrain_size / terrain_spacing)) + 1
+    shape = (samples, samples)
+    draw = terrain_families.draw_function(terrain, shape, terrain_spacing)
+    elevation = terrain_families.ELEVATION
+  elif callable(terrain):
+    probe = np.asarray(terrain(np.random.RandomState(0), 1.0), float)
+    terrain_module.check_heights(probe, terrain_spacing)
+    draw, shape = terrain, probe.shape
+    elevation = 2 * float(probe.max() - probe.min())
+  else:
+    fixed = np.array(terrain, float)
+    terrain_module.check_heights(fixed, terrain_spacing)
+    draw, shape = (lambda random_state, difficulty: fixed), fixed.shape
+    elevation = float(fixed.max() - fixed.min())
+  arena = terrain_module.Heightfield(draw, shape, terrain_spacing, elevation,
+                                     difficulty=difficulty, name='terrain')
+  return _environment(arena, time_limit, random, action_space, gait,
+                      phase_observation, reward_config, limits,
+                      environment_kwargs)
+
+
+_TASKS = {'rough_walk': rough_walk, 'flat_walk': flat_walk,
+          'terrain_walk': terrain_walk}
 ALL_TASKS = tuple((DOMAIN, name) for name in _TASKS)
 
 

@@ -42,7 +42,7 @@ class Walk(composer.Task):
 
   def __init__(self,
                walker: walker_module.Hexapod,
-               arena: terrain.Flat | terrain.Rough,
+               arena: terrain.Flat | terrain.Heightfield,
                reward_config: rewards.RewardConfig = rewards.RewardConfig(),
                limits: rewards.TerminationLimits = rewards.TerminationLimits(),
                time_limit: float = DEFAULT_TIME_LIMIT,

@@ -7,9 +7,10 @@ iterations and the implicit-fast integrator.
 
 import abc
 import functools
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 from dm_control import composer
+from dm_control.composer import variation
 from dm_control.mujoco.wrapper import mjbindings
 import numpy as np
 from scipy import ndimage
@@ -31,7 +32,24 @@ _TERRAIN_DEPTH = 0.1  # m of solid below the lowest point.
 _MIN_ELEVATION = 1e-6  # MuJoCo needs a positive elevation range.
 FLAT_MESH_HALF_SIZE = 10.0  # m: the infinite plane, as a viewer draws it.
 
+# Side of the smallest terrain, m: the standing robot spans 0.52 m from foot
+# to foot, and needs a stride of ground on every side.
+MIN_TERRAIN_SIDE = 1.0
+
 _ERR_NEGATIVE = '{name} must be {bound}, got {value!r}.'
+_ERR_DIFFICULTY = ('difficulty must be a finite number in [0, 1] (or a '
+                   'composer.variation of one), got {value!r}.')
+_ERR_NO_DIFFICULTY = 'The {arena} arena has no difficulty to set.'
+_ERR_NDIM = ('Terrain heights must be a 2-D array (rows along +y, columns '
+             'along +x), got shape {shape}.')
+_ERR_FINITE = 'Terrain heights must be finite; got {count} non-finite values.'
+_ERR_SMALL = ('A terrain of {shape} samples {spacing} m apart is {size} m; the '
+              'robot needs at least {minimum} m on each side.')
+_ERR_SPACING = 'terrain_spacing must be a positive number of metres, got {value!r}.'
+_ERR_SHAPE = ('This episode drew terrain heights of shape {got}; the '
+              'heightfield was built for {expected}.')
+_ERR_ELEVATION = ('This episode drew a terrain {got:.3f} m from lowest to '
+                  'highest; the heightfield holds at most {elevation:.3f} m.')
 
 
 class _Ground(composer.Arena):
@@ -63,6 +81,17 @@ class _Ground(composer.Arena):
   def new_terrain(self, physics, random_state):
     """Puts this episode's ground into `physics`; a no-op on fixed ground."""
     del physics, random_state  # Unused.
+
+  @property
+  def difficulty(self):
+    """What the next episodes' terrain difficulty is drawn from; None where
+    the ground has no difficulty."""
+    return None
+
+  @difficulty.setter
+  def difficulty(self, value) -> None:
+    if value is not None:
+      raise ValueError(_ERR_NO_DIFFICULTY.format(arena=type(self).__name__))
 
   @abc.abstractmethod
   def ground_height(self, xy: np.ndarray) -> np.ndarray:
@@ -112,12 +141,137 @@ class Flat(_Ground):
     return (self._ground_geom,)
 
 
-class Rough(_Ground):
-  """A square of smooth random bumps, new every episode.
+class Heightfield(_Ground):
+  """A heightfield whose heights a function draws anew every episode.
+
+  `draw(random_state, difficulty)` returns the episode's heights (nrow,
+  ncol), m, rows along +y and columns along +x, centred on the robot's
+  start; they are shifted so the lowest is 0 and stored relative to
+  `elevation`, the highest relief the heightfield holds (MuJoCo fixes it
+  when the model is compiled). The heights are rewritten in place (no MJCF
+  recompilation) and re-uploaded to any render context.
+  """
+
+  def _build(self, draw: Callable[[np.random.RandomState, float], np.ndarray],
+             shape: tuple[int, int], spacing: float, elevation: float,
+             difficulty=0.0, name='heightfield'):
+    """Builds the arena.
+
+    Args:
+      draw: f(random_state, difficulty) -> heights (nrow, ncol), m.
+      shape: (nrow, ncol) of every episode's heights.
+      spacing: distance between neighbouring samples, m.
+      elevation: the highest relief an episode may have, m.
+      difficulty: passed to `draw`: a number, or a `composer.variation`
+        evaluated with the episode's random state.
+      name: the arena's MJCF model name.
+    """
+    super()._build(name=name)
+    self._draw = draw
+    self._built_difficulty = difficulty
+    self.difficulty = difficulty
+    self._spacing = float(spacing)
+    self._elevation = max(float(elevation), _MIN_ELEVATION)
+    self._half_extents = (np.array(shape[::-1], float) - 1) * spacing / 2
+    self._hfield = self._mjcf_root.asset.add(
+        'hfield', name='terrain', nrow=shape[0], ncol=shape[1],
+        size=(*self._half_extents, self._elevation, _TERRAIN_DEPTH))
+    self._ground_geom = self._mjcf_root.worldbody.add(
+        'geom', name='terrain', type='hfield', hfield=self._hfield,
+        rgba=(0.45, 0.42, 0.36, 1))
+    self._heights = np.zeros(shape)
+    self._highest = 0.0
+    self._episode_difficulty = 0.0
+    self._drawn_this_episode = False
+
+  @property
+  def heights(self) -> np.ndarray:
+    """(nrow, ncol) ground heights of this episode, m; rows run along +y."""
+    return self._heights
+
+  @property
+  def half_extents(self) -> np.ndarray:
+    """Half the terrain's size along x and y (2,), m."""
+    return self._half_extents.copy()
+
+  @property
+  def spacing(self) -> float:
+    return self._spacing
+
+  @property
+  def difficulty(self):
+    """What the next episodes' difficulty is drawn from. A curriculum sets
+    it between episodes; None restores the one the arena was built with."""
+    return self._difficulty
+
+  @difficulty.setter
+  def difficulty(self, value) -> None:
+    if value is None:
+      value = self._built_difficulty
+    if not isinstance(value, variation.Variation):
+      value = check_difficulty(value)
+    self._difficulty = value
+
+  @property
+  def episode_difficulty(self) -> float:
+    """The difficulty this episode's terrain was drawn at."""
+    return self._episode_difficulty
+
+  def new_terrain(self, physics, random_state):
+    """Draws this episode's terrain and writes it into `physics`.
+
+    A task that needs the terrain while placing the walker calls this from
+    its own `initialize_episode`; otherwise the arena calls it itself.
+    """
+    difficulty = check_difficulty(variation.evaluate(
+        self._difficulty, random_state=random_state))
+    heights = np.asarray(self._draw(random_state, difficulty), float)
+    check_heights(heights, self._spacing)
+    if heights.shape != self._heights.shape:
+      raise ValueError(_ERR_SHAPE.format(got=heights.shape,
+                                         expected=self._heights.shape))
+    heights = heights - heights.min()
+    self._highest = float(heights.max())
+    if self._highest > self._elevation:
+      raise ValueError(_ERR_ELEVATION.format(got=self._highest,
+                                             elevation=self._elevation))
+    self._heights = heights
+    self._episode_difficulty = difficulty
+    hfield = physics.bind(self._hfield)
+    physics.model.hfield_data[hfield.adr:hfield.adr + heights.size] = (
+        heights.ravel() / hfield.size[2])
+    # `physics.contexts` would create a GL context; only refresh an existing one.
+    if getattr(physics, '_contexts', None):
+      with physics.contexts.gl.make_current() as ctx:
+        ctx.call(mjbindings.mjlib.mjr_uploadHField, physics.model.ptr,
+                 physics.contexts.mujoco.ptr, hfield.element_id)
+    self._drawn_this_episode = True
+
+  def initialize_episode(self, physics, random_state):
+    if not self._drawn_this_episode:
+      self.new_terrain(physics, random_state)
+    self._drawn_this_episode = False
+
+  def ground_height(self, xy):
+    return heightfield_height(self._heights, self._half_extents, xy)
+
+  @property
+  def highest_ground(self):
+    return self._highest
+
+  def surface_mesh(self, bounds=None):
+    return heightfield_mesh(self._heights, self._half_extents, bounds)
+
+  @property
+  def ground_geoms(self):
+    return (self._ground_geom,)
+
+
+class Rough(Heightfield):
+  """A square of random bumps, new every episode: the paper's ground.
 
   The heights of one episode are drawn from the episode's `random_state`, so
-  a seed fixes the terrain. The heightfield is rewritten in place (no MJCF
-  recompilation) and re-uploaded to any render context.
+  a seed fixes the terrain.
   """
 
   def _build(self, name='rough', max_height=DEFAULT_MAX_HEIGHT,
@@ -134,73 +288,27 @@ class Rough(_Ground):
     _check(max_height >= 0, 'max_height', 'non-negative', max_height)
     _check(bump_size > 0, 'bump_size', 'positive', bump_size)
     _check(size > bump_size, 'size', 'larger than bump_size', size)
-    super()._build(name=name)
+    samples = int(round(size / _SAMPLE_SPACING)) + 1
     self._max_height = float(max_height)
     self._bump_size = float(bump_size)
     self._half_size = size / 2
-    samples = int(round(size / _SAMPLE_SPACING)) + 1
-    self._hfield = self._mjcf_root.asset.add(
-        'hfield', name='terrain', nrow=samples, ncol=samples,
-        size=(self._half_size, self._half_size,
-              max(self._max_height, _MIN_ELEVATION), _TERRAIN_DEPTH))
-    self._ground_geom = self._mjcf_root.worldbody.add(
-        'geom', name='terrain', type='hfield', hfield=self._hfield,
-        rgba=(0.45, 0.42, 0.36, 1))
-    self._heights = np.zeros((samples, samples))
-    self._highest = 0.0
-    self._drawn_this_episode = False
+
+    def draw(random_state, difficulty):
+      del difficulty  # Unused: the paper's ground has one setting.
+      return rough_heights(random_state, (samples, samples), size,
+                           self._bump_size, self._max_height)
+
+    super()._build(draw, (samples, samples),
+                   spacing=size / (samples - 1), elevation=max_height,
+                   name=name)
 
   @property
   def max_height(self) -> float:
     return self._max_height
 
   @property
-  def heights(self) -> np.ndarray:
-    """(nrow, ncol) ground heights of this episode, m; rows run along +y."""
-    return self._heights
-
-  @property
   def half_size(self) -> float:
     return self._half_size
-
-  def new_terrain(self, physics, random_state):
-    """Draws this episode's terrain and writes it into `physics`.
-
-    A task that needs the terrain while placing the walker calls this from
-    its own `initialize_episode`; otherwise the arena calls it itself.
-    """
-    self._heights = rough_heights(random_state, self._heights.shape,
-                                  2 * self._half_size, self._bump_size,
-                                  self._max_height)
-    self._highest = float(self._heights.max())
-    hfield = physics.bind(self._hfield)
-    physics.model.hfield_data[hfield.adr:hfield.adr + self._heights.size] = (
-        self._heights.ravel() / hfield.size[2])
-    # `physics.contexts` would create a GL context; only refresh an existing one.
-    if getattr(physics, '_contexts', None):
-      with physics.contexts.gl.make_current() as ctx:
-        ctx.call(mjbindings.mjlib.mjr_uploadHField, physics.model.ptr,
-                 physics.contexts.mujoco.ptr, hfield.element_id)
-    self._drawn_this_episode = True
-
-  def initialize_episode(self, physics, random_state):
-    if not self._drawn_this_episode:
-      self.new_terrain(physics, random_state)
-    self._drawn_this_episode = False
-
-  def ground_height(self, xy):
-    return heightfield_height(self._heights, self._half_size, xy)
-
-  @property
-  def highest_ground(self):
-    return self._highest
-
-  def surface_mesh(self, bounds=None):
-    return heightfield_mesh(self._heights, self._half_size, bounds)
-
-  @property
-  def ground_geoms(self):
-    return (self._ground_geom,)
 
 
 def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
@@ -226,9 +334,40 @@ def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
   return fine
 
 
-def heightfield_height(heights: np.ndarray, half_size: float,
+def check_difficulty(difficulty) -> float:
+  """`difficulty` as a float; ValueError unless it is finite and in [0, 1]."""
+  try:
+    value = float(difficulty)
+  except (TypeError, ValueError):
+    raise ValueError(_ERR_DIFFICULTY.format(value=difficulty)) from None
+  if not (np.isfinite(value) and 0.0 <= value <= 1.0):
+    raise ValueError(_ERR_DIFFICULTY.format(value=difficulty))
+  return value
+
+
+def check_heights(heights: np.ndarray, spacing: float) -> None:
+  """ValueError unless `heights` can be the ground: a finite 2-D array,
+  samples `spacing` > 0 m apart, at least `MIN_TERRAIN_SIDE` on each side."""
+  if not (np.isscalar(spacing) and np.isfinite(spacing) and spacing > 0):
+    raise ValueError(_ERR_SPACING.format(value=spacing))
+  heights = np.asarray(heights)
+  if heights.ndim != 2:
+    raise ValueError(_ERR_NDIM.format(shape=heights.shape))
+  if not np.isfinite(heights).all():
+    raise ValueError(_ERR_FINITE.format(
+        count=int(np.size(heights) - np.isfinite(heights).sum())))
+  size = (np.array(heights.shape) - 1) * spacing
+  if size.min() < MIN_TERRAIN_SIDE:
+    raise ValueError(_ERR_SMALL.format(shape=heights.shape, spacing=spacing,
+                                       size=tuple(size.round(3).tolist()),
+                                       minimum=MIN_TERRAIN_SIDE))
+
+
+def heightfield_height(heights: np.ndarray, half_size,
                        xy: np.ndarray) -> np.ndarray:
-  """Surface height (...,) of a centred square heightfield at (..., 2).
+  """Surface height (...,) of a centred heightfield at (..., 2).
+
+  `half_size` is half its side, or half its sides along x and y (2,).
 
   Interpolates on the same triangles as MuJoCo's collider (each cell split
   along its (0, 0)-(1, 1) diagonal). Points off the terrain take the height of
@@ -266,18 +405,20 @@ def _sample(heights: np.ndarray, row: np.ndarray, col: np.ndarray):
   return heights.reshape(-1)[(terrain * nrow + row) * ncol + col]
 
 
-def heightfield_mesh(heights: np.ndarray, half_size: float,
+def heightfield_mesh(heights: np.ndarray, half_size,
                      bounds: Optional[Sequence[float]] = None
                      ) -> tuple[np.ndarray, np.ndarray]:
-  """Vertices (V, 3) and triangles of a centred square heightfield.
+  """Vertices (V, 3) and triangles of a centred heightfield.
 
+  `half_size` is half its side, or half its sides along x and y (2,).
   Each cell is split along its (0, 0)-(1, 1) diagonal, as in
   `heightfield_height` and MuJoCo's collider. `bounds` (x_min, x_max, y_min,
   y_max) keeps only the cells over that rectangle (and those it cuts).
   """
   nrow, ncol = heights.shape
-  x = np.linspace(-half_size, half_size, ncol)
-  y = np.linspace(-half_size, half_size, nrow)
+  half_x, half_y = np.broadcast_to(half_size, (2,))
+  x = np.linspace(-half_x, half_x, ncol)
+  y = np.linspace(-half_y, half_y, nrow)
   rows, cols = slice(None), slice(None)
   if bounds is not None:
     x_min, x_max, y_min, y_max = bounds

@@ -36,7 +36,8 @@ for _domain, _task in suite.ALL_TASKS:
 
 def test_all_tasks_lists_the_hexapod_tasks():
   assert set(suite.ALL_TASKS) == {('hexapod', 'rough_walk'),
-                                  ('hexapod', 'flat_walk')}
+                                  ('hexapod', 'flat_walk'),
+                                  ('hexapod', 'terrain_walk')}
 
 
 def test_specs():
@@ -62,7 +63,7 @@ def test_the_simulation_is_reachable():
 
 @pytest.mark.parametrize('args, message', [
     (('quadruped', 'rough_walk'), "only domain is 'hexapod'"),
-    (('hexapod', 'run'), "valid tasks: \\['flat_walk', 'rough_walk'\\]"),
+    (('hexapod', 'run'), "valid tasks: \\['flat_walk', 'rough_walk', 'terrain_walk'\\]"),
 ])
 def test_unknown_names_are_refused(args, message):
   with pytest.raises(ValueError, match=message):
