@@ -55,3 +55,24 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
   if action_space == 'joints':
     assert engine.failed[-1] and engine.steps[-1] < steps  # It fell.
   engine.close()
+
+
+def test_terrain_families_at_per_episode_difficulties_as_composer():
+  from agents import episodes
+  from agents import evaluation
+  policy = evaluation.make_controllers(
+      ['rl_cpg'], 'terrain_walk', 'tripod', {},
+      {'terrain': 'mixed', 'terrain_size': 6.0})['rl_cpg']
+  seeds, difficulties = [11, 12, 11], [0.9, 0.2, 0.2]
+  engine = batched.BatchedWalk('terrain_walk', 'cpg', 'tripod',
+                               episodes.episode_length(120),
+                               task_kwargs=policy.task_kwargs)
+  walked = batched.record_episodes(engine, policy, seeds, 120, difficulties)
+  for seed, difficulty, trajectory in zip(seeds, difficulties, walked):
+    alone = episodes.record_episode(policy, seed, 120, difficulty)
+    np.testing.assert_array_equal(trajectory.positions, alone.positions)
+    np.testing.assert_array_equal(trajectory.power, alone.power)
+    assert trajectory.termination == alone.termination
+  # The same seed at another difficulty is other ground.
+  assert not np.array_equal(walked[0].positions, walked[2].positions)
+  engine.close()

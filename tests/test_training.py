@@ -11,6 +11,7 @@ import pytest
 
 import crash_once
 from agents import ars
+from agents import curriculum
 from agents import policies
 from agents import rerun_log
 from agents import rollouts
@@ -187,3 +188,76 @@ def test_the_batched_engine_gives_the_same_weights(tmp_path, reference,
   np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
   np.testing.assert_array_equal(policy.obs_std, reference.obs_std)
 
+
+
+_CURRICULUM = training.TrainConfig(
+    task='terrain_walk', terrain='mixed', schedule='curriculum',
+    iterations=3, episode_length=60, seed=5,
+    hyperparameters=ars.ARSConfig(num_directions=3, top_directions=2))
+
+
+@pytest.fixture(scope='module')
+def curriculum_reference(tmp_path_factory):
+  """A tiny curriculum run on one local worker."""
+  run = tmp_path_factory.mktemp('curriculum')
+  policy = _train(run, 'run', rollouts.LocalBackend(1), config=_CURRICULUM)
+  return policy, run / 'run'
+
+
+def _levels(run):
+  with np.load(run / training.CHECKPOINT) as data:
+    return np.array(data['levels'])
+
+
+def test_a_curriculum_run_is_the_same_on_every_backend_and_resumes(
+    tmp_path, curriculum_reference):
+  from agents import batched  # pylint: disable=g-import-not-at-top
+  reference, reference_run = curriculum_reference
+  assert reference.task_kwargs == (('difficulty', 0.5), ('terrain', 'mixed'))
+  policy = _train(tmp_path, 'batched', batched.BatchedBackend(2),
+                  config=_CURRICULUM)
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+  np.testing.assert_array_equal(_levels(tmp_path / 'batched'),
+                                _levels(reference_run))
+  first = training.TrainConfig(**{**_CURRICULUM.__dict__, 'iterations': 2})
+  _train(tmp_path, 'resumed', rollouts.LocalBackend(2), config=first)
+  resumed = _train(tmp_path, 'resumed', batched.BatchedBackend(1),
+                   config=_CURRICULUM, resume=True)
+  np.testing.assert_array_equal(resumed.weights, reference.weights)
+
+
+def test_the_curriculum_level_is_logged_and_moves_with_progress(
+    curriculum_reference):
+  _, run = curriculum_reference
+  curves = rerun_log.read_scalars(str(run / training.CURVES))
+  steps, difficulty = curves['terrain/difficulty']
+  np.testing.assert_array_equal(steps, [0, 1, 2])
+  assert difficulty[0] == 0.0  # Every slot starts on the easiest level.
+  # On nearly flat ground the gait makes its flat-ground pace, so slots are
+  # promoted: the mean level rises and the checkpoint holds it.
+  assert difficulty[2] > difficulty[0]
+  levels = _levels(run)
+  assert levels.shape == (3,) and levels.max() > 0
+  assert np.mean(levels) / (curriculum.LEVELS - 1) >= difficulty[2]
+
+
+def test_a_checkpoint_of_another_schedule_is_refused(tmp_path,
+                                                     curriculum_reference):
+  _, run = curriculum_reference
+  uniform = training.TrainConfig(**{**_CURRICULUM.__dict__,
+                                    'schedule': 'uniform'})
+  with pytest.raises(ValueError, match='schedule'):
+    training.train(uniform, str(run), rollouts.LocalBackend(1), resume=True)
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'task': 'rough_walk', 'terrain': 'steps'}, 'terrain_walk task'),
+    ({'task': 'terrain_walk'}, 'terrain_walk task'),
+    ({'schedule': 'curriculum'}, 'needs a terrain family'),
+    ({'task': 'terrain_walk', 'terrain': 'cliffs'}, 'Unknown terrain family'),
+    ({'task': 'terrain_walk', 'terrain': 'steps', 'schedule': 'sometimes'},
+     'Unknown difficulty schedule'),
+])
+def test_inconsistent_terrain_settings_are_refused(kwargs, message):
+  with pytest.raises(ValueError, match=message):
+    training.TrainConfig(**kwargs)
