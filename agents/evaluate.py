@@ -27,11 +27,11 @@ import numpy as np
 from agents import backend_flags
 from agents import evaluation
 from agents import sweep
+from agents import terrain_flags
 from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import terrain
 from hexapod_suite import tasks
-from hexapod_suite import terrain_families
 
 _CONTROLLERS = flags.DEFINE_list('controllers', list(evaluation.CONTROLLERS),
                                  'Controllers to compare.')
@@ -47,12 +47,6 @@ _RL_CURRICULUM_POLICY = flags.DEFINE_string(
     'rl_curriculum_policy', 'rl_curriculum',
     'The joint-space policy trained across the ladder: a file or shipped '
     'name.')
-_TERRAIN = flags.DEFINE_enum(
-    'terrain', None, sorted(terrain_families.FAMILIES),
-    'Terrain family: walks terrain_walk (overrides --task).')
-_DIFFICULTY = flags.DEFINE_float('difficulty', 0.5,
-                                 'Terrain difficulty (with --terrain).',
-                                 lower_bound=0, upper_bound=1)
 _SWEEP = flags.DEFINE_bool('sweep', False, 'Every family x difficulty x '
                            'controller.')
 _SWEEP_DIFFICULTIES = flags.DEFINE_list(
@@ -145,9 +139,12 @@ def main(argv):
   if _SWEEP.value:
     _run_sweep(seeds)
     return
-  task = 'terrain_walk' if _TERRAIN.value else _TASK.value
-  task_kwargs = {'terrain': _TERRAIN.value} if _TERRAIN.value else {}
-  difficulty = _DIFFICULTY.value if _TERRAIN.value else None
+  task = terrain_flags.task(_TASK.value)
+  # The difficulty goes with each episode, not the environment, so that
+  # one engine per family serves every difficulty.
+  task_kwargs = {'terrain': terrain_flags.TERRAIN.value} if (
+      terrain_flags.TERRAIN.value) else {}
+  difficulty = terrain_flags.difficulty()
   try:
     controllers = evaluation.make_controllers(
         _CONTROLLERS.value, task, _GAIT.value, _policy_paths(), task_kwargs)
@@ -164,7 +161,7 @@ def main(argv):
   summary = evaluation.summarise(results, np.random.RandomState(_SEED.value))
   config = {
       'controllers': list(controllers), 'task': task,
-      'terrain': _TERRAIN.value, 'difficulty': difficulty,
+      'terrain': terrain_flags.TERRAIN.value, 'difficulty': difficulty,
       'gait': _GAIT.value, 'num_terrains': _NUM_TERRAINS.value,
       'steps': _STEPS.value, 'seed': _SEED.value,
       'terrain_seeds': [int(s) for s in seeds],

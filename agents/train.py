@@ -24,10 +24,10 @@ from absl import app
 from absl import flags
 
 from agents import backend_flags
+from agents import terrain_flags
 from agents import training
 from hexapod_suite import cpg
 from hexapod_suite import suite
-from hexapod_suite import terrain_families
 
 _DEFAULTS = training.TrainConfig()
 _TASK = flags.DEFINE_enum('task', _DEFAULTS.task,
@@ -53,13 +53,6 @@ _EPISODE_LENGTH = flags.DEFINE_integer(
     'episode_length', _DEFAULTS.episode_length,
     'Control steps per training episode.', lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.')
-_TERRAIN = flags.DEFINE_enum(
-    'terrain', None, sorted(terrain_families.FAMILIES),
-    'Terrain family: trains on terrain_walk (overrides --task).')
-_DIFFICULTY = flags.DEFINE_float(
-    'difficulty', _DEFAULTS.difficulty,
-    'Terrain difficulty in [0, 1] (with --terrain, without a schedule).',
-    lower_bound=0, upper_bound=1)
 _CURRICULUM = flags.DEFINE_bool(
     'curriculum', False, 'Difficulty by curriculum (with --terrain).')
 _UNIFORM = flags.DEFINE_bool(
@@ -100,8 +93,9 @@ def main(argv):
     schedule = ('curriculum' if _CURRICULUM.value else
                 'uniform' if _UNIFORM.value else 'fixed')
     config = training.TrainConfig(
-        task='terrain_walk' if _TERRAIN.value else _TASK.value,
-        terrain=_TERRAIN.value, difficulty=_DIFFICULTY.value,
+        task=terrain_flags.task(_TASK.value),
+        terrain=terrain_flags.TERRAIN.value,
+        difficulty=terrain_flags.DIFFICULTY.value,
         schedule=schedule,
         gait=_GAIT.value, action_space=_ACTION_SPACE.value,
         iterations=_ITERATIONS.value, episode_length=_EPISODE_LENGTH.value,
