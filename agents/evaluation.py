@@ -44,9 +44,9 @@ PAPER_TABLE = {
 }
 PAPER_COLUMNS = ('d_y', 'abs_d_x', 'mean_abs_roll', 'mean_abs_pitch', 'died')
 
-# Success (issue 14): the episode reached the distance limit, or walked this
-# far along +y in the horizon, m. Reported beside Died: a stuck robot is not
-# a dead one.
+# Success: the episode did not die and reached the distance limit or walked
+# this far along +y in the horizon, m. Reported beside Died, because a stuck
+# robot is not a dead one: an episode is a success, a failure (Died) or stuck.
 SUCCESS_DISTANCE = 2.0
 # Binary outcomes with an exact paired test (McNemar) against the baseline.
 OUTCOMES = ('died', 'success')
@@ -127,8 +127,8 @@ def evaluate(controllers: Mapping[str, policies.LinearPolicy],
 
 def succeeded(row: Mapping) -> bool:
   """Whether an episode's row (`episodes.EPISODE_COLUMNS`) is a success."""
-  return bool(row['termination'] == 'distance'
-              or row['d_y'] >= SUCCESS_DISTANCE)
+  return bool(not row['died'] and (row['termination'] == 'distance'
+                                   or row['d_y'] >= SUCCESS_DISTANCE))
 
 
 def _finite(values: np.ndarray) -> np.ndarray:
@@ -230,8 +230,8 @@ def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
     lines += ['', f'Died and success against {BASELINE} on the same '
               'terrains: exact McNemar test (terrains where only this '
               f'controller / only {BASELINE} had the outcome). Success: '
-              f'the distance limit, or at least {SUCCESS_DISTANCE:g} m along '
-              '+y.', '',
+              f'alive at the distance limit, or after at least '
+              f'{SUCCESS_DISTANCE:g} m along +y.', '',
               '| controller | outcome | only this / only baseline | p |',
               '| --- | --- | --- | --- |']
     for name, outcomes in mcnemar.items():

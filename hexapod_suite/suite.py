@@ -85,9 +85,9 @@ def flat_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
               environment_kwargs: Optional[Mapping[str, Any]] = None
               ) -> dm_env.Environment:
   """Walk along +y on a flat plane; arguments as for `rough_walk`."""
-  return _environment(terrain_module.Flat(), time_limit, random, action_space, gait,
-                      phase_observation, reward_config, limits,
-                      environment_kwargs)
+  return _environment(terrain_module.Flat(), time_limit, random,
+                      action_space, gait, phase_observation, reward_config,
+                      limits, environment_kwargs)
 
 
 def terrain_walk(terrain='rugged',

@@ -32,11 +32,13 @@ def test_exact_interval_of_a_proportion():
   assert low < 0.5 < high and low == pytest.approx(1 - high)
 
 
-def test_success_is_the_distance_limit_or_two_metres():
-  row = {'termination': 'time_limit', 'd_y': 1.99}
+def test_success_is_the_distance_limit_or_two_metres_alive():
+  row = {'termination': 'time_limit', 'd_y': 1.99, 'died': False}
   assert not evaluation.succeeded(row)
   assert evaluation.succeeded(dict(row, d_y=2.0))
   assert evaluation.succeeded(dict(row, termination='distance', d_y=0.5))
+  assert not evaluation.succeeded(dict(row, termination='yaw', d_y=2.5,
+                                       died=True))
 
 
 def test_a_tiny_sweep_writes_its_table_figure_and_episodes(tmp_path):
