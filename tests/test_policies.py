@@ -74,7 +74,7 @@ def test_a_policy_refuses_an_environment_it_does_not_fit():
 
 
 def test_unknown_names_and_corrupt_files_are_refused(tmp_path):
-  with pytest.raises(ValueError, match="shipped policies \\['rl', 'rl_cpg'\\]"):
+  with pytest.raises(ValueError, match="shipped policies \\['rl', 'rl_cpg'"):
     policies.load('best_policy')
   bad = tmp_path / 'bad.npz'
   bad.write_bytes(b'garbage')
@@ -107,6 +107,21 @@ def test_shipped_policies_load_and_fit_their_environment(name, action_space):
   time_step = env.reset()
   for _ in range(10):
     time_step = env.step(policy(time_step))
+
+
+@pytest.mark.parametrize('name', ['rl_cpg_curriculum'])
+def test_ladder_policies_keep_their_terrain_and_save_it(name, tmp_path):
+  policy = policies.load(name)
+  assert policy.task == 'terrain_walk'
+  assert dict(policy.task_kwargs)['terrain'] == 'mixed'
+  env = policy.make_environment(random=0)
+  assert env.task.arena.difficulty == dict(policy.task_kwargs)['difficulty']
+  time_step = env.reset()
+  for _ in range(10):
+    time_step = env.step(policy(time_step))
+  path = str(tmp_path / 'copy.npz')
+  policy.save(path)
+  assert policies.read(path).task_kwargs == policy.task_kwargs
 
 
 def test_the_callable_policy_low_passes_its_actions_per_episode():
