@@ -25,7 +25,8 @@ from hexapod_suite import tasks
 # Trained policies that ship with the package, by name.
 _SHIPPED_DIR = os.path.join(os.path.dirname(__file__), 'trained')
 SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz',
-           'rl_cpg_curriculum': 'rl_cpg_curriculum.npz'}
+           'rl_cpg_curriculum': 'rl_cpg_curriculum.npz',
+           'rl_curriculum': 'rl_curriculum.npz'}
 # Joint-space actions move each joint at most this far from the standing
 # pose (rad): room for a stride and a lift; at 0.5 rad ARS's perturbed
 # policies all rolled the robot over within half a second.

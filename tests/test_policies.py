@@ -109,7 +109,7 @@ def test_shipped_policies_load_and_fit_their_environment(name, action_space):
     time_step = env.step(policy(time_step))
 
 
-@pytest.mark.parametrize('name', ['rl_cpg_curriculum'])
+@pytest.mark.parametrize('name', ['rl_cpg_curriculum', 'rl_curriculum'])
 def test_ladder_policies_keep_their_terrain_and_save_it(name, tmp_path):
   policy = policies.load(name)
   assert policy.task == 'terrain_walk'
