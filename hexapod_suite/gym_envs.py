@@ -18,7 +18,8 @@ import numpy as np
 
 from hexapod_suite import suite
 
-ENVIRONMENTS = {'RoughWalk-v0': 'rough_walk', 'FlatWalk-v0': 'flat_walk'}
+ENVIRONMENTS = {'RoughWalk-v0': 'rough_walk', 'FlatWalk-v0': 'flat_walk',
+                'TerrainWalk-v0': 'terrain_walk'}
 RENDER_SIZE = (240, 320)  # Height, width of rgb_array frames.
 
 

@@ -11,7 +11,7 @@ nearly flat, 1 is past what any shipped controller walks across.
 """
 
 import functools
-from typing import Callable
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -195,18 +195,14 @@ def family(name: str) -> Callable:
   return FAMILIES[name]
 
 
-def draw_function(name: str, shape: tuple[int, int] = None,
+def draw_function(name: str, shape: Optional[tuple[int, int]] = None,
                   spacing: float = SPACING):
   """`f(random_state, difficulty) -> heights` of family `name` on a grid of
   `shape` (default: the suite's square of side `SIZE`)."""
   if shape is None:
     samples = int(round(SIZE / spacing)) + 1
     shape = (samples, samples)
-  return functools.partial(_draw, family(name), shape=shape, spacing=spacing)
-
-
-def _draw(function, random_state, difficulty, shape, spacing):
-  return function(random_state, difficulty, shape, spacing)
+  return functools.partial(family(name), shape=shape, spacing=spacing)
 
 
 def scales(difficulty: float) -> dict[str, float]:
