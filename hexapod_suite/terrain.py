@@ -45,7 +45,8 @@ _ERR_NDIM = ('Terrain heights must be a 2-D array (rows along +y, columns '
 _ERR_FINITE = 'Terrain heights must be finite; got {count} non-finite values.'
 _ERR_SMALL = ('A terrain of {shape} samples {spacing} m apart is {size} m; the '
               'robot needs at least {minimum} m on each side.')
-_ERR_SPACING = 'terrain_spacing must be a positive number of metres, got {value!r}.'
+_ERR_SPACING = ('terrain_spacing must be a positive number of metres, got '
+                '{value!r}.')
 _ERR_SHAPE = ('This episode drew terrain heights of shape {got}; the '
               'heightfield was built for {expected}.')
 _ERR_ELEVATION = ('This episode drew a terrain {got:.3f} m from lowest to '
