@@ -21,6 +21,8 @@ from hexapod_suite import suite
 ENVIRONMENTS = {'RoughWalk-v0': 'rough_walk', 'FlatWalk-v0': 'flat_walk',
                 'TerrainWalk-v0': 'terrain_walk'}
 RENDER_SIZE = (240, 320)  # Height, width of rgb_array frames.
+_ERR_NEEDS_RESET = ('The episode has ended (or not begun): call reset() '
+                    'before step().')
 
 
 def _box(spec, dtype) -> spaces.Box:
@@ -42,7 +44,9 @@ class HexapodEnv(gymnasium.Env):
                        f'{render_mode!r}.')
     self.render_mode = render_mode
     self._camera = camera
+    self._task, self._task_kwargs = task, task_kwargs
     self._env = suite.load(suite.DOMAIN, task, task_kwargs=task_kwargs)
+    self._needs_reset = True
     spec = self._env.observation_spec()
     self._keys = tuple(sorted(spec))
     size = sum(int(np.prod(spec[key].shape)) for key in self._keys)
@@ -70,13 +74,21 @@ class HexapodEnv(gymnasium.Env):
     """A new episode; `seed` fixes its terrain and start, as `random` does."""
     del options  # Unused.
     super().reset(seed=seed)
+    if self._env is None:  # Closed: Gymnasium's checkers reset after close().
+      self._env = suite.load(suite.DOMAIN, self._task,
+                             task_kwargs=self._task_kwargs)
     if seed is not None:
       self._env.random_state.seed(seed)
     time_step = self._env.reset()
+    self._needs_reset = False
     return self._flatten(time_step.observation), {}
 
   def step(self, action):
+    if self._needs_reset:
+      # The dm_env underneath would start a new episode silently.
+      raise RuntimeError(_ERR_NEEDS_RESET)
     time_step = self._env.step(np.asarray(action, dtype=float))
+    self._needs_reset = time_step.last()
     task = self._env.task
     terminated = bool(time_step.last() and task.termination.is_failure)
     truncated = bool(time_step.last() and not terminated)
@@ -92,9 +104,11 @@ class HexapodEnv(gymnasium.Env):
     return self._env.physics.render(height, width, camera_id=self._camera)
 
   def close(self):
+    """Frees the simulation; a later reset() builds it again."""
     if self._env is not None:  # Gymnasium allows closing twice.
       self._env.close()
       self._env = None
+    self._needs_reset = True
 
 
 for _name, _task in ENVIRONMENTS.items():

@@ -69,3 +69,29 @@ def test_the_time_limit_truncates_and_a_fall_terminates():
   assert info['termination'] in ('low_body', 'roll', 'pitch', 'yaw',
                                  'self_collision')
   env.close()
+
+
+def test_reset_after_close_builds_the_simulation_again():
+  env = gym_envs.HexapodEnv('flat_walk')
+  first, _ = env.reset(seed=3)
+  env.close()
+  env.close()  # Twice is allowed.
+  again, _ = env.reset(seed=3)
+  np.testing.assert_array_equal(first, again)
+  env.step(env.action_space.sample())
+  env.close()
+
+
+def test_step_after_the_end_asks_for_reset():
+  env = gym_envs.HexapodEnv('flat_walk', time_limit=0.03)
+  with pytest.raises(RuntimeError, match='call reset'):
+    env.step(np.zeros(7, np.float32))
+  env.reset(seed=0)
+  for _ in range(3):
+    _, _, terminated, truncated, _ = env.step(np.zeros(7, np.float32))
+  assert truncated and not terminated
+  with pytest.raises(RuntimeError, match='call reset'):
+    env.step(np.zeros(7, np.float32))
+  env.reset()
+  env.step(np.zeros(7, np.float32))
+  env.close()
