@@ -79,11 +79,11 @@ class BatchedWalk:
     spec = walker.action_spec
     self._joint_limits = (spec.minimum, spec.maximum)
     arena = walk.arena
-    self._rough = isinstance(arena, terrain.Heightfield)
-    if self._rough:
+    self._heightfield = isinstance(arena, terrain.Heightfield)
+    if self._heightfield:
       hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
       self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
-    self._half_size = arena.half_extents if self._rough else 1.0
+    self._half_size = arena.half_extents if self._heightfield else 1.0
     if self._cpg:
       wrapper = self._env
       self._gait, self._hopf = wrapper.gait, wrapper.hopf
@@ -113,10 +113,10 @@ class BatchedWalk:
       # The heightfield is asset data, shared unless each simulation has a
       # model of its own.
       self._models = ([copy.copy(self._model) for _ in range(n)]
-                      if self._rough else None)
+                      if self._heightfield else None)
       # Flat ground is a heightfield of zeros as far as heights go.
       self._heights = np.zeros((n,) + (self._task.arena.heights.shape
-                                       if self._rough else (2, 2)))
+                                       if self._heightfield else (2, 2)))
       self._state = {name: self._batch.bind(name) for name in (
           'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
 
@@ -144,7 +144,7 @@ class BatchedWalk:
         first.append(first[source])
         for rows in self._state.values():
           rows[i] = rows[source]
-        if self._rough:
+        if self._heightfield:
           self._models[i].hfield_data[self._hfield] = (
               self._models[source].hfield_data[self._hfield])
           self._heights[i] = self._heights[source]
@@ -157,14 +157,14 @@ class BatchedWalk:
       physics = self._env.physics
       for name, rows in self._state.items():
         rows[i] = getattr(physics.data, name)
-      if self._rough:
+      if self._heightfield:
         self._models[i].hfield_data[self._hfield] = (
             physics.model.hfield_data[self._hfield])
         self._heights[i] = walk.arena.heights
       self._start[i] = walk.start_position
     # No ground of the batch is higher.
     self._top = float(self._heights.max(axis=(1, 2)).max())
-    if self._rough:
+    if self._heightfield:
       self._batch.set_models(self._models)  # Again after every edit.
     self._batch.forward()
     self.termination = np.full(self.n, _NONE)

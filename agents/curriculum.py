@@ -63,9 +63,9 @@ def next_levels(levels: np.ndarray, distances: np.ndarray,
   """The slots' levels after an iteration whose direction k walked
   `distances[k]` m (the mean of its two rollouts) in `episode_seconds`."""
   flat = FLAT_SPEED * episode_seconds
-  moved = (np.asarray(distances) >= PROMOTE * flat).astype(int) - (
-      np.asarray(distances) < DEMOTE * flat)
-  new = np.asarray(levels) + moved
+  distances = np.asarray(distances)
+  new = (np.asarray(levels) + (distances >= PROMOTE * flat)
+         - (distances < DEMOTE * flat))
   top = new >= LEVELS
   new[top] = np.random.default_rng([seed, iteration, 2]).integers(
       0, LEVELS, size=int(top.sum()))

@@ -93,22 +93,29 @@ def make_controllers(names: Sequence[str], task: str, gait: str,
     if name == BASELINE or name in PURE_CPG_GAITS:
       policy = episodes.controller(
           'cpg', task, PURE_CPG_GAITS.get(name, gait), task_kwargs)
-      policy.metadata = dict(policy.metadata, name=name)
-      controllers[name] = policy
-      continue
-    path = policy_paths.get(name, name)
-    policy = episodes.controller(path, task, gait, task_kwargs)
-    flag = f'{name}_policy'
-    if policy.action_space != ACTION_SPACES[name]:
-      raise ValueError(_ERR_ACTION_SPACE.format(
-          flag=flag, path=path, got=policy.action_space, name=name,
-          expected=ACTION_SPACES[name]))
-    if policy.action_space == 'cpg' and policy.gait != gait:
-      raise ValueError(_ERR_GAIT.format(flag=flag, path=path,
-                                        got=policy.gait, expected=gait))
+    else:
+      policy = _learned_controller(name, policy_paths.get(name, name), task,
+                                   gait, task_kwargs)
     policy.metadata = dict(policy.metadata, name=name)
     controllers[name] = policy
   return controllers
+
+
+def _learned_controller(name: str, path: str, task: str, gait: str,
+                        task_kwargs: Mapping[str, object]
+                        ) -> policies.LinearPolicy:
+  """The policy at `path` for controller `name`; ValueError unless it acts
+  on that controller's action space (and, on the CPG, walks `gait`)."""
+  policy = episodes.controller(path, task, gait, task_kwargs)
+  flag = f'{name}_policy'
+  if policy.action_space != ACTION_SPACES[name]:
+    raise ValueError(_ERR_ACTION_SPACE.format(
+        flag=flag, path=path, got=policy.action_space, name=name,
+        expected=ACTION_SPACES[name]))
+  if policy.action_space == 'cpg' and policy.gait != gait:
+    raise ValueError(_ERR_GAIT.format(flag=flag, path=path,
+                                      got=policy.gait, expected=gait))
+  return policy
 
 
 def evaluate(controllers: Mapping[str, policies.LinearPolicy],

@@ -10,7 +10,6 @@ import inspect
 from typing import Any, Mapping, Optional
 
 from dm_control import composer
-from dm_control.composer import variation
 import dm_env
 import numpy as np
 
@@ -118,8 +117,6 @@ def terrain_walk(terrain='rugged',
     terrain_size: side of a family's square terrain, m.
     Others: as for `rough_walk`.
   """
-  if not isinstance(difficulty, variation.Variation):
-    difficulty = terrain_module.check_difficulty(difficulty)
   if isinstance(terrain, str):
     samples = int(round(terrain_size / terrain_spacing)) + 1
     shape = (samples, samples)

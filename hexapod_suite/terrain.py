@@ -292,7 +292,6 @@ class Rough(Heightfield):
     samples = int(round(size / _SAMPLE_SPACING)) + 1
     self._max_height = float(max_height)
     self._bump_size = float(bump_size)
-    self._half_size = size / 2
 
     def draw(random_state, difficulty):
       del difficulty  # Unused: the paper's ground has one setting.
@@ -309,7 +308,8 @@ class Rough(Heightfield):
 
   @property
   def half_size(self) -> float:
-    return self._half_size
+    """Half the square's side, m."""
+    return float(self._half_extents[0])
 
 
 def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
