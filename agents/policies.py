@@ -6,7 +6,7 @@ concatenated) to an action:
     a = action_offset + action_scale * clip(W (o - mean) / std, -1, 1)
 
 so that zero weights give the pure CPG gait (RL-CPG) or the standing pose
-(joint space), then low-passes it over the episode (`ActionFilter`). Saved as `.npz` of plain arrays and strings, never pickles.
+(joint space), then low-passes it over the episode (`actions.ActionFilter`). Saved as `.npz` of plain arrays and strings, never pickles.
 """
 
 import dataclasses
@@ -18,6 +18,7 @@ from typing import Mapping, Optional
 import dm_env
 import numpy as np
 
+from hexapod_suite import actions
 from hexapod_suite import compiled
 from hexapod_suite import suite
 from hexapod_suite import tasks
@@ -27,11 +28,6 @@ _SHIPPED_DIR = os.path.join(os.path.dirname(__file__), 'trained')
 SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz',
            'rl_cpg_curriculum': 'rl_cpg_curriculum.npz',
            'rl_curriculum': 'rl_curriculum.npz'}
-# Joint-space actions move each joint at most this far from the standing
-# pose (rad): room for a stride and a lift; at 0.5 rad ARS's perturbed
-# policies all rolled the robot over within half a second.
-JOINT_ACTION_SCALE = 0.25
-ACTION_TIME_CONSTANT = 0.05  # s, of `ActionFilter`.
 _FORMAT_VERSION = 1
 
 _ERR_UNKNOWN = ('No policy {name!r}: neither a file nor one of the shipped '
@@ -66,9 +62,9 @@ class LinearPolicy:
   gait: str
   metadata: Mapping[str, object] = dataclasses.field(default_factory=dict)
   task_kwargs: tuple[tuple[str, object], ...] = ()
-  action_time_constant: float = ACTION_TIME_CONSTANT
+  action_time_constant: float = actions.ACTION_TIME_CONSTANT
   control_timestep: float = tasks.CONTROL_TIMESTEP
-  _filter: Optional['ActionFilter'] = dataclasses.field(
+  _filter: Optional[actions.ActionFilter] = dataclasses.field(
       default=None, repr=False, compare=False)
 
   @property
@@ -100,13 +96,14 @@ class LinearPolicy:
     return np.concatenate([value.reshape(value.shape[:batch_dims] + (-1,))
                            for value in values], axis=-1)
 
-  def action_filter(self, episodes: Optional[int] = None) -> 'ActionFilter':
+  def action_filter(self, episodes: Optional[int] = None
+                    ) -> actions.ActionFilter:
     """A fresh low-pass for one episode's actions (or for `episodes` at
     once, (episodes, a)), starting at zero weights'."""
     initial = (self.action_offset if episodes is None
                else np.tile(self.action_offset, (episodes, 1)))
-    return ActionFilter(self.action_time_constant, self.control_timestep,
-                        initial)
+    return actions.ActionFilter(self.action_time_constant,
+                                self.control_timestep, initial)
 
   def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
     """policy(time_step) -> action, as `dm_control.viewer.launch` expects."""
@@ -172,30 +169,6 @@ def linear_action(observation: np.ndarray, weights: np.ndarray,
   return offset + scale * np.minimum(np.maximum(product, -1.0), 1.0)
 
 
-class ActionFilter:
-  """First-order low-pass of a policy's actions.
-
-  Eq. 5's parameters and joint targets should change at the stride's pace
-  (0.4 s), not at 100 Hz: a linear policy of the noisy torque and velocity
-  sensors, perturbed by ARS, otherwise makes the servos chatter at 60-120 W
-  against the gait's 7 W (WORKSPACE.md). It is part of every learned
-  controller; the environments take actions as the paper defines them.
-
-  A batch of filters is one filter of an (n, a) initial value; a call with
-  `rows` advances only those episodes, element by element as alone.
-  """
-
-  def __init__(self, time_constant: float, dt: float, initial: np.ndarray):
-    self._blend = min(1.0, dt / time_constant) if time_constant > 0 else 1.0
-    self._value = np.array(initial, dtype=float)
-
-  def __call__(self, action: np.ndarray,
-               rows: np.ndarray | slice = slice(None)) -> np.ndarray:
-    value = self._value[rows]
-    self._value[rows] = value = value + self._blend * (action - value)
-    return value
-
-
 # What np.load raises on a file that is not a complete .npz of plain arrays.
 NPZ_READ_ERRORS = (OSError, KeyError, ValueError, EOFError, TypeError,
                    AttributeError, zipfile.BadZipFile)
@@ -228,7 +201,7 @@ def new_policy(env: dm_env.Environment, task: str, action_space: str,
   action_size = env.action_spec().shape[0]
   if action_space == 'joints':
     offset = env.task.walker.standing_joint_angles
-    scale = np.full(action_size, JOINT_ACTION_SCALE)
+    scale = np.full(action_size, actions.JOINT_ACTION_SCALE)
   else:
     offset, scale = np.zeros(action_size), np.ones(action_size)
   return LinearPolicy(

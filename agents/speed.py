@@ -21,6 +21,7 @@ from agents import recording
 from agents import rerun_log
 from agents import rollouts
 from agents import training
+from hexapod_suite import batched as batched_engine
 from hexapod_suite import suite
 from hexapod_suite import tasks
 from hexapod_suite import walker as walker_module
@@ -117,7 +118,8 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
   substeps = raw.substeps
   stand = joints.task.walker.standing_joint_angles
   zero = np.zeros(walking.action_spec().shape)
-  engine = batched.BatchedWalk(task, 'cpg', 'tripod', steps, nthread=1)
+  engine = batched_engine.BatchedWalk(task, {
+      'time_limit': steps * tasks.CONTROL_TIMESTEP}, nthread=1)
   limit_rates, joint_rates, cpg_rates, batched_rates = [], [], [], []
   for repeat in range(repeats):
     limit_rates.append(raw.control_rate(steps))
@@ -236,8 +238,10 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
                      f'{rollouts_per_lane}.')
   walker_policy = policies.load(policy)
   raw = RawPhysics(walker_policy.task, seed)
-  engine = batched.BatchedWalk(walker_policy.task, walker_policy.action_space,
-                               walker_policy.gait, episode_length, nthread=1)
+  engine = batched_engine.BatchedWalk(walker_policy.task, {
+      **dict(walker_policy.task_kwargs),
+      'action_space': walker_policy.action_space, 'gait': walker_policy.gait,
+      'time_limit': episode_length * tasks.CONTROL_TIMESTEP}, nthread=1)
   config = dataclasses.replace(
       training.TrainConfig(), seed=seed, episode_length=episode_length,
       hyperparameters=dataclasses.replace(

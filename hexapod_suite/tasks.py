@@ -10,8 +10,10 @@ from typing import Optional
 from dm_control import composer
 import numpy as np
 
+from hexapod_suite import actions
 from hexapod_suite import rewards
 from hexapod_suite import terrain
+from hexapod_suite import transition
 from hexapod_suite import walker as walker_module
 
 # MuJoCo step (s). The servos (30 N m/rad on 5e-3 kg m^2 of armature) ring at
@@ -32,8 +34,6 @@ _PROBE_RINGS = (0.0, 0.25, 0.5, 0.7, 0.85, 1.0)
 _PROBES_PER_RING = 12
 _MAX_PLACEMENT_LIFTS = 5
 
-_ERR_ACTION_SHAPE = 'Expected an action of shape {expected}, got {got}.'
-_ERR_ACTION_FINITE = 'The action must be finite, got {action}.'
 _ERR_TIME_LIMIT = 'time_limit must be positive (seconds), got {value!r}.'
 
 
@@ -137,6 +137,15 @@ class Walk(composer.Task):
     self._walker_geom_mask = np.zeros(physics.model.ngeom, bool)
     geoms = self._walker.mjcf_model.find_all('geom')
     self._walker_geom_mask[physics.bind(geoms).element_id] = True
+    self._rules = self.step_rules(physics)
+
+  def step_rules(self, physics) -> transition.StepRules:
+    """What turns a step's readings into its result in `physics`."""
+    return transition.StepRules(
+        layout=self._walker.layout(physics),
+        servo=self._walker.servo_parameters(physics),
+        reward_config=self._reward_config, limits=self._limits,
+        step_limit=self._step_limit)
 
   def initialize_episode(self, physics, random_state):
     self._arena.new_terrain(physics, random_state)
@@ -176,45 +185,25 @@ class Walk(composer.Task):
 
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec
-    action = np.asarray(action, dtype=float)
-    if action.shape != spec.shape:
-      raise ValueError(_ERR_ACTION_SHAPE.format(expected=spec.shape,
-                                                got=action.shape))
-    if not np.isfinite(action).all():
-      raise ValueError(_ERR_ACTION_FINITE.format(action=action))
+    action = actions.checked_action(action, spec.shape)
     self._walker.apply_action(
         physics, np.minimum(np.maximum(action, spec.minimum), spec.maximum),
         random_state)
 
   def after_step(self, physics, random_state):
     del random_state  # Unused.
-    walker = self._walker
-    attitude = walker.attitude(physics)
-    position = physics.data.xpos[walker.layout(physics).torso]
-    terms = rewards.reward_terms(
-        self._reward_config,
-        attitude=attitude,
-        angular_velocity=walker.angular_velocity(physics),
-        forward_velocity=walker.world_velocity(physics)[1],
-        forward_distance=position[1] - self._start[1],
-        joint_torques=walker.servo_torques(physics),
-        joint_velocities=walker.joint_velocities(physics))
-    self._reward_terms = {name: float(value) for name, value in terms.items()}
-    self._reward = float(rewards.total_reward(self._reward_config, terms))
-    code = rewards.termination(
-        self._limits,
-        attitude=attitude,
-        height_above_ground=rewards.height_above_ground(
-            self._limits, position[2], self._arena.highest_ground,
-            lambda: self._arena.ground_height(position[:2])),
-        travelled_distance=rewards.travelled_distance(position[:2],
-                                                      self._start),
-        self_collision=rewards.self_collision(walker.self_contacts(physics)))
-    self._termination = rewards.Termination(int(code))
+    data, layout = physics.data, self._rules.layout
+    position = data.xpos[layout.torso]
     self._steps += 1
-    if (self._termination == rewards.Termination.NONE
-        and self._steps >= self._step_limit):
-      self._termination = rewards.Termination.TIME_LIMIT
+    result = transition.step_result(
+        self._rules, data.sensordata, data.qpos[layout.servo_angles],
+        data.ctrl[layout.actuators], position, self._start, self._steps,
+        self._arena.highest_ground,
+        lambda: self._arena.ground_height(position[:2]))
+    self._reward_terms = {name: float(value)
+                          for name, value in result.terms.items()}
+    self._reward = float(result.reward)
+    self._termination = rewards.Termination(int(result.termination))
 
   def get_reward(self, physics):
     del physics  # Unused.

@@ -13,6 +13,7 @@ import dm_env
 from dm_env import specs
 import numpy as np
 
+from hexapod_suite import actions
 from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
@@ -21,8 +22,6 @@ from hexapod_suite import terrain
 PHASE_OBSERVATION = 'cpg/phases'
 ACTION_SIZE = 7
 
-_ERR_ACTION_SHAPE = 'Expected a CPG action of shape ({size},), got {got}.'
-_ERR_ACTION_FINITE = 'The CPG action must be finite, got {action}.'
 
 
 class MappingParameters(NamedTuple):
@@ -141,12 +140,7 @@ class CPGAction(dm_env.Environment):
   def step(self, action) -> dm_env.TimeStep:
     if self._reset_next_step:
       return self.reset()
-    action = np.asarray(action, dtype=float)
-    if action.shape != (ACTION_SIZE,):
-      raise ValueError(_ERR_ACTION_SHAPE.format(size=ACTION_SIZE,
-                                                got=action.shape))
-    if not np.isfinite(action).all():
-      raise ValueError(_ERR_ACTION_FINITE.format(action=action))
+    action = actions.checked_action(action, (ACTION_SIZE,), 'a CPG action')
     self._joint_targets = self.joint_targets_for(action)
     time_step = self._env.step(self._joint_targets)
     self._steps += 1

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from agents import batched
+from agents import batched as batched_rollouts
+from hexapod_suite import batched
 from hexapod_suite import suite
 
 _SEEDS = (11, 12, 13)
@@ -25,7 +26,8 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
     stand = envs[0].task.walker.standing_joint_angles
     actions = stand + rng.uniform(-0.2, 0.2, size=(len(_SEEDS), steps, 18))
     actions[-1, 20:] = envs[0].task.walker.action_spec.maximum
-  engine = batched.BatchedWalk(task, action_space, 'tripod', steps, nthread=2)
+  engine = batched.BatchedWalk(task, {'action_space': action_space,
+                                      'time_limit': steps * 0.01}, nthread=2)
   observation = engine.reset(_SEEDS)
   for i, time_step in enumerate(first):
     for key, value in time_step.observation.items():
@@ -40,11 +42,11 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
       time_step = envs[i].step(actions[i, step - 1])
       composer_steps[i] += 1
       for key, value in time_step.observation.items():
-        np.testing.assert_array_equal(result['observation'][key][row], value)
-      assert result['reward'][row] == time_step.reward
+        np.testing.assert_array_equal(result.observation[key][row], value)
+      assert result.reward[row] == time_step.reward
       for name, value in envs[i].task.reward_terms.items():
-        assert result['terms'][name][row] == value
-      assert result['termination'][row] == int(envs[i].task.termination)
+        assert result.terms[name][row] == value
+      assert result.termination[row] == int(envs[i].task.termination)
       np.testing.assert_array_equal(
           engine.torso_positions[i],
           envs[i].physics.bind(envs[i].task.walker.root_body).xpos)
@@ -64,10 +66,11 @@ def test_terrain_families_at_per_episode_difficulties_as_composer():
       ['rl_cpg'], 'terrain_walk', 'tripod', {},
       {'terrain': 'mixed', 'terrain_size': 6.0})['rl_cpg']
   seeds, difficulties = [11, 12, 11], [0.9, 0.2, 0.2]
-  engine = batched.BatchedWalk('terrain_walk', 'cpg', 'tripod',
-                               episodes.episode_length(120),
-                               task_kwargs=policy.task_kwargs)
-  walked = batched.record_episodes(engine, policy, seeds, 120, difficulties)
+  engine = batched.BatchedWalk('terrain_walk', {
+      **dict(policy.task_kwargs),
+      'time_limit': episodes.episode_length(120) * 0.01})
+  walked = batched_rollouts.record_episodes(engine, policy, seeds, 120,
+                                            difficulties)
   for seed, difficulty, trajectory in zip(seeds, difficulties, walked):
     alone = episodes.record_episode(policy, seed, 120, difficulty)
     np.testing.assert_array_equal(trajectory.positions, alone.positions)

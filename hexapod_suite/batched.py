@@ -1,0 +1,347 @@
+"""Many episodes of a task at once, on one `mujoco.batch.Batch`.
+
+`BatchedWalk` steps n simulations of one of the suite's tasks together:
+MuJoCo advances them with the GIL released, and the CPG mapping, inverse
+kinematics and `transition.step_result` compute every episode's observation,
+reward and termination at once, with the functions the Composer environment
+uses. Each episode starts from the Composer environment's own reset (terrain
+and placement from its seed), copied into the batch, so that both engines
+start from the same state and, given the same actions, follow the same
+trajectory, bit for bit (tests/test_batched.py).
+
+It is the engine under the suite's Gymnasium vector environment
+(`gym_vector.HexapodVectorEnv`) and under ARS's batched backend; its own
+numpy API is for everyone else:
+
+    engine = batched.BatchedWalk('rough_walk', {'gait': 'wave'}, nthread=1)
+    observation = engine.reset(seeds=range(16))   # {key: (16, ...)}
+    while len(engine.running):
+      step = engine.step(actions[engine.running])  # (len(running), A)
+      # step.ids, step.observation, step.reward, step.terms, step.termination
+
+Episodes may also be restarted one by one while the others run
+(`reset(seeds, ids=...)`), which is how the vector environment resets them.
+"""
+
+import copy
+import time
+from typing import Any, Mapping, NamedTuple, Optional, Sequence
+
+import mujoco
+from mujoco import batch as mujoco_batch
+import numpy as np
+
+from hexapod_suite import cpg
+from hexapod_suite import rewards
+from hexapod_suite import suite
+from hexapod_suite import terrain
+from hexapod_suite import transition
+from hexapod_suite import wrappers
+
+_NONE = int(rewards.Termination.NONE)
+_FAILURES = [int(code) for code in rewards.Termination if code.is_failure]
+
+
+class Step(NamedTuple):
+  """What `BatchedWalk.step` returns for the episodes that were running.
+
+  Attributes:
+    ids: those episodes, in order; every other field has a row for each.
+    observation: {key: (len(ids), ...)}, the environment's observation.
+    reward: (len(ids),).
+    terms: {term name: (len(ids),)}, the unweighted reward terms.
+    termination: (len(ids),) `rewards.Termination` codes, NONE while running.
+  """
+  ids: np.ndarray
+  observation: dict[str, np.ndarray]
+  reward: np.ndarray
+  terms: dict[str, np.ndarray]
+  termination: np.ndarray
+
+
+class BatchedWalk:
+  """n episodes of one task, stepped together.
+
+  `reset(seeds)` starts one episode per seed; `step(actions)` advances the
+  episodes still running (`running`); an episode ends as the Composer task
+  would end it (`termination`), or when MuJoCo refuses to advance its
+  simulation (`diverged`), as a failure.
+  """
+
+  def __init__(self, task: str = 'rough_walk',
+               task_kwargs: Mapping[str, Any] | Sequence[tuple[str, Any]] = (),
+               nthread: int = 0):
+    """Builds the engine.
+
+    Args:
+      task: a task of the suite ('rough_walk', 'flat_walk', 'terrain_walk').
+      task_kwargs: `suite.load`'s task keyword arguments, except `random`
+        (each episode's seed is given to `reset`).
+      nthread: MuJoCo's threads for the batch; 0 steps it on the calling one.
+    """
+    task_kwargs = dict(task_kwargs)
+    self._env = suite.load(suite.DOMAIN, task, task_kwargs=task_kwargs)
+    self._cpg = task_kwargs.get('action_space', 'cpg') == 'cpg'
+    self._nthread = nthread
+    self._env.reset()  # Composer builds its final Physics on the first one.
+    physics, walk = self._env.physics, self._env.task
+    walker = walk.walker
+    self._task, self._walker = walk, walker
+    self._model = physics.model.ptr
+    self._substeps = walk.physics_steps_per_control_step
+    self._rules = transition.StepRules(
+        **{**vars(walk.step_rules(physics)),
+           'servo': tuple(np.array(p)
+                          for p in walker.servo_parameters(physics))})
+    self._layout = self._rules.layout
+    self._standing_feet = walker.standing_feet  # A copy per call otherwise.
+    self.mass = float(physics.bind(walker.root_body).subtreemass)
+    spec = walker.action_spec
+    self._joint_limits = (spec.minimum, spec.maximum)
+    arena = walk.arena
+    self._heightfield = isinstance(arena, terrain.Heightfield)
+    if self._heightfield:
+      hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
+      self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
+    self._half_size = arena.half_extents if self._heightfield else 1.0
+    self._phase_observation = False
+    if self._cpg:
+      wrapper = self._env
+      self._hopf, self._mapping = wrapper.hopf, wrapper.mapping
+      self._phase_observation = wrapper.phase_observation
+      self._rhythm = cpg.rhythm(wrapper.gait, self._hopf,
+                                self.control_timestep).states(
+                                    self.step_limit)
+    self._batch = None
+    # Wall time spent since construction: resetting, stepping, and of the
+    # stepping in MuJoCo (what `agents.speed` reports of a lane).
+    self.seconds = {'reset': 0.0, 'step': 0.0, 'physics': 0.0}
+
+  @property
+  def n(self) -> int:
+    """How many episodes the batch holds (the last full `reset`'s)."""
+    return 0 if self._batch is None else self._batch.nsim
+
+  @property
+  def control_timestep(self) -> float:
+    return self._env.control_timestep()
+
+  @property
+  def step_limit(self) -> int:
+    """Control steps after which an episode ends by its time limit."""
+    return self._rules.step_limit
+
+  @property
+  def standing_joint_angles(self) -> np.ndarray:
+    """The 18 joint angles of the standing pose, rad."""
+    return self._walker.standing_joint_angles
+
+  def observation_spec(self):
+    """The Composer environment's observation spec, one episode's."""
+    return self._env.observation_spec()
+
+  def action_spec(self):
+    """The Composer environment's action spec, one episode's."""
+    return self._env.action_spec()
+
+  def _make_batch(self, n: int) -> None:
+    if self._batch is None or self._batch.nsim != n:
+      self._batch = mujoco_batch.Batch(self._model, n, nthread=self._nthread,
+                                       persistent=True)
+      # The heightfield is asset data, shared unless each simulation has a
+      # model of its own.
+      self._models = ([copy.copy(self._model) for _ in range(n)]
+                      if self._heightfield else None)
+      # Flat ground is a heightfield of zeros as far as heights go.
+      self._heights = np.zeros((n,) + (self._task.arena.heights.shape
+                                       if self._heightfield else (2, 2)))
+      self._tops = np.zeros(n)
+      self._state = {name: self._batch.bind(name) for name in (
+          'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
+      self._start = np.zeros((n, 2))
+      self.termination = np.full(n, _NONE)
+      self.steps = np.zeros(n, int)
+      self.diverged = np.zeros(n, bool)
+      self._running = np.arange(0)
+
+  def reset(self, seeds: Sequence[int | np.random.RandomState],
+            difficulties: Optional[Sequence[Optional[float]]] = None,
+            ids: Optional[Sequence[int]] = None) -> dict[str, np.ndarray]:
+    """Starts episodes; returns their first observations, (len(seeds), ...).
+
+    Args:
+      seeds: each episode's terrain and start, as the Composer environment's
+        `random`: a seed, or a `RandomState` that the reset draws from (and
+        advances, as an environment's own does from one episode to the next).
+      difficulties: each episode's terrain difficulty (None: the task's own).
+      ids: the episodes to restart, one per seed, while the others go on;
+        None starts a batch of len(seeds) episodes.
+
+    A seed and difficulty fix the whole reset, so a pair met again within a
+    call (the two signs of an ARS direction share a terrain) is copied from
+    its first episode rather than reset again.
+    """
+    began = time.perf_counter()
+    if ids is None:
+      self._make_batch(len(seeds))
+      ids = np.arange(len(seeds))
+    else:
+      ids = np.asarray(ids, int)
+      if self._batch is None or len(ids) != len(seeds):
+        raise ValueError('reset(seeds, ids=...) restarts episodes of a batch '
+                         'already reset, one per seed.')
+    if difficulties is None:
+      difficulties = [None] * len(seeds)
+    walk, first, first_of = self._task, [], {}
+    for i, seed, difficulty in zip(ids, seeds, difficulties):
+      reused = isinstance(seed, (int, np.integer))
+      if reused and (seed, difficulty) in first_of:
+        source = first_of[seed, difficulty]
+        first.append(first[list(ids).index(source)])
+        self._copy_episode(source, i)
+        continue
+      walk.arena.difficulty = difficulty
+      if reused:
+        self._env.random_state.seed(seed)
+        first_of[seed, difficulty] = i
+      else:
+        self._env.random_state.set_state(seed.get_state())
+      first.append(self._env.reset().observation)
+      if not reused:
+        seed.set_state(self._env.random_state.get_state())
+      self._copy_composer_episode(i)
+    if self._heightfield:
+      self._batch.set_models(self._models)  # Again after every edit.
+    self._batch.forward(None if len(ids) == self.n else ids)
+    self.termination[ids] = _NONE
+    self.steps[ids] = 0
+    self.diverged[ids] = False
+    self._running = np.union1d(self._running, ids)
+    observation = {key: np.stack([o[key] for o in first]) for key in first[0]}
+    self.seconds['reset'] += time.perf_counter() - began
+    return observation
+
+  def _copy_composer_episode(self, i: int) -> None:
+    """Makes episode i the Composer environment's, just reset."""
+    physics, walk = self._env.physics, self._task
+    for name, rows in self._state.items():
+      rows[i] = getattr(physics.data, name)
+    if self._heightfield:
+      self._models[i].hfield_data[self._hfield] = (
+          physics.model.hfield_data[self._hfield])
+      self._heights[i] = walk.arena.heights
+    self._tops[i] = self._heights[i].max()
+    self._start[i] = walk.start_position
+
+  def _copy_episode(self, source: int, i: int) -> None:
+    for rows in self._state.values():
+      rows[i] = rows[source]
+    if self._heightfield:
+      self._models[i].hfield_data[self._hfield] = (
+          self._models[source].hfield_data[self._hfield])
+      self._heights[i] = self._heights[source]
+    self._tops[i] = self._tops[source]
+    self._start[i] = self._start[source]
+
+  @property
+  def running(self) -> np.ndarray:
+    """Indices of the episodes that have not ended, in order."""
+    return self._running
+
+  @property
+  def failed(self) -> np.ndarray:
+    """(n,) whether each episode ended by a failure (or diverged)."""
+    return self.diverged | np.isin(self.termination, _FAILURES)
+
+  @property
+  def forward_distances(self) -> np.ndarray:
+    """(n,) torso displacement along +y since each episode's start, m."""
+    return self.torso_positions[:, 1] - self._start[:, 1]
+
+  @property
+  def torso_positions(self) -> np.ndarray:
+    """(n, 3) torso positions in the world, m."""
+    return self._batch.bind('xpos')[:, self._layout.torso]
+
+  def joint_targets(self, actions: np.ndarray,
+                    rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+    """The 18 joint targets of episodes `rows` for their actions."""
+    if not self._cpg:
+      return np.asarray(actions, float)
+    x, y = self._rhythm_at(rows)
+    x, y = cpg.outputs(x, y, self._hopf)
+    return wrappers.joint_targets(actions, x, y, self._standing_feet,
+                                  self._walker.leg_geometry, self._mapping)
+
+  def _rhythm_at(self, rows) -> tuple[np.ndarray, np.ndarray]:
+    """The oscillator states of episodes `rows`, at their step counts."""
+    steps = self.steps[rows]
+    if steps.min() == steps.max():  # In step (most batches): one row serves.
+      return self._rhythm[0][steps[0]], self._rhythm[1][steps[0]]
+    return self._rhythm[0][steps], self._rhythm[1][steps]
+
+  def step(self, actions: np.ndarray) -> Step:
+    """Advances the running episodes by one control step.
+
+    Args:
+      actions: (len(running), action size), one row per running episode in
+        order; the Composer environment would refuse a non-finite one, this
+        engine's callers check their own.
+    """
+    began = time.perf_counter()
+    ids = self.running
+    # While every episode runs (most steps), whole rows: views, not copies.
+    rows = rows_index(ids, self.n)
+    low, high = self._joint_limits
+    targets = np.minimum(np.maximum(self.joint_targets(actions, rows), low),
+                         high)
+    layout = self._layout
+    self._state['ctrl'][_cells(rows, layout.actuators)] = targets
+    physics_began = time.perf_counter()
+    try:
+      self._batch.step(None if isinstance(rows, slice) else ids,
+                       nstep=self._substeps,
+                       stage=mujoco.mjtStage.mjSTAGE_VEL)
+    except mujoco_batch.SimulationError as error:
+      self.diverged[np.asarray(error.ids)] = True
+    self.seconds['physics'] += time.perf_counter() - physics_began
+    self.steps[rows] += 1
+    positions = self.torso_positions
+    # Every simulation's ground, then the running ones' (indexing the
+    # terrains first would copy them).
+    result = transition.step_result(
+        self._rules,
+        # A copy: the batch rewrites its outputs at its next call.
+        np.array(self._batch.bind('sensordata')[rows]),
+        self._state['qpos'][_cells(rows, layout.servo_angles)], targets,
+        positions[rows], self._start[rows], self.steps[rows],
+        float(self._tops.max()),
+        lambda: terrain.heightfield_height(self._heights, self._half_size,
+                                           positions[:, :2])[rows])
+    code = result.termination
+    self.termination[rows] = code
+    self._running = ids[(code == _NONE) & ~self.diverged[rows]]
+    observation = result.observation
+    if self._phase_observation:
+      phases = cpg.phase_observation(*self._rhythm_at(rows))
+      observation[wrappers.PHASE_OBSERVATION] = np.broadcast_to(
+          phases, (len(ids), phases.shape[-1])).copy()
+    self.seconds['step'] += time.perf_counter() - began
+    return Step(ids, observation, result.reward, result.terms, code)
+
+  def close(self) -> None:
+    self._env.close()
+    self._batch = None
+
+
+def rows_index(ids: np.ndarray, n: int) -> np.ndarray | slice:
+  """`ids` of n episodes as an index: all of them as a slice, so that
+  reading their rows is a view and writing them needs no gather."""
+  return slice(None) if len(ids) == n else ids
+
+
+def _cells(rows: np.ndarray | slice, columns: slice | np.ndarray):
+  """The index of `columns` (a `walker.DataLayout` entry) in each of `rows`."""
+  if isinstance(columns, slice) or isinstance(rows, slice):
+    return rows, columns
+  return rows[:, None], columns

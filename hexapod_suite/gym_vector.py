@@ -1,0 +1,204 @@
+"""The suite's tasks as a Gymnasium vector environment on the batched engine.
+
+    envs = gymnasium.make_vec('hexapod_suite.gym_envs:RoughWalk-v0',
+                              num_envs=16,
+                              vectorization_mode='vector_entry_point',
+                              num_threads=1)
+
+`HexapodVectorEnv` steps its sub-environments as one `batched.BatchedWalk`:
+one call into MuJoCo per step for all of them, with the GIL released, and
+the observation, reward and termination computed for all at once. Row i is
+`gym_envs.HexapodEnv` reset with seed s + i (and, after each of its episodes,
+reset again from its own random stream), stepped with the same actions, bit
+for bit (tests/test_gym_vector.py).
+
+Gymnasium 1.x conventions: batched spaces; `terminated` for the failures of
+Section 3.3 (and a simulation MuJoCo refused to advance), `truncated` for the
+time and distance limits; `metadata['autoreset_mode']` is the mode asked
+for, NEXT_STEP (Gymnasium's default: the step after an episode's last one
+resets that sub-environment, ignores its action and returns reward 0) or
+SAME_STEP (the last step resets it at once and returns its first
+observation, with `info['final_obs']` and `info['final_info']`).
+"""
+
+from typing import Any, Optional, Sequence
+
+import gymnasium
+from gymnasium.vector import utils as vector_utils
+from gymnasium.vector.vector_env import AutoresetMode
+import numpy as np
+
+from hexapod_suite import actions
+from hexapod_suite import batched
+from hexapod_suite import gym_envs
+from hexapod_suite import rewards
+
+_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+_ERR_MODE = 'autoreset_mode must be one of {valid}, got {mode!r}.'
+_ERR_SEEDS = 'reset(seed=...) takes an int or one seed per environment ({n}).'
+
+
+def _termination_names(codes: np.ndarray, diverged: np.ndarray) -> np.ndarray:
+  names = np.full(len(codes), None, dtype=object)
+  for i, (code, lost) in enumerate(zip(codes, diverged)):
+    if lost:
+      names[i] = 'diverged'
+    elif code != int(rewards.Termination.NONE):
+      names[i] = rewards.Termination(int(code)).name.lower()
+  return names
+
+
+class HexapodVectorEnv(gymnasium.vector.VectorEnv):
+  """num_envs episodes of one task, stepped together."""
+
+  metadata = {'render_modes': [], 'autoreset_mode': AutoresetMode.NEXT_STEP}
+
+  def __init__(self, num_envs: int, task: str = 'rough_walk',
+               num_threads: int = 1,
+               autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+               normalized_actions: bool = False,
+               action_time_constant: float = 0.0,
+               render_mode: Optional[str] = None, **task_kwargs):
+    """Builds the batch.
+
+    Args:
+      num_envs: sub-environments.
+      task: the suite's task; `task_kwargs` are its keyword arguments, as for
+        `gymnasium.make`.
+      num_threads: MuJoCo's threads for the batch (0: the calling thread).
+      autoreset_mode: NEXT_STEP or SAME_STEP.
+      normalized_actions, action_time_constant: `gym_envs.LearnerActions`.
+      render_mode: only None.
+    """
+    if render_mode is not None:
+      raise ValueError('The vector environment does not render; render a '
+                       'gymnasium.make environment of the same seed.')
+    mode = AutoresetMode(autoreset_mode)
+    if mode not in _MODES:
+      raise ValueError(_ERR_MODE.format(valid=[m.value for m in _MODES],
+                                        mode=mode.value))
+    task_kwargs.pop('max_episode_steps', None)  # The task has its limit.
+    self.num_envs = num_envs
+    self.metadata = dict(self.metadata, autoreset_mode=mode)
+    self._mode = mode
+    self._engine = batched.BatchedWalk(task, task_kwargs, nthread=num_threads)
+    self._keys = gym_envs.observation_keys(self._engine.observation_spec())
+    self.single_observation_space = gym_envs.observation_space(
+        self._engine.observation_spec())
+    action_spec = self._engine.action_spec()
+    self._actions = gym_envs.LearnerActions(
+        action_spec, self._engine.standing_joint_angles,
+        task_kwargs.get('action_space', 'cpg') == 'joints',
+        normalized_actions, action_time_constant,
+        self._engine.control_timestep, n=num_envs)
+    self.single_action_space = self._actions.space
+    self.observation_space = vector_utils.batch_space(
+        self.single_observation_space, num_envs)
+    self.action_space = vector_utils.batch_space(self.single_action_space,
+                                                 num_envs)
+    self.render_mode = None
+    self._random_states = None
+    self._observations = np.zeros(self.observation_space.shape, np.float32)
+    self._ended = np.zeros(num_envs, bool)  # Awaiting a NEXT_STEP reset.
+
+  @property
+  def engine(self) -> batched.BatchedWalk:
+    """The batched engine underneath (its numpy API)."""
+    return self._engine
+
+  def reset(self, *, seed: Optional[int | Sequence[int]] = None,
+            options: Optional[dict[str, Any]] = None):
+    """Starts every sub-environment (or those of `options['reset_mask']`).
+
+    seed: s seeds sub-environment i with s + i; a list gives each its own;
+    None draws fresh ones.
+    """
+    super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
+    mask = np.ones(self.num_envs, bool)
+    if options is not None and 'reset_mask' in options:
+      mask = np.asarray(options['reset_mask'], bool)
+    ids = np.flatnonzero(mask)
+    if seed is None:
+      seeds = [None] * len(ids)
+    elif isinstance(seed, (int, np.integer)):
+      seeds = [int(seed) + int(i) for i in ids]
+    elif len(seed) == self.num_envs:
+      seeds = [seed[i] for i in ids]
+    else:
+      raise ValueError(_ERR_SEEDS.format(n=self.num_envs))
+    fresh = [np.random.RandomState(s) for s in seeds]
+    if self._random_states is None or len(ids) == self.num_envs:
+      self._random_states = fresh
+      observation = self._engine.reset(fresh)
+    else:
+      for i, state in zip(ids, fresh):
+        self._random_states[i] = state
+      observation = self._engine.reset(fresh, ids=ids)
+    self._observations[ids] = gym_envs.flatten(observation, self._keys, 1)
+    self._ended[ids] = False
+    self._actions.reset(ids)
+    return self._observations.copy(), {}
+
+  def step(self, actions_: np.ndarray):
+    if self._random_states is None:
+      raise RuntimeError('Call reset() before step().')
+    actions_ = actions.checked_action(actions_, self.action_space.shape)
+    engine, n = self._engine, self.num_envs
+    rewards_ = np.zeros(n)
+    terminated = np.zeros(n, bool)
+    truncated = np.zeros(n, bool)
+    stepped = engine.running
+    infos = {}
+    if len(stepped):
+      result = engine.step(self._actions(actions_[stepped], stepped))
+      self._observations[stepped] = gym_envs.flatten(result.observation,
+                                                     self._keys, 1)
+      rewards_[stepped] = result.reward
+      ended = np.isin(stepped, engine.running, invert=True)
+      failed = engine.failed[stepped]
+      terminated[stepped] = ended & failed
+      truncated[stepped] = ended & ~failed
+      infos = self._step_info(stepped, result, ended)
+    just_ended = np.flatnonzero(terminated | truncated)
+    if self._mode == AutoresetMode.NEXT_STEP:
+      restart = np.flatnonzero(self._ended)
+      self._ended[:] = False
+      self._ended[just_ended] = True
+    else:
+      restart = just_ended
+      if len(restart):
+        infos['final_obs'] = np.full(n, None, dtype=object)
+        for i in restart:
+          infos['final_obs'][i] = self._observations[i].copy()
+        infos['final_info'] = dict(infos)
+        infos['final_info'].pop('final_obs')
+        infos['_final_obs'] = infos['_final_info'] = np.isin(np.arange(n),
+                                                             restart)
+    if len(restart):
+      self._restart(restart)
+    return (self._observations.copy(), rewards_, terminated, truncated,
+            infos)
+
+  def _step_info(self, stepped, result, ended) -> dict:
+    n = self.num_envs
+    mask = np.zeros(n, bool)
+    mask[stepped] = True
+    terms = {}
+    for name, values in result.terms.items():
+      terms[name] = np.zeros(n)
+      terms[name][stepped] = values
+    termination = np.full(n, None, dtype=object)
+    termination[stepped[ended]] = _termination_names(
+        result.termination[ended], self._engine.diverged[stepped[ended]])
+    return {'reward_terms': terms, '_reward_terms': mask,
+            'termination': termination, '_termination': mask}
+
+  def _restart(self, ids: np.ndarray) -> None:
+    """Resets sub-environments `ids` from their own random streams."""
+    observation = self._engine.reset([self._random_states[i] for i in ids],
+                                     ids=ids)
+    self._observations[ids] = gym_envs.flatten(observation, self._keys, 1)
+    self._actions.reset(ids)
+
+  def close_extras(self, **kwargs):
+    self._engine.close()
