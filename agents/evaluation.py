@@ -9,9 +9,8 @@ fixes both). Figures come from the simulator state through `agents.metrics`;
 import collections
 import csv
 import json
+import contextlib
 import os
-import shutil
-import tempfile
 from typing import Callable, Mapping, Optional, Sequence
 
 import numpy as np
@@ -22,6 +21,7 @@ from agents import figures
 from agents import policies
 from agents import rerun_log
 from agents import statistics
+from hexapod_suite import atomic_files
 
 CONTROLLERS = ('rl_cpg', 'cpg', 'rl')  # Table 2's, the default.
 BASELINE = 'cpg'  # What the paired differences are taken against.
@@ -292,32 +292,29 @@ def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
                   summary: dict, config: dict, timestep: float) -> None:
   """Writes every file of `OUTPUT_FILES`, all or none.
 
-  They are made in a temporary directory inside `output_dir` and moved in
-  at the end, summary.json last, so an error leaves no partial set behind
-  as if complete.
+  Each is written beside its path (`atomic_files.atomic_path`) and renamed
+  into place only when all of them are complete, summary.json last, so an
+  error leaves no partial set behind as if complete.
   """
   os.makedirs(output_dir, exist_ok=True)
-  staging = tempfile.mkdtemp(prefix='.evaluation-', dir=output_dir)
-  try:
-    _write_csv(os.path.join(staging, 'results.csv'), results)
-    with open(os.path.join(staging, 'summary.json'), 'w') as f:
+  marker = os.path.join(output_dir, 'summary.json')
+  with contextlib.ExitStack() as stack:
+    # Entered first, renamed last: where summary.json is new, so is the rest.
+    paths = {name: stack.enter_context(atomic_files.atomic_path(
+        os.path.join(output_dir, name)))
+             for name in sorted(OUTPUT_FILES,
+                                key=lambda name: name != 'summary.json')}
+    _write_csv(paths['results.csv'], results)
+    with open(paths['summary.json'], 'w') as f:
       json.dump({'config': config, **summary}, f, indent=2)
-    with open(os.path.join(staging, 'table.md'), 'w') as f:
+    with open(paths['table.md'], 'w') as f:
       f.write(table_markdown(summary, config['num_terrains'],
                              config['steps']))
     counts = histograms(results)
-    _write_rerun(os.path.join(staging, 'evaluation.rrd'), results, counts)
-    figures.attitude_series(os.path.join(staging, 'figure8_attitude.png'),
-                            results, timestep)
-    figures.distributions(os.path.join(staging, 'figure9_distributions.png'),
-                          counts, HISTOGRAM_EDGES)
-    figures.distance_per_terrain(
-        os.path.join(staging, 'distance_per_terrain.png'), results)
-    # summary.json goes last: where it is new, so is everything else.
-    marker = os.path.join(output_dir, 'summary.json')
+    _write_rerun(paths['evaluation.rrd'], results, counts)
+    figures.attitude_series(paths['figure8_attitude.png'], results, timestep)
+    figures.distributions(paths['figure9_distributions.png'], counts,
+                          HISTOGRAM_EDGES)
+    figures.distance_per_terrain(paths['distance_per_terrain.png'], results)
     if os.path.exists(marker):
       os.remove(marker)
-    for name in sorted(OUTPUT_FILES, key=lambda n: n == 'summary.json'):
-      os.replace(os.path.join(staging, name), os.path.join(output_dir, name))
-  finally:
-    shutil.rmtree(staging, ignore_errors=True)

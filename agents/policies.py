@@ -19,6 +19,7 @@ import dm_env
 import numpy as np
 
 from hexapod_suite import actions
+from hexapod_suite import atomic_files
 from hexapod_suite import compiled
 from hexapod_suite import suite
 from hexapod_suite import tasks
@@ -175,13 +176,10 @@ NPZ_READ_ERRORS = (OSError, KeyError, ValueError, EOFError, TypeError,
 
 
 def write_npz_atomically(path: str, **arrays) -> None:
-  """np.savez to a temporary file, synced to disk, then renamed over `path`."""
-  temporary = f'{path}.tmp'
-  with open(temporary, 'wb') as f:
-    np.savez(f, **arrays)
-    f.flush()
-    os.fsync(f.fileno())
-  os.replace(temporary, path)
+  """np.savez to `path`, whole or not at all (`atomic_files.atomic_path`)."""
+  with atomic_files.atomic_path(path) as temporary:
+    with open(temporary, 'wb') as f:
+      np.savez(f, **arrays)
 
 
 def task_kwargs_tuple(task_kwargs: Mapping[str, object]

@@ -9,7 +9,7 @@ simulation, feet and contacts, oscillator outputs, actions, joint targets and
 angles, reward terms, attitude and velocity (`agents.recording`).
 """
 
-import os
+import contextlib
 import sys
 import time
 
@@ -19,6 +19,7 @@ from absl import flags
 from agents import controller_flags
 from agents import recording
 from agents import rerun_log
+from hexapod_suite import atomic_files
 
 _SEED = flags.DEFINE_integer('seed', 0, 'Terrain seed.', lower_bound=0)
 _STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps at most.',
@@ -36,28 +37,20 @@ _RENDER_EVERY = flags.DEFINE_integer('render_every', 5,
 def main(argv):
   del argv  # Unused.
   policy = controller_flags.controller('agents.record')
-  output = os.path.abspath(_OUTPUT.value)
-  partial = f'{output}.partial'  # Renamed to --output only when complete.
-  if not _SPAWN.value:
-    try:
-      open(partial, 'wb').close()
-    except OSError as error:
-      sys.exit(f'agents.record: cannot write --output={_OUTPUT.value}: '
-               f'{error.strerror}.')
   start = time.perf_counter()
-  try:
-    with rerun_log.RunLog('hexapod_suite_episode',
-                          None if _SPAWN.value else partial, timeline='step',
+  with contextlib.ExitStack() as stack:
+    path = None
+    if not _SPAWN.value:  # Renamed to --output only when complete.
+      try:
+        path = stack.enter_context(atomic_files.atomic_path(_OUTPUT.value))
+      except OSError as error:
+        sys.exit(f'agents.record: cannot write --output={_OUTPUT.value}: '
+                 f'{error.strerror}.')
+    with rerun_log.RunLog('hexapod_suite_episode', path, timeline='step',
                           spawn=_SPAWN.value) as log:
       result = recording.record(policy, _SEED.value, _STEPS.value, log,
                                 render=_RENDER.value,
                                 render_every=_RENDER_EVERY.value)
-  except BaseException:
-    if os.path.exists(partial):
-      os.remove(partial)
-    raise
-  if not _SPAWN.value:
-    os.replace(partial, output)
   print(f"{result['steps']} steps ({result['termination']}), return "
         f"{result['return']:.1f}, recorded in "
         f'{time.perf_counter() - start:.1f} s'

@@ -21,6 +21,7 @@ from agents import normalizer
 from agents import policies
 from agents import rerun_log
 from agents import rollouts
+from hexapod_suite import atomic_files
 from hexapod_suite import cpg
 from hexapod_suite import rewards
 from hexapod_suite import suite
@@ -244,8 +245,8 @@ def _figures(iteration, results, returns, history, wall_time,
 
 def write_curves(history, path: str) -> None:
   """The training curves as a Rerun recording (rewritten whole, atomically)."""
-  temporary = f'{path}.tmp'
-  with rerun_log.RunLog('hexapod_suite_training', temporary) as log:
+  with atomic_files.atomic_path(path) as temporary, rerun_log.RunLog(
+      'hexapod_suite_training', temporary) as log:
     for row in history:
       log.log_scalars(row['iteration'], {
           'return/mean': row['return_mean'], 'return/max': row['return_max'],
@@ -260,7 +261,6 @@ def write_curves(history, path: str) -> None:
              if 'difficulty_mean' in row else {}),
           **{f'reward_terms/{name}': row[f'reward_{name}']
              for name in rewards.TERM_NAMES}})
-  os.replace(temporary, path)
 
 
 def _write_checkpoint(path, next_iteration, weights, stats, history, config,

@@ -31,6 +31,7 @@ import mujoco
 from mujoco import batch as mujoco_batch
 import numpy as np
 
+from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import rewards
 from hexapod_suite import suite
@@ -39,7 +40,8 @@ from hexapod_suite import transition
 from hexapod_suite import wrappers
 
 _NONE = int(rewards.Termination.NONE)
-_FAILURES = [int(code) for code in rewards.Termination if code.is_failure]
+# Whether each termination code is a failure, indexed by the code.
+_IS_FAILURE = np.array([code.is_failure for code in rewards.Termination])
 
 
 class Step(NamedTuple):
@@ -156,6 +158,7 @@ class BatchedWalk:
       self._heights = np.zeros((n,) + (self._task.arena.heights.shape
                                        if self._heightfield else (2, 2)))
       self._tops = np.zeros(n)
+      self._top = 0.0
       self._state = {name: self._batch.bind(name) for name in (
           'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
       self._start = np.zeros((n, 2))
@@ -212,11 +215,16 @@ class BatchedWalk:
       self._copy_composer_episode(i)
     if self._heightfield:
       self._batch.set_models(self._models)  # Again after every edit.
+    # No ground of the batch is higher.
+    self._top = float(self._tops.max())
     self._batch.forward(None if len(ids) == self.n else ids)
     self.termination[ids] = _NONE
     self.steps[ids] = 0
     self.diverged[ids] = False
     self._running = np.union1d(self._running, ids)
+    # Whether every episode started at the same time, and so has taken as
+    # many steps as any other still running.
+    self._in_step = len(ids) == self.n
     observation = {key: np.stack([o[key] for o in first]) for key in first[0]}
     self.seconds['reset'] += time.perf_counter() - began
     return observation
@@ -251,7 +259,7 @@ class BatchedWalk:
   @property
   def failed(self) -> np.ndarray:
     """(n,) whether each episode ended by a failure (or diverged)."""
-    return self.diverged | np.isin(self.termination, _FAILURES)
+    return self.diverged | _IS_FAILURE[self.termination]
 
   @property
   def forward_distances(self) -> np.ndarray:
@@ -265,19 +273,23 @@ class BatchedWalk:
 
   def joint_targets(self, actions: np.ndarray,
                     rows: np.ndarray | slice = slice(None)) -> np.ndarray:
-    """The 18 joint targets of episodes `rows` for their actions."""
+    """The 18 joint targets of episodes `rows` for their actions, within
+    the joints' ranges (as the Composer task clips them)."""
+    low, high = self._joint_limits
     if not self._cpg:
-      return np.asarray(actions, float)
+      return np.minimum(np.maximum(np.asarray(actions, float), low), high)
     x, y = self._rhythm_at(rows)
-    x, y = cpg.outputs(x, y, self._hopf)
-    return wrappers.joint_targets(actions, x, y, self._standing_feet,
-                                  self._walker.leg_geometry, self._mapping)
+    return _cpg_joint_targets(actions, x, y, self._hopf.offset_x,
+                              self._hopf.offset_y, self._standing_feet,
+                              self._walker.leg_geometry, self._mapping, low,
+                              high)
 
   def _rhythm_at(self, rows) -> tuple[np.ndarray, np.ndarray]:
     """The oscillator states of episodes `rows`, at their step counts."""
+    if self._in_step:  # Started together (most batches): one row serves.
+      step = self.steps[rows[0] if isinstance(rows, np.ndarray) else 0]
+      return self._rhythm[0][step], self._rhythm[1][step]
     steps = self.steps[rows]
-    if steps.min() == steps.max():  # In step (most batches): one row serves.
-      return self._rhythm[0][steps[0]], self._rhythm[1][steps[0]]
     return self._rhythm[0][steps], self._rhythm[1][steps]
 
   def step(self, actions: np.ndarray) -> Step:
@@ -292,9 +304,7 @@ class BatchedWalk:
     ids = self.running
     # While every episode runs (most steps), whole rows: views, not copies.
     rows = rows_index(ids, self.n)
-    low, high = self._joint_limits
-    targets = np.minimum(np.maximum(self.joint_targets(actions, rows), low),
-                         high)
+    targets = self.joint_targets(actions, rows)
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
     physics_began = time.perf_counter()
@@ -315,7 +325,7 @@ class BatchedWalk:
         np.array(self._batch.bind('sensordata')[rows]),
         self._state['qpos'][_cells(rows, layout.servo_angles)], targets,
         positions[rows], self._start[rows], self.steps[rows],
-        float(self._tops.max()),
+        self._top,
         lambda: terrain.heightfield_height(self._heights, self._half_size,
                                            positions[:, :2])[rows])
     code = result.termination
@@ -332,6 +342,17 @@ class BatchedWalk:
   def close(self) -> None:
     self._env.close()
     self._batch = None
+
+
+@compiled.formula
+def _cpg_joint_targets(actions, x, y, offset_x, offset_y, feet, geometry,
+                       mapping, low, high):
+  """`wrappers.joint_targets` at the network's outputs, clipped to the
+  joint ranges: one compiled call after MuJoCo's step has filled the
+  caches (`transition._step_arrays`)."""
+  x, y = cpg.output_signals(x, y, offset_x, offset_y)
+  targets = wrappers.joint_targets(actions, x, y, feet, geometry, mapping)
+  return np.minimum(np.maximum(targets, low), high)
 
 
 def rows_index(ids: np.ndarray, n: int) -> np.ndarray | slice:

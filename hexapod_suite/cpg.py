@@ -1,6 +1,6 @@
 """The central pattern generator: six coupled Hopf oscillators (Section 2.2).
 
-Pure numpy with a leading batch shape `...`: the state of one network is two
+Numpy with a leading batch shape `...`: the state of one network is two
 arrays of shape (..., 6), legs in ring order (`kinematics.LEG_NAMES`), so many
 networks step at once.
 
@@ -14,8 +14,17 @@ foot in it.
 
 import dataclasses
 import functools
+import hashlib
+import os
 
 import numpy as np
+
+from hexapod_suite import atomic_files
+from hexapod_suite import compiled
+
+# Where rhythms are kept between processes (`Rhythm`): this variable's
+# folder, else ~/.cache/hexapod_suite.
+CACHE_VARIABLE = 'HEXAPOD_SUITE_CACHE'
 
 NUM_LEGS = 6
 
@@ -200,6 +209,12 @@ class Rhythm:
   episode of a gait has this rhythm, and an environment or a batch of
   episodes reads its rows instead of integrating the network every step.
   Rows are computed on demand, in growing chunks, and kept (read-only).
+
+  Integrated with numpy on (6,) arrays, a row costs about 100 us, which is
+  most of a fresh process's first CPG episode; so the rows are also kept on
+  disk (`cache_directory`), like numba's compiled formulas, keyed by the
+  gait, the constants, dt, numpy's version and this module's source, and a
+  later process reads them (the same bits: numpy computed them).
   """
 
   _FIRST_CHUNK = 256
@@ -210,6 +225,8 @@ class Rhythm:
     x, y = initial_state(gait_, params)
     self._x, self._y = x[None], y[None]
     self._x.flags.writeable = self._y.flags.writeable = False
+    self._cache_path = os.path.join(cache_directory(),
+                                    f'rhythm-{self._cache_key()}.npy')
 
   def states(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(x, y), each (steps + 1, 6): the states after 0..steps steps."""
@@ -225,6 +242,9 @@ class Rhythm:
     """Integrates on, in a chunk at least as long as the table, to `steps`."""
     if steps < len(self._x):
       return
+    self._read_cache()
+    if steps < len(self._x):
+      return
     rows = max(steps + 1, 2 * len(self._x), self._FIRST_CHUNK)
     xs, ys = [self._x], [self._y]
     x, y = self._x[-1], self._y[-1]
@@ -233,8 +253,51 @@ class Rhythm:
                   self._dt)
       xs.append(x[None])
       ys.append(y[None])
-    self._x, self._y = np.concatenate(xs), np.concatenate(ys)
+    self._set(np.concatenate(xs), np.concatenate(ys))
+    self._write_cache()
+
+  def _set(self, x: np.ndarray, y: np.ndarray) -> None:
+    self._x, self._y = x, y
     self._x.flags.writeable = self._y.flags.writeable = False
+
+  def _cache_key(self) -> str:
+    with open(__file__, 'rb') as f:
+      source = f.read()
+    key = hashlib.sha256(source)
+    for part in (self._gait.phases.tobytes(), repr(self._gait.duty_factor),
+                 repr(self._params), repr(self._dt), np.__version__):
+      key.update(part if isinstance(part, bytes) else part.encode())
+    return key.hexdigest()[:24]
+
+  def _read_cache(self) -> None:
+    """Takes the cached rows if there are more of them; a file that is not
+    a table of this rhythm is ignored (and later replaced)."""
+    try:
+      table = np.load(self._cache_path, allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+      return
+    valid = (table.ndim == 3 and table.shape[1:] == (2, NUM_LEGS)
+             and np.array_equal(table[0, 0], self._x[0])
+             and np.array_equal(table[0, 1], self._y[0]))
+    if valid and len(table) > len(self._x):
+      self._set(np.ascontiguousarray(table[:, 0]),
+                np.ascontiguousarray(table[:, 1]))
+
+  def _write_cache(self) -> None:
+    try:
+      os.makedirs(os.path.dirname(self._cache_path), exist_ok=True)
+      with atomic_files.atomic_path(self._cache_path) as temporary:
+        with open(temporary, 'wb') as f:
+          np.save(f, np.stack([self._x, self._y], axis=1))
+    except OSError:
+      pass  # A cache that cannot be written is only slower.
+
+
+def cache_directory() -> str:
+  """The folder of the rhythm cache: $HEXAPOD_SUITE_CACHE, or
+  ~/.cache/hexapod_suite."""
+  return os.environ.get(CACHE_VARIABLE) or os.path.join(
+      os.path.expanduser('~'), '.cache', 'hexapod_suite')
 
 
 @functools.lru_cache(maxsize=16)
@@ -246,7 +309,14 @@ def rhythm(gait_: Gait, params: HopfParameters, dt: float) -> Rhythm:
 def outputs(x: np.ndarray, y: np.ndarray,
             params: HopfParameters) -> tuple[np.ndarray, np.ndarray]:
   """The network's output signals (x_i, y_i) of Eq. 3, offsets added."""
-  return x + params.offset_x, y + params.offset_y
+  return output_signals(x, y, params.offset_x, params.offset_y)
+
+
+@compiled.formula
+def output_signals(x: np.ndarray, y: np.ndarray, offset_x: float,
+                   offset_y: float) -> tuple[np.ndarray, np.ndarray]:
+  """`outputs` of offset-free states (..., 6), for compiled callers."""
+  return x + offset_x, y + offset_y
 
 
 def initial_state(gait_: Gait, params: HopfParameters,

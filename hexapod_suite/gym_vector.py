@@ -33,6 +33,7 @@ from hexapod_suite import batched
 from hexapod_suite import gym_envs
 from hexapod_suite import rewards
 
+_NONE = int(rewards.Termination.NONE)
 _MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 _ERR_MODE = 'autoreset_mode must be one of {valid}, got {mode!r}.'
 _ERR_SEEDS = 'reset(seed=...) takes an int or one seed per environment ({n}).'
@@ -148,16 +149,18 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     terminated = np.zeros(n, bool)
     truncated = np.zeros(n, bool)
     stepped = engine.running
+    rows = batched.rows_index(stepped, n)  # A slice while every env runs.
     infos = {}
     if len(stepped):
-      result = engine.step(self._actions(actions_[stepped], stepped))
-      self._observations[stepped] = gym_envs.flatten(result.observation,
-                                                     self._keys, 1)
-      rewards_[stepped] = result.reward
-      ended = np.isin(stepped, engine.running, invert=True)
-      failed = engine.failed[stepped]
-      terminated[stepped] = ended & failed
-      truncated[stepped] = ended & ~failed
+      result = engine.step(self._actions(actions_[rows], rows))
+      self._observations[rows] = gym_envs.flatten(result.observation,
+                                                  self._keys, 1)
+      rewards_[rows] = result.reward
+      ended = (result.termination != _NONE) | engine.diverged[rows]
+      if ended.any():
+        failed = engine.failed[rows]
+        terminated[rows] = ended & failed
+        truncated[rows] = ended & ~failed
       infos = self._step_info(stepped, result, ended)
     just_ended = np.flatnonzero(terminated | truncated)
     if self._mode == AutoresetMode.NEXT_STEP:
@@ -181,15 +184,19 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
 
   def _step_info(self, stepped, result, ended) -> dict:
     n = self.num_envs
-    mask = np.zeros(n, bool)
-    mask[stepped] = True
-    terms = {}
-    for name, values in result.terms.items():
-      terms[name] = np.zeros(n)
-      terms[name][stepped] = values
+    terms = result.terms
+    mask = np.ones(n, bool)
+    if len(stepped) < n:
+      mask[:] = False
+      mask[stepped] = True
+      terms = {}
+      for name, values in result.terms.items():
+        terms[name] = np.zeros(n)
+        terms[name][stepped] = values
     termination = np.full(n, None, dtype=object)
-    termination[stepped[ended]] = _termination_names(
-        result.termination[ended], self._engine.diverged[stepped[ended]])
+    if ended.any():
+      termination[stepped[ended]] = _termination_names(
+          result.termination[ended], self._engine.diverged[stepped[ended]])
     return {'reward_terms': terms, '_reward_terms': mask,
             'termination': termination, '_termination': mask}
 

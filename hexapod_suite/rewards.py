@@ -112,15 +112,16 @@ def reward_terms(config: RewardConfig, attitude, angular_velocity,
                  forward_velocity, forward_distance, joint_torques,
                  joint_velocities) -> dict[str, np.ndarray]:
   """The four unweighted terms of Section 3.2, keyed by `TERM_NAMES`."""
-  return dict(zip(TERM_NAMES, _terms(
+  return dict(zip(TERM_NAMES, paper_terms(
       attitude, angular_velocity, forward_velocity, forward_distance,
       joint_torques, joint_velocities, config.delta_attitude,
       config.delta_rate)))
 
 
 @compiled.formula
-def _terms(attitude, angular_velocity, forward_velocity, forward_distance,
-           joint_torques, joint_velocities, delta_attitude, delta_rate):
+def paper_terms(attitude, angular_velocity, forward_velocity,
+                forward_distance, joint_torques, joint_velocities,
+                delta_attitude, delta_rate):
   """`reward_terms` in `TERM_NAMES` order, in one compiled call."""
   return (balance_reward(attitude, angular_velocity),
           rotation_penalty(attitude, angular_velocity, delta_attitude,
@@ -132,12 +133,12 @@ def _terms(attitude, angular_velocity, forward_velocity, forward_distance,
 def total_reward(config: RewardConfig,
                  terms: Mapping[str, np.ndarray]) -> np.ndarray:
   """The weighted sum of the terms: the reward the agent receives."""
-  return _weighted_sum(tuple(terms[name] for name in TERM_NAMES),
+  return weighted_sum(tuple(terms[name] for name in TERM_NAMES),
                        tuple(config.weights[name] for name in TERM_NAMES))
 
 
 @compiled.formula
-def _weighted_sum(terms, weights):
+def weighted_sum(terms, weights):
   """sum_k weights[k] * terms[k] over the four terms, in their order."""
   return (0.0 + weights[0] * terms[0] + weights[1] * terms[1]
           + weights[2] * terms[2] + weights[3] * terms[3])
@@ -235,7 +236,7 @@ def termination(limits: TerminationLimits, attitude: np.ndarray,
     travelled_distance: (...,) horizontal distance from the start.
     self_collision: (...,) whether two of the robot's own geoms touch.
   """
-  return _first_condition(np.asarray(attitude),
+  return first_condition(np.asarray(attitude),
                           np.asarray(height_above_ground),
                           np.asarray(travelled_distance),
                           np.asarray(self_collision), limits.max_roll,
@@ -250,7 +251,7 @@ def termination(limits: TerminationLimits, attitude: np.ndarray,
 
 
 @compiled.formula
-def _first_condition(attitude, height_above_ground, travelled_distance,
+def first_condition(attitude, height_above_ground, travelled_distance,
                      self_collision, max_roll, max_pitch, max_yaw, min_height,
                      max_distance):
   """The code of the first of `termination`'s conditions that holds."""

@@ -13,6 +13,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from hexapod_suite import compiled
 from hexapod_suite import observations
 from hexapod_suite import rewards
 from hexapod_suite import walker as walker_module
@@ -83,30 +84,60 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
   def read(columns):
     return sensordata[..., columns]
 
-  angular_velocity = read(layout.gyro)
-  joint_velocities = read(layout.joint_velocities)
-  torques = observations.servo_torques(targets, servo_angles,
-                                       joint_velocities, *rules.servo)
-  attitude = observations.attitude_from_quaternion(read(layout.quaternion))
-  terms = rewards.reward_terms(
-      rules.reward_config, attitude=attitude,
-      angular_velocity=angular_velocity,
-      forward_velocity=read(layout.world_velocity)[..., 1],
-      forward_distance=torso_position[..., 1] - start[..., 1],
-      joint_torques=torques, joint_velocities=joint_velocities)
-  code = rewards.termination(
-      rules.limits, attitude=attitude,
-      height_above_ground=rewards.height_above_ground(
-          rules.limits, torso_position[..., 2], highest_ground,
-          ground_height),
-      travelled_distance=rewards.travelled_distance(torso_position[..., :2],
-                                                    start),
-      self_collision=rewards.self_collision(read(layout.self_contact)[..., 0]))
+  config, limits = rules.reward_config, rules.limits
+  (attitude, torques, contacts, terms, reward, travelled, collision, code,
+   above_highest) = _step_arrays(
+       read(layout.gyro), read(layout.quaternion),
+       read(layout.world_velocity), read(layout.foot_touch),
+       read(layout.joint_velocities), read(layout.self_contact), targets,
+       servo_angles, *rules.servo, torso_position, start,
+       tuple(config.weights[name] for name in rewards.TERM_NAMES),
+       config.delta_attitude, config.delta_rate, limits.max_roll,
+       limits.max_pitch, limits.max_yaw, limits.min_height,
+       limits.max_distance, highest_ground)
+  if np.any(above_highest < limits.min_height):
+    # The ground under a torso decides: look it up.
+    code = rewards.termination(
+        limits, attitude, rewards.height_above_ground(
+            limits, torso_position[..., 2], highest_ground, ground_height),
+        travelled, collision)
   code = np.where((code == _NONE) & (np.asarray(steps) >= rules.step_limit),
                   _TIME_LIMIT, code)
   observation = dict(zip(OBSERVATION_KEYS, (
-      angular_velocity, attitude,
-      observations.foot_contacts(read(layout.foot_touch)), torques,
-      joint_velocities, read(layout.velocimeter))))
-  return StepResult(observation, terms,
-                    rewards.total_reward(rules.reward_config, terms), code)
+      read(layout.gyro), attitude, contacts, torques,
+      read(layout.joint_velocities), read(layout.velocimeter))))
+  return StepResult(observation, dict(zip(rewards.TERM_NAMES, terms)),
+                    reward, code)
+
+
+@compiled.formula
+def _step_arrays(angular_velocity, quaternion, world_velocity, foot_touch,
+                 joint_velocities, self_contacts, targets, servo_angles, gain,
+                 bias, force_range, torso_position, start, weights,
+                 delta_attitude, delta_rate, max_roll, max_pitch, max_yaw,
+                 min_height, max_distance, highest_ground):
+  """`step_result`'s formulas in one compiled call.
+
+  After MuJoCo has stepped a batch, its own code fills the caches: each
+  compiled call costs a cold dispatch (a batch of 16 spent 94 us in eight
+  of them against 29 us warm), one call costs one. The termination uses the
+  torso's height above the highest ground: where that lower bound is below
+  the limit, the true height decides (`rewards.height_above_ground`).
+  """
+  attitude = observations.attitude_from_quaternion(quaternion)
+  torques = observations.servo_torques(targets, servo_angles,
+                                       joint_velocities, gain, bias,
+                                       force_range)
+  terms = rewards.paper_terms(
+      attitude, angular_velocity, world_velocity[..., 1],
+      torso_position[..., 1] - start[..., 1], torques, joint_velocities,
+      delta_attitude, delta_rate)
+  travelled = rewards.travelled_distance(torso_position[..., :2], start)
+  collision = rewards.self_collision(self_contacts[..., 0])
+  above_highest = torso_position[..., 2] - highest_ground
+  code = rewards.first_condition(attitude, above_highest, travelled,
+                                 collision, max_roll, max_pitch, max_yaw,
+                                 min_height, max_distance)
+  return (attitude, torques, observations.foot_contacts(foot_touch), terms,
+          rewards.weighted_sum(terms, weights), travelled, collision, code,
+          above_highest)

@@ -43,7 +43,9 @@ def test_the_recording_verifies(rl_cpg_recording):
   verify = subprocess.run([rerun, 'rrd', 'verify', rl_cpg_recording],
                           capture_output=True, text=True, timeout=120)
   assert verify.returncode == 0, verify.stderr
-  assert not os.path.exists(rl_cpg_recording + '.partial')
+  # No temporary file is left beside it.
+  assert os.listdir(os.path.dirname(rl_cpg_recording)) == [
+      os.path.basename(rl_cpg_recording)]
 
 
 def test_the_recording_holds_every_series_step_by_step(rl_cpg_recording):
