@@ -35,8 +35,8 @@ import mujoco
 import numba
 import numpy as np
 
-from agents import speed
-from agents import tables
+from agents.measuring import speed
+from agents.measuring import tables
 
 _TASKS = flags.DEFINE_list('tasks', ['rough_walk', 'flat_walk'],
                            'Tasks to measure; the first is the limit.')

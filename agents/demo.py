@@ -4,18 +4,15 @@ The zero action of the RL-CPG action space is the paper's CPG baseline; the
 trained policies arrive with the trainer.
 
     python -m agents.demo --task=rough_walk --gait=tripod --seed=0 --steps=1000
+    python -m agents.demo --terrain=stairs --difficulty=0.4 --gait=wave
 """
 
 from absl import app
 from absl import flags
 
-from agents import episodes
-from hexapod_suite import cpg
-from hexapod_suite import suite
+from agents.cli import environment_flags
+from agents.measuring import episodes
 
-_TASK = flags.DEFINE_enum('task', 'rough_walk',
-                          [name for _, name in suite.ALL_TASKS], 'Task.')
-_GAIT = flags.DEFINE_enum('gait', 'tripod', sorted(cpg.GAITS), 'Gait.')
 _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the terrain.')
 _STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps at most.',
                               lower_bound=1)
@@ -23,20 +20,26 @@ _STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps at most.',
 
 def main(argv):
   del argv  # Unused.
-  e = episodes.measure_episode(episodes.pure_cpg(_TASK.value, _GAIT.value),
-                               _SEED.value, _STEPS.value)
-  print(f"{e['task']}, pure CPG {e['gait']} gait, seed {e['seed']}: "
+  policy = episodes.pure_cpg(environment_flags.task(),
+                             environment_flags.GAIT.value,
+                             environment_flags.task_kwargs())
+  job = episodes.EpisodeJob('cpg', policy, terrain=0, seed=_SEED.value,
+                            steps=_STEPS.value)
+  trajectory = episodes.record_episode(policy, job.seed, job.steps,
+                                       environment_flags.difficulty())
+  e = episodes.measure(job, trajectory).row
+  print(f'{policy.task}, pure CPG {policy.gait} gait, seed {job.seed}: '
         f"{e['steps']} steps ({e['steps'] / 100:.2f} s simulated), "
         f"ended by {e['termination']}")
-  print(f"  walked {e['forward_m']:+.3f} m forward (+y), "
-        f"{e['lateral_m']:+.3f} m sideways; heading "
-        f"{e['final_heading_rad']:+.3f} rad; mean |roll| "
-        f"{e['mean_abs_roll_rad']:.4f}, |pitch| {e['mean_abs_pitch_rad']:.4f} rad")
+  print(f"  walked {e['d_y']:+.3f} m forward (+y), {e['d_x']:+.3f} m "
+        f"sideways; largest |heading| {e['max_abs_heading']:.3f} rad; mean "
+        f"|roll| {e['mean_abs_roll']:.4f}, |pitch| {e['mean_abs_pitch']:.4f} "
+        'rad')
   print(f"  return {e['return']:.2f}; mean reward terms: " + ', '.join(
-      f'{name} {value:+.4f}'
-      for name, value in e['mean_reward_terms'].items()))
+      f'{name} {value / max(e["steps"], 1):+.4f}'
+      for name, value in trajectory.reward_terms.items()))
   print(f"  duty factor {e['duty_factor']:.3f}; "
-        f"{e['control_steps_per_second']:.0f} control steps/s")
+        f'{e["steps"] / trajectory.elapsed:.0f} control steps/s')
 
 
 if __name__ == '__main__':

@@ -24,14 +24,12 @@ from absl import app
 from absl import flags
 import numpy as np
 
-from agents import backend_flags
-from agents import evaluation
-from agents import sweep
-from agents import terrain_flags
-from hexapod_suite import cpg
-from hexapod_suite import suite
-from hexapod_suite import terrain
+from agents.cli import backend_flags
+from agents.cli import environment_flags
+from agents.measuring import evaluation
+from agents.measuring import sweep
 from hexapod_suite import tasks
+from hexapod_suite import terrain
 
 _CONTROLLERS = flags.DEFINE_list('controllers', list(evaluation.CONTROLLERS),
                                  'Controllers to compare.')
@@ -60,11 +58,6 @@ _STEPS = flags.DEFINE_integer('steps', 5000, 'Control steps per episode.',
                               lower_bound=1)
 _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the terrain seeds and the '
                              'bootstrap.', lower_bound=0)
-_GAIT = flags.DEFINE_enum('gait', 'tripod', sorted(cpg.GAITS),
-                          'Gait of the CPG controllers.')
-_TASK = flags.DEFINE_enum('task', 'rough_walk',
-                          sorted(t for _, t in suite.ALL_TASKS),
-                          'Task to walk.')
 _OUTPUT_DIR = flags.DEFINE_string('output_dir', 'evaluation',
                                   'Where the results go.')
 
@@ -139,15 +132,15 @@ def main(argv):
   if _SWEEP.value:
     _run_sweep(seeds)
     return
-  task = terrain_flags.task(_TASK.value)
+  task = environment_flags.task()
   # The difficulty goes with each episode, not the environment, so that
   # one engine per family serves every difficulty.
-  task_kwargs = {'terrain': terrain_flags.TERRAIN.value} if (
-      terrain_flags.TERRAIN.value) else {}
-  difficulty = terrain_flags.difficulty()
+  task_kwargs = {'terrain': environment_flags.TERRAIN.value} if (
+      environment_flags.TERRAIN.value) else {}
+  difficulty = environment_flags.difficulty()
   try:
     controllers = evaluation.make_controllers(
-        _CONTROLLERS.value, task, _GAIT.value, _policy_paths(), task_kwargs)
+        _CONTROLLERS.value, task, environment_flags.GAIT.value, _policy_paths(), task_kwargs)
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
   backend = backend_flags.make_backend()
@@ -161,8 +154,8 @@ def main(argv):
   summary = evaluation.summarise(results, np.random.RandomState(_SEED.value))
   config = {
       'controllers': list(controllers), 'task': task,
-      'terrain': terrain_flags.TERRAIN.value, 'difficulty': difficulty,
-      'gait': _GAIT.value, 'num_terrains': _NUM_TERRAINS.value,
+      'terrain': environment_flags.TERRAIN.value, 'difficulty': difficulty,
+      'gait': environment_flags.GAIT.value, 'num_terrains': _NUM_TERRAINS.value,
       'steps': _STEPS.value, 'seed': _SEED.value,
       'terrain_seeds': [int(s) for s in seeds],
       'policies': {name: policy.metadata for name, policy in

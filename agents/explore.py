@@ -11,8 +11,8 @@ import sys
 from absl import app
 from absl import flags
 
-from agents import controller_flags
-from agents import viewing
+from agents.cli import controller_flags
+from agents.recording import viewer
 
 _SEED = flags.DEFINE_integer('seed', None, 'Terrain seed; a new terrain on '
                              'every restart if unset.', lower_bound=0)
@@ -21,10 +21,10 @@ _SEED = flags.DEFINE_integer('seed', None, 'Terrain seed; a new terrain on '
 def main(argv):
   del argv  # Unused.
   policy = controller_flags.controller('agents.explore')
-  problem = viewing.display_problem(controller_flags.CONTROLLER.value)
+  problem = viewer.display_problem(controller_flags.CONTROLLER.value)
   if problem:
     sys.exit(f'agents.explore: {problem}')
-  viewing.launch(policy, _SEED.value)
+  viewer.launch(policy, _SEED.value)
 
 
 if __name__ == '__main__':

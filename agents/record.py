@@ -16,9 +16,9 @@ import time
 from absl import app
 from absl import flags
 
-from agents import controller_flags
-from agents import recording
-from agents import rerun_log
+from agents.cli import controller_flags
+from agents.recording import recorder
+from agents.recording import rerun_log
 from hexapod_suite import atomic_files
 
 _SEED = flags.DEFINE_integer('seed', 0, 'Terrain seed.', lower_bound=0)
@@ -48,7 +48,7 @@ def main(argv):
                  f'{error.strerror}.')
     with rerun_log.RunLog('hexapod_suite_episode', path, timeline='step',
                           spawn=_SPAWN.value) as log:
-      result = recording.record(policy, _SEED.value, _STEPS.value, log,
+      result = recorder.record(policy, _SEED.value, _STEPS.value, log,
                                 render=_RENDER.value,
                                 render_every=_RENDER_EVERY.value)
   print(f"{result['steps']} steps ({result['termination']}), return "

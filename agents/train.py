@@ -23,17 +23,12 @@ import sys
 from absl import app
 from absl import flags
 
-from agents import backend_flags
-from agents import terrain_flags
-from agents import training
-from hexapod_suite import cpg
+from agents.ars import training
+from agents.cli import backend_flags
+from agents.cli import environment_flags
 from hexapod_suite import suite
 
 _DEFAULTS = training.TrainConfig()
-_TASK = flags.DEFINE_enum('task', _DEFAULTS.task,
-                          [name for _, name in suite.ALL_TASKS], 'Task.')
-_GAIT = flags.DEFINE_enum('gait', _DEFAULTS.gait, sorted(cpg.GAITS),
-                          'CPG gait.')
 _ACTION_SPACE = flags.DEFINE_enum('action_space', _DEFAULTS.action_space,
                                   list(suite.ACTION_SPACES),
                                   'RL-CPG (cpg) or joint targets (joints).')
@@ -93,11 +88,11 @@ def main(argv):
     schedule = ('curriculum' if _CURRICULUM.value else
                 'uniform' if _UNIFORM.value else 'fixed')
     config = training.TrainConfig(
-        task=terrain_flags.task(_TASK.value),
-        terrain=terrain_flags.TERRAIN.value,
-        difficulty=terrain_flags.DIFFICULTY.value,
+        task=environment_flags.task(),
+        terrain=environment_flags.TERRAIN.value,
+        difficulty=environment_flags.DIFFICULTY.value,
         schedule=schedule,
-        gait=_GAIT.value, action_space=_ACTION_SPACE.value,
+        gait=environment_flags.GAIT.value, action_space=_ACTION_SPACE.value,
         iterations=_ITERATIONS.value, episode_length=_EPISODE_LENGTH.value,
         seed=_SEED.value,
         hyperparameters=dataclasses.replace(

@@ -3,24 +3,26 @@ r"""Measures controllers on flat and rugged ground, one episode per seed.
 The controllers are the pure CPG gaits (the zero RL-CPG action) and any
 trained policies (`--policies`, shipped names or files). Prints forward
 distance and speed, duty factor measured from foot contacts, drift, sway and
-early terminations.
+early terminations: the means over seeds of `episodes.measure`'s figures
+(`evaluation.summarise`, whose JSON also holds their 95% intervals).
 
     python -m agents.walk_report --seeds=20 --output_json=walks.json
     python -m agents.walk_report --gaits=tripod --tasks=rough_walk \
         --policies=rl_cpg
 """
 
-import concurrent.futures
 import json
-import os
 import sys
 
 from absl import app
 from absl import flags
+import numpy as np
 
-from agents import episodes as episodes_lib
-from agents import policies
-from agents import tables
+from agents.ars import policies
+from agents.cli import backend_flags
+from agents.measuring import episodes
+from agents.measuring import evaluation
+from agents.measuring import tables
 from hexapod_suite import cpg
 from hexapod_suite import suite
 
@@ -33,8 +35,6 @@ _FIRST_SEED = flags.DEFINE_integer('first_seed', 50_000,
                                    'Seed of the first episode.')
 _STEPS = flags.DEFINE_integer('steps', 5000, 'Control steps per episode.',
                               lower_bound=1)
-_NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
-                                    'Worker processes.', lower_bound=1)
 _POLICIES = flags.DEFINE_list('policies', [],
                               'Trained policies to measure too (names or '
                               'files); each on its own task and gait.')
@@ -42,6 +42,28 @@ _PURE_CPG = flags.DEFINE_bool('pure_cpg', True,
                               'Measure the pure CPG gaits.')
 _OUTPUT_JSON = flags.DEFINE_string('output_json', None,
                                    'Where to write every episode as JSON.')
+# The figures of `episodes.measure`, summarised per controller.
+_COLUMNS = ('d_y', 'speed', 'duty_factor', 'abs_d_x', 'max_abs_heading',
+            'mean_abs_roll', 'mean_abs_pitch')
+
+
+def _mean(column: str):
+  return lambda row: row[column]['mean']
+
+
+_TABLE = (
+    ('controller', 'controller', ''),
+    ('d_y m', _mean('d_y'), '.3f'),
+    ('speed m/s', _mean('speed'), '.3f'),
+    ('duty', _mean('duty_factor'), '.3f'),
+    ('duty expected', 'expected_duty_factor', '.3f'),
+    ('mean |d_x| m', _mean('abs_d_x'), '.3f'),
+    ('max |heading| rad', _mean('max_abs_heading'), '.3f'),
+    ('mean |roll| rad', _mean('mean_abs_roll'), '.4f'),
+    ('mean |pitch| rad', _mean('mean_abs_pitch'), '.4f'),
+    ('died', lambda row: f"{row['died']}/{row['episodes']}", ''),
+    ('ends', lambda row: str(row['terminations']), ''),
+)
 
 
 flags.register_validator(
@@ -55,26 +77,37 @@ flags.register_validator(
 
 def main(argv):
   del argv  # Unused.
-  controllers = []
+  controllers = {}
   if _PURE_CPG.value:
-    controllers += [episodes_lib.pure_cpg(task, gait)
-                    for task in _TASKS.value for gait in _GAITS.value]
+    for task in _TASKS.value:
+      for gait in _GAITS.value:
+        controllers[f'cpg {task} {gait}'] = episodes.pure_cpg(task, gait)
   for name in _POLICIES.value:
     try:
       policy = policies.load(name)
     except ValueError as error:
       sys.exit(f'agents.walk_report: {error}')
-    policy.metadata = dict(policy.metadata, name=name)
-    controllers.append(policy)
-  jobs = [(policy, _FIRST_SEED.value + i, _STEPS.value)
-          for policy in controllers for i in range(_SEEDS.value)]
-  with concurrent.futures.ProcessPoolExecutor(_NUM_WORKERS.value) as pool:
-    episodes = list(pool.map(episodes_lib.measure_episode, *zip(*jobs)))
-  summary = episodes_lib.summarise(episodes)
-  print(tables.format_table(summary, episodes_lib.SUMMARY_COLUMNS))
+    controllers[f'{name} {policy.task} {policy.gait}'] = policy
+  jobs = [episodes.EpisodeJob(label, policy, terrain=i,
+                              seed=_FIRST_SEED.value + i, steps=_STEPS.value)
+          for label, policy in controllers.items()
+          for i in range(_SEEDS.value)]
+  backend = backend_flags.make_backend()
+  try:
+    results = backend.run(jobs, episodes.run_episode)
+  finally:
+    backend.close()
+  summary = evaluation.summarise(results, np.random.RandomState(0),
+                                 columns=_COLUMNS)['controllers']
+  rows = [{'controller': label, 'expected_duty_factor': cpg.GAITS[
+      policy.gait].duty_factor, **summary[label]}
+          for label, policy in controllers.items()]
+  print(tables.format_table(rows, _TABLE))
   if _OUTPUT_JSON.value:
     with open(_OUTPUT_JSON.value, 'w') as f:
-      json.dump({'summary': summary, 'episodes': episodes}, f, indent=2)
+      json.dump({'summary': rows,
+                 'episodes': [result.row for result in results]}, f,
+                indent=2)
 
 
 if __name__ == '__main__':

@@ -8,29 +8,37 @@ import sys
 import numpy as np
 import pytest
 
-from agents import episodes
-from agents import speed
+from agents.measuring import episodes
+from agents.measuring import speed
 
 
 def test_a_pure_cpg_episode_walks_and_is_measured():
-  episode = episodes.measure_episode(episodes.pure_cpg('flat_walk', 'tripod'),
-                                     seed=0, steps=300)
-  assert episode['steps'] == 300
-  assert episode['termination'] == 'step budget'
-  assert not episode['failed']
-  assert episode['forward_m'] > 0.2
-  assert episode['mean_reward_terms']['forward'] > 0
-  assert episode['control_steps_per_second'] > 0
-
-
-def test_summary_of_episodes():
   policy = episodes.pure_cpg('flat_walk', 'tripod')
-  measured = [episodes.measure_episode(policy, seed, 200) for seed in range(2)]
-  (row,) = episodes.summarise(measured)
-  assert row['controller'] == 'cpg'
-  assert row['episodes'] == 2 and row['failures'] == 0
-  assert row['speed_m_s'] > 0.05
+  job = episodes.EpisodeJob('cpg', policy, terrain=0, seed=0, steps=300)
+  row = episodes.run_episode(job).row
+  assert row['steps'] == 300
+  assert row['termination'] == 'step budget'
+  assert not row['died']
+  assert row['d_y'] > 0.2 and row['speed'] == pytest.approx(row['d_y'] / 3)
+  assert abs(row['duty_factor'] - 0.5) < 0.08  # The tripod's.
+  assert row['return'] > 0
+
+
+def test_the_walk_report_summarises_every_controller(tmp_path):
+  output = tmp_path / 'walks.json'
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.walk_report', '--seeds=2', '--steps=200',
+       '--gaits=tripod', '--tasks=flat_walk', '--num_workers=1',
+       f'--output_json={output}'], capture_output=True, text=True,
+      timeout=300)
+  assert result.returncode == 0, result.stderr
+  assert 'cpg flat_walk tripod' in result.stdout
+  report = json.loads(output.read_text())
+  (row,) = report['summary']
+  assert row['episodes'] == 2 and row['died'] == 0
+  assert row['speed']['mean'] > 0.05
   assert row['terminations'] == {'step budget': 2}
+  assert len(report['episodes']) == 2
 
 
 def test_speed_measures_both_environments():

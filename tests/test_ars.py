@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from agents import ars
-from agents import noise
-from agents import normalizer
+from agents.ars import noise
+from agents.ars import normalizer
+from agents.ars import update
 
 
 def test_update_matches_a_hand_computed_example():
@@ -20,7 +20,7 @@ def test_update_matches_a_hand_computed_example():
   sigma = np.sqrt(1.6875)
   expected = weights + 0.1 / (2 * sigma) * np.array([2.0, -3.0])
   np.testing.assert_allclose(
-      ars.ars_update(weights, directions, plus, minus, top_directions=2,
+      update.ars_update(weights, directions, plus, minus, top_directions=2,
                      step_size=0.1), expected, rtol=1e-12)
 
 
@@ -28,7 +28,7 @@ def test_update_without_signal_keeps_the_weights():
   weights = np.ones(3)
   same = np.full(2, 5.0)
   np.testing.assert_array_equal(
-      ars.ars_update(weights, np.ones((2, 3)), same, same, 2, 0.1), weights)
+      update.ars_update(weights, np.ones((2, 3)), same, same, 2, 0.1), weights)
 
 
 def _lqr_cost(gain, a, b, q, r, starts, horizon):
@@ -62,7 +62,7 @@ def test_ars_solves_a_linear_quadratic_regulator():
                      for d in directions])
     minus = np.array([-_lqr_cost(gain - 0.05 * d, a, b, q, r, starts, horizon)
                       for d in directions])
-    gain = ars.ars_update(gain, directions, plus, minus, top_directions=4,
+    gain = update.ars_update(gain, directions, plus, minus, top_directions=4,
                           step_size=0.05)
   assert _lqr_cost(gain, a, b, q, r, starts, horizon) < 1.01 * best
   np.testing.assert_allclose(gain, optimal, rtol=0.1)
@@ -98,14 +98,14 @@ def test_noise_table_is_the_same_in_every_process_for_a_seed():
 
 
 def test_iteration_plan_depends_only_on_seed_and_iteration():
-  a = ars.iteration_plan(3, 5, 8, 100, 10_000)
-  b = ars.iteration_plan(3, 5, 8, 100, 10_000)
-  c = ars.iteration_plan(3, 6, 8, 100, 10_000)
+  a = update.iteration_plan(3, 5, 8, 100, 10_000)
+  b = update.iteration_plan(3, 5, 8, 100, 10_000)
+  c = update.iteration_plan(3, 6, 8, 100, 10_000)
   for x, y in zip(a, b):
     np.testing.assert_array_equal(x, y)
   assert not np.array_equal(a[0], c[0])
   assert np.all(a[0] <= 10_000 - 100)
-  low, high = ars.TRAINING_SEEDS
+  low, high = update.TRAINING_SEEDS
   assert np.all((a[1] >= low) & (a[1] < high))
 
 
@@ -116,4 +116,4 @@ def test_iteration_plan_depends_only_on_seed_and_iteration():
 ])
 def test_bad_hyperparameters_are_refused(kwargs, message):
   with pytest.raises(ValueError, match=message):
-    ars.ARSConfig(**kwargs)
+    update.ARSConfig(**kwargs)

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from agents import batched as batched_rollouts
 from hexapod_suite import batched
 from hexapod_suite import suite
 
@@ -60,8 +59,8 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
 
 
 def test_terrain_families_at_per_episode_difficulties_as_composer():
-  from agents import episodes
-  from agents import evaluation
+  from agents.measuring import episodes
+  from agents.measuring import evaluation
   policy = evaluation.make_controllers(
       ['rl_cpg'], 'terrain_walk', 'tripod', {},
       {'terrain': 'mixed', 'terrain_size': 6.0})['rl_cpg']
@@ -69,8 +68,7 @@ def test_terrain_families_at_per_episode_difficulties_as_composer():
   engine = batched.BatchedWalk('terrain_walk', {
       **dict(policy.task_kwargs),
       'time_limit': episodes.episode_length(120) * 0.01})
-  walked = batched_rollouts.record_episodes(engine, policy, seeds, 120,
-                                            difficulties)
+  walked = episodes.record_episodes(engine, policy, seeds, 120, difficulties)
   for seed, difficulty, trajectory in zip(seeds, difficulties, walked):
     alone = episodes.record_episode(policy, seed, 120, difficulty)
     np.testing.assert_array_equal(trajectory.positions, alone.positions)

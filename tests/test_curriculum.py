@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from agents import curriculum
+from agents.ars import curriculum
 
 
 def test_levels_rise_with_progress_fall_without_and_leave_the_top():

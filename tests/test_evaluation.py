@@ -12,14 +12,15 @@ import numpy as np
 import pytest
 
 import crash_once
-from agents import batched
-from agents import episodes
-from agents import evaluation
-from agents import metrics
-from agents import policies
-from agents import rerun_log
-from agents import rollouts
-from agents import statistics
+from agents.ars import policies
+from agents.ars import update
+from agents.backends import lanes
+from agents.backends import local
+from agents.measuring import episodes
+from agents.measuring import evaluation
+from agents.measuring import metrics
+from agents.measuring import statistics
+from agents.recording import rerun_log
 from hexapod_suite import suite
 
 
@@ -82,7 +83,7 @@ def test_paired_difference_and_wilcoxon():
 def test_terrain_seeds_are_distinct_and_never_trained_on():
   seeds = evaluation.terrain_seeds(0, 1000)
   assert len(set(seeds.tolist())) == 1000
-  assert seeds.max() < evaluation.ars.TRAINING_SEEDS[0]
+  assert seeds.max() < update.TRAINING_SEEDS[0]
   np.testing.assert_array_equal(seeds, evaluation.terrain_seeds(0, 1000))
   assert not np.array_equal(seeds, evaluation.terrain_seeds(1, 1000))
 
@@ -107,8 +108,8 @@ def test_results_do_not_depend_on_the_backend_or_the_workers():
       {'rl_cpg': 'rl_cpg', 'rl': 'rl'})
   seeds = evaluation.terrain_seeds(3, 2)
   rows, attitudes = [], []
-  for backend in (rollouts.LocalBackend(1), rollouts.LocalBackend(2),
-                  batched.BatchedBackend(2)):
+  for backend in (local.LocalBackend(1), local.LocalBackend(2),
+                  lanes.BatchedBackend(2)):
     results = evaluation.evaluate(controllers, seeds, 40, backend)
     rows.append([r.row for r in results])
     attitudes.append(np.concatenate([r.attitudes for r in results]))
@@ -211,12 +212,12 @@ def test_bad_input_fails_clearly_and_writes_nothing(tmp_path, case):
   assert not output.exists()
 
 
-class _CrashOnceBackend(rollouts.LocalBackend):
+class _CrashOnceBackend(local.LocalBackend):
 
-  def run(self, specs, function=None, progress=None):
-    del function  # Replaced by the crashing one.
-    return super().run(specs, functools.partial(
-        crash_once.crash_once_then, episodes.run_episode), progress)
+  def run(self, specs, function, progress=None):
+    return super().run(
+        specs, functools.partial(crash_once.crash_once_then, function),
+        progress)
 
 
 def test_a_killed_episode_worker_is_replaced_and_its_episode_redone(

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from agents import policies
+from agents.ars import policies
 from hexapod_suite import suite
 
 

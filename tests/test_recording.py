@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from agents import episodes
-from agents import rerun_log
-from agents import speed
-from agents import viewing
+from agents.measuring import episodes
+from agents.measuring import speed
+from agents.recording import rerun_log
+from agents.recording import viewer
 from hexapod_suite import kinematics
 from hexapod_suite import rewards
 from hexapod_suite import suite
@@ -126,7 +126,7 @@ def test_bad_input_fails_clearly_and_leaves_no_file(tmp_path, case):
 
 def test_the_viewers_loader_and_policy_run_headless():
   policy = episodes.controller('rl_cpg', 'rough_walk', 'tripod')
-  env = viewing.environment_loader(policy, seed=2)()
+  env = viewer.environment_loader(policy, seed=2)()
   time_step = env.reset()
   start = np.array(env.physics.bind(env.task.walker.root_body).xpos)
   for _ in range(100):
@@ -139,7 +139,7 @@ def test_the_viewers_loader_and_policy_run_headless():
 def test_explore_without_a_display_says_so(monkeypatch):
   monkeypatch.delenv('DISPLAY', raising=False)
   monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
-  assert 'no display' in viewing.display_problem('cpg')
+  assert 'no display' in viewer.display_problem('cpg')
   environment = {k: v for k, v in os.environ.items()
                  if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
   result = _run('agents.explore', '--controller=cpg', env=environment)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from agents import rerun_log
+from agents.recording import rerun_log
 
 _RERUN = os.path.join(os.path.dirname(sys.executable), 'rerun')
 _ROWS = 50

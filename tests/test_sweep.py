@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from agents import evaluation
-from agents import statistics
-from agents import sweep
+from agents.measuring import evaluation
+from agents.measuring import statistics
+from agents.measuring import sweep
 
 
 def test_mcnemar_counts_only_discordant_pairs():

@@ -10,16 +10,19 @@ import numpy as np
 import pytest
 
 import crash_once
-from agents import ars
-from agents import curriculum
-from agents import policies
-from agents import rerun_log
-from agents import rollouts
-from agents import training
+from agents.ars import curriculum
+from agents.ars import policies
+from agents.ars import training
+from agents.ars import update
+from agents.backends import lanes
+from agents.backends import local
+from agents.backends import protocol
+from agents.backends import ray_actors
+from agents.recording import rerun_log
 
 _TINY = training.TrainConfig(
     task='rough_walk', iterations=2, episode_length=40, seed=3,
-    hyperparameters=ars.ARSConfig(num_directions=3, top_directions=2))
+    hyperparameters=update.ARSConfig(num_directions=3, top_directions=2))
 
 
 def _train(tmp_path, name, backend, config=_TINY, resume=False):
@@ -34,12 +37,12 @@ def _train(tmp_path, name, backend, config=_TINY, resume=False):
 def reference(tmp_path_factory):
   """The tiny run on one local worker: what every other way must give."""
   return _train(tmp_path_factory.mktemp('reference'), 'run',
-                rollouts.LocalBackend(1))
+                local.LocalBackend(1))
 
 
 def test_a_run_directory_holds_config_checkpoint_policy_and_curves(
     tmp_path, reference):
-  policy = _train(tmp_path, 'run', rollouts.LocalBackend(2))
+  policy = _train(tmp_path, 'run', local.LocalBackend(2))
   run = tmp_path / 'run'
   for name in (training.CONFIG, training.CHECKPOINT, training.POLICY,
                training.CURVES):
@@ -57,22 +60,22 @@ def test_a_run_directory_holds_config_checkpoint_policy_and_curves(
 
 def test_the_number_of_workers_does_not_change_the_weights(
     tmp_path, reference):
-  policy = _train(tmp_path, 'run', rollouts.LocalBackend(2))
+  policy = _train(tmp_path, 'run', local.LocalBackend(2))
   np.testing.assert_array_equal(policy.weights, reference.weights)
   np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
 
 
 def test_ray_gives_the_same_weights_as_local_processes(tmp_path, reference):
   pytest.importorskip('ray')
-  policy = _train(tmp_path, 'run', rollouts.RayBackend(2))
+  policy = _train(tmp_path, 'run', ray_actors.RayBackend(2))
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
 def test_resume_ends_with_the_weights_of_an_uninterrupted_run(tmp_path,
                                                               reference):
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
-  _train(tmp_path, 'run', rollouts.LocalBackend(2), config=first)
-  resumed = _train(tmp_path, 'run', rollouts.LocalBackend(2), resume=True)
+  _train(tmp_path, 'run', local.LocalBackend(2), config=first)
+  resumed = _train(tmp_path, 'run', local.LocalBackend(2), resume=True)
   np.testing.assert_array_equal(resumed.weights, reference.weights)
   curves = rerun_log.read_scalars(str(tmp_path / 'run' / training.CURVES))
   np.testing.assert_array_equal(curves['return/mean'][0], [0, 1])
@@ -83,13 +86,19 @@ def _always_crash(spec):
   os._exit(1)  # pylint: disable=protected-access
 
 
-class _CrashOnceBackend(rollouts.LocalBackend):
-  rollout_function = staticmethod(
-      functools.partial(crash_once.crash_once_then, rollouts.run_rollout))
+class _CrashOnceBackend(local.LocalBackend):
+
+  def run(self, specs, function, progress=None):
+    return super().run(
+        specs, functools.partial(crash_once.crash_once_then, function),
+        progress)
 
 
-class _AlwaysCrashBackend(rollouts.LocalBackend):
-  rollout_function = staticmethod(_always_crash)
+class _AlwaysCrashBackend(local.LocalBackend):
+
+  def run(self, specs, function, progress=None):
+    del function  # Replaced by the crashing one.
+    return super().run(specs, _always_crash, progress)
 
 
 def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
@@ -110,7 +119,7 @@ def test_a_rollout_that_always_kills_its_worker_stops_the_run(tmp_path):
 @pytest.mark.parametrize('backend_name', ['local', 'batched'])
 def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference,
                                                         backend_name):
-  backend = rollouts.make_backend(backend_name, 2)
+  backend = protocol.make_backend(backend_name, 2)
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
   training.train(first, str(tmp_path / 'run'), backend)
   os.kill(backend.worker_pids()[0], signal.SIGKILL)
@@ -120,7 +129,7 @@ def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference,
 
 def test_a_killed_ray_actor_is_replaced(tmp_path, reference):
   pytest.importorskip('ray')
-  backend = rollouts.RayBackend(2)
+  backend = ray_actors.RayBackend(2)
   pids = backend.worker_pids()
   os.kill(pids[0], signal.SIGKILL)
   policy = _train(tmp_path, 'run', backend)
@@ -128,9 +137,9 @@ def test_a_killed_ray_actor_is_replaced(tmp_path, reference):
 
 
 def test_an_existing_run_is_not_overwritten(tmp_path, reference):
-  _train(tmp_path, 'run', rollouts.LocalBackend(1))
+  _train(tmp_path, 'run', local.LocalBackend(1))
   with pytest.raises(ValueError, match='--resume'):
-    _train(tmp_path, 'run', rollouts.LocalBackend(1))
+    _train(tmp_path, 'run', local.LocalBackend(1))
 
 
 def test_a_corrupt_checkpoint_is_refused(tmp_path):
@@ -138,16 +147,16 @@ def test_a_corrupt_checkpoint_is_refused(tmp_path):
   run.mkdir()
   (run / training.CHECKPOINT).write_bytes(b'not a checkpoint')
   with pytest.raises(ValueError, match='unreadable'):
-    _train(tmp_path, 'run', rollouts.LocalBackend(1), resume=True)
+    _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
 
 
 def test_a_truncated_checkpoint_is_refused(tmp_path):
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
-  _train(tmp_path, 'run', rollouts.LocalBackend(1), config=first)
+  _train(tmp_path, 'run', local.LocalBackend(1), config=first)
   checkpoint = tmp_path / 'run' / training.CHECKPOINT
   checkpoint.write_bytes(checkpoint.read_bytes()[:-200])
   with pytest.raises(ValueError, match='unreadable'):
-    _train(tmp_path, 'run', rollouts.LocalBackend(1), resume=True)
+    _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
 
 
 @pytest.mark.parametrize('change, field', [
@@ -157,10 +166,10 @@ def test_a_truncated_checkpoint_is_refused(tmp_path):
 ])
 def test_a_checkpoint_of_another_run_is_refused(tmp_path, change, field):
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
-  _train(tmp_path, 'run', rollouts.LocalBackend(1), config=first)
+  _train(tmp_path, 'run', local.LocalBackend(1), config=first)
   other = training.TrainConfig(**{**_TINY.__dict__, **change})
   with pytest.raises(ValueError, match=field):
-    _train(tmp_path, 'run', rollouts.LocalBackend(1), config=other,
+    _train(tmp_path, 'run', local.LocalBackend(1), config=other,
            resume=True)
 
 
@@ -182,8 +191,7 @@ def test_bad_flags_exit_nonzero_naming_the_flag(tmp_path, flags, name):
 @pytest.mark.parametrize('num_workers', [1, 2])
 def test_the_batched_engine_gives_the_same_weights(tmp_path, reference,
                                                    num_workers):
-  from agents import batched  # pylint: disable=g-import-not-at-top
-  policy = _train(tmp_path, 'run', batched.BatchedBackend(num_workers))
+  policy = _train(tmp_path, 'run', lanes.BatchedBackend(num_workers))
   np.testing.assert_array_equal(policy.weights, reference.weights)
   np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
   np.testing.assert_array_equal(policy.obs_std, reference.obs_std)
@@ -193,14 +201,14 @@ def test_the_batched_engine_gives_the_same_weights(tmp_path, reference,
 _CURRICULUM = training.TrainConfig(
     task='terrain_walk', terrain='mixed', schedule='curriculum',
     iterations=3, episode_length=60, seed=5,
-    hyperparameters=ars.ARSConfig(num_directions=3, top_directions=2))
+    hyperparameters=update.ARSConfig(num_directions=3, top_directions=2))
 
 
 @pytest.fixture(scope='module')
 def curriculum_reference(tmp_path_factory):
   """A tiny curriculum run on one local worker."""
   run = tmp_path_factory.mktemp('curriculum')
-  policy = _train(run, 'run', rollouts.LocalBackend(1), config=_CURRICULUM)
+  policy = _train(run, 'run', local.LocalBackend(1), config=_CURRICULUM)
   return policy, run / 'run'
 
 
@@ -211,17 +219,16 @@ def _levels(run):
 
 def test_a_curriculum_run_is_the_same_on_every_backend_and_resumes(
     tmp_path, curriculum_reference):
-  from agents import batched  # pylint: disable=g-import-not-at-top
   reference, reference_run = curriculum_reference
   assert reference.task_kwargs == (('difficulty', 0.5), ('terrain', 'mixed'))
-  policy = _train(tmp_path, 'batched', batched.BatchedBackend(2),
+  policy = _train(tmp_path, 'batched', lanes.BatchedBackend(2),
                   config=_CURRICULUM)
   np.testing.assert_array_equal(policy.weights, reference.weights)
   np.testing.assert_array_equal(_levels(tmp_path / 'batched'),
                                 _levels(reference_run))
   first = training.TrainConfig(**{**_CURRICULUM.__dict__, 'iterations': 2})
-  _train(tmp_path, 'resumed', rollouts.LocalBackend(2), config=first)
-  resumed = _train(tmp_path, 'resumed', batched.BatchedBackend(1),
+  _train(tmp_path, 'resumed', local.LocalBackend(2), config=first)
+  resumed = _train(tmp_path, 'resumed', lanes.BatchedBackend(1),
                    config=_CURRICULUM, resume=True)
   np.testing.assert_array_equal(resumed.weights, reference.weights)
 
@@ -247,7 +254,7 @@ def test_a_checkpoint_of_another_schedule_is_refused(tmp_path,
   uniform = training.TrainConfig(**{**_CURRICULUM.__dict__,
                                     'schedule': 'uniform'})
   with pytest.raises(ValueError, match='schedule'):
-    training.train(uniform, str(run), rollouts.LocalBackend(1), resume=True)
+    training.train(uniform, str(run), local.LocalBackend(1), resume=True)
 
 
 @pytest.mark.parametrize('kwargs, message', [

@@ -4,7 +4,7 @@ import dm_env
 import numpy as np
 import pytest
 
-from agents import metrics
+from agents.measuring import metrics
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
 from hexapod_suite import suite

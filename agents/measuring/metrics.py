@@ -25,8 +25,8 @@ def mean_absolute(angles: np.ndarray) -> np.ndarray:
 
 
 def duty_factor(contacts: np.ndarray) -> float:
-  """Fraction of leg-steps with the foot on the ground."""
-  return float(np.mean(contacts))
+  """Fraction of leg-steps with the foot on the ground (nan for none)."""
+  return float(np.mean(contacts)) if np.size(contacts) else float('nan')
 
 
 def horizontal_displacement(positions: np.ndarray) -> float:

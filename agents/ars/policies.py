@@ -25,7 +25,8 @@ from hexapod_suite import suite
 from hexapod_suite import tasks
 
 # Trained policies that ship with the package, by name.
-_SHIPPED_DIR = os.path.join(os.path.dirname(__file__), 'trained')
+_SHIPPED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)),
+                            'trained')
 SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz',
            'rl_cpg_curriculum': 'rl_cpg_curriculum.npz',
            'rl_curriculum': 'rl_curriculum.npz'}

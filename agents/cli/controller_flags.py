@@ -8,20 +8,13 @@ import sys
 
 from absl import flags
 
-from agents import episodes
-from agents import policies
-from agents import terrain_flags
-from hexapod_suite import cpg
-from hexapod_suite import suite
+from agents.ars import policies
+from agents.cli import environment_flags
+from agents.measuring import episodes
 
 CONTROLLER = flags.DEFINE_string(
     'controller', 'rl_cpg', "'cpg' (the pure CPG gait), a shipped policy "
     f'({sorted(policies.SHIPPED)}), or a policy file.')
-TASK = flags.DEFINE_enum('task', 'rough_walk',
-                         sorted(t for _, t in suite.ALL_TASKS), 'Task.')
-GAIT = flags.DEFINE_enum('gait', 'tripod', sorted(cpg.GAITS),
-                         "Gait of --controller=cpg (a trained policy walks "
-                         'its own).')
 
 
 def controller(program: str) -> policies.LinearPolicy:
@@ -29,7 +22,8 @@ def controller(program: str) -> policies.LinearPolicy:
   such policy or it does not fit the task."""
   try:
     return episodes.controller(CONTROLLER.value,
-                               terrain_flags.task(TASK.value), GAIT.value,
-                               terrain_flags.task_kwargs())
+                               environment_flags.task(),
+                               environment_flags.GAIT.value,
+                               environment_flags.task_kwargs())
   except ValueError as error:
     sys.exit(f'{program}: --controller: {error}')

@@ -19,9 +19,10 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from agents import episodes
-from agents import policies
-from agents import rerun_log
+from agents.ars import driver
+from agents.ars import policies
+from agents.measuring import episodes
+from agents.recording import rerun_log
 from hexapod_suite import kinematics
 from hexapod_suite import rewards
 
@@ -113,7 +114,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   Returns the episode's length, why it ended and its return.
   """
   env = episodes.walk_environment(policy, seed, steps)
-  time_step = env.reset()
+  engine = driver.ComposerEngine(env)
+  observation = engine.reset([seed])
   physics, task = env.physics, env.task
   model, data = physics.model.ptr, physics.data.ptr
   robot = _Robot(physics, task.walker)
@@ -127,32 +129,37 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   feet = [data.xpos[robot.feet]]
   contacts, contact_counts = [], []
   rows = []  # One row of every scalar series per step.
-  total = 0.0
   if render:
     _log_frame(log, physics, 0, env.control_timestep())
-  while not time_step.last() and len(feet) <= steps:
-    if is_cpg:
-      x, y = env.cpg_outputs
-    action = policy(time_step)
-    time_step = env.step(action)
-    total += time_step.reward
-    observation = time_step.observation
-    poses.append((data.xpos[robot.bodies], data.xquat[robot.bodies]))
-    feet.append(data.xpos[robot.feet])
-    contact = data.contact
-    touching = contact.pos[is_ground[contact.geom1]
-                           | is_ground[contact.geom2]]
-    contacts.append(touching)
-    contact_counts.append(len(touching))
-    terms = task.reward_terms
-    rows.append(np.concatenate([
-        *((x, y) if is_cpg else ()), action,
-        env.joint_targets if is_cpg else action, data.qpos[robot.qpos],
-        [terms[name] for name in rewards.TERM_NAMES], [time_step.reward],
-        observation['walker/attitude'],
-        observation['walker/linear_velocity']]))
-    if render and (len(feet) - 1) % render_every == 0:
-      _log_frame(log, physics, len(feet) - 1, env.control_timestep())
+
+  class Log(driver.Observer):
+
+    def before_step(self, ids, observations):
+      self.cpg = env.cpg_outputs if is_cpg else ()
+
+    def after_step(self, ids, actions, result):
+      if not len(ids):
+        return
+      action = actions[0]
+      poses.append((data.xpos[robot.bodies], data.xquat[robot.bodies]))
+      feet.append(data.xpos[robot.feet])
+      contact = data.contact
+      touching = contact.pos[is_ground[contact.geom1]
+                             | is_ground[contact.geom2]]
+      contacts.append(touching)
+      contact_counts.append(len(touching))
+      seen = result.observation
+      rows.append(np.concatenate([
+          *self.cpg, action, env.joint_targets if is_cpg else action,
+          data.qpos[robot.qpos],
+          [result.terms[name][0] for name in rewards.TERM_NAMES],
+          result.reward, seen['walker/attitude'][0],
+          seen['walker/linear_velocity'][0]]))
+      if render and (len(feet) - 1) % render_every == 0:
+        _log_frame(log, physics, len(feet) - 1, env.control_timestep())
+
+  total, _ = driver.walk(engine, policy, [policy.weights], observation,
+                         max_steps=steps, observer=Log())
   termination = task.termination_reason or 'step budget'
   feet = np.array(feet)
   path = feet.reshape(-1, 3)
@@ -188,7 +195,7 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
       for column, name in enumerate(_series_names(robot, is_cpg))},
                           seconds[1:])
   return {'steps': len(feet) - 1, 'termination': termination,
-          'return': total}
+          'return': float(total[0])}
 
 
 def _log_frame(log: rerun_log.RunLog, physics, step: int,

@@ -1,5 +1,6 @@
-"""The `--terrain --difficulty` flags of `train`, `evaluate`, `record` and
-`explore`: a family of `terrain_walk` and its difficulty.
+"""The flags that choose the environment, defined once for every binary:
+`--task --gait`, and `--terrain --difficulty` (a family of `terrain_walk`
+and its difficulty, which override --task).
 
 Defined on import; import it only from a binary (absl flags are global).
 """
@@ -8,7 +9,16 @@ from typing import Optional
 
 from absl import flags
 
+from hexapod_suite import cpg
+from hexapod_suite import suite
 from hexapod_suite import terrain_families
+
+TASK = flags.DEFINE_enum('task', 'rough_walk',
+                         sorted(name for _, name in suite.ALL_TASKS), 'Task.')
+GAIT = flags.DEFINE_enum(
+    'gait', 'tripod', sorted(cpg.GAITS),
+    'Gait of the CPG: the pure CPG controller walks it and a new policy '
+    'trains on it; a trained policy walks its own.')
 
 TERRAIN = flags.DEFINE_enum(
     'terrain', None, sorted(terrain_families.FAMILIES),
@@ -18,9 +28,9 @@ DIFFICULTY = flags.DEFINE_float(
     lower_bound=0, upper_bound=1)
 
 
-def task(default: str) -> str:
-  """terrain_walk with --terrain, else `default` (the --task flag)."""
-  return 'terrain_walk' if TERRAIN.value else default
+def task() -> str:
+  """terrain_walk with --terrain, else --task."""
+  return 'terrain_walk' if TERRAIN.value else TASK.value
 
 
 def task_kwargs() -> dict:

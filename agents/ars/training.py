@@ -14,13 +14,13 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from agents import ars
-from agents import curriculum
-from agents import noise
-from agents import normalizer
-from agents import policies
-from agents import rerun_log
-from agents import rollouts
+from agents.ars import curriculum
+from agents.ars import noise
+from agents.ars import normalizer
+from agents.ars import policies
+from agents.ars import rollouts
+from agents.ars import update
+from agents.recording import rerun_log
 from hexapod_suite import atomic_files
 from hexapod_suite import cpg
 from hexapod_suite import rewards
@@ -53,7 +53,7 @@ class TrainConfig:
   iterations: int = 250
   episode_length: int = 1000
   seed: int = 0
-  hyperparameters: ars.ARSConfig = ars.ARSConfig()
+  hyperparameters: update.ARSConfig = update.ARSConfig()
   # `terrain_walk`'s family (None on the other tasks), its difficulty, and
   # how each direction's difficulty is chosen (`curriculum.SCHEDULES`).
   terrain: Optional[str] = None
@@ -155,12 +155,12 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
                     if config.terrain is not None else None)
     offsets, specs = iteration_rollouts(config, frozen, iteration, table.size,
                                         difficulties)
-    results = backend.run(specs)
+    results = backend.run(specs, rollouts.run_rollout)
     returns = np.array([r.total_reward for r in results]).reshape(-1, 2)
     directions = np.stack([table.get(int(o), weights.size)
                            for o in offsets]).reshape(
                                (-1,) + weights.shape)
-    weights = ars.ars_update(weights, directions, returns[:, 0],
+    weights = update.ars_update(weights, directions, returns[:, 0],
                              returns[:, 1], hyper.top_directions,
                              hyper.step_size)
     stats = stats.merged(rollouts.stats_of(results, policy.observation_size))
@@ -195,7 +195,7 @@ def iteration_rollouts(config: TrainConfig, policy: policies.LinearPolicy,
   `policy`: each direction with both signs, on the direction's terrain (at
   its difficulty, (N,), where the task has one)."""
   hyper = config.hyperparameters
-  offsets, terrains = ars.iteration_plan(
+  offsets, terrains = update.iteration_plan(
       config.seed, iteration, hyper.num_directions, policy.weights.size,
       noise_table_size)
   if difficulties is None:

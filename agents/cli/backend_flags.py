@@ -8,13 +8,13 @@ import os
 
 from absl import flags
 
-from agents import rollouts
+from agents.backends import protocol
 
 NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
                                    'Worker processes, or Ray actors.',
                                    lower_bound=1)
 BACKEND = flags.DEFINE_enum(
-    'backend', 'batched', list(rollouts.BACKENDS),
+    'backend', 'batched', list(protocol.BACKENDS),
     'batched: the episodes walked together, one mujoco.batch.Batch per '
     'worker process (the fastest here); local: one Composer environment per '
     'worker process; ray: Ray actors, for a cluster. All give the same '
@@ -25,5 +25,5 @@ RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
 
 def make_backend():
   """The backend the flags choose."""
-  return rollouts.make_backend(BACKEND.value, NUM_WORKERS.value,
+  return protocol.make_backend(BACKEND.value, NUM_WORKERS.value,
                                RAY_ADDRESS.value)

@@ -11,16 +11,16 @@ from dm_control import composer
 import mujoco
 import numpy as np
 
-from agents import ars
-from agents import batched
-from agents import episodes
-from agents import evaluation
-from agents import noise
-from agents import policies
-from agents import recording
-from agents import rerun_log
-from agents import rollouts
-from agents import training
+from agents.ars import noise
+from agents.ars import policies
+from agents.ars import rollouts
+from agents.ars import training
+from agents.ars import update
+from agents.backends import protocol
+from agents.measuring import episodes
+from agents.measuring import evaluation
+from agents.recording import recorder
+from agents.recording import rerun_log
 from hexapod_suite import batched as batched_engine
 from hexapod_suite import suite
 from hexapod_suite import tasks
@@ -245,7 +245,7 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
   config = dataclasses.replace(
       training.TrainConfig(), seed=seed, episode_length=episode_length,
       hyperparameters=dataclasses.replace(
-          ars.ARSConfig(), num_directions=rollouts_per_lane // 2,
+          update.ARSConfig(), num_directions=rollouts_per_lane // 2,
           top_directions=rollouts_per_lane // 2))
   samples = []
   for repeat in range(repeats + 1):
@@ -254,7 +254,7 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
     limit = raw.control_rate(episode_length)
     before = dict(engine.seconds)
     start = time.perf_counter()
-    results = batched.run_rollouts(engine, specs)
+    results = rollouts.run_rollouts(engine, specs)
     wall = time.perf_counter() - start
     limit = (limit + raw.control_rate(episode_length)) / 2
     spent = {key: engine.seconds[key] - before[key] for key in before}
@@ -309,10 +309,10 @@ def training_rate(num_workers: int, iterations: int = 3,
       training.TrainConfig(), iterations=iterations,
       episode_length=episode_length,
       hyperparameters=dataclasses.replace(
-          ars.ARSConfig(), num_directions=num_directions,
+          update.ARSConfig(), num_directions=num_directions,
           top_directions=num_directions))
   figures = []
-  runner = rollouts.make_backend(backend, num_workers)
+  runner = protocol.make_backend(backend, num_workers)
   try:
     with tempfile.TemporaryDirectory() as logdir:
       training.train(config, logdir, runner, report=figures.append)
@@ -341,7 +341,7 @@ def evaluation_rate(num_workers: int, episodes: int, steps: int,
   controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod',
                                             {})
   name = backend
-  backend = rollouts.make_backend(name, num_workers)
+  backend = protocol.make_backend(name, num_workers)
   try:
     evaluation.evaluate(controllers, evaluation.terrain_seeds(1, num_workers),
                         1, backend)
@@ -359,16 +359,6 @@ def evaluation_rate(num_workers: int, episodes: int, steps: int,
               60 * env_steps / elapsed / tasks.EPISODE_STEPS}
 
 
-def _plain_episode(policy, seed: int, steps: int) -> None:
-  env = episodes.walk_environment(policy, seed, steps)
-  time_step = env.reset()
-  for _ in range(steps):
-    time_step = env.step(policy(time_step))
-    if time_step.last():
-      break
-  env.close()
-
-
 def recording_overhead(controller: str, task: str, steps: int,
                        repeats: int, seed: int = 0) -> dict:
   """Wall time of a recorded episode (to a finished .rrd) over the same
@@ -384,13 +374,13 @@ def recording_overhead(controller: str, task: str, steps: int,
     for _ in range(repeats):
       time.sleep(_SETTLE_S)
       start = time.perf_counter()
-      _plain_episode(policy, seed, steps)
+      episodes.record_episode(policy, seed, steps)
       plain.append(time.perf_counter() - start)
       time.sleep(_SETTLE_S)
       start = time.perf_counter()
       with rerun_log.RunLog('benchmark', f'{directory}/episode.rrd',
                             timeline='step') as log:
-        recording.record(policy, seed, steps, log)
+        recorder.record(policy, seed, steps, log)
       recorded.append(time.perf_counter() - start)
   return {'controller': controller, 'task': task, 'steps': steps,
           'unrecorded_episode_s': min(plain),

@@ -17,10 +17,10 @@ from typing import Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from agents import episodes
-from agents import evaluation
-from agents import figures
-from agents import statistics
+from agents.measuring import episodes
+from agents.measuring import evaluation
+from agents.measuring import figures
+from agents.measuring import statistics
 from hexapod_suite import terrain_families
 
 FAMILIES = tuple(terrain_families.FAMILIES)

@@ -1,43 +1,28 @@
 """Episodes of a controller, measured from the simulator state.
 
 A controller is a linear policy; the pure CPG gait is the zero policy of the
-RL-CPG action space (`pure_cpg`). Figures come through `agents.metrics`.
+RL-CPG action space (`pure_cpg`). Its episodes are walked by the one driver
+(`driver.walk`) and recorded step by step (`record_episodes`); `measure`
+turns a recording into one row of figures (`metrics`), the same for Table 2,
+the sweeps and the walk report.
 """
 
-import collections
 import dataclasses
 import time
-from typing import Mapping, Optional
+from typing import Mapping, Optional, Sequence
 
 import dm_env
 import numpy as np
 
-from agents import metrics
-from agents import policies
-from hexapod_suite import cpg
+from agents.ars import driver
+from agents.ars import policies
+from agents.measuring import metrics
 from hexapod_suite import rewards
 from hexapod_suite import suite
 from hexapod_suite import tasks
 
 _SETTLE_STEPS = 100  # Contacts of the first second are left out of the duty.
-
-SUMMARY_COLUMNS = (
-    ('controller', 'controller', ''),
-    ('task', 'task', ''),
-    ('gait', 'gait', ''),
-    ('d_y m', 'forward_m', '.3f'),
-    ('speed m/s', 'speed_m_s', '.3f'),
-    ('duty', 'duty_factor', '.3f'),
-    ('duty expected', 'duty_factor_expected', '.3f'),
-    ('mean |d_x| m', 'mean_abs_lateral_m', '.3f'),
-    ('|d_x|/d_y', 'drift_ratio', '.3f'),
-    ('max |heading| rad', 'max_abs_heading_rad', '.3f'),
-    ('mean |roll| rad', 'mean_abs_roll_rad', '.4f'),
-    ('mean |pitch| rad', 'mean_abs_pitch_rad', '.4f'),
-    ('failures', lambda r: f"{r['failures']}/{r['episodes']}", ''),
-    ('ends', lambda r: str(r['terminations']), ''),
-)
-
+_NONE = int(rewards.Termination.NONE)
 
 def pure_cpg(task: str, gait: str,
              task_kwargs: Mapping[str, object] = ()) -> policies.LinearPolicy:
@@ -117,114 +102,79 @@ def walk_environment(policy: policies.LinearPolicy, seed: int,
       time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
 
 
+def record_episodes(engine, policy: policies.LinearPolicy,
+                    seeds: Sequence[int], steps: int,
+                    difficulties: Optional[Sequence[Optional[float]]] = None
+                    ) -> list[Trajectory]:
+  """The episodes of `policy` on terrains `seeds` (at terrain difficulties
+  `difficulties`; None: the task's own), each at most `steps` long, walked
+  together by `engine` (batched, or a `driver.ComposerEngine` for one).
+
+  The terrain and the start pose depend on the seed (and the difficulty)
+  only, so every controller given the same seed walks the same ground from
+  the same place. `engine` runs `policy`'s task, action space and gait with
+  an episode length of `episode_length(steps)`.
+  """
+  start = time.perf_counter()
+  n = len(seeds)
+  observation = engine.reset(seeds, difficulties)
+  # Rows are steps, columns episodes.
+  positions = np.empty((steps + 1, n, 3))
+  positions[0] = engine.torso_positions
+  attitudes = np.empty((steps, n, 3))
+  contacts = np.empty((steps, n, observation['walker/foot_contacts'].shape[1]))
+  power = np.empty((steps, n))
+
+  class Record(driver.Observer):
+
+    def after_step(self, ids, actions, result):
+      if not len(ids):
+        return
+      step = engine.steps[ids]
+      seen = result.observation
+      positions[step, ids] = engine.torso_positions[ids]
+      attitudes[step - 1, ids] = seen['walker/attitude']
+      contacts[step - 1, ids] = seen['walker/foot_contacts']
+      power[step - 1, ids] = -result.terms['energy']  # Eq. 10: the power.
+
+  total, terms = driver.walk(engine, policy, [policy.weights] * n,
+                             observation, max_steps=steps, observer=Record())
+  elapsed = time.perf_counter() - start
+  failed = engine.failed
+  all_steps = max(int(engine.steps.sum()), 1)
+  trajectories = []
+  for i in range(n):
+    taken = int(engine.steps[i])
+    trajectories.append(Trajectory(
+        positions=positions[:taken + 1, i].copy(),
+        attitudes=attitudes[:taken, i].copy(),
+        contacts=contacts[:taken, i].copy(), power=power[:taken, i].copy(),
+        reward_terms={name: float(terms[name][i])
+                      for name in rewards.TERM_NAMES},
+        total_reward=float(total[i]),
+        termination=(rewards.Termination(int(engine.termination[i])).name
+                     .lower() if engine.termination[i] != _NONE
+                     else 'step budget'),
+        failed=bool(failed[i]), control_timestep=engine.control_timestep,
+        mass=engine.mass, elapsed=elapsed * taken / all_steps))
+  return trajectories
+
+
 def record_episode(policy: policies.LinearPolicy, seed: int, steps: int,
                    difficulty: Optional[float] = None) -> Trajectory:
-  """One episode of `policy` on terrain `seed`, at most `steps` long, at
-  terrain difficulty `difficulty` (None: the task's own).
-
-  The terrain and the start pose depend on `seed` (and the difficulty) only,
-  so every controller given the same seed walks the same ground from the
-  same place.
-  """
+  """`record_episodes` of one seed, in a Composer environment."""
   env = walk_environment(policy, seed, steps)
-  env.task.arena.difficulty = difficulty
-  time_step = env.reset()
-  torso = env.physics.bind(env.task.walker.root_body)
-  positions, attitudes, contacts, power = [np.array(torso.xpos)], [], [], []
-  terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
-  total_reward = 0.0
-  start = time.perf_counter()
-  while not time_step.last() and len(power) < steps:
-    time_step = env.step(policy(time_step))
-    total_reward += time_step.reward
-    step_terms = env.task.reward_terms
-    for name, value in step_terms.items():
-      terms[name] += value
-    observation = time_step.observation
-    positions.append(np.array(torso.xpos))
-    attitudes.append(observation['walker/attitude'])
-    contacts.append(observation['walker/foot_contacts'])
-    power.append(-step_terms['energy'])  # Eq. 10 is the joints' power.
-  elapsed = time.perf_counter() - start
-  trajectory = Trajectory(
-      positions=np.array(positions), attitudes=np.array(attitudes),
-      contacts=np.array(contacts), power=np.array(power),
-      reward_terms=terms, total_reward=total_reward,
-      termination=env.task.termination_reason or 'step budget',
-      failed=env.task.termination.is_failure,
-      control_timestep=env.control_timestep(),
-      mass=float(torso.subtreemass), elapsed=elapsed)
+  (trajectory,) = record_episodes(driver.ComposerEngine(env), policy, [seed],
+                                  steps, [difficulty])
   env.close()
   return trajectory
-
-
-def measure_episode(policy: policies.LinearPolicy, seed: int,
-                    steps: int) -> dict:
-  """The figures of `record_episode`'s walk, the return, the mean of every
-  reward term and the control steps per second."""
-  episode = record_episode(policy, seed, steps)
-  positions, attitudes = episode.positions, episode.attitudes
-  seconds = episode.steps * episode.control_timestep
-  sway = metrics.mean_absolute(attitudes)
-  return {
-      'controller': policy.metadata.get('name', policy.action_space),
-      'task': policy.task, 'gait': policy.gait, 'seed': seed,
-      'steps': episode.steps,
-      'termination': episode.termination,
-      'failed': episode.failed,
-      'return': episode.total_reward,
-      'mean_reward_terms': {name: value / episode.steps
-                            for name, value in episode.reward_terms.items()},
-      'control_steps_per_second': episode.steps / episode.elapsed,
-      'forward_m': metrics.forward_distance(positions),
-      'lateral_m': metrics.lateral_offset(positions),
-      'speed_m_s': metrics.forward_distance(positions) / seconds,
-      'final_heading_rad': float(attitudes[-1, 2]),
-      'max_abs_heading_rad': float(np.abs(attitudes[:, 2]).max()),
-      'mean_abs_roll_rad': float(sway[0]),
-      'mean_abs_pitch_rad': float(sway[1]),
-      'duty_factor': metrics.duty_factor(episode.contacts[
-          min(_SETTLE_STEPS, episode.steps // 2):]),
-  }
-
-
-def summarise(episodes: list[dict]) -> list[dict]:
-  """One row per (controller, task, gait): means over seeds, failures."""
-  groups = collections.defaultdict(list)
-  for episode in episodes:
-    groups[episode['controller'], episode['task'],
-           episode['gait']].append(episode)
-  rows = []
-  for (controller, task, gait), group in sorted(groups.items()):
-    def mean(key):
-      return float(np.mean([e[key] for e in group]))
-    rows.append({
-        'controller': controller, 'task': task, 'gait': gait,
-        'episodes': len(group),
-        'forward_m': mean('forward_m'),
-        'speed_m_s': mean('speed_m_s'),
-        'duty_factor': mean('duty_factor'),
-        'duty_factor_expected': cpg.GAITS[gait].duty_factor,
-        'mean_abs_lateral_m': float(np.mean([abs(e['lateral_m'])
-                                             for e in group])),
-        'drift_ratio': float(np.mean([abs(e['lateral_m']) / max(
-            abs(e['forward_m']), 1e-9) for e in group])),
-        'max_abs_heading_rad': float(max(e['max_abs_heading_rad']
-                                         for e in group)),
-        'mean_abs_roll_rad': mean('mean_abs_roll_rad'),
-        'mean_abs_pitch_rad': mean('mean_abs_pitch_rad'),
-        'failures': sum(e['failed'] for e in group),
-        'terminations': dict(collections.Counter(
-            e['termination'] for e in group)),
-    })
-  return rows
 
 
 # Per-episode figures: what results.csv holds for every controller x terrain.
 EPISODE_COLUMNS = ('controller', 'terrain', 'seed', 'steps', 'termination',
                    'died', 'd_y', 'd_x', 'abs_d_x', 'mean_abs_roll',
                    'mean_abs_pitch', 'energy_j', 'cost_of_transport',
-                   'return')
+                   'return', 'speed', 'max_abs_heading', 'duty_factor')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -272,6 +222,12 @@ def measure(job: EpisodeJob,
       'cost_of_transport': metrics.cost_of_transport(
           work, trajectory.mass, metrics.horizontal_displacement(positions)),
       'return': trajectory.total_reward,
+      'speed': metrics.forward_distance(positions) / max(
+          trajectory.steps * trajectory.control_timestep, 1e-9),
+      'max_abs_heading': float(np.abs(trajectory.attitudes[:, 2]).max(
+          initial=0.0)),
+      'duty_factor': metrics.duty_factor(trajectory.contacts[
+          min(_SETTLE_STEPS, trajectory.steps // 2):]),
   }
   return EpisodeResult(row=row, attitudes=np.asarray(
       trajectory.attitudes[:, :2], dtype=np.float32))

@@ -15,12 +15,12 @@ from typing import Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from agents import ars
-from agents import episodes
-from agents import figures
-from agents import policies
-from agents import rerun_log
-from agents import statistics
+from agents.ars import policies
+from agents.ars import update
+from agents.measuring import episodes
+from agents.measuring import figures
+from agents.measuring import statistics
+from agents.recording import rerun_log
 from hexapod_suite import atomic_files
 
 CONTROLLERS = ('rl_cpg', 'cpg', 'rl')  # Table 2's, the default.
@@ -71,7 +71,7 @@ _ERR_GAIT = ('--{flag}: {path!r} was trained for the {got!r} gait; this '
 def terrain_seeds(seed: int, num_terrains: int) -> np.ndarray:
   """`num_terrains` distinct terrain seeds below the training seeds' range."""
   rng = np.random.default_rng(seed)
-  return rng.choice(ars.TRAINING_SEEDS[0], size=num_terrains, replace=False)
+  return rng.choice(update.TRAINING_SEEDS[0], size=num_terrains, replace=False)
 
 
 def make_controllers(names: Sequence[str], task: str, gait: str,
@@ -143,8 +143,10 @@ def _finite(values: np.ndarray) -> np.ndarray:
 
 
 def summarise(results: Sequence[episodes.EpisodeResult],
-              random_state: np.random.RandomState) -> dict:
-  """Per controller: Table 2's figures with 95% intervals; paired tests.
+              random_state: np.random.RandomState,
+              columns: Sequence[str] = COMPARED) -> dict:
+  """Per controller: the means of `columns` (Table 2's by default) with 95%
+  intervals; paired tests against the pure CPG where it was walked.
 
   Roll and pitch are means over all steps of all episodes (step-weighted);
   the cost of transport is the mean over episodes that moved.
@@ -159,7 +161,7 @@ def summarise(results: Sequence[episodes.EpisodeResult],
              'success': int(sum(succeeded(r) for r in rows)),
              'terminations': dict(collections.Counter(
                  r['termination'] for r in rows))}
-    for column in COMPARED:
+    for column in columns:
       values = np.array([r[column] for r in rows], dtype=float)
       weights = steps if column in ('mean_abs_roll', 'mean_abs_pitch') else None
       if column == 'cost_of_transport':
@@ -181,7 +183,7 @@ def summarise(results: Sequence[episodes.EpisodeResult],
         column: statistics.paired_difference(
             [r[column] for r in rows], [r[column] for r in baseline],
             random_state)
-        for column in COMPARED if column != 'cost_of_transport'}
+        for column in columns if column != 'cost_of_transport'}
     summary.setdefault('mcnemar_vs_' + BASELINE, {})[name] = {
         outcome: statistics.mcnemar_exact(_outcome(rows, outcome),
                                           _outcome(baseline, outcome))

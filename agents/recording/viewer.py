@@ -6,7 +6,7 @@ from typing import Callable, Optional
 
 import dm_env
 
-from agents import policies
+from agents.ars import policies
 
 _ERR_NO_DISPLAY = (
     'no display: the viewer opens a window, and neither DISPLAY nor '

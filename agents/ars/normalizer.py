@@ -63,3 +63,24 @@ class RunningStats:
       return np.ones_like(self.mean)
     std = np.sqrt(self.m2 / self.count)
     return np.where(std < _MIN_STD, 1.0, std)
+
+
+class BatchStats:
+  """The `RunningStats` of many episodes at once, one row each, pushed with
+  the same `welford_push`, so each row's statistics are the same."""
+
+  def __init__(self, n: int, size: int):
+    self.count = np.zeros(n)
+    self.mean = np.zeros((n, size))
+    self.m2 = np.zeros((n, size))
+
+  def push(self, rows: np.ndarray | slice, x: np.ndarray) -> None:
+    """Adds one sample to each of `rows`, x (len(rows), size)."""
+    count, self.mean[rows], self.m2[rows] = welford_push(
+        self.count[rows, None], self.mean[rows], self.m2[rows], x)
+    self.count[rows] = count[:, 0]
+
+  def of(self, i: int) -> RunningStats:
+    """Row i's statistics."""
+    return RunningStats(float(self.count[i]), self.mean[i].copy(),
+                        self.m2[i].copy())

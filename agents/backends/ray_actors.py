@@ -1,0 +1,67 @@
+"""Ray actors: the workers of a cluster (`--backend=ray`)."""
+
+import os
+from typing import Any, Callable, Optional, Sequence
+
+from agents.backends import protocol
+
+
+class RayBackend:
+  """The same workers as Ray actors, for a cluster (`address`) or locally."""
+
+  def __init__(self, num_workers: int, address: Optional[str] = None):
+    import ray  # pylint: disable=g-import-not-at-top
+    self._ray = ray
+    if not ray.is_initialized():
+      if address:
+        ray.init(address=address, log_to_driver=False)
+      else:
+        ray.init(num_cpus=num_workers, log_to_driver=False,
+                 include_dashboard=False)
+    self._actor_class = ray.remote(num_cpus=1)(_RolloutActor)
+    self._actors = [self._actor_class.remote() for _ in range(num_workers)]
+
+  def worker_pids(self) -> list[int]:
+    """Process ids of the actors (on this machine or the cluster's)."""
+    return self._ray.get([actor.pid.remote() for actor in self._actors])
+
+  def run(self, specs: Sequence[Any], function: Callable,
+          progress: Optional[Callable[[int, int], None]] = None) -> list:
+    """As `LocalBackend.run`."""
+    ray = self._ray
+    results = [None] * len(specs)
+    attempts = [0] * len(specs)
+    queue = list(range(len(specs)))
+    running = {}  # Object ref -> (spec index, actor slot).
+    idle = list(range(len(self._actors)))
+    while queue or running:
+      while queue and idle:
+        slot, index = idle.pop(), queue.pop(0)
+        protocol.count_attempt(attempts, index, specs[index])
+        running[self._actors[slot].run.remote(function, specs[index])] = (
+            index, slot)
+      done, _ = ray.wait(list(running), num_returns=1)
+      index, slot = running.pop(done[0])
+      try:
+        results[index] = ray.get(done[0])
+        protocol.report(progress, sum(r is not None for r in results), len(specs))
+      except ray.exceptions.RayActorError:
+        ray.kill(self._actors[slot])  # Gone or unreachable: replace it.
+        self._actors[slot] = self._actor_class.remote()
+        queue.insert(0, index)
+      idle.append(slot)
+    return results
+
+  def close(self):
+    for actor in self._actors:
+      self._ray.kill(actor)
+    self._actors = []
+
+
+class _RolloutActor:
+
+  def pid(self) -> int:
+    return os.getpid()
+
+  def run(self, function: Callable, spec):
+    return function(spec)
