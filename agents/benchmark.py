@@ -8,6 +8,11 @@ in one run on this machine:
 - each task's environments: control steps/s of the joint-space one and of
   the CPG one walking, and of the batched engine walking 16 CPG episodes on
   one thread, and their overhead over the raw physics they contain;
+- the vector environment (`gymnasium.make_vec`) on one core and on every core
+  (MuJoCo threads, or worker processes), against raw `mj_step` on as many;
+- the Composer environment against dm_control's own quadruped in the same
+  run, in steady state and in a fresh process's first CPG episode (with the
+  rhythm cache empty and filled);
 - where a Composer control step goes: its cost as Composer, the observables,
   the reward and termination, the action checks and the CPG wrapper are
   added one by one;
@@ -28,6 +33,7 @@ in one run on this machine:
 
 import json
 import os
+import tempfile
 
 from absl import app
 from absl import flags
@@ -89,6 +95,12 @@ _ENVIRONMENT_COLUMNS = (
      'batched_cpg_control_steps_per_second', '.0f'),
     ('overhead batched cpg', 'batched_cpg_overhead_vs_raw_physics', '.2f'),
 )
+_ANCHOR_COLUMNS = (
+    ('env', 'env', ''),
+    ('ctrl steps/s', 'env_control_steps_per_second', '.0f'),
+    ('raw ctrl steps/s', 'raw_control_steps_per_second', '.0f'),
+    ('overhead vs raw physics', 'overhead_vs_raw_physics', '.2f'),
+)
 _RECORDING_COLUMNS = (
     ('recorded episode steps', 'steps', 'd'),
     ('unrecorded s (fastest)', 'unrecorded_episode_s', '.3f'),
@@ -148,6 +160,23 @@ def main(argv):
                   for task in _TASKS.value]
   print(tables.format_table(environments, _ENVIRONMENT_COLUMNS))
   limit_task = environments[0]
+  anchors = [speed.quadruped_overhead(_STEPS.value, _REPEATS.value),
+             {'env': f"{limit_task['task']} CPG env, steady state",
+              'env_control_steps_per_second':
+                  limit_task['cpg_env_control_steps_per_second'],
+              'raw_control_steps_per_second':
+                  limit_task['raw_limit_control_steps_per_second'],
+              'overhead_vs_raw_physics':
+                  limit_task['cpg_env_overhead_vs_raw_physics']}]
+  with tempfile.TemporaryDirectory() as cache:
+    for state in ('rhythm cache empty', 'rhythm cache filled'):
+      anchors.append(dict(speed.first_episode_overhead(
+          limit_task['task'], cache),
+                          env=f"{limit_task['task']} CPG env, a fresh "
+                          f"process's first episode, {state}"))
+  print('\nthe Composer environment against dm_control\'s quadruped '
+        '(control steps/s over raw mj_step of the same model)')
+  print(tables.format_table(anchors, _ANCHOR_COLUMNS))
   stages = speed.composer_step_costs(limit_task['task'], _STEPS.value // 2,
                                      2 * _REPEATS.value)
   print(f"\nwhere a Composer control step goes ({limit_task['task']})")
@@ -180,6 +209,21 @@ def main(argv):
       (f"{limit_task['task']} CPG, batched engine "
        f"({limit_task['batched_episodes']} episodes)", 1,
        limit_task['batched_cpg_control_steps_per_second'])]
+  if 'vector_env_steps_per_second' in limit_task:
+    measured.append((
+        f"{limit_task['task']} vector env (make_vec, "
+        f"{limit_task['batched_episodes']} envs, num_threads=1)", 1,
+        limit_task['vector_env_steps_per_second']))
+    for num_envs, threads, workers in ((16, cores, 1), (16, 1, cores),
+                                       (32, 1, cores)):
+      if cores < 2:
+        break
+      sample_limits()
+      measured.append((
+          f"{limit_task['task']} vector env ({num_envs} envs, "
+          f'num_threads={threads}, num_workers={workers})', cores,
+          speed.vector_rate_on_cores(limit_task['task'], num_envs, threads,
+                                     _STEPS.value // 4, workers)))
   training, sweep = [], []
   if _TRAINING_ITERATIONS.value:
     for backend in _BACKENDS.value:
@@ -263,7 +307,7 @@ def main(argv):
                  'raw_on_all_cores_control_steps_per_second':
                      raw_on_cores[cores],
                  'raw_on_all_cores_samples': together_samples,
-                 'environments': environments,
+                 'environments': environments, 'anchors': anchors,
                  'composer_step_costs': stages, 'lane_step_costs': lanes,
                  'rates': rates,
                  'training': training, 'evaluation': evaluations,

@@ -4,9 +4,10 @@ The environments check each action (`checked_action`). Learners may also
 low-pass their actions (`ActionFilter`): Eq. 5's parameters and joint
 targets should change at the stride's pace (0.4 s), not at 100 Hz. A policy
 of noisy torque and velocity sensors, or a learner that explores with
-independent noise each step, otherwise makes the servos chatter at 60 to
-120 W against the gait's 7 W. ARS's controllers filter their actions, and
-the Gymnasium environments offer the same filter (`action_time_constant`).
+independent noise each step, otherwise makes the servos chatter and the
+energy term swamp the reward (WORKSPACE.md, "Reward"). ARS's controllers
+filter their actions, and the Gymnasium environments offer the same filter
+(`action_time_constant`).
 """
 
 import numpy as np
@@ -14,8 +15,8 @@ import numpy as np
 # s, of `ActionFilter`: an eighth of a tripod stride.
 ACTION_TIME_CONSTANT = 0.05
 # A normalised joint action of +-1 moves each joint this far from the
-# standing pose, rad (`normalized_joint_targets`): room for a stride and a
-# lift (WORKSPACE.md, "Joint-space actions").
+# standing pose, rad (`normalized_joint_targets`; WORKSPACE.md, "Joint-space
+# actions", has the measurement behind it).
 JOINT_ACTION_SCALE = 0.25
 
 _ERR_SHAPE = 'Expected {what} of shape {expected}, got {got}.'

@@ -2,9 +2,8 @@
 
 A control step evaluates the observation, the CPG mapping and inverse
 kinematics, the reward terms and the termination: over a hundred small array
-operations. Dispatched one by one by numpy they cost, with the policy around
-them, two fifths of what MuJoCo spends on the physics of a batch of eight
-robots (WORKSPACE.md, "Measured speed"). A compiled formula is one call for
+operations, too many to dispatch one by one from numpy next to a batch's
+physics (WORKSPACE.md, "The batched engine"). A compiled formula is one call for
 one robot (the Composer task) or for a batch (the batched engine) alike, and
 it is still the one implementation both use.
 

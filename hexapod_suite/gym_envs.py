@@ -14,8 +14,9 @@ the time or distance limit is `truncated`. Keyword arguments of `make` are
 the task's (`suite.load`'s task_kwargs), plus `render_mode='rgb_array'` and
 two options for learners that explore with independent noise each step
 (`LearnerActions`). `make_vec` with `vectorization_mode='vector_entry_point'`
-gives `gym_vector.HexapodVectorEnv` on the batched engine, whose row i is
-this environment reset with seed s + i.
+gives `gym_vector.HexapodVectorEnv` on the batched engine (or, with
+`num_workers`, its environments shared among worker processes), whose row i
+is this environment reset with seed s + i.
 """
 
 from typing import Any, Optional
@@ -77,7 +78,7 @@ class LearnerActions:
       `actions.ACTION_TIME_CONSTANT`), starting each episode from the action
       that holds the gait (0, or the standing pose). Without it, independent
       noise each step at 100 Hz makes the servos chatter and the energy term
-      outweigh the others about a thousand times.
+      swamp the others (WORKSPACE.md, "Learners outside ARS").
   For n environments at once each call names the rows it concerns.
   """
 
@@ -180,8 +181,10 @@ class HexapodEnv(gymnasium.Env):
     task = self._env.task
     terminated = bool(time_step.last() and task.termination.is_failure)
     truncated = bool(time_step.last() and not terminated)
+    torso = self._env.physics.bind(task.walker.root_body).xpos
     info = {'reward_terms': task.reward_terms,
-            'termination': task.termination_reason}
+            'termination': task.termination_reason,
+            'forward_distance': float(torso[1] - task.start_position[1])}
     return (flatten(time_step.observation, self._keys),
             float(time_step.reward), terminated, truncated, info)
 
@@ -203,5 +206,5 @@ for _name, _task in ENVIRONMENTS.items():
   if _name not in gymnasium.registry:
     gymnasium.register(
         id=_name, entry_point=HexapodEnv,
-        vector_entry_point='hexapod_suite.gym_vector:HexapodVectorEnv',
+        vector_entry_point='hexapod_suite.gym_vector:make',
         kwargs={'task': _task})

@@ -17,12 +17,8 @@ TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
 
 
 def _default_weights():
-  # For the pure CPG tripod on the rugged default these make the weighted
-  # means about forward +2.6, rotation -0.15, energy -0.16 and balance +0.003
-  # a step (5000-step episodes). Balance at 10 let joint-space ARS farm Eq. 7
-  # by rocking the body (+3.4 a step); energy at 0.01/W let RL-CPG learn a
-  # bounding gait of 88 W that fell in 14 of 20 long episodes, and at 0.05/W
-  # RL-CPG saved power but walked no farther (WORKSPACE.md, "Reward").
+  # Progress outweighs the penalties about 8 to 1 for the pure CPG; how the
+  # weights were chosen, and what the others learned: WORKSPACE.md, "Reward".
   return {'balance': 1.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.025}
 
 

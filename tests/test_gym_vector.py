@@ -28,6 +28,9 @@ def _single_step(env, action, needs_reset):
 def test_make_vec_gives_the_batched_vector_env(name):
   envs = _vector(name, 3, num_threads=1)
   assert isinstance(envs.unwrapped, gym_vector.HexapodVectorEnv)
+  in_processes = _vector(name, 3, num_workers=2)
+  assert isinstance(in_processes.unwrapped, gym_vector.ProcessVectorEnv)
+  in_processes.close()
   assert envs.metadata['autoreset_mode'] == AutoresetMode.NEXT_STEP
   single = gymnasium.make(f'hexapod_suite.gym_envs:{name}')
   assert envs.single_observation_space == single.observation_space
@@ -40,15 +43,16 @@ def test_make_vec_gives_the_batched_vector_env(name):
   single.close()
 
 
-@pytest.mark.parametrize('action_space,learner', [
-    ('cpg', {}), ('joints', {}),
-    ('joints', {'normalized_actions': True, 'action_time_constant': 0.05}),
-    ('cpg', {'action_time_constant': 0.05})])
+@pytest.mark.parametrize('action_space,learner,vector', [
+    ('cpg', {}, {'num_threads': 2}), ('joints', {}, {}),
+    ('joints', {'normalized_actions': True, 'action_time_constant': 0.05},
+     {}),
+    ('cpg', {'action_time_constant': 0.05}, {'num_workers': 2})])
 def test_rows_equal_single_environments_across_autoresets(action_space,
-                                                          learner):
+                                                          learner, vector):
   n, steps, seed = 3, 90, 20
   kwargs = dict(action_space=action_space, time_limit=0.4, **learner)
-  envs = _vector('RoughWalk-v0', n, num_threads=2, **kwargs)
+  envs = _vector('RoughWalk-v0', n, **vector, **kwargs)
   singles = [gymnasium.make('hexapod_suite.gym_envs:RoughWalk-v0', **kwargs)
              for _ in range(n)]
   observations, _ = envs.reset(seed=seed)
@@ -80,9 +84,11 @@ def test_rows_equal_single_environments_across_autoresets(action_space,
   envs.close()
 
 
-def test_same_step_autoreset_returns_the_final_observation():
+@pytest.mark.parametrize('num_workers', [1, 2])
+def test_same_step_autoreset_returns_the_final_observation(num_workers):
   n = 2
-  envs = _vector('FlatWalk-v0', n, autoreset_mode='SameStep', time_limit=0.1)
+  envs = _vector('FlatWalk-v0', n, autoreset_mode='SameStep', time_limit=0.1,
+                 num_workers=num_workers)
   assert envs.metadata['autoreset_mode'] == AutoresetMode.SAME_STEP
   singles = [gymnasium.make('hexapod_suite.gym_envs:FlatWalk-v0',
                             time_limit=0.1) for _ in range(n)]
@@ -97,6 +103,9 @@ def test_same_step_autoreset_returns_the_final_observation():
       last = env.step(np.zeros(7))
     np.testing.assert_array_equal(info['final_obs'][i], last[0])
     assert info['final_info']['termination'][i] == 'time_limit'
+    # The distance walked in the episode that ended, as the single env says.
+    assert info['final_info']['forward_distance'][i] == last[4][
+        'forward_distance']
     np.testing.assert_array_equal(observations[i], env.reset()[0])
   envs.close()
 
@@ -120,8 +129,9 @@ def test_a_fall_terminates_and_the_time_limit_truncates():
   envs.close()
 
 
-def test_bad_input_is_refused():
-  envs = _vector('FlatWalk-v0', 2)
+@pytest.mark.parametrize('num_workers', [1, 2])
+def test_bad_input_is_refused(num_workers):
+  envs = _vector('FlatWalk-v0', 2, num_workers=num_workers)
   with pytest.raises(RuntimeError, match='reset'):
     envs.step(np.zeros((2, 7)))
   envs.reset(seed=0)

@@ -109,7 +109,9 @@ class ComposerEngine:
     except control.PhysicsError:
       self.diverged[0] = True
       self._running = np.arange(0)
-      return batched.Step(np.arange(0), {}, np.zeros(0), {}, np.zeros(0, int))
+      return batched.Step(np.arange(0), {}, np.zeros(0),
+                          dict.fromkeys(rewards.TERM_NAMES, np.zeros(0)),
+                          np.zeros(0, int))
     task = self._env.task
     self.steps[0] += 1
     self.termination[0] = int(task.termination)

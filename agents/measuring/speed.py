@@ -2,6 +2,7 @@
 
 import dataclasses
 import multiprocessing
+import os
 import statistics
 import tempfile
 import time
@@ -22,6 +23,7 @@ from agents.measuring import evaluation
 from agents.recording import recorder
 from agents.recording import rerun_log
 from hexapod_suite import batched as batched_engine
+from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import tasks
 from hexapod_suite import walker as walker_module
@@ -102,6 +104,34 @@ def _batched_rate(engine, seeds: Sequence[int], action_size: int) -> float:
   return int(engine.steps.sum()) / (time.perf_counter() - start)
 
 
+def make_vector_env(task: str, num_envs: int, num_threads: int,
+                    num_workers: int = 1):
+  """The suite's Gymnasium vector environment of `task`, or None without
+  Gymnasium (the optional [gym] extra)."""
+  try:
+    import gymnasium  # pylint: disable=g-import-not-at-top
+    from hexapod_suite import gym_envs  # pylint: disable=g-import-not-at-top
+  except ImportError:
+    return None
+  name = next(name for name, t in gym_envs.ENVIRONMENTS.items() if t == task)
+  return gymnasium.make_vec(f'hexapod_suite.gym_envs:{name}',
+                            num_envs=num_envs,
+                            vectorization_mode='vector_entry_point',
+                            num_threads=num_threads, num_workers=num_workers)
+
+
+def vector_rate(envs, steps: int, seed: int = 0) -> float:
+  """Env steps/s of a vector environment walking the pure CPG gait (zero
+  actions) for `steps` vector steps, autoresets included."""
+  envs.reset(seed=seed)
+  zero = np.zeros(envs.action_space.shape, np.float32)
+  envs.step(zero)  # Compiles nothing new in the timed steps.
+  start = time.perf_counter()
+  for _ in range(steps):
+    envs.step(zero)
+  return envs.num_envs * steps / (time.perf_counter() - start)
+
+
 def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
                  batch: int = 16) -> dict:
   """Median raw physics and control step rates of one task (steps/s).
@@ -120,7 +150,9 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
   zero = np.zeros(walking.action_spec().shape)
   engine = batched_engine.BatchedWalk(task, {
       'time_limit': steps * tasks.CONTROL_TIMESTEP}, nthread=1)
+  vector = make_vector_env(task, batch, num_threads=1)
   limit_rates, joint_rates, cpg_rates, batched_rates = [], [], [], []
+  vector_rates = []
   for repeat in range(repeats):
     limit_rates.append(raw.control_rate(steps))
     joint_rates.append(_control_rate(joints, stand, steps))
@@ -128,11 +160,22 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
     batched_rates.append(_batched_rate(
         engine, range(seed + repeat * batch, seed + (repeat + 1) * batch),
         zero.size))
+    if vector is not None:
+      vector_rates.append(vector_rate(vector, steps // 4 + 1,
+                                      seed + repeat * batch))
   engine.close()
+  if vector is not None:
+    vector.close()
   limit = statistics.median(limit_rates)
   joint_rate = statistics.median(joint_rates)
   cpg_rate = statistics.median(cpg_rates)
   batched_rate = statistics.median(batched_rates)
+  vector_figures = {}
+  if vector_rates:
+    vector_figures = {
+        'vector_env_steps_per_second': statistics.median(vector_rates),
+        'vector_env_fraction_of_limit':
+            statistics.median(vector_rates) / limit}
   return {
       'task': task,
       'substeps_per_control_step': substeps,
@@ -146,7 +189,75 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
       'batched_episodes': batch,
       'batched_cpg_control_steps_per_second': batched_rate,
       'batched_cpg_overhead_vs_raw_physics': limit / batched_rate,
+      **vector_figures,
   }
+
+
+def quadruped_overhead(steps: int, repeats: int) -> dict:
+  """dm_control's `suite.load('quadruped', 'walk')` against its own raw
+  `mj_step`: the anchor a dm_control user knows (medians, alternated)."""
+  from dm_control import suite as dm_suite  # pylint: disable=g-import-not-at-top
+  env = dm_suite.load('quadruped', 'walk', task_kwargs={'random': 0})
+  env.reset()
+  physics = env.physics
+  substeps = round(env.control_timestep() / physics.timestep())
+  action = np.zeros(env.action_spec().shape)
+  raw_rates, env_rates = [], []
+  for _ in range(repeats):
+    data = mujoco.MjData(physics.model.ptr)
+    data.qpos[:] = physics.data.qpos
+    start = time.perf_counter()
+    mujoco.mj_step(physics.model.ptr, data, steps * substeps)
+    raw_rates.append(steps / (time.perf_counter() - start))
+    env_rates.append(_control_rate(env, action, steps))
+  raw, rate = statistics.median(raw_rates), statistics.median(env_rates)
+  return {'env': "dm_control suite.load('quadruped', 'walk')",
+          'raw_control_steps_per_second': raw,
+          'env_control_steps_per_second': rate,
+          'overhead_vs_raw_physics': raw / rate}
+
+
+def _first_episode(task: str, cache_directory: str, rates) -> None:
+  """One process of `first_episode_overhead`."""
+  os.environ[cpg.CACHE_VARIABLE] = cache_directory
+  env = suite.load(suite.DOMAIN, task, task_kwargs={'random': 0})
+  env.reset()
+  zero = np.zeros(env.action_spec().shape)
+  start = time.perf_counter()
+  steps = 0
+  while not env.step(zero).last():
+    steps += 1
+  rate = (steps + 1) / (time.perf_counter() - start)
+  rates.put((rate, RawPhysics(task).control_rate(steps + 1)))
+
+
+def first_episode_overhead(task: str, cache_directory: str) -> dict:
+  """The CPG environment's first episode (the paper's 5000 steps, pure
+  tripod) in a fresh process, over raw `mj_step` measured right after it
+  in that process; with the rhythm cache in `cache_directory` (empty: the
+  first process on a machine)."""
+  context = multiprocessing.get_context('spawn')
+  rates = context.Queue()
+  process = context.Process(target=_first_episode,
+                            args=(task, cache_directory, rates))
+  process.start()
+  rate, raw = rates.get()
+  process.join()
+  return {'env_control_steps_per_second': rate,
+          'raw_control_steps_per_second': raw,
+          'overhead_vs_raw_physics': raw / rate}
+
+
+def vector_rate_on_cores(task: str, num_envs: int, num_threads: int,
+                         steps: int, num_workers: int = 1) -> float:
+  """Env steps/s of the vector environment on `num_threads` MuJoCo threads
+  in each of `num_workers` processes (nan without Gymnasium)."""
+  envs = make_vector_env(task, num_envs, num_threads, num_workers)
+  if envs is None:
+    return float('nan')
+  rate = vector_rate(envs, steps)
+  envs.close()
+  return rate
 
 
 class _ControlsOnly(tasks.Walk):

@@ -1,11 +1,9 @@
-"""ARS, its normaliser and noise table, on problems with known answers."""
+"""The ARS update and iteration plan, on problems with known answers."""
 
 import numpy as np
 import pytest
 from scipy import linalg
 
-from agents.ars import noise
-from agents.ars import normalizer
 from agents.ars import update
 
 
@@ -66,35 +64,6 @@ def test_ars_solves_a_linear_quadratic_regulator():
                           step_size=0.05)
   assert _lqr_cost(gain, a, b, q, r, starts, horizon) < 1.01 * best
   np.testing.assert_allclose(gain, optimal, rtol=0.1)
-
-
-def test_merging_statistics_equals_computing_on_all_the_data():
-  rng = np.random.default_rng(1)
-  data = rng.normal(loc=3.0, scale=[0.5, 2.0, 7.0], size=(300, 3))
-  merged = normalizer.RunningStats.empty(3)
-  for chunk in np.split(data, [40, 41, 200]):  # Uneven, one of size 1.
-    part = normalizer.RunningStats.empty(3)
-    for row in chunk:
-      part.push(row)
-    merged = merged.merged(part)
-  assert merged.count == 300
-  np.testing.assert_allclose(merged.mean, data.mean(axis=0), rtol=1e-12)
-  np.testing.assert_allclose(merged.std, data.std(axis=0), rtol=1e-12)
-
-
-def test_constant_coordinates_are_not_blown_up():
-  stats = normalizer.RunningStats.empty(2)
-  for value in (1.0, 2.0, 3.0):
-    stats.push(np.array([value, 5.0]))
-  np.testing.assert_allclose(stats.std, [np.sqrt(2 / 3), 1.0])
-
-
-def test_noise_table_is_the_same_in_every_process_for_a_seed():
-  first, second = noise.NoiseTable(7, size=1000), noise.NoiseTable(7,
-                                                                   size=1000)
-  np.testing.assert_array_equal(first.get(10, 50), second.get(10, 50))
-  assert not np.array_equal(first.get(10, 50),
-                            noise.NoiseTable(8, size=1000).get(10, 50))
 
 
 def test_iteration_plan_depends_only_on_seed_and_iteration():

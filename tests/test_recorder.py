@@ -1,4 +1,4 @@
-"""Recorded episodes, the viewer's loader and the binaries' bad input."""
+"""Recorded episodes (agents.record) read back from the .rrd."""
 
 import os
 import subprocess
@@ -7,10 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from agents.measuring import episodes
 from agents.measuring import speed
 from agents.recording import rerun_log
-from agents.recording import viewer
 from hexapod_suite import kinematics
 from hexapod_suite import rewards
 from hexapod_suite import suite
@@ -122,30 +120,6 @@ def test_bad_input_fails_clearly_and_leaves_no_file(tmp_path, case):
           else '--output') in result.stderr
   assert 'Traceback' not in result.stderr
   assert sorted(os.listdir(tmp_path)) == ['a_file']
-
-
-def test_the_viewers_loader_and_policy_run_headless():
-  policy = episodes.controller('rl_cpg', 'rough_walk', 'tripod')
-  env = viewer.environment_loader(policy, seed=2)()
-  time_step = env.reset()
-  start = np.array(env.physics.bind(env.task.walker.root_body).xpos)
-  for _ in range(100):
-    time_step = env.step(policy(time_step))
-  end = env.physics.bind(env.task.walker.root_body).xpos
-  assert end[1] - start[1] > 0.05
-  env.close()
-
-
-def test_explore_without_a_display_says_so(monkeypatch):
-  monkeypatch.delenv('DISPLAY', raising=False)
-  monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
-  assert 'no display' in viewer.display_problem('cpg')
-  environment = {k: v for k, v in os.environ.items()
-                 if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
-  result = _run('agents.explore', '--controller=cpg', env=environment)
-  assert result.returncode != 0
-  assert 'no display' in result.stderr
-  assert 'Traceback' not in result.stderr
 
 
 def test_the_recording_benchmark_reports_its_figures():

@@ -1,0 +1,107 @@
+"""The evaluation binary end to end: outputs and bad input."""
+
+import csv
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from agents.ars import policies
+from agents.measuring import episodes
+from agents.measuring import evaluation
+from agents.recording import rerun_log
+
+
+def _evaluate(*flags):
+  return subprocess.run(
+      [sys.executable, '-m', 'agents.evaluate', *flags],
+      capture_output=True, text=True, timeout=600,
+      env=dict(os.environ, MUJOCO_GL='egl'))
+
+
+def test_a_tiny_evaluation_writes_every_output(tmp_path):
+  output = tmp_path / 'evaluation'
+  result = _evaluate('--num_terrains=2', '--steps=100', '--num_workers=2',
+                     f'--output_dir={output}')
+  assert result.returncode == 0, result.stderr
+  assert 'ETA' in result.stdout
+  assert sorted(os.listdir(output)) == sorted(evaluation.OUTPUT_FILES)
+
+  with open(output / 'results.csv') as f:
+    rows = list(csv.DictReader(f))
+  assert [(r['controller'], r['terrain']) for r in rows] == [
+      (c, str(t)) for c in evaluation.CONTROLLERS for t in range(2)]
+  assert set(rows[0]) == set(episodes.EPISODE_COLUMNS)
+  for row in rows:
+    assert int(row['steps']) == 100 or row['died'] == 'True'
+  cpg_rows = [r for r in rows if r['controller'] == 'cpg']
+  assert all(float(r['d_y']) > 0.05 for r in cpg_rows)  # 1 s of walking.
+
+  with open(output / 'summary.json') as f:
+    summary = json.load(f)
+  assert summary['config']['num_terrains'] == 2
+  assert set(summary['controllers']) == set(evaluation.CONTROLLERS)
+  for entry in summary['controllers'].values():
+    low, high = entry['d_y']['ci95']
+    assert low <= entry['d_y']['mean'] <= high
+  assert set(summary['paired_vs_cpg']) == {'rl_cpg', 'rl'}
+  assert 0 <= summary['paired_vs_cpg']['rl_cpg']['d_y']['wilcoxon_p'] <= 1
+
+  table = (output / 'table.md').read_text()
+  for name in evaluation.CONTROLLERS:
+    assert f'| {name} |' in table and f'| {name} (paper) |' in table
+
+  for name in evaluation.OUTPUT_FILES:
+    if name.endswith('.png'):
+      assert (output / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+  rrd = str(output / 'evaluation.rrd')
+  verify = subprocess.run([os.path.join(os.path.dirname(sys.executable),
+                                        'rerun'), 'rrd', 'verify', rrd],
+                          capture_output=True, text=True, timeout=120)
+  assert verify.returncode == 0, verify.stderr
+  per_terrain = rerun_log.read_scalars(rrd, timeline='terrain')
+  per_step = rerun_log.read_scalars(rrd, timeline='step')
+  for name in evaluation.CONTROLLERS:
+    steps, distance = per_terrain[f'distance/{name}']
+    np.testing.assert_array_equal(steps, [0, 1])
+    np.testing.assert_allclose(
+        distance, [float(r['d_y']) for r in rows if r['controller'] == name])
+    assert len(per_step[f'figure8/{name}/roll'][1]) == 100
+    assert len(per_step[f'figure8/{name}/pitch'][1]) == 100
+  assert {f'figure9/{name}/abs_roll' for name in evaluation.CONTROLLERS} <= (
+      rerun_log.static_entity_paths(rrd))
+
+
+def _joint_policy_with_wrong_observation(path):
+  policy = policies.load('rl')
+  policy = dataclasses.replace(
+      policy, weights=policy.weights[:, :-1], obs_mean=policy.obs_mean[:-1],
+      obs_std=policy.obs_std[:-1])
+  policy.save(str(path))
+
+
+@pytest.mark.parametrize('case', ['unknown controller', 'missing file',
+                                  'wrong action space', 'wrong observation',
+                                  'no terrains'])
+def test_bad_input_fails_clearly_and_writes_nothing(tmp_path, case):
+  output = tmp_path / 'evaluation'
+  wrong = tmp_path / 'wrong.npz'
+  _joint_policy_with_wrong_observation(wrong)
+  flags, message = {
+      'unknown controller': (['--controllers=rl_cpg,ppo'], '--controllers'),
+      'missing file': ([f'--rl_cpg_policy={tmp_path}/none.npz'],
+                       'none.npz'),
+      'wrong action space': (['--rl_cpg_policy=rl'], 'action space'),
+      'wrong observation': ([f'--rl_policy={wrong}'], 'observation'),
+      'no terrains': (['--num_terrains=0'], 'num_terrains'),
+  }[case]
+  result = _evaluate(*flags, '--steps=10', f'--output_dir={output}')
+  assert result.returncode != 0
+  assert message in result.stderr
+  assert 'Traceback' not in result.stderr
+  assert not output.exists()
