@@ -8,8 +8,9 @@ in one run on this machine:
 - each task's environments: control steps/s of the joint-space one and of
   the CPG one walking, and of the batched engine walking 16 CPG episodes on
   one thread, and their overhead over the raw physics they contain;
-- the vector environment (`gymnasium.make_vec`) on one core and on every core
-  (MuJoCo threads, or worker processes), against raw `mj_step` on as many;
+- the vector environment (`gymnasium.make_vec`) on one core, and on every
+  core (MuJoCo's threads) with 16 to 64 environments, against raw `mj_step`
+  on as many;
 - the Composer environment against dm_control's own quadruped in the same
   run, in steady state and in a fresh process's first CPG episode (with the
   rhythm cache empty and filled);
@@ -214,16 +215,13 @@ def main(argv):
         f"{limit_task['task']} vector env (make_vec, "
         f"{limit_task['batched_episodes']} envs, num_threads=1)", 1,
         limit_task['vector_env_steps_per_second']))
-    for num_envs, threads, workers in ((16, cores, 1), (16, 1, cores),
-                                       (32, 1, cores)):
-      if cores < 2:
-        break
+    for num_envs in (16, 32, 64) if cores > 1 else ():
       sample_limits()
       measured.append((
           f"{limit_task['task']} vector env ({num_envs} envs, "
-          f'num_threads={threads}, num_workers={workers})', cores,
-          speed.vector_rate_on_cores(limit_task['task'], num_envs, threads,
-                                     _STEPS.value // 4, workers)))
+          f'num_threads={cores})', cores,
+          speed.vector_rate_on_cores(limit_task['task'], num_envs, cores,
+                                     _STEPS.value // 4)))
   training, sweep = [], []
   if _TRAINING_ITERATIONS.value:
     for backend in _BACKENDS.value:

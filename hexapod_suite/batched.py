@@ -79,7 +79,8 @@ class BatchedWalk:
       task: a task of the suite ('rough_walk', 'flat_walk', 'terrain_walk').
       task_kwargs: `suite.load`'s task keyword arguments, except `random`
         (each episode's seed is given to `reset`).
-      nthread: MuJoCo's threads for the batch; 0 steps it on the calling one.
+      nthread: MuJoCo's threads for the batch (0: every CPU); the numpy
+        between its steps runs on the calling thread.
     """
     task_kwargs = dict(task_kwargs)
     self._env = suite.load(suite.DOMAIN, task, task_kwargs=task_kwargs)

@@ -14,9 +14,8 @@ the time or distance limit is `truncated`. Keyword arguments of `make` are
 the task's (`suite.load`'s task_kwargs), plus `render_mode='rgb_array'` and
 two options for learners that explore with independent noise each step
 (`LearnerActions`). `make_vec` with `vectorization_mode='vector_entry_point'`
-gives `gym_vector.HexapodVectorEnv` on the batched engine (or, with
-`num_workers`, its environments shared among worker processes), whose row i
-is this environment reset with seed s + i.
+gives `gym_vector.HexapodVectorEnv` on the batched engine, whose row i is
+this environment reset with seed s + i.
 """
 
 from typing import Any, Optional
@@ -206,5 +205,5 @@ for _name, _task in ENVIRONMENTS.items():
   if _name not in gymnasium.registry:
     gymnasium.register(
         id=_name, entry_point=HexapodEnv,
-        vector_entry_point='hexapod_suite.gym_vector:make',
+        vector_entry_point='hexapod_suite.gym_vector:HexapodVectorEnv',
         kwargs={'task': _task})

@@ -21,7 +21,6 @@ SAME_STEP (the last step resets it at once and returns its first
 observation, with `info['final_obs']` and `info['final_info']`).
 """
 
-import multiprocessing
 from typing import Any, Optional, Sequence
 
 import gymnasium
@@ -67,7 +66,9 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
       num_envs: sub-environments.
       task: the suite's task; `task_kwargs` are its keyword arguments, as for
         `gymnasium.make`.
-      num_threads: MuJoCo's threads for the batch (0: the calling thread).
+      num_threads: MuJoCo's threads for the batch's physics (0: every CPU).
+        The observation, reward and Python around them run on the calling
+        thread, once a step for all rows: more rows amortise them.
       autoreset_mode: NEXT_STEP or SAME_STEP.
       normalized_actions, action_time_constant: `gym_envs.LearnerActions`.
       render_mode: only None.
@@ -212,166 +213,3 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
 
   def close_extras(self, **kwargs):
     self._engine.close()
-
-
-def make(num_envs: int, num_workers: int = 1, **kwargs
-         ) -> gymnasium.vector.VectorEnv:
-  """The vector environment `make_vec` builds (its `vector_entry_point`).
-
-  num_workers: processes that step a share of the environments each, every
-  one its own batch on its own core (`ProcessVectorEnv`); 1 steps them all
-  in this process (`HexapodVectorEnv`). MuJoCo's own threads
-  (`num_threads`) parallelise only its physics, and a batch of 16 on two
-  threads ran 1.3 times as fast as on one, against 2 for two processes.
-  """
-  if num_workers > 1:
-    return ProcessVectorEnv(num_envs, num_workers, **kwargs)
-  return HexapodVectorEnv(num_envs, **kwargs)
-
-
-def _serve(connection, num_envs: int, kwargs: dict) -> None:
-  """A worker of `ProcessVectorEnv`: one `HexapodVectorEnv`, on command."""
-  envs = HexapodVectorEnv(num_envs, **kwargs)
-  connection.send((envs.single_observation_space, envs.single_action_space,
-                   envs.metadata))
-  while True:
-    try:
-      command, argument = connection.recv()
-    except EOFError:  # The parent has gone.
-      break
-    if command == 'close':
-      break
-    try:
-      if command == 'step':
-        connection.send((True, envs.step(argument)))
-      else:
-        seed, options = argument
-        connection.send((True, envs.reset(seed=seed, options=options)))
-    except Exception as error:  # pylint: disable=broad-except
-      connection.send((False, error))  # Raised in the parent.
-  envs.close()
-  connection.close()
-
-
-def _merge_infos(infos: Sequence[dict], sizes: Sequence[int]) -> dict:
-  """Gymnasium vector infos of consecutive groups, as one env's."""
-  merged = {}
-  for key in {key for info in infos for key in info}:
-    parts = [info.get(key) for info in infos]
-    example = next(part for part in parts if part is not None)
-    if isinstance(example, dict):
-      merged[key] = _merge_infos([part or {} for part in parts], sizes)
-      continue
-    filled = [part if part is not None else (
-        np.zeros(size, bool) if key.startswith('_') else
-        np.full(size, None, object) if example.dtype == object else
-        np.zeros((size,) + example.shape[1:], example.dtype))
-              for part, size in zip(parts, sizes)]
-    merged[key] = np.concatenate(filled)
-  return merged
-
-
-class ProcessVectorEnv(gymnasium.vector.VectorEnv):
-  """`HexapodVectorEnv`'s environments in worker processes, a share each.
-
-  Worker k holds environments offset_k .. offset_k + n_k - 1 and seeds them
-  as those rows (s + i), so every row is the single environment it would be
-  in one process. Workers are spawned (no MuJoCo or GL state is forked) and
-  end with this object or with this process.
-  """
-
-  def __init__(self, num_envs: int, num_workers: int, **kwargs):
-    if not 1 < num_workers <= num_envs:
-      raise ValueError(f'num_workers must be in [2, num_envs={num_envs}], '
-                       f'got {num_workers}.')
-    self.num_envs = num_envs
-    self._sizes = [len(share) for share in
-                   np.array_split(np.arange(num_envs), num_workers)]
-    self._offsets = np.cumsum([0] + self._sizes[:-1])
-    context = multiprocessing.get_context('spawn')
-    self._connections, self._processes = [], []
-    for size in self._sizes:
-      parent, child = context.Pipe()
-      process = context.Process(target=_serve, args=(child, size, kwargs),
-                                daemon=True)
-      process.start()
-      child.close()
-      self._connections.append(parent)
-      self._processes.append(process)
-    (self.single_observation_space, self.single_action_space,
-     self.metadata) = [c.recv() for c in self._connections][0]
-    self.observation_space = vector_utils.batch_space(
-        self.single_observation_space, num_envs)
-    self.action_space = vector_utils.batch_space(self.single_action_space,
-                                                 num_envs)
-    self.render_mode = None
-
-  def _shares(self, values):
-    return [values[offset:offset + size]
-            for offset, size in zip(self._offsets, self._sizes)]
-
-  def _gather(self, connections) -> list:
-    replies = [connection.recv() for connection in connections]
-    for ok, reply in replies:
-      if not ok:
-        raise reply
-    return [reply for _, reply in replies]
-
-  def reset(self, *, seed: Optional[int | Sequence[int]] = None,
-            options: Optional[dict[str, Any]] = None):
-    """As `HexapodVectorEnv.reset`, for all the workers' rows."""
-    super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
-    if seed is None or isinstance(seed, (int, np.integer)):
-      seeds = [None if seed is None else int(seed) + int(offset)
-               for offset in self._offsets]
-    elif len(seed) == self.num_envs:
-      seeds = self._shares(list(seed))
-    else:
-      raise ValueError(_ERR_SEEDS.format(n=self.num_envs))
-    mask = None
-    if options is not None and 'reset_mask' in options:
-      mask = np.asarray(options['reset_mask'], bool)
-    asked = []
-    for k, connection in enumerate(self._connections):
-      share = None if mask is None else self._shares(mask)[k]
-      if share is not None and not share.any():
-        continue
-      connection.send(('reset', (seeds[k], None if share is None else {
-          **options, 'reset_mask': share})))
-      asked.append(k)
-    replies = dict(zip(asked, self._gather(
-        [self._connections[k] for k in asked])))
-    if not hasattr(self, '_last_observations'):
-      self._last_observations = np.zeros(self.observation_space.shape,
-                                         np.float32)
-    for k, (observation, _) in replies.items():
-      offset = self._offsets[k]
-      self._last_observations[offset:offset + self._sizes[k]] = observation
-    return self._last_observations.copy(), _merge_infos(
-        [replies[k][1] if k in replies else {}
-         for k in range(len(self._sizes))], self._sizes)
-
-  def step(self, actions_: np.ndarray):
-    actions_ = actions.checked_action(actions_, self.action_space.shape)
-    for connection, share in zip(self._connections, self._shares(actions_)):
-      connection.send(('step', share))
-    replies = self._gather(self._connections)
-    observations = np.concatenate([reply[0] for reply in replies])
-    self._last_observations = observations
-    return (observations.copy(),
-            np.concatenate([reply[1] for reply in replies]),
-            np.concatenate([reply[2] for reply in replies]),
-            np.concatenate([reply[3] for reply in replies]),
-            _merge_infos([reply[4] for reply in replies], self._sizes))
-
-  def close_extras(self, **kwargs):
-    for connection in self._connections:
-      try:
-        connection.send(('close', None))
-      except (BrokenPipeError, OSError):
-        pass
-    for process in self._processes:
-      process.join(timeout=10)
-      if process.is_alive():
-        process.terminate()
-    self._connections, self._processes = [], []

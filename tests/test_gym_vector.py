@@ -28,9 +28,6 @@ def _single_step(env, action, needs_reset):
 def test_make_vec_gives_the_batched_vector_env(name):
   envs = _vector(name, 3, num_threads=1)
   assert isinstance(envs.unwrapped, gym_vector.HexapodVectorEnv)
-  in_processes = _vector(name, 3, num_workers=2)
-  assert isinstance(in_processes.unwrapped, gym_vector.ProcessVectorEnv)
-  in_processes.close()
   assert envs.metadata['autoreset_mode'] == AutoresetMode.NEXT_STEP
   single = gymnasium.make(f'hexapod_suite.gym_envs:{name}')
   assert envs.single_observation_space == single.observation_space
@@ -47,7 +44,7 @@ def test_make_vec_gives_the_batched_vector_env(name):
     ('cpg', {}, {'num_threads': 2}), ('joints', {}, {}),
     ('joints', {'normalized_actions': True, 'action_time_constant': 0.05},
      {}),
-    ('cpg', {'action_time_constant': 0.05}, {'num_workers': 2})])
+    ('cpg', {'action_time_constant': 0.05}, {'num_threads': 0})])
 def test_rows_equal_single_environments_across_autoresets(action_space,
                                                           learner, vector):
   n, steps, seed = 3, 90, 20
@@ -84,11 +81,9 @@ def test_rows_equal_single_environments_across_autoresets(action_space,
   envs.close()
 
 
-@pytest.mark.parametrize('num_workers', [1, 2])
-def test_same_step_autoreset_returns_the_final_observation(num_workers):
+def test_same_step_autoreset_returns_the_final_observation():
   n = 2
-  envs = _vector('FlatWalk-v0', n, autoreset_mode='SameStep', time_limit=0.1,
-                 num_workers=num_workers)
+  envs = _vector('FlatWalk-v0', n, autoreset_mode='SameStep', time_limit=0.1)
   assert envs.metadata['autoreset_mode'] == AutoresetMode.SAME_STEP
   singles = [gymnasium.make('hexapod_suite.gym_envs:FlatWalk-v0',
                             time_limit=0.1) for _ in range(n)]
@@ -129,9 +124,8 @@ def test_a_fall_terminates_and_the_time_limit_truncates():
   envs.close()
 
 
-@pytest.mark.parametrize('num_workers', [1, 2])
-def test_bad_input_is_refused(num_workers):
-  envs = _vector('FlatWalk-v0', 2, num_workers=num_workers)
+def test_bad_input_is_refused():
+  envs = _vector('FlatWalk-v0', 2)
   with pytest.raises(RuntimeError, match='reset'):
     envs.step(np.zeros((2, 7)))
   envs.reset(seed=0)

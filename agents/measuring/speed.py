@@ -104,8 +104,7 @@ def _batched_rate(engine, seeds: Sequence[int], action_size: int) -> float:
   return int(engine.steps.sum()) / (time.perf_counter() - start)
 
 
-def make_vector_env(task: str, num_envs: int, num_threads: int,
-                    num_workers: int = 1):
+def make_vector_env(task: str, num_envs: int, num_threads: int):
   """The suite's Gymnasium vector environment of `task`, or None without
   Gymnasium (the optional [gym] extra)."""
   try:
@@ -117,7 +116,7 @@ def make_vector_env(task: str, num_envs: int, num_threads: int,
   return gymnasium.make_vec(f'hexapod_suite.gym_envs:{name}',
                             num_envs=num_envs,
                             vectorization_mode='vector_entry_point',
-                            num_threads=num_threads, num_workers=num_workers)
+                            num_threads=num_threads)
 
 
 def vector_rate(envs, steps: int, seed: int = 0) -> float:
@@ -249,10 +248,10 @@ def first_episode_overhead(task: str, cache_directory: str) -> dict:
 
 
 def vector_rate_on_cores(task: str, num_envs: int, num_threads: int,
-                         steps: int, num_workers: int = 1) -> float:
+                         steps: int) -> float:
   """Env steps/s of the vector environment on `num_threads` MuJoCo threads
-  in each of `num_workers` processes (nan without Gymnasium)."""
-  envs = make_vector_env(task, num_envs, num_threads, num_workers)
+  (nan without Gymnasium)."""
+  envs = make_vector_env(task, num_envs, num_threads)
   if envs is None:
     return float('nan')
   rate = vector_rate(envs, steps)
