@@ -6,7 +6,7 @@ r"""Records one episode for the Rerun viewer.
 
 The recording holds the terrain, the robot's geoms moving with the
 simulation, feet and contacts, oscillator outputs, actions, joint targets and
-angles, reward terms, attitude and velocity (`agents.recording`).
+angles, reward terms, attitude and velocity (`recording.recorder`).
 """
 
 import contextlib

@@ -73,10 +73,10 @@ import torch
 import hexapod_suite.gym_envs  # noqa: F401  Registers RoughWalk-v0.
 
 ENV_ID = 'hexapod_suite.gym_envs:RoughWalk-v0'
-# Training terrains are drawn from seeds in this range (agents/ars.py's
+# Training terrains are drawn from seeds in this range (agents/ars/update.py's
 # TRAINING_SEEDS); evaluation seeds must lie below it.
 TRAINING_SEED_BASE = 1_000_000_000
-ACTION_TIME_CONSTANT = 0.05  # s, the first-order action filter.
+ACTION_TIME_CONSTANT = 0.05  # s, ARS's own action filter (hexapod_suite.actions).
 MODEL_FILE, NORMALIZER_FILE = 'ppo.zip', 'vecnormalize.pkl'
 
 

@@ -117,7 +117,7 @@ class BatchedWalk:
                                     self.step_limit)
     self._batch = None
     # Wall time spent since construction: resetting, stepping, and of the
-    # stepping in MuJoCo (what `agents.speed` reports of a lane).
+    # stepping in MuJoCo (what a benchmark reports of a lane).
     self.seconds = {'reset': 0.0, 'step': 0.0, 'physics': 0.0}
 
   @property

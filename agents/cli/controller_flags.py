@@ -1,5 +1,5 @@
 """The flags that choose a controller, shared by `record` and `explore`
-(with `terrain_flags`).
+(with `environment_flags`).
 
 Defined on import; import it only from a binary (absl flags are global).
 """

@@ -1,7 +1,7 @@
 """The experiment of Section 4.2: controllers compared on the same terrains.
 
 Every controller walks every terrain from the same start (the terrain seed
-fixes both). Figures come from the simulator state through `agents.metrics`;
+fixes both). Figures come from the simulator state through `metrics`;
 `agents.statistics` gives their intervals and paired tests. The outputs
 (CSV, JSON, Markdown, figures, Rerun) are written by `write_outputs`.
 """

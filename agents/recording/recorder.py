@@ -4,7 +4,7 @@ The robot's shapes come from the compiled model's geoms (a changed MJCF needs
 no change here); each body's pose, the feet, the ground contacts and the
 scalar series (oscillator outputs, action, joint targets and angles, reward
 terms, attitude, velocity) are kept in arrays while the episode runs and sent
-as columns at its end through `agents.rerun_log`, so recording costs little
+as columns at its end through `rerun_log`, so recording costs little
 more than the episode. Entity paths:
 
     world/terrain                       static mesh, around the feet's paths
