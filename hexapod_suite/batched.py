@@ -24,6 +24,7 @@ Episodes may also be restarted one by one while the others run
 """
 
 import copy
+import dataclasses
 import time
 from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
@@ -92,10 +93,11 @@ class BatchedWalk:
     self._task, self._walker = walk, walker
     self._model = physics.model.ptr
     self._substeps = walk.physics_steps_per_control_step
-    self._rules = transition.StepRules(
-        **{**vars(walk.step_rules(physics)),
-           'servo': tuple(np.array(p)
-                          for p in walker.servo_parameters(physics))})
+    # The servo constants copied: the Composer task's are views of its own
+    # model, and the batch steps copies.
+    self._rules = dataclasses.replace(
+        walk.step_rules(physics),
+        servo=tuple(np.array(p) for p in walker.servo_parameters(physics)))
     self._layout = self._rules.layout
     self._standing_feet = walker.standing_feet  # A copy per call otherwise.
     self.mass = float(physics.bind(walker.root_body).subtreemass)

@@ -180,7 +180,8 @@ class HexapodEnv(gymnasium.Env):
     task = self._env.task
     terminated = bool(time_step.last() and task.termination.is_failure)
     truncated = bool(time_step.last() and not terminated)
-    torso = self._env.physics.bind(task.walker.root_body).xpos
+    physics = self._env.physics
+    torso = physics.data.xpos[task.walker.layout(physics).torso]
     info = {'reward_terms': task.reward_terms,
             'termination': task.termination_reason,
             'forward_distance': float(torso[1] - task.start_position[1])}

@@ -43,6 +43,15 @@ class StepRules:
   limits: rewards.TerminationLimits
   step_limit: int
 
+  @property
+  def weights(self) -> tuple[float, ...]:
+    """The reward weights in `rewards.TERM_NAMES` order."""
+    return self._weights
+
+  def __post_init__(self):
+    object.__setattr__(self, '_weights', tuple(
+        self.reward_config.weights[name] for name in rewards.TERM_NAMES))
+
 
 class StepResult(NamedTuple):
   """A step's outcome, with the readings' leading shape `...`.
@@ -91,8 +100,7 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
        read(layout.world_velocity), read(layout.foot_touch),
        read(layout.joint_velocities), read(layout.self_contact), targets,
        servo_angles, *rules.servo, torso_position, start,
-       tuple(config.weights[name] for name in rewards.TERM_NAMES),
-       config.delta_attitude, config.delta_rate, limits.max_roll,
+       rules.weights, config.delta_attitude, config.delta_rate, limits.max_roll,
        limits.max_pitch, limits.max_yaw, limits.min_height,
        limits.max_distance, highest_ground)
   if np.any(above_highest < limits.min_height):
