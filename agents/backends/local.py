@@ -3,9 +3,15 @@
 import concurrent.futures
 import multiprocessing
 import os
+import threading
+import time
 from typing import Any, Callable, Optional, Sequence
 
 from agents.backends import protocol
+
+
+# How often a worker checks that the process that started it is alive, s.
+PARENT_CHECK_S = 0.5
 
 
 class LocalBackend:
@@ -22,8 +28,8 @@ class LocalBackend:
     self._started = context.SimpleQueue()  # Each worker's pid, as it starts.
     self._pids = []
     self._pool = concurrent.futures.ProcessPoolExecutor(
-        self._num_workers, mp_context=context, initializer=_announce,
-        initargs=(self._started,))
+        self._num_workers, mp_context=context, initializer=_start_worker,
+        initargs=(self._started, os.getpid()))
 
   def worker_pids(self) -> list[int]:
     """Process ids of the workers of the pool (empty before the first run)."""
@@ -69,6 +75,16 @@ class LocalBackend:
       self._pool = None
 
 
-def _announce(started) -> None:
-  """A worker's first act: say which process it is."""
+def _start_worker(started, parent: int) -> None:
+  """A worker's first act: say which process it is, and leave with its
+  parent, however that ends (SIGKILL included, which no handler sees)."""
   started.put(os.getpid())
+  threading.Thread(target=_exit_with_parent, args=(parent,),
+                   daemon=True).start()
+
+
+def _exit_with_parent(parent: int) -> None:
+  """Ends this process once `parent` has gone (it is then re-parented)."""
+  while os.getppid() == parent:
+    time.sleep(PARENT_CHECK_S)
+  os._exit(1)  # pylint: disable=protected-access
