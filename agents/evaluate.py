@@ -26,6 +26,7 @@ import numpy as np
 
 from agents.cli import backend_flags
 from agents.cli import environment_flags
+from agents.cli import interrupts
 from agents.measuring import evaluation
 from agents.measuring import sweep
 from hexapod_suite import tasks
@@ -128,6 +129,13 @@ def _run_sweep(seeds) -> None:
 
 def main(argv):
   del argv  # Unused.
+  # The outputs are written all at once at the end (all or none).
+  with interrupts.stopped_cleanly(
+      'agents.evaluate', f'nothing was written to {_OUTPUT_DIR.value}.'):
+    _evaluate()
+
+
+def _evaluate() -> None:
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
   if _SWEEP.value:
     _run_sweep(seeds)
@@ -140,7 +148,8 @@ def main(argv):
   difficulty = environment_flags.difficulty()
   try:
     controllers = evaluation.make_controllers(
-        _CONTROLLERS.value, task, environment_flags.GAIT.value, _policy_paths(), task_kwargs)
+        _CONTROLLERS.value, task, environment_flags.GAIT.value,
+        _policy_paths(), task_kwargs)
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
   backend = backend_flags.make_backend()

@@ -26,6 +26,7 @@ from absl import flags
 from agents.ars import training
 from agents.cli import backend_flags
 from agents.cli import environment_flags
+from agents.cli import interrupts
 from hexapod_suite import suite
 
 _DEFAULTS = training.TrainConfig()
@@ -102,13 +103,18 @@ def main(argv):
   except ValueError as error:
     sys.exit(f'agents.train: {error}')
   backend = backend_flags.make_backend()
-  try:
-    training.train(config, _LOGDIR.value, backend, resume=_RESUME.value,
-                   report=_print_progress)
-  except ValueError as error:
-    sys.exit(f'agents.train: {error}')
-  finally:
-    backend.close()
+  # The checkpoint is replaced whole after each iteration: a resume goes on
+  # from the last complete one.
+  with interrupts.stopped_cleanly(
+      'agents.train', 'resume with the same flags and --resume (the '
+      f'checkpoint in {_LOGDIR.value} is the last complete iteration).'):
+    try:
+      training.train(config, _LOGDIR.value, backend, resume=_RESUME.value,
+                     report=_print_progress)
+    except ValueError as error:
+      sys.exit(f'agents.train: {error}')
+    finally:
+      backend.close()
   print(f'policy written to {os.path.join(_LOGDIR.value, training.POLICY)}')
 
 

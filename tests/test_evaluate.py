@@ -4,6 +4,7 @@ import csv
 import dataclasses
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -105,3 +106,19 @@ def test_bad_input_fails_clearly_and_writes_nothing(tmp_path, case):
   assert message in result.stderr
   assert 'Traceback' not in result.stderr
   assert not output.exists()
+
+
+@pytest.mark.parametrize('how', ['SIGINT', 'SIGTERM'])
+def test_an_interrupted_evaluation_says_so_and_writes_nothing(tmp_path, how):
+  output = tmp_path / 'evaluation'
+  evaluator = subprocess.Popen(
+      [sys.executable, '-m', 'agents.evaluate', '--num_terrains=50',
+       '--steps=2000', '--num_workers=2', f'--output_dir={output}'],
+      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+      env=dict(os.environ, MUJOCO_GL='egl'))
+  evaluator.stdout.readline()  # Its first progress line: episodes walking.
+  os.kill(evaluator.pid, getattr(signal, how))
+  _, stderr = evaluator.communicate(timeout=30)
+  assert evaluator.returncode == 130
+  assert 'Traceback' not in stderr and 'interrupted' in stderr
+  assert not output.exists() or not os.listdir(output)
