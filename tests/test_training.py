@@ -268,3 +268,22 @@ def test_a_checkpoint_of_another_schedule_is_refused(tmp_path,
 def test_inconsistent_terrain_settings_are_refused(kwargs, message):
   with pytest.raises(ValueError, match=message):
     training.TrainConfig(**kwargs)
+
+
+@pytest.mark.parametrize('where', ['under a file', 'read-only filesystem'])
+def test_an_unwritable_run_directory_fails_before_any_rollout(tmp_path,
+                                                              where):
+  if where == 'under a file':
+    (tmp_path / 'file').write_text('')
+    logdir = tmp_path / 'file' / 'run'
+  else:
+    logdir = '/proc/hexapod_suite_run'
+  backend = local.LocalBackend(1)
+  with pytest.raises(ValueError, match='Cannot write the run directory'):
+    training.train(_TINY, str(logdir), backend)
+  assert backend.worker_pids() == []  # No rollout ran.
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.train', f'--logdir={logdir}',
+       '--iterations=1'], capture_output=True, text=True, timeout=300)
+  assert result.returncode != 0
+  assert str(logdir) in result.stderr and 'Traceback' not in result.stderr

@@ -38,6 +38,7 @@ _CHECKPOINT_VERSION = 1
 
 _ERR_EXISTS = ('{logdir!r} already holds a run ({checkpoint}); pass --resume '
                'to continue it or choose another --logdir.')
+_ERR_UNWRITABLE = 'Cannot write the run directory {logdir!r}: {error}.'
 _ERR_NO_CHECKPOINT = 'Nothing to resume: {path!r} does not exist.'
 _ERR_CORRUPT = 'The checkpoint {path!r} is unreadable or incomplete: {error}'
 _ERR_MISMATCH = ('The checkpoint {path!r} was made with {field}={saved!r}, '
@@ -139,11 +140,20 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
     if os.path.exists(checkpoint_path):
       raise ValueError(_ERR_EXISTS.format(logdir=logdir,
                                           checkpoint=CHECKPOINT))
-    os.makedirs(logdir, exist_ok=True)
     start, weights, history = 0, policy.weights, []
     stats = normalizer.RunningStats.empty(policy.observation_size)
-  with open(os.path.join(logdir, CONFIG), 'w') as f:
-    json.dump(config.to_json(), f, indent=2)
+  try:
+    # Before the first rollout: a run directory that cannot take the
+    # config and a checkpoint (read-only, full, not a folder) stops here.
+    os.makedirs(logdir, exist_ok=True)
+    with atomic_files.atomic_path(os.path.join(logdir, CONFIG)) as path:
+      with open(path, 'w') as f:
+        json.dump(config.to_json(), f, indent=2)
+    _write_checkpoint(checkpoint_path, start, weights, stats, history,
+                      config, levels)
+  except OSError as error:
+    raise ValueError(_ERR_UNWRITABLE.format(logdir=logdir,
+                                            error=error.strerror)) from error
 
   table = noise.NoiseTable(config.seed)
   episode_seconds = config.episode_length * tasks.CONTROL_TIMESTEP
