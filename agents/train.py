@@ -76,6 +76,8 @@ def _print_progress(figures: dict) -> None:
   remaining = (figures['iterations'] - done) * figures['wall_time_s']
   level = (f", difficulty {figures['difficulty_mean']:.2f}"
            if 'difficulty_mean' in figures else '')
+  if figures['diverged']:
+    level += f", {figures['diverged']} diverged"
   print(f"iteration {done}/{figures['iterations']}: return "
         f"{figures['return_mean']:.1f} (max {figures['return_max']:.1f}), "
         f"forward {figures['forward_distance_mean']:.2f} m, falls "

@@ -41,6 +41,7 @@ from hexapod_suite import transition
 from hexapod_suite import wrappers
 
 _NONE = int(rewards.Termination.NONE)
+_DIVERGED = int(rewards.Termination.DIVERGED)
 # Whether each termination code is a failure, indexed by the code.
 _IS_FAILURE = np.array([code.is_failure for code in rewards.Termination])
 
@@ -331,16 +332,22 @@ class BatchedWalk:
         self._top,
         lambda: terrain.heightfield_height(self._heights, self._half_size,
                                            positions[:, :2])[rows])
-    code = result.termination
+    code, reward, terms = result.termination, result.reward, result.terms
+    lost = self.diverged[rows]
+    if lost.any():  # As the Composer task ends a diverged episode.
+      code = np.where(lost, _DIVERGED, code)
+      reward = np.where(lost, 0.0, reward)
+      terms = {name: np.where(lost, 0.0, value)
+               for name, value in terms.items()}
     self.termination[rows] = code
-    self._running = ids[(code == _NONE) & ~self.diverged[rows]]
+    self._running = ids[code == _NONE]
     observation = result.observation
     if self._phase_observation:
       phases = cpg.phase_observation(*self._rhythm_at(rows))
       observation[wrappers.PHASE_OBSERVATION] = np.broadcast_to(
           phases, (len(ids), phases.shape[-1])).copy()
     self.seconds['step'] += time.perf_counter() - began
-    return Step(ids, observation, result.reward, result.terms, code)
+    return Step(ids, observation, reward, terms, code)
 
   def close(self) -> None:
     self._env.close()

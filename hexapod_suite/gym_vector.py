@@ -39,12 +39,10 @@ _ERR_MODE = 'autoreset_mode must be one of {valid}, got {mode!r}.'
 _ERR_SEEDS = 'reset(seed=...) takes an int or one seed per environment ({n}).'
 
 
-def _termination_names(codes: np.ndarray, diverged: np.ndarray) -> np.ndarray:
+def _termination_names(codes: np.ndarray) -> np.ndarray:
   names = np.full(len(codes), None, dtype=object)
-  for i, (code, lost) in enumerate(zip(codes, diverged)):
-    if lost:
-      names[i] = 'diverged'
-    elif code != int(rewards.Termination.NONE):
+  for i, code in enumerate(codes):
+    if code != _NONE:
       names[i] = rewards.Termination(int(code)).name.lower()
   return names
 
@@ -158,7 +156,7 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
       self._observations[rows] = gym_envs.flatten(result.observation,
                                                   self._keys, 1)
       rewards_[rows] = result.reward
-      ended = (result.termination != _NONE) | engine.diverged[rows]
+      ended = result.termination != _NONE
       if ended.any():
         failed = engine.failed[rows]
         terminated[rows] = ended & failed
@@ -198,7 +196,7 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     termination = np.full(n, None, dtype=object)
     if ended.any():
       termination[stepped[ended]] = _termination_names(
-          result.termination[ended], self._engine.diverged[stepped[ended]])
+          result.termination[ended])
     distance = self._engine.forward_distances
     return {'reward_terms': terms, '_reward_terms': mask,
             'termination': termination, '_termination': mask,

@@ -150,6 +150,9 @@ class Termination(enum.IntEnum):
   LOW_BODY = 5
   DISTANCE = 6
   TIME_LIMIT = 7
+  # MuJoCo found the simulation invalid (a warning such as a bad qacc, which
+  # it answers by resetting the state): the episode cannot go on.
+  DIVERGED = 8
 
   @property
   def is_failure(self) -> bool:

@@ -33,8 +33,11 @@ ACTION_SPACES = ('cpg', 'joints')
 # What every environment of the suite asks of `composer.Environment`: the
 # MJCF compiled once (a new terrain needs no recompilation), observations
 # without Composer's buffer axis of length 1.
+# A simulation that diverges ends its episode (the task's termination is
+# `diverged`, the discount 0) instead of raising out of step().
 COMPOSER_OPTIONS = {'recompile_mjcf_every_episode': False,
-                    'strip_singleton_obs_buffer_dim': True}
+                    'strip_singleton_obs_buffer_dim': True,
+                    'raise_exception_on_physics_error': False}
 # Set by `load` itself, so not accepted in environment_kwargs.
 _RESERVED_ENVIRONMENT_KWARGS = ('task', 'time_limit', 'random_state')
 

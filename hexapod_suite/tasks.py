@@ -163,6 +163,7 @@ class Walk(composer.Task):
     self._reward = 0.0
     self._termination = rewards.Termination.NONE
     self._steps = 0
+    self._warnings = np.array(physics.data.warning.number)
 
   def _lift_out_of_the_ground(self, physics):
     """Raises the walker until MuJoCo's collider finds no penetration.
@@ -186,6 +187,8 @@ class Walk(composer.Task):
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec
     action = actions.checked_action(action, spec.shape)
+    # MuJoCo's warning counts, to tell a step that made the state invalid.
+    self._warnings = np.array(physics.data.warning.number)
     self._walker.apply_action(
         physics, np.minimum(np.maximum(action, spec.minimum), spec.maximum),
         random_state)
@@ -204,6 +207,10 @@ class Walk(composer.Task):
                           for name, value in result.terms.items()}
     self._reward = float(result.reward)
     self._termination = rewards.Termination(int(result.termination))
+    if (data.warning.number > self._warnings).any():
+      self._reward_terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
+      self._reward = 0.0
+      self._termination = rewards.Termination.DIVERGED
 
   def get_reward(self, physics):
     del physics  # Unused.

@@ -95,3 +95,19 @@ def test_step_after_the_end_asks_for_reset():
   env.reset()
   env.step(np.zeros(7, np.float32))
   env.close()
+
+
+def test_a_diverging_simulation_is_terminated_and_named():
+  env = gym_envs.HexapodEnv('flat_walk')
+  env.reset(seed=0)
+  model = env.dm_env.physics.model
+  model.actuator_gainprm[:, 0] *= 1e9
+  model.actuator_biasprm[:, 1] *= 1e9
+  model.actuator_forcerange[:] *= 1e9
+  for _ in range(100):
+    _, reward, terminated, truncated, info = env.step(np.zeros(7, np.float32))
+    if terminated or truncated:
+      break
+  assert terminated and not truncated and reward == 0.0
+  assert info['termination'] == 'diverged'
+  env.close()

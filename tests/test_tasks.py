@@ -285,3 +285,34 @@ def test_a_default_episode_of_standing_lasts_exactly_5000_steps():
   assert steps == 5000
   assert env.task.termination_reason == 'time_limit'
   assert time_step.discount == 1.0
+
+
+def _diverging(physics):
+  """Servos of an absurd stiffness and force: MuJoCo cannot integrate them."""
+  physics.model.actuator_gainprm[:, 0] *= 1e9
+  physics.model.actuator_biasprm[:, 1] *= 1e9
+  physics.model.actuator_forcerange[:] *= 1e9
+
+
+# In joint space the same servos fling the robot at km/s without a MuJoCo
+# warning, and Section 3.3's tests end the episode first (issue 16).
+@pytest.mark.parametrize('action_space', ['cpg'])
+def test_a_diverging_simulation_ends_the_episode_named_with_discount_0(
+    action_space):
+  env = suite.load('hexapod', 'flat_walk', task_kwargs={
+      'random': 0, 'action_space': action_space})
+  env.reset()
+  _diverging(env.physics)
+  action = (np.zeros(7) if action_space == 'cpg'
+            else env.task.walker.standing_joint_angles)
+  for step in range(100):
+    time_step = env.step(action)
+    if time_step.last():
+      break
+  assert time_step.last() and step < 99
+  assert time_step.discount == 0.0 and time_step.reward == 0.0
+  assert env.task.termination_reason == 'diverged'
+  assert env.task.termination.is_failure
+  assert all(np.isfinite(value).all()
+             for value in time_step.observation.values())
+  assert env.step(action).first()  # The next episode starts as usual.

@@ -38,9 +38,10 @@ class Observer:
 class ComposerEngine:
   """One Composer environment with the batched engine's interface (n = 1).
 
-  A simulation that diverges (`PhysicsError`), or a start that cannot be
-  placed, ends the episode as a failure, as MuJoCo's refusal ends a batched
-  one.
+  A simulation that diverges (the task's `diverged` termination, or a
+  `PhysicsError` from an environment built to raise one), or a start that
+  cannot be placed, ends the episode as a failure, as MuJoCo's refusal ends
+  a batched one.
   """
 
   n = 1
@@ -115,6 +116,7 @@ class ComposerEngine:
     task = self._env.task
     self.steps[0] += 1
     self.termination[0] = int(task.termination)
+    self.diverged[0] = task.termination == rewards.Termination.DIVERGED
     if time_step.last():
       self._running = np.arange(0)
     return batched.Step(

@@ -54,6 +54,7 @@ class RolloutResult:
   reward_terms: dict[str, float]  # Sums over the episode, unweighted.
   forward_distance: float
   stats: Optional[normalizer.RunningStats]
+  diverged: bool = False  # MuJoCo found the simulation invalid.
 
 
 def perturbed_weights(spec: RolloutSpec) -> np.ndarray:
@@ -100,7 +101,8 @@ def run_rollouts(engine, specs: Sequence[RolloutSpec]
       reward_terms={name: float(terms[name][i])
                     for name in rewards.TERM_NAMES},
       forward_distance=float(forward[i]),
-      stats=stats.of(i) if collect[i] else None) for i in range(len(specs))]
+      stats=stats.of(i) if collect[i] else None,
+      diverged=bool(engine.diverged[i])) for i in range(len(specs))]
 
 
 def run_rollout(spec: RolloutSpec) -> RolloutResult:

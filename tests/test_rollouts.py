@@ -1,0 +1,32 @@
+"""Rollouts: a diverging simulation is a failed rollout that leaves the
+normaliser's statistics finite."""
+
+import dataclasses
+
+import numpy as np
+
+from agents.ars import driver
+from agents.ars import noise
+from agents.ars import rollouts
+from agents.ars import training
+from agents.measuring import episodes
+
+
+def test_a_diverging_rollout_fails_with_finite_statistics():
+  config = training.TrainConfig(task='flat_walk', episode_length=100)
+  policy = episodes.pure_cpg('flat_walk', 'tripod')
+  _, specs = training.iteration_rollouts(config, policy, 0, noise.DEFAULT_SIZE)
+  spec = dataclasses.replace(specs[0], sign=0)  # The pure CPG gait.
+  env = episodes.walk_environment(policy, 0, 100)
+  engine = driver.ComposerEngine(env)
+  env.reset()  # Composer builds its physics on the first reset.
+  model = env.physics.model
+  model.actuator_gainprm[:, 0] *= 1e9
+  model.actuator_biasprm[:, 1] *= 1e9
+  model.actuator_forcerange[:] *= 1e9
+  (result,) = rollouts.run_rollouts(engine, [spec])
+  assert result.diverged and result.failed and result.steps < 100
+  assert np.isfinite(result.total_reward)
+  stats = rollouts.stats_of([result], policy.observation_size)
+  assert stats.count == result.steps
+  assert np.isfinite(stats.mean).all() and np.isfinite(stats.std).all()
