@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -108,6 +109,25 @@ def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
   policy = _train(tmp_path, 'run', backend)
   assert (tmp_path / 'crashed').exists()
   assert backend.restarts == 1
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+
+
+class _HangOnceBackend(local.LocalBackend):
+
+  def run(self, specs, function, progress=None):
+    return super().run(
+        specs, functools.partial(crash_once.hang_once_then, function),
+        progress)
+
+
+def test_a_worker_that_hangs_is_stopped_and_its_rollouts_redone(
+    tmp_path, monkeypatch, reference):
+  monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'hung'))
+  backend = _HangOnceBackend(2, job_timeout_s=5.0)
+  began = time.time()
+  policy = _train(tmp_path, 'run', backend)
+  assert (tmp_path / 'hung').exists()
+  assert backend.restarts == 1 and time.time() - began < 120
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
@@ -287,3 +307,36 @@ def test_an_unwritable_run_directory_fails_before_any_rollout(tmp_path,
        '--iterations=1'], capture_output=True, text=True, timeout=300)
   assert result.returncode != 0
   assert str(logdir) in result.stderr and 'Traceback' not in result.stderr
+
+
+class _KillingAWorkerEveryOtherIteration:
+  """A backend whose first worker is killed before every second iteration."""
+
+  def __init__(self, backend):
+    self._backend = backend
+    self.kills = 0
+    self._calls = 0
+
+  def run(self, specs, function, progress=None):
+    self._calls += 1
+    pids = self._backend.worker_pids()
+    if self._calls % 2 == 0 and pids:
+      os.kill(pids[0], signal.SIGKILL)
+      self.kills += 1
+    return self._backend.run(specs, function, progress)
+
+  def close(self):
+    self._backend.close()
+
+
+@pytest.mark.parametrize('backend_name', ['local', 'batched'])
+def test_repeatedly_killed_workers_leave_the_weights_unchanged(tmp_path,
+                                                               backend_name):
+  config = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 6})
+  reference = _train(tmp_path, 'reference', local.LocalBackend(1),
+                     config=config)
+  backend = _KillingAWorkerEveryOtherIteration(
+      protocol.make_backend(backend_name, 2))
+  policy = _train(tmp_path, 'run', backend, config=config)
+  assert backend.kills == 3
+  np.testing.assert_array_equal(policy.weights, reference.weights)

@@ -3,6 +3,7 @@
 import concurrent.futures
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from typing import Any, Callable, Optional, Sequence
@@ -12,16 +13,22 @@ from agents.backends import protocol
 
 # How often a worker checks that the process that started it is alive, s.
 PARENT_CHECK_S = 0.5
+# A pool that returns no result for this long holds a worker that hangs: its
+# workers are stopped and the jobs not yet returned run again, s. The
+# longest job, a lane of 32 evaluation episodes of 5000 steps, takes ~15 s,
+# and a worker's first one adds ~20 s of compiling on a fresh install.
+JOB_TIMEOUT_S = 300.0
 
 
 class LocalBackend:
   """Worker processes on this machine (spawned, so no GL or MuJoCo state is
   forked)."""
 
-  def __init__(self, num_workers: int):
+  def __init__(self, num_workers: int, job_timeout_s: float = JOB_TIMEOUT_S):
     self._num_workers = num_workers
+    self._job_timeout_s = job_timeout_s
     self._pool = None
-    self.restarts = 0  # Pools started again after a worker died.
+    self.restarts = 0  # Pools started again after a worker died or hung.
 
   def _start(self):
     context = multiprocessing.get_context('spawn')
@@ -53,21 +60,37 @@ class LocalBackend:
       broken = False
       try:
         futures = {self._pool.submit(function, specs[i]): i for i in pending}
-        for future in concurrent.futures.as_completed(futures):
-          try:
-            results[futures[future]] = future.result()
-            protocol.report(progress, sum(r is not None for r in results),
-                            len(specs))
-          except concurrent.futures.process.BrokenProcessPool:
+        waiting = set(futures)
+        while waiting:
+          done, waiting = concurrent.futures.wait(
+              waiting, timeout=self._job_timeout_s,
+              return_when=concurrent.futures.FIRST_COMPLETED)
+          if not done:  # No result for the whole timeout: a worker hangs.
+            self._stop_workers()
             broken = True
+            break
+          for future in done:
+            try:
+              results[futures[future]] = future.result()
+              protocol.report(progress, sum(r is not None for r in results),
+                              len(specs))
+            except concurrent.futures.process.BrokenProcessPool:
+              broken = True
       except concurrent.futures.process.BrokenProcessPool:
         broken = True  # A worker died while the pool was idle.
       pending = [i for i in pending if results[i] is None]
       if broken:
         self._pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = None  # A worker died: start afresh, redo what was lost.
+        self._pool = None  # Start afresh; redo what was lost.
         self.restarts += 1
     return results
+
+  def _stop_workers(self) -> None:
+    for pid in self.worker_pids():
+      try:
+        os.kill(pid, signal.SIGKILL)
+      except ProcessLookupError:
+        pass  # Already gone.
 
   def close(self):
     if self._pool is not None:
