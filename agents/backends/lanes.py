@@ -88,9 +88,11 @@ class BatchedBackend:
   arithmetic is the same in any batch.
   """
 
-  def __init__(self, num_workers: int):
+  def __init__(self, num_workers: int,
+               job_timeout_s: float = local.JOB_TIMEOUT_S):
     self._num_workers = max(1, num_workers)
-    self._workers = (local.LocalBackend(self._num_workers)
+    self._job_timeout_s = job_timeout_s
+    self._workers = (local.LocalBackend(self._num_workers, job_timeout_s)
                      if self._num_workers > 1 else None)
     self._other = None  # Local processes for jobs that are not episodes.
     self.restarts = 0
@@ -105,7 +107,8 @@ class BatchedBackend:
               for spec in specs]
     else:
       if self._other is None:
-        self._other = local.LocalBackend(self._num_workers)
+        self._other = local.LocalBackend(self._num_workers,
+                                         self._job_timeout_s)
       return self._other.run(specs, function, progress)
     groups = {}
     for index, key in enumerate(keys):

@@ -51,18 +51,24 @@ def report(progress: Optional[Callable[[int, int], None]], done: int,
 
 
 def make_backend(name: str, num_workers: int,
-                 ray_address: Optional[str] = None) -> Backend:
+                 ray_address: Optional[str] = None,
+                 job_timeout_s: Optional[float] = None) -> Backend:
   """'local' processes, 'ray' actors, or 'batched': the episodes of a job
-  list walked together, one `mujoco.batch.Batch` per worker process."""
+  list walked together, one `mujoco.batch.Batch` per worker process.
+
+  job_timeout_s: how long local and batched pools may return nothing
+  before their workers count as hung (None: `local.JOB_TIMEOUT_S`).
+  """
   # Imported here: each backend module builds on this one.
   # pylint: disable=g-import-not-at-top
+  from agents.backends import local
+  timeout = local.JOB_TIMEOUT_S if job_timeout_s is None else job_timeout_s
   if name == 'local':
-    from agents.backends import local
-    return local.LocalBackend(num_workers)
+    return local.LocalBackend(num_workers, timeout)
   if name == 'ray':
     from agents.backends import ray_actors
     return ray_actors.RayBackend(num_workers, ray_address)
   if name == 'batched':
     from agents.backends import lanes
-    return lanes.BatchedBackend(num_workers)
+    return lanes.BatchedBackend(num_workers, timeout)
   raise ValueError(f'Unknown backend {name!r}; valid: {list(BACKENDS)}.')

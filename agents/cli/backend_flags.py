@@ -21,9 +21,13 @@ BACKEND = flags.DEFINE_enum(
     'numbers.')
 RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
                                   'Ray cluster address (with --backend=ray).')
+JOB_TIMEOUT = flags.DEFINE_float(
+    'job_timeout', None, 'Seconds a local or batched pool may return no '
+    'result before its workers count as hung and their jobs run again '
+    '(default 300).', lower_bound=1)
 
 
 def make_backend():
   """The backend the flags choose."""
   return protocol.make_backend(BACKEND.value, NUM_WORKERS.value,
-                               RAY_ADDRESS.value)
+                               RAY_ADDRESS.value, JOB_TIMEOUT.value)
