@@ -94,11 +94,13 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
     return sensordata[..., columns]
 
   config, limits = rules.reward_config, rules.limits
+  angular_velocity = read(layout.gyro)
+  joint_velocities = read(layout.joint_velocities)
   (attitude, torques, contacts, terms, reward, travelled, collision, code,
    above_highest) = _step_arrays(
-       read(layout.gyro), read(layout.quaternion),
+       angular_velocity, read(layout.quaternion),
        read(layout.world_velocity), read(layout.foot_touch),
-       read(layout.joint_velocities), read(layout.self_contact), targets,
+       joint_velocities, read(layout.self_contact), targets,
        servo_angles, *rules.servo, torso_position, start,
        rules.weights, config.delta_attitude, config.delta_rate, limits.max_roll,
        limits.max_pitch, limits.max_yaw, limits.min_height,
@@ -112,8 +114,8 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
   code = np.where((code == _NONE) & (np.asarray(steps) >= rules.step_limit),
                   _TIME_LIMIT, code)
   observation = dict(zip(OBSERVATION_KEYS, (
-      read(layout.gyro), attitude, contacts, torques,
-      read(layout.joint_velocities), read(layout.velocimeter))))
+      angular_velocity, attitude, contacts, torques, joint_velocities,
+      read(layout.velocimeter))))
   return StepResult(observation, dict(zip(rewards.TERM_NAMES, terms)),
                     reward, code)
 

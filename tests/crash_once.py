@@ -1,8 +1,11 @@
 """Job functions that kill or hang their worker process once, for the
 survival tests."""
 
+import functools
 import os
 import time
+
+from agents.backends import local
 
 MARKER = 'HEXAPOD_TEST_CRASH_MARKER'  # The environment names a marker file.
 
@@ -25,3 +28,21 @@ def hang_once_then(function, job):
   except FileExistsError:
     return function(job)
   time.sleep(10**6)
+
+
+def always_crash(function, job):
+  """Kills its worker every time."""
+  del function, job  # Never run.
+  os._exit(1)  # pylint: disable=protected-access
+
+
+class FaultyBackend(local.LocalBackend):
+  """Local workers that run every job through `fault(function, job)`."""
+
+  def __init__(self, fault, *args, **kwargs):
+    super().__init__(*args, **kwargs)
+    self._fault = fault
+
+  def run(self, specs, function, progress=None):
+    return super().run(specs, functools.partial(self._fault, function),
+                       progress)

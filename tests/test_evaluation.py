@@ -1,6 +1,5 @@
 """The evaluation harness: the same ground for every controller, any backend."""
 
-import functools
 
 import numpy as np
 
@@ -53,19 +52,11 @@ def test_results_do_not_depend_on_the_backend_or_the_workers():
       ('rl', 1)]
 
 
-class _CrashOnceBackend(local.LocalBackend):
-
-  def run(self, specs, function, progress=None):
-    return super().run(
-        specs, functools.partial(crash_once.crash_once_then, function),
-        progress)
-
-
 def test_a_killed_episode_worker_is_replaced_and_its_episode_redone(
     tmp_path, monkeypatch):
   monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'crashed'))
   controllers = evaluation.make_controllers(['cpg'], 'flat_walk', 'tripod', {})
-  backend = _CrashOnceBackend(2)
+  backend = crash_once.FaultyBackend(crash_once.crash_once_then, 2)
   results = evaluation.evaluate(controllers, [5, 6], 30, backend)
   backend.close()
   assert (tmp_path / 'crashed').exists()

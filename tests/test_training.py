@@ -1,6 +1,5 @@
 """Training end to end on tiny runs: backends, resume, dead workers, errors."""
 
-import functools
 import os
 import signal
 import subprocess
@@ -82,48 +81,21 @@ def test_resume_ends_with_the_weights_of_an_uninterrupted_run(tmp_path,
   np.testing.assert_array_equal(curves['return/mean'][0], [0, 1])
 
 
-def _always_crash(spec):
-  del spec  # Unused.
-  os._exit(1)  # pylint: disable=protected-access
-
-
-class _CrashOnceBackend(local.LocalBackend):
-
-  def run(self, specs, function, progress=None):
-    return super().run(
-        specs, functools.partial(crash_once.crash_once_then, function),
-        progress)
-
-
-class _AlwaysCrashBackend(local.LocalBackend):
-
-  def run(self, specs, function, progress=None):
-    del function  # Replaced by the crashing one.
-    return super().run(specs, _always_crash, progress)
-
-
 def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
     tmp_path, monkeypatch, reference):
   monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'crashed'))
-  backend = _CrashOnceBackend(2)
+  backend = crash_once.FaultyBackend(crash_once.crash_once_then, 2)
   policy = _train(tmp_path, 'run', backend)
   assert (tmp_path / 'crashed').exists()
   assert backend.restarts == 1
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
-class _HangOnceBackend(local.LocalBackend):
-
-  def run(self, specs, function, progress=None):
-    return super().run(
-        specs, functools.partial(crash_once.hang_once_then, function),
-        progress)
-
-
 def test_a_worker_that_hangs_is_stopped_and_its_rollouts_redone(
     tmp_path, monkeypatch, reference):
   monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'hung'))
-  backend = _HangOnceBackend(2, job_timeout_s=5.0)
+  backend = crash_once.FaultyBackend(crash_once.hang_once_then, 2,
+                                     job_timeout_s=5.0)
   began = time.time()
   policy = _train(tmp_path, 'run', backend)
   assert (tmp_path / 'hung').exists()
@@ -133,7 +105,7 @@ def test_a_worker_that_hangs_is_stopped_and_its_rollouts_redone(
 
 def test_a_rollout_that_always_kills_its_worker_stops_the_run(tmp_path):
   with pytest.raises(RuntimeError, match='killed its worker 3 times'):
-    _train(tmp_path, 'run', _AlwaysCrashBackend(1))
+    _train(tmp_path, 'run', crash_once.FaultyBackend(crash_once.always_crash, 1))
 
 
 @pytest.mark.parametrize('backend_name', ['local', 'batched'])
