@@ -68,8 +68,9 @@ class BatchedWalk:
 
   `reset(seeds)` starts one episode per seed; `step(actions)` advances the
   episodes still running (`running`); an episode ends as the Composer task
-  would end it (`termination`), or when MuJoCo refuses to advance its
-  simulation (`diverged`), as a failure.
+  would end it (`termination`). One whose simulation MuJoCo refuses to
+  advance, or resets as invalid, or that leaves the physical bounds, has
+  diverged (`diverged`, a failure).
   """
 
   def __init__(self, task: str = 'rough_walk',
@@ -94,6 +95,9 @@ class BatchedWalk:
     self._task, self._walker = walk, walker
     self._model = physics.model.ptr
     self._substeps = walk.physics_steps_per_control_step
+    # A step whose clock advanced less than this was reset by MuJoCo; after
+    # a reset in its last substep, the clock reads one substep.
+    self._shortest_step = (self._substeps - 0.5) * self._model.opt.timestep
     # The servo constants copied: the Composer task's are views of its own
     # model, and the batch steps copies.
     self._rules = dataclasses.replace(
@@ -312,12 +316,15 @@ class BatchedWalk:
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
     physics_began = time.perf_counter()
+    clock = self._state['time']
+    began_at = clock[rows].copy()
+    refused = np.zeros(self.n, bool)
     try:
       self._batch.step(None if isinstance(rows, slice) else ids,
                        nstep=self._substeps,
                        stage=mujoco.mjtStage.mjSTAGE_VEL)
     except mujoco_batch.SimulationError as error:
-      self.diverged[np.asarray(error.ids)] = True
+      refused[np.asarray(error.ids)] = True
     self.seconds['physics'] += time.perf_counter() - physics_began
     self.steps[rows] += 1
     positions = self.torso_positions
@@ -331,15 +338,13 @@ class BatchedWalk:
         positions[rows], self._start[rows], self.steps[rows],
         self._top,
         lambda: terrain.heightfield_height(self._heights, self._half_size,
-                                           positions[:, :2])[rows])
+                                           positions[:, :2])[rows],
+        # MuJoCo answers an invalid state (its warnings, which a batch does
+        # not expose) by resetting it, clock included.
+        invalidated=refused[rows] | (clock[rows] < began_at + self._shortest_step))
     code, reward, terms = result.termination, result.reward, result.terms
-    lost = self.diverged[rows]
-    if lost.any():  # As the Composer task ends a diverged episode.
-      code = np.where(lost, _DIVERGED, code)
-      reward = np.where(lost, 0.0, reward)
-      terms = {name: np.where(lost, 0.0, value)
-               for name, value in terms.items()}
     self.termination[rows] = code
+    self.diverged[rows] = code == _DIVERGED
     self._running = ids[code == _NONE]
     observation = result.observation
     if self._phase_observation:

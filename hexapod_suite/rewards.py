@@ -61,6 +61,15 @@ def _sum_last(values: np.ndarray) -> np.ndarray:
 
 
 @compiled.formula
+def _max_last(values: np.ndarray) -> np.ndarray:
+  """Maximum over the last axis, whatever the leading shape (NaN if any is)."""
+  largest = values[..., 0] + 0.0
+  for k in range(1, values.shape[-1]):
+    largest = np.maximum(largest, values[..., k])
+  return largest
+
+
+@compiled.formula
 def balance_reward(attitude: np.ndarray,
                    angular_velocity: np.ndarray) -> np.ndarray:
   """Eq. 7: r_balance = |min(phi o omega, 0)|, summed over the three axes.
@@ -141,7 +150,8 @@ def weighted_sum(terms, weights):
 
 
 class Termination(enum.IntEnum):
-  """Why an episode ended; NONE while it runs. Ordered by precedence."""
+  """Why an episode ended; NONE while it runs. Ordered by precedence, but
+  DIVERGED, which overrides every other."""
   NONE = 0
   SELF_COLLISION = 1
   ROLL = 2
@@ -150,8 +160,9 @@ class Termination(enum.IntEnum):
   LOW_BODY = 5
   DISTANCE = 6
   TIME_LIMIT = 7
-  # MuJoCo found the simulation invalid (a warning such as a bad qacc, which
-  # it answers by resetting the state): the episode cannot go on.
+  # The simulation cannot go on: MuJoCo found its state invalid (a bad qacc,
+  # say, which it answers by resetting the state), or the state is beyond
+  # any walking robot (`beyond_physical_bounds`).
   DIVERGED = 8
 
   @property
@@ -184,6 +195,25 @@ class TerminationLimits:
       if not value > 0:
         raise ValueError(f'Termination limit {field.name} must be positive, '
                          f'got {value}.')
+
+
+# Speeds no walking robot reaches, m/s and rad/s: 10 (body) and 14 (joints)
+# times the largest that the soak's adversarial actions drive it to (1.5 m/s
+# and 35 rad/s, `python -m agents.soak`). Absurd servo gains fling the robot
+# at km/s without a MuJoCo warning.
+MAX_BODY_SPEED = 20.0
+MAX_JOINT_SPEED = 500.0
+
+
+@compiled.formula
+def beyond_physical_bounds(world_velocity: np.ndarray,
+                           joint_velocities: np.ndarray) -> np.ndarray:
+  """Whether a state is no walking robot's, (...,): the torso faster than
+  MAX_BODY_SPEED, a joint faster than MAX_JOINT_SPEED, or either not finite."""
+  speed = np.sqrt(world_velocity[..., 0]**2 + world_velocity[..., 1]**2
+                  + world_velocity[..., 2]**2)
+  fastest_joint = _max_last(np.abs(joint_velocities))
+  return ~((speed <= MAX_BODY_SPEED) & (fastest_joint <= MAX_JOINT_SPEED))
 
 
 @compiled.formula

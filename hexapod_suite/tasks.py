@@ -202,15 +202,12 @@ class Walk(composer.Task):
         self._rules, data.sensordata, data.qpos[layout.servo_angles],
         data.ctrl[layout.actuators], position, self._start, self._steps,
         self._arena.highest_ground,
-        lambda: self._arena.ground_height(position[:2]))
+        lambda: self._arena.ground_height(position[:2]),
+        invalidated=(data.warning.number > self._warnings).any())
     self._reward_terms = {name: float(value)
                           for name, value in result.terms.items()}
     self._reward = float(result.reward)
     self._termination = rewards.Termination(int(result.termination))
-    if (data.warning.number > self._warnings).any():
-      self._reward_terms = dict.fromkeys(rewards.TERM_NAMES, 0.0)
-      self._reward = 0.0
-      self._termination = rewards.Termination.DIVERGED
 
   def get_reward(self, physics):
     del physics  # Unused.

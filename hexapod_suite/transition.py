@@ -23,6 +23,7 @@ OBSERVATION_KEYS = tuple(f'walker/{name}' for name in (
     'angular_velocity', 'attitude', 'foot_contacts', 'joint_torques',
     'joint_velocities', 'linear_velocity'))
 _NONE = int(rewards.Termination.NONE)
+_DIVERGED = int(rewards.Termination.DIVERGED)
 _TIME_LIMIT = int(rewards.Termination.TIME_LIMIT)
 
 
@@ -61,7 +62,8 @@ class StepResult(NamedTuple):
     terms: the unweighted reward terms, keyed by `rewards.TERM_NAMES`.
     reward: their weighted sum.
     termination: the `rewards.Termination` code, `TIME_LIMIT` once the
-      step count reaches the limit with no failure.
+      step count reaches the limit with no failure. A diverged step has
+      reward and terms 0.
   """
   observation: dict[str, np.ndarray]
   terms: dict[str, np.ndarray]
@@ -73,7 +75,8 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
                 servo_angles: np.ndarray, targets: np.ndarray,
                 torso_position: np.ndarray, start: np.ndarray,
                 steps: int | np.ndarray, highest_ground: float,
-                ground_height: Callable[[], np.ndarray]) -> StepResult:
+                ground_height: Callable[[], np.ndarray],
+                invalidated: np.ndarray) -> StepResult:
   """The result of a step, from the state MuJoCo reached.
 
   Args:
@@ -87,6 +90,9 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
     highest_ground: no ground under any torso is higher, m.
     ground_height: the ground height (...,) under each torso, looked up only
       when a torso comes near `highest_ground`.
+    invalidated: (...,) whether MuJoCo found the state invalid during the
+      step (each engine sees it its own way): the step diverged, as it does
+      when the state is `rewards.beyond_physical_bounds`.
   """
   layout = rules.layout
 
@@ -97,20 +103,21 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
   angular_velocity = read(layout.gyro)
   joint_velocities = read(layout.joint_velocities)
   (attitude, torques, contacts, terms, reward, travelled, collision, code,
-   above_highest) = _step_arrays(
+   above_highest, diverged) = _step_arrays(
        angular_velocity, read(layout.quaternion),
        read(layout.world_velocity), read(layout.foot_touch),
        joint_velocities, read(layout.self_contact), targets,
        servo_angles, *rules.servo, torso_position, start,
        rules.weights, config.delta_attitude, config.delta_rate, limits.max_roll,
        limits.max_pitch, limits.max_yaw, limits.min_height,
-       limits.max_distance, highest_ground)
+       limits.max_distance, highest_ground, np.asarray(invalidated))
   if np.any(above_highest < limits.min_height):
     # The ground under a torso decides: look it up.
     code = rewards.termination(
         limits, attitude, rewards.height_above_ground(
             limits, torso_position[..., 2], highest_ground, ground_height),
         travelled, collision)
+  code = np.where(diverged, _DIVERGED, code)
   code = np.where((code == _NONE) & (np.asarray(steps) >= rules.step_limit),
                   _TIME_LIMIT, code)
   observation = dict(zip(OBSERVATION_KEYS, (
@@ -125,7 +132,7 @@ def _step_arrays(angular_velocity, quaternion, world_velocity, foot_touch,
                  joint_velocities, self_contacts, targets, servo_angles, gain,
                  bias, force_range, torso_position, start, weights,
                  delta_attitude, delta_rate, max_roll, max_pitch, max_yaw,
-                 min_height, max_distance, highest_ground):
+                 min_height, max_distance, highest_ground, invalidated):
   """`step_result`'s formulas in one compiled call.
 
   After MuJoCo has stepped a batch, its own code fills the caches: each
@@ -148,6 +155,10 @@ def _step_arrays(angular_velocity, quaternion, world_velocity, foot_touch,
   code = rewards.first_condition(attitude, above_highest, travelled,
                                  collision, max_roll, max_pitch, max_yaw,
                                  min_height, max_distance)
+  diverged = invalidated | rewards.beyond_physical_bounds(world_velocity,
+                                                          joint_velocities)
+  terms = (np.where(diverged, 0.0, terms[0]), np.where(diverged, 0.0, terms[1]),
+           np.where(diverged, 0.0, terms[2]), np.where(diverged, 0.0, terms[3]))
   return (attitude, torques, observations.foot_contacts(foot_touch), terms,
           rewards.weighted_sum(terms, weights), travelled, collision, code,
-          above_highest)
+          above_highest, diverged)

@@ -1,17 +1,13 @@
 """The one episode driver on both engines, a diverging simulation included."""
 
 import numpy as np
+import pytest
 
+import faults
 from agents.ars import driver
 from agents.measuring import episodes
 from hexapod_suite import batched
-
-
-def _diverging(model):
-  """Servos of an absurd stiffness and force: MuJoCo cannot integrate them."""
-  model.actuator_gainprm[:, 0] *= 1e9
-  model.actuator_biasprm[:, 1] *= 1e9
-  model.actuator_forcerange[:] *= 1e9
+from hexapod_suite import rewards
 
 
 def test_one_episode_walks_the_same_on_both_engines():
@@ -30,16 +26,29 @@ def test_one_episode_walks_the_same_on_both_engines():
   assert composer.steps[0] == engine.steps[0] == 150
 
 
-def test_a_diverging_simulation_ends_its_episode_as_a_failure():
+@pytest.mark.parametrize('action_space', ['cpg', 'joints'])
+def test_a_diverging_simulation_ends_the_same_on_both_engines(action_space):
   policy = episodes.pure_cpg('flat_walk', 'tripod')
+  if action_space == 'joints':
+    policy = episodes.controller('rl', 'flat_walk', 'tripod')
   env = episodes.walk_environment(policy, 0, 200)
   composer = driver.ComposerEngine(env)
-  observation = composer.reset([0])
-  _diverging(env.physics.model)
-  total, terms = driver.walk(composer, policy, [policy.weights], observation,
-                             max_steps=200)
-  assert composer.diverged[0] and composer.failed[0]
-  assert composer.steps[0] < 200 and not len(composer.running)
-  assert np.isfinite(total).all()
-  assert all(np.isfinite(value).all() for value in terms.values())
-
+  engine = batched.BatchedWalk('flat_walk', {
+      'action_space': action_space, 'time_limit': 2.0}, nthread=1)
+  ends = []
+  for e in (composer, engine):
+    observation = e.reset([0])
+    if e is composer:
+      faults.absurd_servos(env.physics.model)
+    else:
+      models = [e._batch.get_model(0)]  # pylint: disable=protected-access
+      faults.absurd_servos(models[0])
+      e._batch.set_models(models)  # pylint: disable=protected-access
+    total, terms = driver.walk(e, policy, [policy.weights], observation,
+                               max_steps=200)
+    assert e.diverged[0] and e.failed[0] and not len(e.running)
+    assert np.isfinite(total).all() and abs(total[0]) < 100
+    assert all(np.isfinite(value).all() for value in terms.values())
+    ends.append((int(e.termination[0]), int(e.steps[0])))
+  assert ends[0] == ends[1]
+  assert ends[0][0] == rewards.Termination.DIVERGED and ends[0][1] < 200

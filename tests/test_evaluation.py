@@ -1,9 +1,10 @@
 """The evaluation harness: the same ground for every controller, any backend."""
 
+import functools
 
 import numpy as np
 
-import crash_once
+import faults
 from agents.ars import update
 from agents.backends import lanes
 from agents.backends import local
@@ -53,10 +54,11 @@ def test_results_do_not_depend_on_the_backend_or_the_workers():
 
 
 def test_a_killed_episode_worker_is_replaced_and_its_episode_redone(
-    tmp_path, monkeypatch):
-  monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'crashed'))
+    tmp_path):
   controllers = evaluation.make_controllers(['cpg'], 'flat_walk', 'tripod', {})
-  backend = crash_once.FaultyBackend(crash_once.crash_once_then, 2)
+  backend = faults.FaultyBackend(
+      functools.partial(faults.crash_once_then, str(tmp_path / 'crashed')),
+      local.LocalBackend(2))
   results = evaluation.evaluate(controllers, [5, 6], 30, backend)
   backend.close()
   assert (tmp_path / 'crashed').exists()

@@ -7,6 +7,7 @@ from gymnasium.utils import env_checker
 import numpy as np
 import pytest
 
+import faults
 from hexapod_suite import gym_envs
 
 
@@ -101,9 +102,7 @@ def test_a_diverging_simulation_is_terminated_and_named():
   env = gym_envs.HexapodEnv('flat_walk')
   env.reset(seed=0)
   model = env.dm_env.physics.model
-  model.actuator_gainprm[:, 0] *= 1e9
-  model.actuator_biasprm[:, 1] *= 1e9
-  model.actuator_forcerange[:] *= 1e9
+  faults.absurd_servos(model)
   for _ in range(100):
     _, reward, terminated, truncated, info = env.step(np.zeros(7, np.float32))
     if terminated or truncated:

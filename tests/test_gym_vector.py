@@ -5,6 +5,7 @@ from gymnasium.vector.vector_env import AutoresetMode
 import numpy as np
 import pytest
 
+import faults
 from hexapod_suite import gym_envs
 from hexapod_suite import gym_vector
 
@@ -121,6 +122,28 @@ def test_a_fall_terminates_and_the_time_limit_truncates():
     assert not terminated[1]
   assert terminated_at is not None and terminated_at < 99
   assert truncated[1] and info['termination'][1] == 'time_limit'
+  envs.close()
+
+
+@pytest.mark.parametrize('action_space', ['cpg', 'joints'])
+def test_a_diverging_row_terminates_named_and_the_others_walk_on(action_space):
+  envs = _vector('FlatWalk-v0', 2, action_space=action_space, num_threads=1)
+  envs.reset(seed=0)
+  batch = envs.unwrapped._engine._batch  # pylint: disable=protected-access
+  models = [batch.get_model(i) for i in range(2)]
+  faults.absurd_servos(models[0])
+  batch.set_models(models)
+  actions = np.zeros((2, 7)) if action_space == 'cpg' else np.tile(
+      envs.unwrapped._engine.standing_joint_angles, (2, 1))  # pylint: disable=protected-access
+  for _ in range(20):
+    observations, rewards, terminated, _, info = envs.step(
+        actions.astype(np.float32))
+    assert np.isfinite(observations).all() and np.isfinite(rewards).all()
+    assert not terminated[1]
+    if terminated[0]:
+      break
+  assert terminated[0] and info['termination'][0] == 'diverged'
+  assert rewards[0] == 0.0
   envs.close()
 
 

@@ -5,6 +5,7 @@ import dataclasses
 
 import numpy as np
 
+import faults
 from agents.ars import driver
 from agents.ars import noise
 from agents.ars import rollouts
@@ -21,9 +22,7 @@ def test_a_diverging_rollout_fails_with_finite_statistics():
   engine = driver.ComposerEngine(env)
   env.reset()  # Composer builds its physics on the first reset.
   model = env.physics.model
-  model.actuator_gainprm[:, 0] *= 1e9
-  model.actuator_biasprm[:, 1] *= 1e9
-  model.actuator_forcerange[:] *= 1e9
+  faults.absurd_servos(model)
   (result,) = rollouts.run_rollouts(engine, [spec])
   assert result.diverged and result.failed and result.steps < 100
   assert np.isfinite(result.total_reward)

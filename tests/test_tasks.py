@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import faults
 from hexapod_suite import rewards
 from hexapod_suite import suite
 
@@ -287,22 +288,15 @@ def test_a_default_episode_of_standing_lasts_exactly_5000_steps():
   assert time_step.discount == 1.0
 
 
-def _diverging(physics):
-  """Servos of an absurd stiffness and force: MuJoCo cannot integrate them."""
-  physics.model.actuator_gainprm[:, 0] *= 1e9
-  physics.model.actuator_biasprm[:, 1] *= 1e9
-  physics.model.actuator_forcerange[:] *= 1e9
-
-
-# In joint space the same servos fling the robot at km/s without a MuJoCo
-# warning, and Section 3.3's tests end the episode first (issue 16).
-@pytest.mark.parametrize('action_space', ['cpg'])
+# In CPG space MuJoCo finds the state invalid; in joint space the robot is
+# flung at km/s without a warning, beyond the physical bounds.
+@pytest.mark.parametrize('action_space', ['cpg', 'joints'])
 def test_a_diverging_simulation_ends_the_episode_named_with_discount_0(
     action_space):
   env = suite.load('hexapod', 'flat_walk', task_kwargs={
       'random': 0, 'action_space': action_space})
   env.reset()
-  _diverging(env.physics)
+  faults.absurd_servos(env.physics.model)
   action = (np.zeros(7) if action_space == 'cpg'
             else env.task.walker.standing_joint_angles)
   for step in range(100):

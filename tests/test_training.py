@@ -1,5 +1,6 @@
 """Training end to end on tiny runs: backends, resume, dead workers, errors."""
 
+import functools
 import os
 import signal
 import subprocess
@@ -9,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-import crash_once
+import faults
 from agents.ars import curriculum
 from agents.ars import policies
 from agents.ars import training
@@ -81,31 +82,45 @@ def test_resume_ends_with_the_weights_of_an_uninterrupted_run(tmp_path,
   np.testing.assert_array_equal(curves['return/mean'][0], [0, 1])
 
 
+def _backend(name: str, **kwargs):
+  if name == 'ray':
+    ray = pytest.importorskip('ray')
+    # The actors do not have tests/ on their path: send the faults by value.
+    ray.cloudpickle.register_pickle_by_value(faults)
+  return protocol.make_backend(name, 2, **kwargs)
+
+
+@pytest.mark.parametrize('backend_name', ['local', 'ray'])
 def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
-    tmp_path, monkeypatch, reference):
-  monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'crashed'))
-  backend = crash_once.FaultyBackend(crash_once.crash_once_then, 2)
+    tmp_path, reference, backend_name):
+  marker = tmp_path / 'crashed'
+  backend = faults.FaultyBackend(
+      functools.partial(faults.crash_once_then, str(marker)),
+      _backend(backend_name))
   policy = _train(tmp_path, 'run', backend)
-  assert (tmp_path / 'crashed').exists()
+  assert marker.exists()
   assert backend.restarts == 1
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
+@pytest.mark.parametrize('backend_name', ['local', 'ray'])
 def test_a_worker_that_hangs_is_stopped_and_its_rollouts_redone(
-    tmp_path, monkeypatch, reference):
-  monkeypatch.setenv(crash_once.MARKER, str(tmp_path / 'hung'))
-  backend = crash_once.FaultyBackend(crash_once.hang_once_then, 2,
-                                     job_timeout_s=5.0)
+    tmp_path, reference, backend_name):
+  marker = tmp_path / 'hung'
+  backend = faults.FaultyBackend(
+      functools.partial(faults.hang_once_then, str(marker)),
+      _backend(backend_name, job_timeout_s=5.0))
   began = time.time()
   policy = _train(tmp_path, 'run', backend)
-  assert (tmp_path / 'hung').exists()
-  assert backend.restarts == 1 and time.time() - began < 120
+  assert marker.exists()
+  assert backend.restarts >= 1 and time.time() - began < 120
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
 def test_a_rollout_that_always_kills_its_worker_stops_the_run(tmp_path):
   with pytest.raises(RuntimeError, match='killed its worker 3 times'):
-    _train(tmp_path, 'run', crash_once.FaultyBackend(crash_once.always_crash, 1))
+    _train(tmp_path, 'run', faults.FaultyBackend(faults.always_crash,
+                                                     local.LocalBackend(1)))
 
 
 @pytest.mark.parametrize('backend_name', ['local', 'batched'])
@@ -282,33 +297,52 @@ def test_an_unwritable_run_directory_fails_before_any_rollout(tmp_path,
 
 
 class _KillingAWorkerEveryOtherIteration:
-  """A backend whose first worker is killed before every second iteration."""
+  """A backend whose first worker is killed in every second iteration:
+  `before` it starts, or `during` it, once the first result is in and the
+  other jobs are still out."""
 
-  def __init__(self, backend):
+  def __init__(self, backend, when: str):
     self._backend = backend
+    self._when = when
     self.kills = 0
     self._calls = 0
 
-  def run(self, specs, function, progress=None):
-    self._calls += 1
+  def _kill(self, *unused_progress):
     pids = self._backend.worker_pids()
-    if self._calls % 2 == 0 and pids:
+    if pids:
       os.kill(pids[0], signal.SIGKILL)
       self.kills += 1
-    return self._backend.run(specs, function, progress)
+
+  def run(self, specs, function, progress=None):
+    del progress  # Training asks for none.
+    self._calls += 1
+    if self._calls % 2:
+      return self._backend.run(specs, function)
+    if self._when == 'before':
+      self._kill()
+      return self._backend.run(specs, function)
+    kills = self.kills
+    return self._backend.run(
+        specs, function, lambda *_: self._kill() if self.kills == kills else None)
 
   def close(self):
     self._backend.close()
 
 
-@pytest.mark.parametrize('backend_name', ['local', 'batched'])
-def test_repeatedly_killed_workers_leave_the_weights_unchanged(tmp_path,
-                                                               backend_name):
+@pytest.fixture(scope='module')
+def six_iterations(tmp_path_factory):
   config = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 6})
-  reference = _train(tmp_path, 'reference', local.LocalBackend(1),
-                     config=config)
-  backend = _KillingAWorkerEveryOtherIteration(
-      protocol.make_backend(backend_name, 2))
+  return config, _train(tmp_path_factory.mktemp('six'), 'run',
+                        local.LocalBackend(1), config=config)
+
+
+@pytest.mark.parametrize('when', ['before', 'during'])
+@pytest.mark.parametrize('backend_name', ['local', 'batched', 'ray'])
+def test_repeatedly_killed_workers_leave_the_weights_unchanged(
+    tmp_path, six_iterations, backend_name, when):
+  config, reference = six_iterations
+  backend = _KillingAWorkerEveryOtherIteration(_backend(backend_name), when)
   policy = _train(tmp_path, 'run', backend, config=config)
   assert backend.kills == 3
+  assert backend._backend.restarts >= 3  # pylint: disable=protected-access
   np.testing.assert_array_equal(policy.weights, reference.weights)

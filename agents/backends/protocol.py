@@ -56,8 +56,8 @@ def make_backend(name: str, num_workers: int,
   """'local' processes, 'ray' actors, or 'batched': the episodes of a job
   list walked together, one `mujoco.batch.Batch` per worker process.
 
-  job_timeout_s: how long local and batched pools may return nothing
-  before their workers count as hung (None: `local.JOB_TIMEOUT_S`).
+  job_timeout_s: how long the workers may return nothing before they count
+  as hung and are replaced (None: `local.JOB_TIMEOUT_S`).
   """
   # Imported here: each backend module builds on this one.
   # pylint: disable=g-import-not-at-top
@@ -67,7 +67,7 @@ def make_backend(name: str, num_workers: int,
     return local.LocalBackend(num_workers, timeout)
   if name == 'ray':
     from agents.backends import ray_actors
-    return ray_actors.RayBackend(num_workers, ray_address)
+    return ray_actors.RayBackend(num_workers, ray_address, timeout)
   if name == 'batched':
     from agents.backends import lanes
     return lanes.BatchedBackend(num_workers, timeout)

@@ -3,13 +3,15 @@
 import os
 from typing import Any, Callable, Optional, Sequence
 
+from agents.backends import local
 from agents.backends import protocol
 
 
 class RayBackend:
   """The same workers as Ray actors, for a cluster (`address`) or locally."""
 
-  def __init__(self, num_workers: int, address: Optional[str] = None):
+  def __init__(self, num_workers: int, address: Optional[str] = None,
+               job_timeout_s: float = local.JOB_TIMEOUT_S):
     import ray  # pylint: disable=g-import-not-at-top
     self._ray = ray
     if not ray.is_initialized():
@@ -20,10 +22,14 @@ class RayBackend:
                  include_dashboard=False)
     self._actor_class = ray.remote(num_cpus=1)(_RolloutActor)
     self._actors = [self._actor_class.remote() for _ in range(num_workers)]
+    # Asked at once, so they are answered before any job, not after it.
+    self._pids = [actor.pid.remote() for actor in self._actors]
+    self._job_timeout_s = job_timeout_s
+    self.restarts = 0  # Actors started again after one died or hung.
 
   def worker_pids(self) -> list[int]:
     """Process ids of the actors (on this machine or the cluster's)."""
-    return self._ray.get([actor.pid.remote() for actor in self._actors])
+    return self._ray.get(self._pids)
 
   def run(self, specs: Sequence[Any], function: Callable,
           progress: Optional[Callable[[int, int], None]] = None) -> list:
@@ -40,17 +46,30 @@ class RayBackend:
         protocol.count_attempt(attempts, index, specs[index])
         running[self._actors[slot].run.remote(function, specs[index])] = (
             index, slot)
-      done, _ = ray.wait(list(running), num_returns=1)
+      done, _ = ray.wait(list(running), num_returns=1,
+                         timeout=self._job_timeout_s)
+      if not done:  # No result for the whole timeout: an actor hangs.
+        for index, slot in running.values():
+          self._replace(slot)
+          queue.insert(0, index)
+          idle.append(slot)
+        running.clear()
+        continue
       index, slot = running.pop(done[0])
       try:
         results[index] = ray.get(done[0])
         protocol.report(progress, sum(r is not None for r in results), len(specs))
       except ray.exceptions.RayActorError:
-        ray.kill(self._actors[slot])  # Gone or unreachable: replace it.
-        self._actors[slot] = self._actor_class.remote()
+        self._replace(slot)  # Gone or unreachable.
         queue.insert(0, index)
       idle.append(slot)
     return results
+
+  def _replace(self, slot: int) -> None:
+    self._ray.kill(self._actors[slot])
+    self._actors[slot] = self._actor_class.remote()
+    self._pids[slot] = self._actors[slot].pid.remote()
+    self.restarts += 1
 
   def close(self):
     for actor in self._actors:

@@ -22,8 +22,8 @@ BACKEND = flags.DEFINE_enum(
 RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
                                   'Ray cluster address (with --backend=ray).')
 JOB_TIMEOUT = flags.DEFINE_float(
-    'job_timeout', None, 'Seconds a local or batched pool may return no '
-    'result before its workers count as hung and their jobs run again '
+    'job_timeout', None, 'Seconds the workers (processes or Ray actors) may '
+    'return no result before they count as hung and their jobs run again '
     '(default 300).', lower_bound=1)
 
 

@@ -63,6 +63,9 @@ class Report:
     self.warnings = 0  # MuJoCo warnings raised during the episodes.
     self.terminations = collections.Counter()
     self.memory_mib = []  # Resident memory after every 100 episodes.
+    # The largest readings of any step: how far from the divergence bounds
+    # (`rewards.MAX_BODY_SPEED`, `rewards.MAX_JOINT_SPEED`) the robot goes.
+    self.largest = dict.fromkeys(('body_speed', 'joint_speed', 'reward'), 0.0)
 
   def as_dict(self) -> dict:
     growth = np.diff(self.memory_mib) if len(self.memory_mib) > 1 else []
@@ -75,6 +78,7 @@ class Report:
         'nan_actions_accepted': self.nan_accepted,
         'mujoco_warnings': self.warnings,
         'terminations': dict(self.terminations),
+        'largest': dict(self.largest),
         'memory_mib_every_100_episodes': self.memory_mib,
         'memory_growth_mib_per_100_episodes': (
             float(np.median(growth)) if len(growth) else 0.0),
@@ -84,6 +88,13 @@ class Report:
 def _finite(time_step) -> bool:
   return (np.isfinite(time_step.reward or 0.0)
           and all(np.isfinite(v).all() for v in time_step.observation.values()))
+
+
+def _note_largest(report: Report, body_speed, joint_speed, reward) -> None:
+  for name, value in (('body_speed', body_speed), ('joint_speed', joint_speed),
+                      ('reward', reward)):
+    report.largest[name] = max(report.largest[name],
+                               float(np.max(np.abs(value), initial=0.0)))
 
 
 def soak(episodes: int, steps: int, seed: int = 0,
@@ -121,6 +132,11 @@ def soak(episodes: int, steps: int, seed: int = 0,
         time_step = env.step(action)
         report.steps += 1
         report.non_finite += not _finite(time_step)
+        observation = time_step.observation
+        _note_largest(report,
+                      np.linalg.norm(observation['walker/linear_velocity']),
+                      observation['walker/joint_velocities'],
+                      time_step.reward)
         if time_step.last():
           break
       report.warnings += int(physics.data.warning.number.sum()) - (
