@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -117,8 +118,10 @@ def test_an_interrupted_evaluation_says_so_and_writes_nothing(tmp_path, how):
       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
       env=dict(os.environ, MUJOCO_GL='egl'))
   evaluator.stdout.readline()  # Its first progress line: episodes walking.
+  sent = time.time()
   os.kill(evaluator.pid, getattr(signal, how))
   _, stderr = evaluator.communicate(timeout=30)
+  assert time.time() - sent < 10
   assert evaluator.returncode == 130
   assert 'Traceback' not in stderr and 'interrupted' in stderr
   assert not output.exists() or not os.listdir(output)

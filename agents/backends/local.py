@@ -57,33 +57,46 @@ class LocalBackend:
         protocol.count_attempt(attempts, i, specs[i])
       if self._pool is None:
         self._start()
-      broken = False
       try:
-        futures = {self._pool.submit(function, specs[i]): i for i in pending}
-        waiting = set(futures)
-        while waiting:
-          done, waiting = concurrent.futures.wait(
-              waiting, timeout=self._job_timeout_s,
-              return_when=concurrent.futures.FIRST_COMPLETED)
-          if not done:  # No result for the whole timeout: a worker hangs.
-            self._stop_workers()
-            broken = True
-            break
-          for future in done:
-            try:
-              results[futures[future]] = future.result()
-              protocol.report(progress, sum(r is not None for r in results),
-                              len(specs))
-            except concurrent.futures.process.BrokenProcessPool:
-              broken = True
-      except concurrent.futures.process.BrokenProcessPool:
-        broken = True  # A worker died while the pool was idle.
+        broken = self._run_pending(specs, function, pending, results,
+                                   progress)
+      except BaseException:
+        # Ctrl-C, SIGTERM, an error in `progress`: the jobs still out are
+        # not waited for (their results would be thrown away).
+        self._stop_workers()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = None
+        raise
       pending = [i for i in pending if results[i] is None]
       if broken:
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = None  # Start afresh; redo what was lost.
         self.restarts += 1
     return results
+
+  def _run_pending(self, specs, function, pending, results, progress) -> bool:
+    """Runs the `pending` jobs on the pool; whether a worker died or hung."""
+    broken = False
+    try:
+      futures = {self._pool.submit(function, specs[i]): i for i in pending}
+      waiting = set(futures)
+      while waiting:
+        done, waiting = concurrent.futures.wait(
+            waiting, timeout=self._job_timeout_s,
+            return_when=concurrent.futures.FIRST_COMPLETED)
+        if not done:  # No result for the whole timeout: a worker hangs.
+          self._stop_workers()
+          return True
+        for future in done:
+          try:
+            results[futures[future]] = future.result()
+            protocol.report(progress, sum(r is not None for r in results),
+                            len(specs))
+          except concurrent.futures.process.BrokenProcessPool:
+            broken = True
+    except concurrent.futures.process.BrokenProcessPool:
+      broken = True  # A worker died while the pool was idle.
+    return broken
 
   def _stop_workers(self) -> None:
     for pid in self.worker_pids():
