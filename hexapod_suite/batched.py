@@ -119,9 +119,10 @@ class BatchedWalk:
       wrapper = self._env
       self._hopf, self._mapping = wrapper.hopf, wrapper.mapping
       self._phase_observation = wrapper.phase_observation
-      self._rhythm = cpg.rhythm(wrapper.gait, self._hopf,
-                                self.control_timestep).states(
-                                    self.step_limit)
+      self._episode_rhythm = wrapper.rhythm
+      self._rhythm = self._episode_rhythm.states(self.step_limit)
+    # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
+    self._switched = {}
     self._batch = None
     # Wall time spent since construction: resetting, stepping, and of the
     # stepping in MuJoCo (what a benchmark reports of a lane).
@@ -228,6 +229,8 @@ class BatchedWalk:
     self._batch.forward(None if len(ids) == self.n else ids)
     self.termination[ids] = _NONE
     self.steps[ids] = 0
+    for i in ids:
+      self._switched.pop(int(i), None)
     self.diverged[ids] = False
     self._running = np.union1d(self._running, ids)
     # Whether every episode started at the same time, and so has taken as
@@ -294,11 +297,30 @@ class BatchedWalk:
 
   def _rhythm_at(self, rows) -> tuple[np.ndarray, np.ndarray]:
     """The oscillator states of episodes `rows`, at their step counts."""
-    if self._in_step:  # Started together (most batches): one row serves.
+    if self._in_step and not self._switched:
+      # Started together on one rhythm (most batches): one row serves.
       step = self.steps[rows[0] if isinstance(rows, np.ndarray) else 0]
       return self._rhythm[0][step], self._rhythm[1][step]
     steps = self.steps[rows]
-    return self._rhythm[0][steps], self._rhythm[1][steps]
+    x, y = self._rhythm[0][steps], self._rhythm[1][steps]
+    for k, i in enumerate(np.arange(self.n)[rows]):
+      if i in self._switched:
+        _, (own_x, own_y) = self._switched[i]
+        x[k], y[k] = own_x[steps[k]], own_y[steps[k]]
+    return x, y
+
+  def set_gait(self, name: str, ids: Optional[Sequence[int]] = None) -> None:
+    """Moves episodes `ids` (None: all running) to gait `name` from their
+    next step on, as `wrappers.CPGAction.set_gait` does one episode; their
+    next reset starts on the task's schedule again."""
+    if not self._cpg:
+      raise ValueError("set_gait needs action_space='cpg'.")
+    gait_ = cpg.gait(name)
+    for i in self.running if ids is None else np.asarray(ids, int):
+      own, _ = self._switched.get(int(i), (self._episode_rhythm, None))
+      switched = own.switched(int(self.steps[i]), gait_)
+      self._switched[int(i)] = (switched,
+                                switched.states(self.step_limit))
 
   def step(self, actions: np.ndarray) -> Step:
     """Advances the running episodes by one control step.

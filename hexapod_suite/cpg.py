@@ -13,18 +13,10 @@ foot in it.
 """
 
 import dataclasses
-import functools
-import hashlib
-import os
 
 import numpy as np
 
-from hexapod_suite import atomic_files
 from hexapod_suite import compiled
-
-# Where rhythms are kept between processes (`Rhythm`): this variable's
-# folder, else ~/.cache/hexapod_suite.
-CACHE_VARIABLE = 'HEXAPOD_SUITE_CACHE'
 
 NUM_LEGS = 6
 
@@ -45,8 +37,26 @@ class Gait:
 
   @property
   def phases(self) -> np.ndarray:
-    """(6,) oscillator angles of a network locked to this gait, leg 0 at 0."""
+    """(6,) the legs' phases, 2 pi per cycle, leg 0 at 0: the theta_ji of
+    Eq. 4 are their differences."""
     return -2 * np.pi * np.asarray(self.swing_onsets)
+
+  @property
+  def starting_angles(self) -> np.ndarray:
+    """(6,) oscillator angles that show these swing onsets from the start.
+
+    Leg 0 sits at angle 0, where a swing ends. An oscillator turns through
+    the swing half (pi) in the fraction 1 - eps of the cycle and through the
+    stance half in eps, so a leg whose swing starts the fraction `onset`
+    later is that far back along its cycle: for eps = 1/2 these are the
+    phases; for the tetrapod and wave, starting at the phases would put a
+    swing up to 0.14 of a cycle off its table for the whole episode (the
+    weak coupling takes minutes to pull it back).
+    """
+    onset = np.asarray(self.swing_onsets) % 1.0
+    swing = 1 - self.duty_factor
+    return np.where(onset <= swing, -np.pi * onset / swing,
+                    -np.pi - np.pi * (onset - swing) / self.duty_factor)
 
 
 # Ring order: right front, left front, left middle, left rear, right rear,
@@ -87,6 +97,9 @@ class HopfParameters:
     coupling: lambda of Eq. 3.
     offset_x, offset_y: the output offsets of Eq. 3.
     substep: integration step, s; the control step is split into these.
+    transition_slowdown: kappa: in a gait transition a leg ahead of the new
+      gait's pattern runs at 1 - kappa of its speed until it has fallen back
+      into place (`rhythm.transition_step`).
   """
   mu: float = 1.0
   convergence: float = 10.0
@@ -96,6 +109,7 @@ class HopfParameters:
   offset_x: float = 0.0
   offset_y: float = 0.0
   substep: float = 0.0025
+  transition_slowdown: float = 0.5
 
 
 def oscillator_frequency(y: np.ndarray, duty_factor: float,
@@ -175,8 +189,9 @@ def relax_amplitude(x: np.ndarray, y: np.ndarray, rate: float, mu: float,
 
 def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
          ring: tuple[np.ndarray, np.ndarray], params: HopfParameters,
-         dt: float) -> tuple[np.ndarray, np.ndarray]:
-  """Advances offset-free states (..., 6) by dt under Eq. 3.
+         dt: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+  """Advances offset-free states (..., 6) by dt under Eq. 3 (dt may differ
+  per oscillator, (..., 6): a gait transition slows some down).
 
   Each substep splits the field (Strang): half an exact amplitude relaxation,
   an exact rotation at Eq. 2's frequency taken at the midpoint, the coupling
@@ -184,7 +199,7 @@ def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
   preserves the amplitude and the relaxation bounds it, so the state stays
   bounded for any number of steps.
   """
-  substeps = max(1, int(np.ceil(dt / params.substep - 1e-9)))
+  substeps = max(1, int(np.ceil(np.max(dt) / params.substep - 1e-9)))
   h = dt / substeps
   rate, mu = params.convergence, params.mu
   for _ in range(substeps):
@@ -199,111 +214,6 @@ def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
     y = y + h * params.coupling * coupling_term(x, y, ring)
     x, y = relax_amplitude(x, y, rate, mu, h / 2)
   return x, y
-
-
-class Rhythm:
-  """The offset-free states of one network from `initial_state`, a row per
-  control step dt: `step` applied step after step, as far as asked.
-
-  No action or sensor enters Eq. 3: the network runs open loop, so every
-  episode of a gait has this rhythm, and an environment or a batch of
-  episodes reads its rows instead of integrating the network every step.
-  Rows are computed on demand, in growing chunks, and kept (read-only).
-
-  Integrated with numpy on (6,) arrays, a row costs about 100 us, which is
-  most of a fresh process's first CPG episode; so the rows are also kept on
-  disk (`cache_directory`), like numba's compiled formulas, keyed by the
-  gait, the constants, dt, numpy's version and this module's source, and a
-  later process reads them (the same bits: numpy computed them).
-  """
-
-  _FIRST_CHUNK = 256
-
-  def __init__(self, gait_: Gait, params: HopfParameters, dt: float):
-    self._gait, self._params, self._dt = gait_, params, dt
-    self._ring = ring_coupling(coupling_phase_differences(gait_.phases))
-    x, y = initial_state(gait_, params)
-    self._x, self._y = x[None], y[None]
-    self._x.flags.writeable = self._y.flags.writeable = False
-    self._cache_path = os.path.join(cache_directory(),
-                                    f'rhythm-{self._cache_key()}.npy')
-
-  def states(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """(x, y), each (steps + 1, 6): the states after 0..steps steps."""
-    self._reach(steps)
-    return self._x[:steps + 1], self._y[:steps + 1]
-
-  def state(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """(x, y), each (6,): the state after `steps` steps."""
-    self._reach(steps)
-    return self._x[steps], self._y[steps]
-
-  def _reach(self, steps: int) -> None:
-    """Integrates on, in a chunk at least as long as the table, to `steps`."""
-    if steps < len(self._x):
-      return
-    self._read_cache()
-    if steps < len(self._x):
-      return
-    rows = max(steps + 1, 2 * len(self._x), self._FIRST_CHUNK)
-    xs, ys = [self._x], [self._y]
-    x, y = self._x[-1], self._y[-1]
-    for _ in range(rows - len(self._x)):
-      x, y = step(x, y, self._gait.duty_factor, self._ring, self._params,
-                  self._dt)
-      xs.append(x[None])
-      ys.append(y[None])
-    self._set(np.concatenate(xs), np.concatenate(ys))
-    self._write_cache()
-
-  def _set(self, x: np.ndarray, y: np.ndarray) -> None:
-    self._x, self._y = x, y
-    self._x.flags.writeable = self._y.flags.writeable = False
-
-  def _cache_key(self) -> str:
-    with open(__file__, 'rb') as f:
-      source = f.read()
-    key = hashlib.sha256(source)
-    for part in (self._gait.phases.tobytes(), repr(self._gait.duty_factor),
-                 repr(self._params), repr(self._dt), np.__version__):
-      key.update(part if isinstance(part, bytes) else part.encode())
-    return key.hexdigest()[:24]
-
-  def _read_cache(self) -> None:
-    """Takes the cached rows if there are more of them; a file that is not
-    a table of this rhythm is ignored (and later replaced)."""
-    try:
-      table = np.load(self._cache_path, allow_pickle=False)
-    except (OSError, ValueError, EOFError):
-      return
-    valid = (table.ndim == 3 and table.shape[1:] == (2, NUM_LEGS)
-             and np.array_equal(table[0, 0], self._x[0])
-             and np.array_equal(table[0, 1], self._y[0]))
-    if valid and len(table) > len(self._x):
-      self._set(np.ascontiguousarray(table[:, 0]),
-                np.ascontiguousarray(table[:, 1]))
-
-  def _write_cache(self) -> None:
-    try:
-      os.makedirs(os.path.dirname(self._cache_path), exist_ok=True)
-      with atomic_files.atomic_path(self._cache_path) as temporary:
-        with open(temporary, 'wb') as f:
-          np.save(f, np.stack([self._x, self._y], axis=1))
-    except OSError:
-      pass  # A cache that cannot be written is only slower.
-
-
-def cache_directory() -> str:
-  """The folder of the rhythm cache: $HEXAPOD_SUITE_CACHE, or
-  ~/.cache/hexapod_suite."""
-  return os.environ.get(CACHE_VARIABLE) or os.path.join(
-      os.path.expanduser('~'), '.cache', 'hexapod_suite')
-
-
-@functools.lru_cache(maxsize=16)
-def rhythm(gait_: Gait, params: HopfParameters, dt: float) -> Rhythm:
-  """The `Rhythm` of a gait, shared by everything in this process."""
-  return Rhythm(gait_, params, dt)
 
 
 def outputs(x: np.ndarray, y: np.ndarray,
@@ -324,12 +234,12 @@ def initial_state(gait_: Gait, params: HopfParameters,
                                                               np.ndarray]:
   """States (..., 6) on the limit cycle at the gait's phases.
 
-  With lambda = 0.1 the coupling needs tens of seconds to lock phases from an
-  arbitrary start; starting locked skips that transient.
+  With lambda = 0.1 the coupling needs minutes to lock phases from an
+  arbitrary start; starting at the gait's `starting_angles` skips that.
   """
   radius = np.sqrt(params.mu)
-  phases = np.broadcast_to(gait_.phases, batch_shape + (NUM_LEGS,))
-  return radius * np.cos(phases), radius * np.sin(phases)
+  angles = np.broadcast_to(gait_.starting_angles, batch_shape + (NUM_LEGS,))
+  return radius * np.cos(angles), radius * np.sin(angles)
 
 
 def phase_observation(x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -197,10 +197,10 @@ class TerminationLimits:
                          f'got {value}.')
 
 
-# Speeds no walking robot reaches, m/s and rad/s: 10 (body) and 14 (joints)
-# times the largest that the soak's adversarial actions drive it to (1.5 m/s
-# and 35 rad/s, `python -m agents.soak`). Absurd servo gains fling the robot
-# at km/s without a MuJoCo warning.
+# Speeds no walking robot reaches, m/s and rad/s: 13 (body) and 14 (joints)
+# times the largest that the soak's adversarial actions drive it to (1.52
+# m/s and 36.6 rad/s in 1183 episodes, `python -m agents.soak`). Absurd
+# servo gains fling the robot at km/s without a MuJoCo warning.
 MAX_BODY_SPEED = 20.0
 MAX_JOINT_SPEED = 500.0
 

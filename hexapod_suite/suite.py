@@ -7,7 +7,7 @@ dm_control has no registry for outside domains, so the suite ships its own:
 """
 
 import inspect
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping, Optional, Sequence
 
 from dm_control import composer
 import dm_env
@@ -29,6 +29,8 @@ _ERR_KWARGS = 'Unknown {what} {names} for {task!r}; valid: {valid}.'
 _ERR_ACTION_SPACE = 'Unknown action_space {name!r}; valid: {valid}.'
 _ERR_PHASES = ("phase_observation needs action_space='cpg': only the CPG "
                'action space has oscillators.')
+_ERR_SCHEDULE = ("gait_schedule needs action_space='cpg': only the CPG "
+                 'action space has gaits.')
 ACTION_SPACES = ('cpg', 'joints')
 # What every environment of the suite asks of `composer.Environment`: the
 # MJCF compiled once (a new terrain needs no recompilation), observations
@@ -47,6 +49,7 @@ def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
                action_space: str = 'cpg',
                gait: str = 'tripod',
                phase_observation: bool = False,
+               gait_schedule: Sequence[tuple[float, str]] = (),
                max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
                bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
                terrain_size: float = terrain_module.DEFAULT_SIZE,
@@ -63,6 +66,9 @@ def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
       pure CPG gait; or 'joints', 18 joint position targets (the RL baseline).
     gait: 'tripod', 'tetrapod' or 'wave' (the 'cpg' action space only).
     phase_observation: add the oscillators' (sin, cos) as `cpg/phases`.
+    gait_schedule: (time s, gait name) pairs, sorted: each episode moves to
+      each gait at its time, through a transition (`rhythm`); one at time 0
+      replaces `gait` ('cpg' action space only).
     max_height: peak-to-trough height of the terrain, m.
     bump_size: distance between independent terrain heights, m.
     terrain_size: side of the square terrain, m.
@@ -73,7 +79,7 @@ def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
   arena = terrain_module.Rough(max_height=max_height, bump_size=bump_size,
                         size=terrain_size)
   return _environment(arena, time_limit, random, action_space, gait,
-                      phase_observation, reward_config, limits,
+                      phase_observation, gait_schedule, reward_config, limits,
                       environment_kwargs)
 
 
@@ -82,14 +88,15 @@ def flat_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
               action_space: str = 'cpg',
               gait: str = 'tripod',
               phase_observation: bool = False,
+              gait_schedule: Sequence[tuple[float, str]] = (),
               reward_config: rewards.RewardConfig = rewards.RewardConfig(),
               limits: rewards.TerminationLimits = rewards.TerminationLimits(),
               environment_kwargs: Optional[Mapping[str, Any]] = None
               ) -> dm_env.Environment:
   """Walk along +y on a flat plane; arguments as for `rough_walk`."""
   return _environment(terrain_module.Flat(), time_limit, random,
-                      action_space, gait, phase_observation, reward_config,
-                      limits, environment_kwargs)
+                      action_space, gait, phase_observation, gait_schedule,
+                      reward_config, limits, environment_kwargs)
 
 
 def terrain_walk(terrain='rugged',
@@ -101,6 +108,7 @@ def terrain_walk(terrain='rugged',
                  action_space: str = 'cpg',
                  gait: str = 'tripod',
                  phase_observation: bool = False,
+                 gait_schedule: Sequence[tuple[float, str]] = (),
                  reward_config: rewards.RewardConfig = rewards.RewardConfig(),
                  limits: rewards.TerminationLimits = rewards.TerminationLimits(),
                  environment_kwargs: Optional[Mapping[str, Any]] = None
@@ -138,7 +146,7 @@ def terrain_walk(terrain='rugged',
   arena = terrain_module.Heightfield(draw, shape, terrain_spacing, elevation,
                                      difficulty=difficulty, name='terrain')
   return _environment(arena, time_limit, random, action_space, gait,
-                      phase_observation, reward_config, limits,
+                      phase_observation, gait_schedule, reward_config, limits,
                       environment_kwargs)
 
 
@@ -180,7 +188,7 @@ def load(domain_name: str,
 
 
 def _environment(arena, time_limit, random, action_space, gait,
-                 phase_observation, reward_config, limits,
+                 phase_observation, gait_schedule, reward_config, limits,
                  environment_kwargs) -> dm_env.Environment:
   if action_space not in ACTION_SPACES:
     raise ValueError(_ERR_ACTION_SPACE.format(name=action_space,
@@ -188,6 +196,8 @@ def _environment(arena, time_limit, random, action_space, gait,
   cpg.gait(gait)  # Refuses an unknown gait whatever the action space.
   if phase_observation and action_space != 'cpg':
     raise ValueError(_ERR_PHASES)
+  if gait_schedule and action_space != 'cpg':
+    raise ValueError(_ERR_SCHEDULE)
   environment_kwargs = dict(environment_kwargs or {})
   valid = [name for name in
            inspect.signature(composer.Environment.__init__).parameters
@@ -201,7 +211,8 @@ def _environment(arena, time_limit, random, action_space, gait,
   if action_space == 'joints':
     return env
   return wrappers.CPGAction(env, gait=gait,
-                            phase_observation=phase_observation)
+                            phase_observation=phase_observation,
+                            gait_schedule=gait_schedule)
 
 
 def _check_names(kwargs, valid, what, task_name):

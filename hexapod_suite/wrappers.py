@@ -7,7 +7,7 @@ joint targets of the inner environment. The zero action is the pure CPG gait.
 """
 
 import collections
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import dm_env
 from dm_env import specs
@@ -17,11 +17,11 @@ from hexapod_suite import actions
 from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
+from hexapod_suite import rhythm
 from hexapod_suite import terrain
 
 PHASE_OBSERVATION = 'cpg/phases'
 ACTION_SIZE = 7
-
 
 
 class MappingParameters(NamedTuple):
@@ -78,23 +78,28 @@ class CPGAction(dm_env.Environment):
   def __init__(self, env, gait: str = 'tripod',
                hopf: cpg.HopfParameters = cpg.HopfParameters(),
                mapping: MappingParameters = MappingParameters(),
-               phase_observation: bool = False):
+               phase_observation: bool = False,
+               gait_schedule: Sequence[tuple[float, str]] = ()):
     """Wraps `env`.
 
     Args:
       env: a hexapod task environment taking 18 joint targets.
-      gait: 'tripod', 'tetrapod' or 'wave'.
+      gait: 'tripod', 'tetrapod' or 'wave': the gait each episode starts in.
       hopf: the oscillator constants.
       mapping: Eq. 5's constants and the action's scale.
       phase_observation: whether to add `cpg/phases`, (sin, cos) per leg.
+      gait_schedule: (time s, gait name) pairs: the gait changes to each at
+        its time of every episode (`rhythm.schedule`).
     """
     self._env = env
-    self._gait = cpg.gait(gait)
     self._hopf = hopf
     self._mapping = mapping
     self._phase_observation = phase_observation
+    dt = env.control_timestep()
     # The rhythm is open loop: its rows are read, not integrated per step.
-    self._rhythm = cpg.rhythm(self._gait, hopf, env.control_timestep())
+    self._episode_rhythm = rhythm.rhythm(
+        rhythm.schedule(gait, gait_schedule, dt), hopf, dt)
+    self._rhythm = self._episode_rhythm
     walker = env.task.walker
     self._geometry = walker.leg_geometry
     self._nominal_feet = walker.standing_feet
@@ -108,7 +113,20 @@ class CPGAction(dm_env.Environment):
 
   @property
   def gait(self) -> cpg.Gait:
-    return self._gait
+    """The gait walked now (or being moved to)."""
+    return self._rhythm.gait_at(self._steps)
+
+  @property
+  def rhythm(self) -> rhythm.Rhythm:
+    """The network's rows of this episode (each episode starts on the
+    schedule's; `set_gait` changes this one's from now on)."""
+    return self._rhythm
+
+  def set_gait(self, name: str) -> None:
+    """Moves to gait `name` from the next step on, through a transition
+    (`rhythm`); what is left of this episode's schedule is dropped. The
+    next episode starts on the schedule again."""
+    self._rhythm = self._rhythm.switched(self._steps, cpg.gait(name))
 
   @property
   def hopf(self) -> cpg.HopfParameters:
@@ -134,6 +152,7 @@ class CPGAction(dm_env.Environment):
 
   def reset(self) -> dm_env.TimeStep:
     self._steps = 0
+    self._rhythm = self._episode_rhythm
     self._reset_next_step = False
     return self._observe(self._env.reset())
 

@@ -39,13 +39,30 @@ def test_phase_lags_converge_to_the_gait_from_a_random_start(name):
   rng = np.random.default_rng(0)
   _, _, ys = _run(gait, rng.normal(size=6), rng.normal(size=6), 300.0)
   onsets = _swing_onsets(ys[-1000:])  # The last 10 s.
+  errors = _lag_errors_degrees(gait, onsets, onsets[0][1])
+  assert np.abs(errors).max() < 5.0, errors
+
+
+def _lag_errors_degrees(gait, onsets, reference):
+  """How far each leg's first swing after `reference` (s) is off the table."""
   period = np.mean(np.diff(onsets[0]))
-  reference = onsets[0][1]
   wanted = np.asarray(gait.swing_onsets) - gait.swing_onsets[0]
+  errors = []
   for leg in range(cpg.NUM_LEGS):
     lag = (onsets[leg][onsets[leg] >= reference][0] - reference) / period
-    error = (lag - wanted[leg] + 0.5) % 1.0 - 0.5
-    assert abs(error) * 360 < 5.0, (leg, error * 360)
+    errors.append(((lag - wanted[leg] + 0.5) % 1.0 - 0.5) * 360)
+  return np.array(errors)
+
+
+@pytest.mark.parametrize('name', sorted(cpg.GAITS))
+def test_the_rhythm_starts_on_its_table_and_stays_there(name):
+  gait = cpg.GAITS[name]
+  _, _, ys = _run(gait, *cpg.initial_state(gait, _PARAMS), 60.0)
+  onsets = _swing_onsets(ys)
+  for reference in (onsets[0][0], onsets[0][len(onsets[0]) // 2]):
+    errors = _lag_errors_degrees(gait, onsets, reference)
+    # The coupling's pull on the unevenly turning wave oscillators: ~5 deg.
+    assert np.abs(errors).max() < 6.0, errors
 
 
 @pytest.mark.parametrize('name', sorted(cpg.GAITS))
@@ -149,45 +166,3 @@ def test_tripod_tetrapod_and_wave_tables():
 def test_unknown_gait_is_refused():
   with pytest.raises(ValueError, match="valid gaits: \\['tetrapod', 'tripod'"):
     cpg.gait('gallop')
-
-
-def test_the_rhythm_is_the_network_stepped_step_after_step():
-  gait = cpg.gait('tetrapod')
-  params = cpg.HopfParameters()
-  ring = cpg.ring_coupling(cpg.coupling_phase_differences(gait.phases))
-  rhythm = cpg.Rhythm(gait, params, 0.01)
-  x, y = cpg.initial_state(gait, params)
-  # Past the first chunk, and read back after it has grown.
-  for step in range(700):
-    row_x, row_y = rhythm.state(step)
-    np.testing.assert_array_equal(row_x, x)
-    np.testing.assert_array_equal(row_y, y)
-    x, y = cpg.step(x, y, gait.duty_factor, ring, params, 0.01)
-  xs, ys = rhythm.states(300)
-  assert xs.shape == ys.shape == (301, 6)
-  np.testing.assert_array_equal(xs[-1], rhythm.state(300)[0])
-  assert not xs.flags.writeable
-  assert cpg.rhythm(gait, params, 0.01) is cpg.rhythm(gait, params, 0.01)
-
-
-def test_a_later_process_reads_the_rhythm_from_the_disk_cache(tmp_path,
-                                                              monkeypatch):
-  monkeypatch.setenv(cpg.CACHE_VARIABLE, str(tmp_path))
-  gait, params = cpg.gait('wave'), cpg.HopfParameters()
-  computed = cpg.Rhythm(gait, params, 0.01).states(300)
-  [cached] = list(tmp_path.iterdir())
-  # A new table (another process) reads the rows instead of integrating.
-  monkeypatch.setattr(cpg, 'step', None)
-  read = cpg.Rhythm(gait, params, 0.01).states(300)
-  for a, b in zip(computed, read):
-    np.testing.assert_array_equal(a, b)
-  assert not read[0].flags.writeable
-  # Another gait or dt is another table; a damaged file is computed again.
-  monkeypatch.undo()
-  monkeypatch.setenv(cpg.CACHE_VARIABLE, str(tmp_path))
-  cpg.Rhythm(gait, params, 0.02).states(10)
-  assert len(list(tmp_path.iterdir())) == 2
-  cached.write_bytes(b'not a table')
-  again = cpg.Rhythm(gait, params, 0.01).states(300)
-  np.testing.assert_array_equal(again[0], computed[0])
-  assert np.load(cached).shape[1:] == (2, 6)

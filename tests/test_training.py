@@ -109,7 +109,8 @@ def test_a_worker_that_hangs_is_stopped_and_its_rollouts_redone(
   marker = tmp_path / 'hung'
   backend = faults.FaultyBackend(
       functools.partial(faults.hang_once_then, str(marker)),
-      _backend(backend_name, job_timeout_s=5.0))
+      # Long enough for a replacement worker to start on a loaded machine.
+      _backend(backend_name, job_timeout_s=20.0))
   began = time.time()
   policy = _train(tmp_path, 'run', backend)
   assert marker.exists()

@@ -1,0 +1,325 @@
+"""The oscillator network over an episode: the rhythm of a gait, or of a
+schedule of gaits and the transitions between them.
+
+No action or sensor enters Eq. 3: the network runs open loop, so every
+episode of a schedule has the same rhythm, and an environment or a batch of
+episodes reads its rows (`Rhythm`) instead of integrating the network every
+step.
+
+A transition to a new gait switches the duty factor and Eq. 4's phase
+differences at once, but not the oscillators' angles: those would jump.
+The coupling cannot carry them either: at lambda = 0.1 it needs minutes to
+lock a new pattern, and made strong (lambda = 3) it still leaves most pairs
+of gaits unlocked after 20 s, overlaps neighbouring swings for hundreds of
+steps and turns oscillators 1.7 times faster than a swing. Instead each leg
+is placed on the new gait's cycle (`timeline_positions`); the legs ahead of
+the new pattern run slower (`HopfParameters.transition_slowdown`) until they
+have fallen back by their `transition_delays`. A leg never turns faster than
+in steady walking, so no foot target moves faster either.
+"""
+
+import dataclasses
+import functools
+import hashlib
+import numbers
+import os
+from typing import Sequence
+
+import numpy as np
+
+from hexapod_suite import atomic_files
+from hexapod_suite import cpg
+
+# Where rhythms are kept between processes (`Rhythm`): this variable's
+# folder, else ~/.cache/hexapod_suite.
+CACHE_VARIABLE = 'HEXAPOD_SUITE_CACHE'
+
+# A transition is over once every leg is this close to its place, s (a
+# steady wave drifts ~0.03 s off its table under the coupling).
+PLACED_S = 0.02
+
+_UNCOUPLED = (np.zeros((cpg.NUM_LEGS, cpg.NUM_LEGS)),) * 2
+
+# (control step, gait) pairs, the first at step 0, the steps increasing.
+Schedule = tuple[tuple[int, cpg.Gait], ...]
+
+_ERR_PAIRS = ('gait_schedule must be (time in s, gait name) pairs; got '
+              '{entry!r}.')
+_ERR_TIME = 'gait_schedule time {time!r} s must be finite and not below zero.'
+_ERR_ORDER = ('gait_schedule is not sorted in time: {later} s comes after '
+              '{earlier} s.')
+_ERR_SAME_STEP = ('gait_schedule times {earlier} s and {later} s fall in the '
+                  'same control step of {dt} s.')
+
+
+def schedule(start: str, gait_schedule: Sequence[tuple[float, str]],
+             dt: float) -> Schedule:
+  """The schedule of an episode that starts in gait `start` and switches to
+  each (time s, gait name) of `gait_schedule` at its control step (one at
+  time 0 replaces `start`). ValueError names what is wrong with bad input."""
+  entries = [(0, cpg.gait(start))]
+  previous = None
+  for entry in gait_schedule:
+    if (isinstance(entry, (str, bytes)) or not hasattr(entry, '__len__')
+        or len(entry) != 2 or not isinstance(entry[1], str)
+        or not isinstance(entry[0], numbers.Real)):
+      raise ValueError(_ERR_PAIRS.format(entry=entry))
+    time, name = float(entry[0]), entry[1]
+    if not np.isfinite(time) or time < 0:
+      raise ValueError(_ERR_TIME.format(time=entry[0]))
+    if previous is not None and time < previous:
+      raise ValueError(_ERR_ORDER.format(later=time, earlier=previous))
+    step = int(round(time / dt))
+    if previous is not None and step == entries[-1][0]:
+      raise ValueError(_ERR_SAME_STEP.format(earlier=previous, later=time,
+                                             dt=dt))
+    gait_ = cpg.gait(name)
+    if step == 0:
+      entries = [(0, gait_)]
+    else:
+      entries.append((step, gait_))
+    previous = time
+  return tuple(entries)
+
+
+def cycle_period(gait_: cpg.Gait, params: cpg.HopfParameters) -> float:
+  """The gait's cycle, s: a swing (pi / omega_sw) is the fraction 1 - eps."""
+  return np.pi / params.swing_frequency / (1 - gait_.duty_factor)
+
+
+def timeline_positions(x: np.ndarray, y: np.ndarray, gait_: cpg.Gait,
+                       params: cpg.HopfParameters) -> np.ndarray:
+  """(6,) where each leg is on the gait's cycle: s since its touchdown.
+
+  An oscillator at angle 0 has just ended a swing; it turns through the
+  stance half (y > 0) in eps of the cycle and through the swing half in the
+  rest (Eq. 2).
+  """
+  period = cycle_period(gait_, params)
+  angle = np.arctan2(y, x) % (2 * np.pi)
+  stance = gait_.duty_factor * period
+  return np.where(angle < np.pi, angle / np.pi * stance,
+                  stance + (angle - np.pi) / np.pi * (period - stance))
+
+
+def transition_delays(x: np.ndarray, y: np.ndarray, gait_: cpg.Gait,
+                      params: cpg.HopfParameters) -> np.ndarray:
+  """(6,) s each leg must fall back to walk the gait's pattern.
+
+  On the pattern every leg's position plus its swing onset (in s) is the
+  same; each leg ahead of the last one falls back to it. The last one is
+  chosen so that the longest delay is shortest.
+  """
+  period = cycle_period(gait_, params)
+  lead = (timeline_positions(x, y, gait_, params)
+          + np.asarray(gait_.swing_onsets) * period) % period
+  candidates = (lead[None, :] - lead[:, None]) % period  # Row: who is last.
+  return candidates[np.argmin(candidates.max(axis=1))]
+
+
+def _at_duty(gait_: cpg.Gait, duty_factor: float) -> cpg.Gait:
+  """`gait_`'s swing onsets at another duty factor."""
+  if duty_factor == gait_.duty_factor:
+    return gait_
+  return dataclasses.replace(gait_, duty_factor=duty_factor)
+
+
+def transition_step(x: np.ndarray, y: np.ndarray, delays: np.ndarray,
+                    gait_: cpg.Gait, ring: tuple[np.ndarray, np.ndarray],
+                    params: cpg.HopfParameters, dt: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+  """One control step of a transition. Legs in stance with delay left run
+  at 1 - kappa of their speed (their own time passes slower; a slowed swing
+  would stay in the air longer). A leg about to lift off while a ring
+  neighbour is in the air waits on the ground. The others step as in
+  `cpg.step`. Returns the new states and the delays left."""
+  stance = y > 0
+  held_back = np.where(stance, np.minimum(params.transition_slowdown * dt,
+                                          delays), 0.0)
+  # Within a swing's turn of a step of lifting off: Eq. 2's logistic turns
+  # the oscillator faster than in stance as y nears 0.
+  lifting_off = stance & (np.arctan2(y, x) % (2 * np.pi)
+                          > np.pi - params.swing_frequency * dt)
+  neighbour_in_air = np.roll(~stance, 1) | np.roll(~stance, -1)
+  held_back = np.where(lifting_off & neighbour_in_air, dt, held_back)
+  x, y = cpg.step(x, y, gait_.duty_factor, ring, params, dt - held_back)
+  return x, y, np.maximum(delays - held_back, 0.0)
+
+
+class Rhythm:
+  """The offset-free states of one network over a schedule (or one gait),
+  a row per control step dt, as far as asked.
+
+  Rows are computed on demand, in growing chunks, and kept (read-only).
+  Integrated with numpy on (6,) arrays, a row costs about 100 us, which is
+  most of a fresh process's first CPG episode; so the rows are also kept on
+  disk (`cache_directory`), like numba's compiled formulas, keyed by the
+  schedule, the constants, dt, numpy's version and the two modules' source,
+  and a later process reads them (the same bits: numpy computed them).
+  """
+
+  _FIRST_CHUNK = 256
+
+  def __init__(self, schedule_: Schedule | cpg.Gait,
+               params: cpg.HopfParameters, dt: float):
+    if isinstance(schedule_, cpg.Gait):
+      schedule_ = ((0, schedule_),)
+    self._schedule, self._params, self._dt = tuple(schedule_), params, dt
+    self._rings = {
+        gait_.name: cpg.ring_coupling(
+            cpg.coupling_phase_differences(gait_.phases))
+        for _, gait_ in self._schedule}
+    x, y = cpg.initial_state(self._schedule[0][1], params)
+    self._set(x[None], y[None], np.zeros((1, cpg.NUM_LEGS)),
+              np.array([[self._schedule[0][1].duty_factor, False]]))
+    self._cache_path = os.path.join(cache_directory(),
+                                    f'rhythm-{self._cache_key()}.npy')
+
+  @property
+  def schedule(self) -> Schedule:
+    return self._schedule
+
+  def gait_at(self, step: int) -> cpg.Gait:
+    """The gait the network walks (or moves to) at control step `step`."""
+    return [g for start, g in self._schedule if start <= step][-1]
+
+  def states(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y), each (steps + 1, 6): the states after 0..steps steps."""
+    self._reach(steps)
+    return self._x[:steps + 1], self._y[:steps + 1]
+
+  def state(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y), each (6,): the state after `steps` steps."""
+    self._reach(steps)
+    return self._x[steps], self._y[steps]
+
+  def delays(self, steps: int) -> np.ndarray:
+    """(steps + 1, 6) the transition delays left after 0..steps steps, s."""
+    self._reach(steps)
+    return self._delays[:steps + 1]
+
+  def switched(self, step: int, gait_: cpg.Gait) -> 'Rhythm':
+    """This rhythm up to `step`, then a transition to `gait_` (which
+    replaces the rest of the schedule); its first rows are this one's."""
+    kept = tuple((start, g) for start, g in self._schedule if start < step)
+    if not kept:
+      return rhythm(((0, gait_),), self._params, self._dt)
+    other = rhythm(kept + ((step, gait_),), self._params, self._dt)
+    if len(other._x) <= step:  # pylint: disable=protected-access
+      self._reach(step)
+      other._set(self._x[:step + 1], self._y[:step + 1],  # pylint: disable=protected-access
+                 self._delays[:step + 1], self._stage[:step + 1])
+    return other
+
+  def _reach(self, steps: int) -> None:
+    """Integrates on, in a chunk at least as long as the table, to `steps`."""
+    if steps < len(self._x):
+      return
+    self._read_cache()
+    if steps < len(self._x):
+      return
+    rows = max(steps + 1, 2 * len(self._x), self._FIRST_CHUNK)
+    xs, ys, ds = [self._x], [self._y], [self._delays]
+    stages = [self._stage]
+    x, y, delays = self._x[-1], self._y[-1], self._delays[-1]
+    duty, moving = self._stage[-1]
+    switches = dict(self._schedule[1:])
+    for step in range(len(self._x) - 1, rows - 1):
+      gait_ = self.gait_at(step)
+      if step in switches:
+        # First into the new pattern at the higher duty factor, whose
+        # shorter swings leave room between neighbours'.
+        duty, moving = max(duty, gait_.duty_factor), True
+        delays = transition_delays(x, y, _at_duty(gait_, duty), self._params)
+      elif moving and not delays.any():
+        # A round is over (waiting legs fell behind): place again, at the
+        # gait's own duty factor, until every leg is within PLACED_S.
+        duty = gait_.duty_factor
+        delays = transition_delays(x, y, gait_, self._params)
+        if delays.max() < PLACED_S:
+          delays, moving = np.zeros(cpg.NUM_LEGS), False
+      ring = self._rings[gait_.name]
+      if moving:
+        # Uncoupled: the delays place the legs, and the coupling's pull
+        # towards a pattern not yet reached would turn some faster than in
+        # steady walking.
+        x, y, delays = transition_step(x, y, delays, _at_duty(gait_, duty),
+                                       _UNCOUPLED, self._params, self._dt)
+      else:
+        x, y = cpg.step(x, y, gait_.duty_factor, ring, self._params,
+                        self._dt)
+      xs.append(x[None])
+      ys.append(y[None])
+      ds.append(delays[None])
+      stages.append(np.array([[duty, moving]], float))
+    self._set(np.concatenate(xs), np.concatenate(ys), np.concatenate(ds),
+              np.concatenate(stages))
+    self._write_cache()
+
+  def _set(self, x: np.ndarray, y: np.ndarray, delays: np.ndarray,
+           stage: np.ndarray) -> None:
+    """Rows of the states, the delays left, and (duty factor in use,
+    whether a transition is under way)."""
+    self._x, self._y, self._delays, self._stage = x, y, delays, stage
+    for rows in (x, y, delays, stage):
+      rows.flags.writeable = False
+
+  def _cache_key(self) -> str:
+    key = hashlib.sha256()
+    for module in (__file__, cpg.__file__):
+      with open(module, 'rb') as f:
+        key.update(f.read())
+    for start, gait_ in self._schedule:
+      for part in (repr(start), gait_.phases.tobytes(),
+                   repr(gait_.duty_factor)):
+        key.update(part if isinstance(part, bytes) else part.encode())
+    for part in (repr(self._params), repr(self._dt), np.__version__):
+      key.update(part.encode())
+    return key.hexdigest()[:24]
+
+  def _read_cache(self) -> None:
+    """Takes the cached rows if there are more of them; a file that is not
+    a table of this rhythm is ignored (and later replaced)."""
+    try:
+      table = np.load(self._cache_path, allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+      return
+    valid = (table.ndim == 3 and table.shape[1:] == (4, cpg.NUM_LEGS)
+             and np.array_equal(table[0, 0], self._x[0])
+             and np.array_equal(table[0, 1], self._y[0]))
+    if valid and len(table) > len(self._x):
+      self._set(*(np.ascontiguousarray(table[:, i]) for i in range(3)),
+                np.ascontiguousarray(table[:, 3, :2]))
+
+  def _write_cache(self) -> None:
+    try:
+      os.makedirs(os.path.dirname(self._cache_path), exist_ok=True)
+      with atomic_files.atomic_path(self._cache_path) as temporary:
+        with open(temporary, 'wb') as f:
+          stage = np.zeros_like(self._x)
+          stage[:, :2] = self._stage
+          np.save(f, np.stack([self._x, self._y, self._delays, stage],
+                              axis=1))
+    except OSError:
+      pass  # A cache that cannot be written is only slower.
+
+
+def cache_directory() -> str:
+  """The folder of the rhythm cache: $HEXAPOD_SUITE_CACHE, or
+  ~/.cache/hexapod_suite."""
+  return os.environ.get(CACHE_VARIABLE) or os.path.join(
+      os.path.expanduser('~'), '.cache', 'hexapod_suite')
+
+
+def rhythm(schedule_: Schedule | cpg.Gait, params: cpg.HopfParameters,
+           dt: float) -> Rhythm:
+  """The `Rhythm` of a schedule (or a gait), shared in this process."""
+  if isinstance(schedule_, cpg.Gait):
+    schedule_ = ((0, schedule_),)
+  return _shared_rhythm(tuple(schedule_), params, dt)
+
+
+@functools.lru_cache(maxsize=64)
+def _shared_rhythm(schedule_: Schedule, params: cpg.HopfParameters,
+                   dt: float) -> Rhythm:
+  return Rhythm(schedule_, params, dt)
