@@ -7,6 +7,8 @@ trained policies arrive with the trainer.
     python -m agents.demo --terrain=stairs --difficulty=0.4 --gait=wave
 """
 
+import sys
+
 from absl import app
 from absl import flags
 
@@ -20,9 +22,12 @@ _STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps at most.',
 
 def main(argv):
   del argv  # Unused.
-  policy = episodes.pure_cpg(environment_flags.task(),
-                             environment_flags.GAIT.value,
-                             environment_flags.task_kwargs())
+  try:
+    policy = episodes.pure_cpg(environment_flags.task(),
+                               environment_flags.GAIT.value,
+                               environment_flags.task_kwargs())
+  except ValueError as error:
+    sys.exit(f'agents.demo: {error}')
   job = episodes.EpisodeJob('cpg', policy, terrain=0, seed=_SEED.value,
                             steps=_STEPS.value)
   trajectory = episodes.record_episode(policy, job.seed, job.steps,

@@ -136,6 +136,9 @@ def main(argv):
 
 
 def _evaluate() -> None:
+  if environment_flags.GAIT_SCHEDULE.value:
+    sys.exit('agents.evaluate: --gait_schedule is not evaluated; '
+             'python -m agents.gait_report measures gait changes.')
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
   if _SWEEP.value:
     _run_sweep(seeds)

@@ -87,6 +87,9 @@ def _print_progress(figures: dict) -> None:
 
 def main(argv):
   del argv  # Unused.
+  if environment_flags.GAIT_SCHEDULE.value:
+    sys.exit('agents.train: --gait_schedule is for walking (record, explore, '
+             'demo); a policy trains on one --gait.')
   try:
     schedule = ('curriculum' if _CURRICULUM.value else
                 'uniform' if _UNIFORM.value else 'fixed')

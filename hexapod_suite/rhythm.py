@@ -6,16 +6,22 @@ episode of a schedule has the same rhythm, and an environment or a batch of
 episodes reads its rows (`Rhythm`) instead of integrating the network every
 step.
 
-A transition to a new gait switches the duty factor and Eq. 4's phase
-differences at once, but not the oscillators' angles: those would jump.
-The coupling cannot carry them either: at lambda = 0.1 it needs minutes to
-lock a new pattern, and made strong (lambda = 3) it still leaves most pairs
-of gaits unlocked after 20 s, overlaps neighbouring swings for hundreds of
-steps and turns oscillators 1.7 times faster than a swing. Instead each leg
-is placed on the new gait's cycle (`timeline_positions`); the legs ahead of
-the new pattern run slower (`HopfParameters.transition_slowdown`) until they
-have fallen back by their `transition_delays`. A leg never turns faster than
-in steady walking, so no foot target moves faster either.
+A transition to a new gait must not jump the oscillators' angles, and the
+coupling cannot carry them: at lambda = 0.1 it needs minutes to lock a new
+pattern, and made strong (lambda = 3) it leaves most pairs of gaits
+unlocked after 20 s, swings neighbours together for hundreds of steps and
+turns oscillators 1.7 times faster than a swing. Instead each leg is placed
+on the new gait's cycle (`timeline_positions`), and the legs ahead of the
+new pattern run slower in stance (`transition_step`) until they have fallen
+back by their `transition_delays`:
+  - first at the higher of the two duty factors, whose shorter swings leave
+    room between neighbours', then at the new gait's own;
+  - a leg about to lift off while a ring neighbour is in the air waits, and
+    the legs are placed again until all are within PLACED_S;
+  - uncoupled, since the coupling's pull towards a pattern not yet reached
+    turns legs faster than steady walking.
+No leg turns faster than in steady walking of either gait, so no foot
+target moves faster either.
 """
 
 import dataclasses
@@ -23,7 +29,7 @@ import functools
 import hashlib
 import numbers
 import os
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -38,6 +44,7 @@ CACHE_VARIABLE = 'HEXAPOD_SUITE_CACHE'
 # steady wave drifts ~0.03 s off its table under the coupling).
 PLACED_S = 0.02
 
+# Eq. 4's ring with every link cut: a transition's network.
 _UNCOUPLED = (np.zeros((cpg.NUM_LEGS, cpg.NUM_LEGS)),) * 2
 
 # (control step, gait) pairs, the first at step 0, the steps increasing.
@@ -125,14 +132,13 @@ def _at_duty(gait_: cpg.Gait, duty_factor: float) -> cpg.Gait:
 
 
 def transition_step(x: np.ndarray, y: np.ndarray, delays: np.ndarray,
-                    gait_: cpg.Gait, ring: tuple[np.ndarray, np.ndarray],
-                    params: cpg.HopfParameters, dt: float
+                    gait_: cpg.Gait, params: cpg.HopfParameters, dt: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
   """One control step of a transition. Legs in stance with delay left run
   at 1 - kappa of their speed (their own time passes slower; a slowed swing
   would stay in the air longer). A leg about to lift off while a ring
   neighbour is in the air waits on the ground. The others step as in
-  `cpg.step`. Returns the new states and the delays left."""
+  `cpg.step`, uncoupled. Returns the new states and the delays left."""
   stance = y > 0
   held_back = np.where(stance, np.minimum(params.transition_slowdown * dt,
                                           delays), 0.0)
@@ -142,8 +148,43 @@ def transition_step(x: np.ndarray, y: np.ndarray, delays: np.ndarray,
                           > np.pi - params.swing_frequency * dt)
   neighbour_in_air = np.roll(~stance, 1) | np.roll(~stance, -1)
   held_back = np.where(lifting_off & neighbour_in_air, dt, held_back)
-  x, y = cpg.step(x, y, gait_.duty_factor, ring, params, dt - held_back)
+  x, y = cpg.step(x, y, gait_.duty_factor, _UNCOUPLED, params,
+                  dt - held_back)
   return x, y, np.maximum(delays - held_back, 0.0)
+
+
+def lag_errors(y: np.ndarray, gait_: cpg.Gait, params: cpg.HopfParameters,
+               dt: float, start: int = 0) -> list[tuple[int, float]]:
+  """(row, deg) at each swing onset of leg 0 from row `start` of a rhythm's
+  y rows: the largest error of the legs' next swing onsets against the
+  gait's table, in degrees of its cycle."""
+  swing = y < 0
+  onsets = [np.flatnonzero(swing[1:, leg] & ~swing[:-1, leg]) + 1
+            for leg in range(cpg.NUM_LEGS)]
+  period = cycle_period(gait_, params) / dt
+  wanted = np.asarray(gait_.swing_onsets) - gait_.swing_onsets[0]
+  errors = []
+  for reference in onsets[0][onsets[0] >= start]:
+    later = [o[o >= reference] for o in onsets]
+    if not all(len(o) for o in later):
+      break
+    lags = np.array([o[0] - reference for o in later]) / period
+    errors.append((int(reference), float(np.abs(
+        (lags - wanted + 0.5) % 1.0 - 0.5).max() * 360)))
+  return errors
+
+
+def settling_time(y: np.ndarray, gait_: cpg.Gait, params: cpg.HopfParameters,
+                  dt: float, start: int, end: int,
+                  tolerance_degrees: float = 10.0) -> Optional[float]:
+  """s from row `start` after which every cycle whose swings all begin
+  before row `end` is within `tolerance_degrees` of the gait
+  (`lag_errors`); None if the last one is not, or there is none."""
+  errors = lag_errors(y[:end], gait_, params, dt, start)
+  if not errors or errors[-1][1] >= tolerance_degrees:
+    return None
+  late = [row for row, e in errors if e >= tolerance_degrees]
+  return (max(late) - start) * dt if late else 0.0
 
 
 class Rhythm:
@@ -198,6 +239,11 @@ class Rhythm:
     self._reach(steps)
     return self._delays[:steps + 1]
 
+  def transitioning(self, steps: int) -> np.ndarray:
+    """(steps + 1,) whether a transition is under way after 0..steps steps."""
+    self._reach(steps)
+    return self._stage[:steps + 1, 1] > 0
+
   def switched(self, step: int, gait_: cpg.Gait) -> 'Rhythm':
     """This rhythm up to `step`, then a transition to `gait_` (which
     replaces the rest of the schedule); its first rows are this one's."""
@@ -238,16 +284,12 @@ class Rhythm:
         delays = transition_delays(x, y, gait_, self._params)
         if delays.max() < PLACED_S:
           delays, moving = np.zeros(cpg.NUM_LEGS), False
-      ring = self._rings[gait_.name]
       if moving:
-        # Uncoupled: the delays place the legs, and the coupling's pull
-        # towards a pattern not yet reached would turn some faster than in
-        # steady walking.
         x, y, delays = transition_step(x, y, delays, _at_duty(gait_, duty),
-                                       _UNCOUPLED, self._params, self._dt)
+                                       self._params, self._dt)
       else:
-        x, y = cpg.step(x, y, gait_.duty_factor, ring, self._params,
-                        self._dt)
+        x, y = cpg.step(x, y, gait_.duty_factor, self._rings[gait_.name],
+                        self._params, self._dt)
       xs.append(x[None])
       ys.append(y[None])
       ds.append(delays[None])

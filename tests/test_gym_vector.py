@@ -45,7 +45,9 @@ def test_make_vec_gives_the_batched_vector_env(name):
     ('cpg', {}, {'num_threads': 2}), ('joints', {}, {}),
     ('joints', {'normalized_actions': True, 'action_time_constant': 0.05},
      {}),
-    ('cpg', {'action_time_constant': 0.05}, {'num_threads': 0})])
+    ('cpg', {'action_time_constant': 0.05}, {'num_threads': 0}),
+    # Each episode (autoresets too) moves to the wave 0.2 s in.
+    ('cpg', {'gait_schedule': ((0.2, 'wave'),)}, {})])
 def test_rows_equal_single_environments_across_autoresets(action_space,
                                                           learner, vector):
   n, steps, seed = 3, 90, 20

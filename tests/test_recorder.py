@@ -128,3 +128,21 @@ def test_the_recording_benchmark_reports_its_figures():
   assert figures['unrecorded_episode_s'] > 0
   assert figures['recording_overhead'] == pytest.approx(
       figures['recorded_episode_s'] / figures['unrecorded_episode_s'])
+
+
+def test_a_gait_schedule_shows_in_the_recorded_cpg_outputs(tmp_path):
+  path = str(tmp_path / 'switch.rrd')
+  result = _run('agents.record', '--controller=cpg', '--task=flat_walk',
+                '--steps=800', '--gait_schedule=2:wave', f'--output={path}')
+  assert result.returncode == 0, result.stderr
+  series = rerun_log.read_scalars(path, timeline='step')
+  y = np.stack([series[f'cpg/y/{leg}'][1] for leg in kinematics.LEG_NAMES],
+               axis=1)
+  legs_in_swing = (y < 0).sum(axis=1)
+  # The tripod swings three legs at a time; the wave, once placed, one.
+  assert set(legs_in_swing[:190]) <= {0, 3, 6} and 3 in legs_in_swing[:190]
+  assert legs_in_swing[600:].max() <= 2
+  bad = _run('agents.record', '--controller=cpg', '--steps=10',
+             '--gait_schedule=2:gallop', f'--output={path}')
+  assert bad.returncode != 0 and "Unknown gait 'gallop'" in bad.stderr
+  assert 'Traceback' not in bad.stderr

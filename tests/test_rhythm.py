@@ -6,12 +6,11 @@ import numpy as np
 import pytest
 
 from agents.ars import driver
+from agents.measuring import gait_changes
 from hexapod_suite import batched
 from hexapod_suite import cpg
-from hexapod_suite import kinematics
 from hexapod_suite import rhythm
 from hexapod_suite import suite
-from hexapod_suite import walker
 from hexapod_suite import wrappers
 
 _PARAMS = cpg.HopfParameters()
@@ -21,49 +20,13 @@ _NEIGHBOURS = [(i, (i + 1) % 6) for i in range(6)]
 SETTLED_S = 6.0
 
 
-def _neighbours_lifted_together(y: np.ndarray) -> float:
-  """The most that two ring neighbours' feet are lifted at once, m (the
-  lower of the two; Eq. 5 lifts a foot k1 * -y in the swing half)."""
-  lift = np.maximum(-y, 0.0) * wrappers.MappingParameters().lift
-  return max(np.minimum(lift[:, i], lift[:, j]).max() for i, j in _NEIGHBOURS)
-
-
 # Back-to-back swings hand over with both feet a few mm up: 3.7 mm in the
-# steady wave; a transition may not lift two neighbours more than this.
+# steady wave, up to 5.9 mm while the coupling settles a wave just placed.
 HANDOVER_LIFT = 0.15 * wrappers.MappingParameters().lift
 
 
-def _lag_errors(y: np.ndarray, gait: cpg.Gait, start: int) -> list:
-  """(row, the largest lag error in deg) at each swing onset of leg 0 after
-  `start`, from when each leg's next swing begins."""
-  swing = y < 0
-  onsets = [np.flatnonzero(swing[1:, leg] & ~swing[:-1, leg]) + 1
-            for leg in range(6)]
-  period = rhythm.cycle_period(gait, _PARAMS) / _DT
-  wanted = np.asarray(gait.swing_onsets) - gait.swing_onsets[0]
-  errors = []
-  for reference in onsets[0][onsets[0] >= start]:
-    later = [o[o >= reference] for o in onsets]
-    if not all(len(o) for o in later):
-      break
-    lags = np.array([o[0] - reference for o in later]) / period
-    errors.append((reference, np.abs(
-        (lags - wanted + 0.5) % 1.0 - 0.5).max() * 360))
-  return errors
-
-
-def _foot_speeds(x, y):
-  """(rows - 1, 6) speeds of the zero action's foot targets, m/s."""
-  feet = walker.standing_feet(walker.Hexapod().leg_geometry)
-  mapping = wrappers.MappingParameters()
-  targets = kinematics.map_to_feet(
-      x, y, feet, stride=np.full(6, mapping.stride), lift=mapping.lift,
-      stance_depth=mapping.stance_depth, compensation=np.zeros(6))
-  return np.linalg.norm(np.diff(targets, axis=0), axis=-1) / _DT
-
-
 def test_the_steady_gaits_hand_over_within_the_bound():
-  lifted = {name: _neighbours_lifted_together(_steady(name)[1])
+  lifted = {name: gait_changes.neighbours_lifted_together(_steady(name)[1])
             for name in cpg.GAITS}
   assert lifted['tripod'] == 0.0
   assert max(lifted.values()) <= HANDOVER_LIFT
@@ -77,7 +40,7 @@ def _steady(name, steps=1500):
                          list(itertools.permutations(sorted(cpg.GAITS), 2)))
 def test_a_transition_settles_without_neighbours_in_the_air_or_fast_feet(
     before, after):
-  steady_speed = max(_foot_speeds(*_steady(name)).max()
+  steady_speed = max(gait_changes.foot_target_speeds(*_steady(name)).max()
                      for name in (before, after))
   period = rhythm.cycle_period(cpg.GAITS[before], _PARAMS)
   for fraction in (0.0, 0.35, 0.7):  # Where in the old cycle it switches.
@@ -87,11 +50,18 @@ def test_a_transition_settles_without_neighbours_in_the_air_or_fast_feet(
     x, y = network.states(switch + 1200)
     np.testing.assert_array_equal(x[:switch + 1],
                                   _steady(before, switch)[0])
-    assert _neighbours_lifted_together(y[switch:]) <= HANDOVER_LIFT
-    assert _foot_speeds(x[switch:], y[switch:]).max() <= steady_speed * 1.001
-    late = [e for row, e in _lag_errors(y, cpg.GAITS[after], switch)
-            if row >= switch + SETTLED_S / _DT]
-    assert late and max(late) < 10.0, late
+    moving = network.transitioning(switch + 1200)
+    during = np.flatnonzero(moving)
+    # While the legs move, never two neighbours in the air, and no foot
+    # faster than steady walking; after, the new gait's own hand-overs.
+    assert gait_changes.neighbours_lifted_together(y[during]) == 0.0
+    assert gait_changes.neighbours_lifted_together(y[switch:]) <= HANDOVER_LIFT
+    speeds = gait_changes.foot_target_speeds(x, y)
+    assert speeds[during[during > 0] - 1].max() <= steady_speed
+    assert speeds[switch:].max() <= steady_speed * 1.001
+    settled = rhythm.settling_time(y, cpg.GAITS[after], _PARAMS, _DT, switch,
+                                   len(y))
+    assert settled is not None and settled <= SETTLED_S, settled
     # No jump: the oscillators move less in a step than a swing turns them.
     turn = np.abs(np.angle((x[1:] + 1j * y[1:]) / (x[:-1] + 1j * y[:-1])))
     assert turn.max() <= _PARAMS.swing_frequency * _DT * 1.05

@@ -345,5 +345,7 @@ def test_repeatedly_killed_workers_leave_the_weights_unchanged(
   backend = _KillingAWorkerEveryOtherIteration(_backend(backend_name), when)
   policy = _train(tmp_path, 'run', backend, config=config)
   assert backend.kills == 3
-  assert backend._backend.restarts >= 3  # pylint: disable=protected-access
+  # A kill after a pool's last result is found at the next run, or never
+  # after the final iteration's.
+  assert backend._backend.restarts >= 2  # pylint: disable=protected-access
   np.testing.assert_array_equal(policy.weights, reference.weights)

@@ -90,6 +90,11 @@ class ComposerEngine:
   def running(self) -> np.ndarray:
     return self._running
 
+  def set_gait(self, name: str, ids: Optional[Sequence[int]] = None) -> None:
+    """As `BatchedWalk.set_gait`, for the one episode."""
+    if ids is None or len(ids):
+      self._env.set_gait(name)
+
   @property
   def failed(self) -> np.ndarray:
     return self.diverged | self._env.task.termination.is_failure

@@ -29,7 +29,9 @@ _SHIPPED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)),
                             'trained')
 SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz',
            'rl_cpg_curriculum': 'rl_cpg_curriculum.npz',
-           'rl_curriculum': 'rl_curriculum.npz'}
+           'rl_curriculum': 'rl_curriculum.npz',
+           'rl_cpg_tetrapod': 'rl_cpg_tetrapod.npz',
+           'rl_cpg_wave': 'rl_cpg_wave.npz'}
 _FORMAT_VERSION = 1
 
 _ERR_UNKNOWN = ('No policy {name!r}: neither a file nor one of the shipped '

@@ -99,7 +99,14 @@ class LocalBackend:
     return broken
 
   def _stop_workers(self) -> None:
-    for pid in self.worker_pids():
+    # The pool's own processes too: one still starting has not said its pid,
+    # and would print a traceback once its parent has gone.
+    pids = set(self.worker_pids())
+    try:
+      pids |= set(getattr(self._pool, '_processes', None) or ())
+    except RuntimeError:
+      pass  # The pool's thread changed them meanwhile; the pids said suffice.
+    for pid in pids:
       try:
         os.kill(pid, signal.SIGKILL)
       except ProcessLookupError:

@@ -104,7 +104,8 @@ def walk_environment(policy: policies.LinearPolicy, seed: int,
 
 def record_episodes(engine, policy: policies.LinearPolicy,
                     seeds: Sequence[int], steps: int,
-                    difficulties: Optional[Sequence[Optional[float]]] = None
+                    difficulties: Optional[Sequence[Optional[float]]] = None,
+                    observer: Optional[driver.Observer] = None
                     ) -> list[Trajectory]:
   """The episodes of `policy` on terrains `seeds` (at terrain difficulties
   `difficulties`; None: the task's own), each at most `steps` long, walked
@@ -113,7 +114,8 @@ def record_episodes(engine, policy: policies.LinearPolicy,
   The terrain and the start pose depend on the seed (and the difficulty)
   only, so every controller given the same seed walks the same ground from
   the same place. `engine` runs `policy`'s task, action space and gait with
-  an episode length of `episode_length(steps)`.
+  an episode length of `episode_length(steps)`. `observer` sees the steps
+  too, after they are recorded.
   """
   start = time.perf_counter()
   n = len(seeds)
@@ -127,15 +129,20 @@ def record_episodes(engine, policy: policies.LinearPolicy,
 
   class Record(driver.Observer):
 
+    def before_step(self, ids, observations):
+      if observer is not None:
+        observer.before_step(ids, observations)
+
     def after_step(self, ids, actions, result):
-      if not len(ids):
-        return
-      step = engine.steps[ids]
-      seen = result.observation
-      positions[step, ids] = engine.torso_positions[ids]
-      attitudes[step - 1, ids] = seen['walker/attitude']
-      contacts[step - 1, ids] = seen['walker/foot_contacts']
-      power[step - 1, ids] = -result.terms['energy']  # Eq. 10: the power.
+      if len(ids):
+        step = engine.steps[ids]
+        seen = result.observation
+        positions[step, ids] = engine.torso_positions[ids]
+        attitudes[step - 1, ids] = seen['walker/attitude']
+        contacts[step - 1, ids] = seen['walker/foot_contacts']
+        power[step - 1, ids] = -result.terms['energy']  # Eq. 10: the power.
+      if observer is not None:
+        observer.after_step(ids, actions, result)
 
   total, terms = driver.walk(engine, policy, [policy.weights] * n,
                              observation, max_steps=steps, observer=Record())

@@ -31,9 +31,12 @@ PURE_CPG_GAITS = {'cpg_tripod': 'tripod', 'cpg_tetrapod': 'tetrapod',
 # Each learned controller's action space; the shipped policy of that name by
 # default.
 ACTION_SPACES = {'rl_cpg': 'cpg', 'rl_cpg_curriculum': 'cpg', 'rl': 'joints',
-                 'rl_curriculum': 'joints'}
-ALL_CONTROLLERS = ('rl_cpg', 'rl_cpg_curriculum', 'cpg', *PURE_CPG_GAITS,
-                   'rl', 'rl_curriculum')
+                 'rl_curriculum': 'joints', 'rl_cpg_tetrapod': 'cpg',
+                 'rl_cpg_wave': 'cpg'}
+# Learned controllers of a gait of their own, whatever the evaluation's.
+OWN_GAITS = {'rl_cpg_tetrapod': 'tetrapod', 'rl_cpg_wave': 'wave'}
+ALL_CONTROLLERS = ('rl_cpg', 'rl_cpg_curriculum', *OWN_GAITS, 'cpg',
+                   *PURE_CPG_GAITS, 'rl', 'rl_curriculum')
 
 # Table 2 of the paper: Avg(d_y), Avg(d_x), Mean|phi_x|, Mean|phi_y|, Died of
 # 100 terrains x 5000 steps.
@@ -95,7 +98,7 @@ def make_controllers(names: Sequence[str], task: str, gait: str,
           'cpg', task, PURE_CPG_GAITS.get(name, gait), task_kwargs)
     else:
       policy = _learned_controller(name, policy_paths.get(name, name), task,
-                                   gait, task_kwargs)
+                                   OWN_GAITS.get(name, gait), task_kwargs)
     policy.metadata = dict(policy.metadata, name=name)
     controllers[name] = policy
   return controllers

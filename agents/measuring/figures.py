@@ -72,15 +72,17 @@ def distance_per_terrain(path: str, results: Sequence) -> None:
 
 
 def difficulty_sweep(path: str, summary: Sequence[Mapping]) -> None:
-  """Distance, Died and success against difficulty, a column of panels per
-  terrain family, a line per controller, with 95% intervals."""
+  """Distance, Died, success and energy against difficulty, a column of
+  panels per terrain family, a line per controller, with 95% intervals."""
   families = list(dict.fromkeys(e['family'] for e in summary))
   controllers = list(dict.fromkeys(e['controller'] for e in summary))
-  figure, axes = plt.subplots(3, len(families), sharex=True, sharey='row',
-                              figsize=(3.2 * len(families), 8), squeeze=False)
   rows = (('d_y', 'distance along +y (m)', 1.0),
           ('died', 'Died (fraction)', None), ('success', 'success (fraction)',
-                                              None))
+                                              None),
+          ('energy_j', 'energy (J)', 1.0))
+  figure, axes = plt.subplots(len(rows), len(families), sharex=True,
+                              sharey='row', figsize=(3.2 * len(families), 10.5),
+                              squeeze=False)
   for column, family in enumerate(families):
     for name in controllers:
       cells = sorted((e for e in summary if e['family'] == family
@@ -88,7 +90,7 @@ def difficulty_sweep(path: str, summary: Sequence[Mapping]) -> None:
                      key=lambda e: e['difficulty'])
       x = np.array([e['difficulty'] for e in cells])
       for row, (key, label, _) in enumerate(rows):
-        scale = 1.0 if key == 'd_y' else np.array(
+        scale = 1.0 if key in ('d_y', 'energy_j') else np.array(
             [1.0 / e['episodes'] for e in cells])
         value = np.array([e[key] for e in cells]) * scale
         low = np.array([e[f'{key}_low'] for e in cells])

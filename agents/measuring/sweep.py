@@ -37,8 +37,9 @@ _EPISODE_COLUMNS = ('family', 'difficulty') + episodes.EPISODE_COLUMNS + (
     'success',)
 _CELL_COLUMNS = (
     'family', 'difficulty', 'controller', 'episodes', 'd_y', 'd_y_low',
-    'd_y_high', 'died', 'died_low', 'died_high', 'success', 'success_low',
-    'success_high', 'terminations', 'died_mcnemar_p', 'success_mcnemar_p')
+    'd_y_high', 'energy_j', 'energy_j_low', 'energy_j_high', 'died',
+    'died_low', 'died_high', 'success', 'success_low', 'success_high',
+    'terminations', 'died_mcnemar_p', 'success_mcnemar_p')
 
 
 def run(controller_names: Sequence[str], families: Sequence[str],
@@ -84,6 +85,10 @@ def summarise(rows: Sequence[dict], random_state: np.random.RandomState,
              'episodes': len(group), 'd_y': float(distances.mean())}
     entry['d_y_low'], entry['d_y_high'] = statistics.bootstrap_interval(
         distances, random_state)
+    work = np.array([r['energy_j'] for r in group])
+    entry['energy_j'] = float(work.mean())
+    entry['energy_j_low'], entry['energy_j_high'] = (
+        statistics.bootstrap_interval(work, random_state))
     for outcome, values in (('died', died), ('success', success)):
       entry[outcome] = int(values.sum())
       entry[f'{outcome}_low'], entry[f'{outcome}_high'] = (
@@ -130,8 +135,8 @@ def read_rows(path: str) -> list[dict]:
 
 
 def markdown(summary: Sequence[dict], controllers: Sequence[str]) -> str:
-  """A table per family: distance, Died and success of each controller at
-  each difficulty."""
+  """A table per family: distance, Died, success and energy of each
+  controller at each difficulty."""
   lines = []
   by_family = collections.defaultdict(list)
   for entry in summary:
@@ -147,7 +152,7 @@ def markdown(summary: Sequence[dict], controllers: Sequence[str]) -> str:
         e = cells.get((difficulty, name))
         row.append('' if e is None else
                    f"{e['d_y']:.2f} m, died {e['died']}, ok {e['success']}"
-                   f"/{e['episodes']}")
+                   f"/{e['episodes']}, {e['energy_j'] / 1000:.2f} kJ")
       lines.append('| ' + ' | '.join(row) + ' |')
   return '\n'.join(lines[1:]) + '\n'
 
