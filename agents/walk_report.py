@@ -9,9 +9,12 @@ early terminations: the means over seeds of `episodes.measure`'s figures
     python -m agents.walk_report --seeds=20 --output_json=walks.json
     python -m agents.walk_report --gaits=tripod --tasks=rough_walk \
         --policies=rl_cpg
+    python -m agents.walk_report --tasks=flat_walk --seeds=1 \
+        --gait_diagrams=docs
 """
 
 import json
+import os
 import sys
 
 from absl import app
@@ -22,8 +25,11 @@ from agents.ars import policies
 from agents.cli import backend_flags
 from agents.measuring import episodes
 from agents.measuring import evaluation
+from agents.measuring import figures
 from agents.measuring import tables
+from hexapod_suite import atomic_files
 from hexapod_suite import cpg
+from hexapod_suite import rhythm
 from hexapod_suite import suite
 
 _GAITS = flags.DEFINE_list('gaits', sorted(cpg.GAITS), 'Gaits to measure.')
@@ -42,6 +48,9 @@ _PURE_CPG = flags.DEFINE_bool('pure_cpg', True,
                               'Measure the pure CPG gaits.')
 _OUTPUT_JSON = flags.DEFINE_string('output_json', None,
                                    'Where to write every episode as JSON.')
+_GAIT_DIAGRAMS = flags.DEFINE_string(
+    'gait_diagrams', None, 'A folder for each controller\'s gait diagram '
+    '(three cycles of its first seed\'s episode, from the foot contacts).')
 # The figures of `episodes.measure`, summarised per controller.
 _COLUMNS = ('d_y', 'speed', 'duty_factor', 'abs_d_x', 'max_abs_heading',
             'mean_abs_roll', 'mean_abs_pitch')
@@ -75,6 +84,26 @@ flags.register_validator(
     f'{sorted(t for _, t in suite.ALL_TASKS)}.')
 
 
+def _write_gait_diagrams(controllers) -> None:
+  """gait_<label>.png per controller: its first seed's episode again (the
+  same ground and start), three cycles after the first second."""
+  os.makedirs(_GAIT_DIAGRAMS.value, exist_ok=True)
+  for label, policy in controllers.items():
+    seconds = 3 * rhythm.cycle_period(cpg.gait(policy.gait),
+                                      cpg.HopfParameters())
+    steps = min(_STEPS.value,
+                int(round((1.0 + seconds) / policy.control_timestep)) + 1)
+    trajectory = episodes.record_episode(policy, _FIRST_SEED.value, steps)
+    path = os.path.join(_GAIT_DIAGRAMS.value,
+                        'gait_' + label.replace(' ', '_') + '.png')
+    with atomic_files.atomic_path(path) as temporary:
+      figures.gait_diagram(temporary, trajectory.contacts,
+                           policy.control_timestep,
+                           f'{label}, seed {_FIRST_SEED.value}',
+                           seconds=seconds)
+    print(f'gait diagram: {path}')
+
+
 def main(argv):
   del argv  # Unused.
   controllers = {}
@@ -103,6 +132,8 @@ def main(argv):
       policy.gait].duty_factor, **summary[label]}
           for label, policy in controllers.items()]
   print(tables.format_table(rows, _TABLE))
+  if _GAIT_DIAGRAMS.value:
+    _write_gait_diagrams(controllers)
   if _OUTPUT_JSON.value:
     with open(_OUTPUT_JSON.value, 'w') as f:
       json.dump({'summary': rows,

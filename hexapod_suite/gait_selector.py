@@ -28,7 +28,7 @@ class SelectorConfig:
     calm_tilt: both below this is calm, rad.
     calm_s: calm this long moves to the faster gait, s.
     dwell_s: no change within this long of the last one, s (a transition
-      takes up to ~3.6 s).
+      places every leg within 5 s, most within 4).
   """
   gaits: tuple[str, ...] = ('tripod', 'tetrapod', 'wave')
   trouble_tilt: float = 0.12

@@ -30,3 +30,8 @@ def test_energy_and_cost_of_transport():
   assert metrics.cost_of_transport(work, mass=2.0, distance=1.5) == (
       pytest.approx(30.0 / (2.0 * 9.81 * 1.5)))
   assert metrics.cost_of_transport(work, mass=2.0, distance=0.0) == np.inf
+
+
+def test_stance_runs_are_the_runs_of_contact():
+  contacts = np.array([[1, 0], [1, 0], [0, 1], [1, 1], [1, 0]], bool)
+  assert metrics.stance_runs(contacts) == [[(0, 2), (3, 2)], [(2, 2)]]

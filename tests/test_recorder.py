@@ -146,3 +146,13 @@ def test_a_gait_schedule_shows_in_the_recorded_cpg_outputs(tmp_path):
              '--gait_schedule=2:gallop', f'--output={path}')
   assert bad.returncode != 0 and "Unknown gait 'gallop'" in bad.stderr
   assert 'Traceback' not in bad.stderr
+
+
+def test_record_writes_the_gait_diagram(tmp_path):
+  diagram = tmp_path / 'gait.png'
+  result = _run('agents.record', '--controller=cpg', '--task=flat_walk',
+                '--steps=300', f'--output={tmp_path / "e.rrd"}',
+                f'--gait_diagram={diagram}')
+  assert result.returncode == 0, result.stderr
+  assert diagram.stat().st_size > 10_000
+  assert sorted(os.listdir(tmp_path)) == ['e.rrd', 'gait.png']

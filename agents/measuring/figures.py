@@ -7,6 +7,9 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
 import numpy as np
 
+from agents.measuring import metrics
+from hexapod_suite import kinematics
+
 FIGURE8_TERRAIN = 0  # The terrain whose episode Figure 8 shows.
 _DPI = 120
 
@@ -103,4 +106,33 @@ def difficulty_sweep(path: str, summary: Sequence[Mapping]) -> None:
     axes[0, column].set_title(family)
     axes[-1, column].set_xlabel('difficulty')
   axes[0, 0].legend(fontsize=7)
+  _save(figure, path)
+
+
+def gait_diagram(path: str, contacts: np.ndarray, control_timestep: float,
+                 title: str, start_s: float = 1.0,
+                 seconds: float | None = None) -> None:
+  """The paper's missing Figure 3, measured: a bar per stance of each leg
+  (its foot's contact sensor), legs in ring order from the top, over
+  `seconds` of the episode from `start_s`, and each leg's duty factor over
+  that window."""
+  contacts = np.asarray(contacts, bool)
+  first = min(int(round(start_s / control_timestep)), len(contacts) - 1)
+  last = len(contacts) if seconds is None else min(
+      len(contacts), first + int(round(seconds / control_timestep)))
+  window = contacts[first:last]
+  figure, axis = plt.subplots(figsize=(8, 2.8))
+  end = last * control_timestep
+  for row, runs in enumerate(metrics.stance_runs(window)):
+    axis.broken_barh([((first + start) * control_timestep,
+                       length * control_timestep) for start, length in runs],
+                     (row - 0.35, 0.7), color='0.25')
+    axis.text(end + 0.02 * (end - first * control_timestep), row,
+              f'{window[:, row].mean():.2f}', va='center', fontsize=8)
+  axis.set_yticks(range(len(kinematics.LEG_NAMES)),
+                  [name.replace('_', ' ') for name in kinematics.LEG_NAMES])
+  axis.set_ylim(len(kinematics.LEG_NAMES) - 0.5, -0.5)
+  axis.set_xlim(first * control_timestep, end)
+  axis.set_xlabel('time (s); bars: stance (foot contact); right: duty factor')
+  axis.set_title(title)
   _save(figure, path)

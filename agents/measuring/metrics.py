@@ -29,6 +29,17 @@ def duty_factor(contacts: np.ndarray) -> float:
   return float(np.mean(contacts)) if np.size(contacts) else float('nan')
 
 
+def stance_runs(contacts: np.ndarray) -> list[list[tuple[int, int]]]:
+  """Per leg (column of `contacts`, (T, legs)), its stances: the (first row,
+  rows) of each run of contact."""
+  runs = []
+  for column in np.asarray(contacts, bool).T:
+    edges = np.diff(np.concatenate([[0], column.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    runs.append([(int(a), int(b - a)) for a, b in zip(starts, ends)])
+  return runs
+
+
 def horizontal_displacement(positions: np.ndarray) -> float:
   """Straight-line distance in the ground plane from the first position, m."""
   return float(np.linalg.norm(positions[-1, :2] - positions[0, :2]))

@@ -111,7 +111,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
            render_every: int = 5) -> dict:
   """Runs `policy` on terrain `seed` for at most `steps` and logs it all.
 
-  Returns the episode's length, why it ended and its return.
+  Returns the episode's length, why it ended, its return and each step's
+  foot contacts ((steps, 6) bool).
   """
   env = episodes.walk_environment(policy, seed, steps)
   engine = driver.ComposerEngine(env)
@@ -128,6 +129,7 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   poses = [(data.xpos[robot.bodies], data.xquat[robot.bodies])]
   feet = [data.xpos[robot.feet]]
   contacts, contact_counts = [], []
+  foot_contacts = []  # (6,) per step: each foot down or not.
   rows = []  # One row of every scalar series per step.
   if render:
     _log_frame(log, physics, 0, env.control_timestep())
@@ -149,6 +151,7 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
       contacts.append(touching)
       contact_counts.append(len(touching))
       seen = result.observation
+      foot_contacts.append(seen['walker/foot_contacts'][0] > 0)
       rows.append(np.concatenate([
           *self.cpg, action, env.joint_targets if is_cpg else action,
           data.qpos[robot.qpos],
@@ -195,7 +198,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
       for column, name in enumerate(_series_names(robot, is_cpg))},
                           seconds[1:])
   return {'steps': len(feet) - 1, 'termination': termination,
-          'return': float(total[0])}
+          'return': float(total[0]),
+          'foot_contacts': np.array(foot_contacts).reshape(-1, len(robot.feet))}
 
 
 def _log_frame(log: rerun_log.RunLog, physics, step: int,
