@@ -3,7 +3,10 @@ r"""Opens the dm_control viewer on a task with a controller acting.
     python -m agents.explore --controller=rl_cpg
     python -m agents.explore --controller=cpg --gait=wave --task=flat_walk
 
-Without a display it says so and exits (record with `agents.record` instead).
+It opens running, on the robot's tracking camera. The keys are: space
+pauses or runs, ']' and '[' cycle the cameras (the free camera frames the
+terrain), backspace restarts the episode, F1 shows help. Without a display
+it says so and exits (record with `agents.record` instead).
 """
 
 import sys

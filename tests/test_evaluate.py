@@ -77,6 +77,11 @@ def test_a_tiny_evaluation_writes_every_output(tmp_path):
     assert len(per_step[f'figure8/{name}/pitch'][1]) == 100
   assert {f'figure9/{name}/abs_roll' for name in evaluation.CONTROLLERS} <= (
       rerun_log.static_entity_paths(rrd))
+  views = {(kind, name) for kind, name, _ in rerun_log.read_views(rrd)}
+  assert ('TimeSeries', 'Distance d_y per terrain, each controller') in views
+  assert ('TimeSeries', 'Figure 8: roll and pitch on terrain 0') in views
+  for name in evaluation.CONTROLLERS:
+    assert ('BarChart', f'Figure 9, {name}: abs_roll') in views
 
 
 def _joint_policy_with_wrong_observation(path):

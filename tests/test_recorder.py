@@ -84,7 +84,7 @@ def test_the_robot_moves_with_the_simulation(rl_cpg_recording):
 
 def test_shapes_and_terrain_come_from_the_model(rl_cpg_recording):
   static = rerun_log.static_entity_paths(rl_cpg_recording)
-  assert 'world/terrain' in static and 'world/foot_paths' in static
+  assert 'world/terrain' in static and 'world/foot_paths' not in static
   shapes = {path for path in static if path.endswith('/shape')}
   # One shape per geom of the walker's MJCF (torso; coxa, femur, tibia, foot).
   walker = suite.load('hexapod', 'flat_walk').task.walker
@@ -156,3 +156,47 @@ def test_record_writes_the_gait_diagram(tmp_path):
   assert result.returncode == 0, result.stderr
   assert diagram.stat().st_size > 10_000
   assert sorted(os.listdir(tmp_path)) == ['e.rrd', 'gait.png']
+
+
+def test_the_recording_opens_on_its_blueprint(rl_cpg_recording):
+  views = {(kind, name) for kind, name, _ in
+           rerun_log.read_views(rl_cpg_recording)}
+  assert ('3D', 'Robot on the terrain') in views
+  assert ('StateTimeline', 'Gait diagram: stance or swing per leg') in views
+  for name in ('CPG outputs x, y of the six legs',
+               'Reward terms and their weighted sum', 'Roll, pitch and yaw',
+               'Body velocity', 'Action'):
+    assert ('TimeSeries', name) in views
+  assert {name for kind, name in views if name.startswith('Joint target')} == {
+      f'Joint target and angle: {leg.replace("_", " ")}'
+      for leg in kinematics.LEG_NAMES}
+
+
+def test_the_terrain_is_shaded_and_the_foot_paths_grow(rl_cpg_recording):
+  terrain = rerun_log.read_static(rl_cpg_recording, 'world/terrain')
+  positions = np.array(terrain['Mesh3D:vertex_positions'])
+  normals = np.array(terrain['Mesh3D:vertex_normals'])
+  assert normals.shape == positions.shape
+  np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
+  assert (normals[:, 2] > 0).all()  # Up, out of the ground.
+  colours = terrain['Mesh3D:vertex_colors']
+  assert len(colours) == len(positions) and len(set(colours)) > 10
+  for leg in kinematics.LEG_NAMES:
+    assert _rows(rl_cpg_recording, f'world/foot_trails/{leg}') == _STEPS + 1
+    states = rerun_log.read_columns(rl_cpg_recording, f'gait/{leg}')
+    assert set(np.concatenate(states['StateChange:state'])) == {
+        'stance', 'swing'}
+
+
+def test_video_writes_a_playable_file_of_every_other_step(tmp_path):
+  pytest.importorskip('imageio_ffmpeg')
+  from agents.recording import video  # pylint: disable=g-import-not-at-top
+  path = tmp_path / 'episode.mp4'
+  result = _run('agents.record', '--controller=cpg', '--steps=40',
+                f'--output={tmp_path / "e.rrd"}', f'--video={path}')
+  assert result.returncode == 0, result.stderr
+  assert video.count_frames(str(path)) == (21, 50.0)  # Steps 0, 2, ..., 40.
+  assert sorted(os.listdir(tmp_path)) == ['e.rrd', 'episode.mp4']
+  bad = _run('agents.record', '--steps=4', '--video_fps=30',
+             f'--output={tmp_path / "f.rrd"}', f'--video={tmp_path / "f.mp4"}')
+  assert bad.returncode != 0 and 'does not divide' in bad.stderr

@@ -54,6 +54,12 @@ def test_a_run_directory_holds_config_checkpoint_policy_and_curves(
   assert np.all(np.isfinite(values))
   assert {'reward_terms/forward', 'episode/falls', 'env/steps',
           'time/iteration_s'} <= set(curves)
+  views = {name for _, name, _ in rerun_log.read_views(
+      str(run / training.CURVES))}
+  assert {'Return of the rollouts: mean, max, min',
+          'Forward distance per rollout, m', 'Falls and diverged rollouts',
+          'Reward terms per rollout (energy: the power)',
+          'Terrain level (difficulty, with a curriculum)'} <= views
   saved = policies.read(str(run / training.POLICY))
   np.testing.assert_array_equal(saved.weights, policy.weights)
   assert not np.all(policy.weights == 0)  # It learned something.

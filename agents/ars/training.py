@@ -13,6 +13,7 @@ import time
 from typing import Callable, Optional
 
 import numpy as np
+import rerun.blueprint as rrb
 
 from agents.ars import curriculum
 from agents.ars import noise
@@ -254,10 +255,28 @@ def _figures(iteration, results, returns, history, wall_time,
   return figures
 
 
+def curves_blueprint() -> rrb.Blueprint:
+  """The run log's layout: a panel per meaning, on the iteration axis."""
+  return rrb.Blueprint(rrb.Grid(
+      rrb.TimeSeriesView(origin='return',
+                         name='Return of the rollouts: mean, max, min'),
+      rrb.TimeSeriesView(origin='episode', name='Forward distance per rollout, m',
+                         contents=['$origin/forward_distance']),
+      rrb.TimeSeriesView(origin='episode', name='Falls and diverged rollouts',
+                         contents=['$origin/falls', '$origin/diverged']),
+      rrb.TimeSeriesView(origin='reward_terms',
+                         name='Reward terms per rollout (energy: the power)'),
+      rrb.TimeSeriesView(origin='terrain',
+                         name='Terrain level (difficulty, with a curriculum)'),
+      rrb.TimeSeriesView(origin='env', name='Env steps and steps per second'),
+  ), collapse_panels=True)
+
+
 def write_curves(history, path: str) -> None:
   """The training curves as a Rerun recording (rewritten whole, atomically)."""
   with atomic_files.atomic_path(path) as temporary, rerun_log.RunLog(
-      'hexapod_suite_training', temporary) as log:
+      'hexapod_suite_training', temporary,
+      blueprint=curves_blueprint()) as log:
     for row in history:
       log.log_scalars(row['iteration'], {
           'return/mean': row['return_mean'], 'return/max': row['return_max'],

@@ -14,6 +14,7 @@ import os
 from typing import Callable, Mapping, Optional, Sequence
 
 import numpy as np
+import rerun.blueprint as rrb
 
 from agents.ars import policies
 from agents.ars import update
@@ -275,10 +276,29 @@ def histograms(results: Sequence[episodes.EpisodeResult]) -> dict[str, np.ndarra
   return counts
 
 
+def rerun_blueprint(controllers: Sequence[str]) -> rrb.Blueprint:
+  """evaluation.rrd's layout: per-terrain distance and offset of every
+  controller, Figure 8's attitude, and Figure 9's histograms per
+  controller."""
+  histograms = [rrb.BarChartView(origin=f'figure9/{name}/{axis}',
+                                 name=f'Figure 9, {name}: {axis}')
+                for name in controllers for axis in ('abs_roll', 'abs_pitch')]
+  return rrb.Blueprint(rrb.Vertical(
+      rrb.Horizontal(
+          rrb.TimeSeriesView(origin='distance',
+                             name='Distance d_y per terrain, each controller'),
+          rrb.TimeSeriesView(origin='offset',
+                             name='Offset |d_x| per terrain, each controller'),
+          rrb.TimeSeriesView(origin='figure8',
+                             name='Figure 8: roll and pitch on terrain 0')),
+      rrb.Grid(*histograms)), collapse_panels=True)
+
+
 def _write_rerun(path: str, results: Sequence[episodes.EpisodeResult],
                  counts: Mapping[str, np.ndarray]) -> None:
-  with rerun_log.RunLog('hexapod_suite_evaluation', path,
-                        timeline='step') as log:
+  controllers = list(dict.fromkeys(r.row['controller'] for r in results))
+  with rerun_log.RunLog('hexapod_suite_evaluation', path, timeline='step',
+                        blueprint=rerun_blueprint(controllers)) as log:
     for result in results:
       name, terrain = result.row['controller'], result.row['terrain']
       log.log_scalars(terrain, {f'distance/{name}': result.row['d_y'],

@@ -7,17 +7,22 @@ terms, attitude, velocity) are kept in arrays while the episode runs and sent
 as columns at its end through `rerun_log`, so recording costs little
 more than the episode. Entity paths:
 
-    world/terrain                       static mesh, around the feet's paths
+    world/terrain                       static mesh with normals, coloured by height
     world/robot/<body>                  pose per step; geoms static below it
-    world/feet/<leg>, world/contacts    points per step; world/foot_paths
+    world/feet/<leg>, world/contacts    points per step, sized for a 12 mm foot
+    world/foot_trails/<leg>             the feet again, shown up to the cursor
+    gait/<leg>                          'stance' / 'swing' changes (foot contact)
     cpg/x/<leg>, cpg/y/<leg>, action/<name>, joints/<joint>/{target,angle},
     reward/<term>, reward/total, attitude/{roll,pitch,yaw}, velocity/{x,y,z}
     camera                              frames (with render=True)
+
+`blueprint` is the layout saved into the file, which `rerun file.rrd` opens.
 """
 
 import mujoco
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from agents.ars import driver
 from agents.ars import policies
@@ -27,7 +32,13 @@ from hexapod_suite import kinematics
 from hexapod_suite import rewards
 
 ROBOT = 'world/robot'
+FOOT_TRAILS = 'world/foot_trails'
+# Marker radii, m: the foot sphere's (12 mm), a trail, a contact point.
+FOOT_RADIUS = 0.012
+TRAIL_RADIUS = 0.003
+CONTACT_RADIUS = 0.008
 RENDER_SIZE = (240, 320)  # Height, width of camera frames.
+VIDEO_SIZE = (480, 640)  # Height, width of video frames.
 RENDER_CAMERA = 'walker/tracking'
 # The terrain is recorded this far (m) around the feet's paths, not whole:
 # 16 m of it at 2.5 cm is 13 MB, which would cost more than a short episode.
@@ -108,8 +119,12 @@ def _descends(model, body: int, root: int) -> bool:
 
 def record(policy: policies.LinearPolicy, seed: int, steps: int,
            log: rerun_log.RunLog, render: bool = False,
-           render_every: int = 5) -> dict:
+           render_every: int = 5, video=None, video_every: int = 1,
+           video_size: tuple[int, int] = VIDEO_SIZE) -> dict:
   """Runs `policy` on terrain `seed` for at most `steps` and logs it all.
+
+  `video(frame)`, if given, receives the tracking camera's frame of
+  `video_size` at step 0 and every `video_every` steps.
 
   Returns the episode's length, why it ended, its return and each step's
   foot contacts ((steps, 6) bool).
@@ -133,6 +148,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   rows = []  # One row of every scalar series per step.
   if render:
     _log_frame(log, physics, 0, env.control_timestep())
+  if video is not None:
+    video(physics.render(*video_size, camera_id=RENDER_CAMERA))
 
   class Log(driver.Observer):
 
@@ -160,6 +177,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
           seen['walker/linear_velocity'][0]]))
       if render and (len(feet) - 1) % render_every == 0:
         _log_frame(log, physics, len(feet) - 1, env.control_timestep())
+      if video is not None and (len(feet) - 1) % video_every == 0:
+        video(physics.render(*video_size, camera_id=RENDER_CAMERA))
 
   total, _ = driver.walk(engine, policy, [policy.weights], observation,
                          max_steps=steps, observer=Log())
@@ -171,7 +190,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
       path[:, 1].min() - TERRAIN_MARGIN, path[:, 1].max() + TERRAIN_MARGIN))
   log.log_static('world/terrain', rr.Mesh3D(
       vertex_positions=vertices, triangle_indices=triangles,
-      albedo_factor=[0.45, 0.42, 0.36, 1.0]))
+      vertex_normals=vertex_normals(vertices, triangles),
+      vertex_colors=height_colours(vertices[:, 2])))
   env.close()
 
   dt = policy.control_timestep
@@ -184,14 +204,28 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
         translation=translations[:, index],
         quaternion=quaternions[:, index]), seconds)
   for leg, name in enumerate(kinematics.LEG_NAMES):
-    log.send_columns(f'world/feet/{name}', all_steps,
-                     rr.Points3D.columns(positions=feet[:, leg]), seconds)
-  log.log_static('world/foot_paths', rr.LineStrips3D(
-      list(np.swapaxes(feet, 0, 1)), radii=0.002))
+    log.send_columns(f'world/feet/{name}', all_steps, rr.Points3D.columns(
+        positions=feet[:, leg], radii=np.full(len(feet), FOOT_RADIUS)),
+                     seconds)
+    # The same points, which the blueprint shows from the start up to the
+    # time cursor: paths that grow as the episode plays.
+    log.send_columns(f'{FOOT_TRAILS}/{name}', all_steps, rr.Points3D.columns(
+        positions=feet[:, leg], radii=np.full(len(feet), TRAIL_RADIUS)),
+                     seconds)
   log.send_columns(
       'world/contacts', all_steps[1:],
-      rr.Points3D.columns(positions=np.concatenate(contacts)).partition(
-          contact_counts), seconds[1:])
+      rr.Points3D.columns(
+          positions=np.concatenate(contacts),
+          radii=np.full(sum(contact_counts), CONTACT_RADIUS)).partition(
+              contact_counts), seconds[1:])
+  stance = np.array(foot_contacts)
+  for leg, name in enumerate(kinematics.LEG_NAMES):
+    changes = np.flatnonzero(np.diff(np.concatenate(
+        [[-1], stance[:, leg].astype(int)])))
+    log.send_columns(f'gait/{name}', all_steps[1:][changes],
+                     rr.StateChange.columns(state=np.where(
+                         stance[changes, leg], 'stance', 'swing')),
+                     seconds[1:][changes])
   rows = np.array(rows)
   log.send_scalar_columns(all_steps[1:], {
       name: rows[:, column]
@@ -200,6 +234,60 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   return {'steps': len(feet) - 1, 'termination': termination,
           'return': float(total[0]),
           'foot_contacts': np.array(foot_contacts).reshape(-1, len(robot.feet))}
+
+
+def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+  """Unit normals per vertex: the area-weighted mean of its faces' normals
+  (so the viewer shades the relief instead of one flat colour)."""
+  corners = vertices[triangles]
+  faces = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+  normals = np.zeros_like(vertices)
+  for k in range(3):
+    np.add.at(normals, triangles[:, k], faces)
+  length = np.linalg.norm(normals, axis=1, keepdims=True)
+  return normals / np.where(length > 0, length, 1.0)
+
+
+def height_colours(heights: np.ndarray) -> np.ndarray:
+  """(n, 3) uint8 colours from the lowest height (dark brown) to the
+  highest (light sand)."""
+  span = np.ptp(heights)
+  t = (heights - heights.min()) / span if span > 0 else np.zeros_like(heights)
+  low, high = np.array([70, 55, 40]), np.array([225, 205, 160])
+  return (low + t[:, None] * (high - low)).astype(np.uint8)
+
+
+def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
+  """The recording's layout: the 3D scene following the robot beside the
+  series, grouped by meaning."""
+  legs = kinematics.LEG_NAMES
+  cursor = rrb.VisibleTimeRange(
+      'step', start=rrb.TimeRangeBoundary.infinite(),
+      end=rrb.TimeRangeBoundary.cursor_relative())
+  scene = rrb.Spatial3DView(
+      origin='world', name='Robot on the terrain',
+      eye_controls=rrb.EyeControls3D(tracking_entity=f'{ROBOT}/torso'),
+      overrides={FOOT_TRAILS: [rrb.VisibleTimeRanges(cursor)]})
+  series = []
+  if policy.action_space == 'cpg':
+    series.append(rrb.TimeSeriesView(origin='cpg',
+                                     name='CPG outputs x, y of the six legs'))
+  series.append(rrb.StateTimelineView(
+      origin='gait', name='Gait diagram: stance or swing per leg'))
+  series += [rrb.TimeSeriesView(
+      origin='joints', name=f'Joint target and angle: {leg.replace("_", " ")}',
+      contents=[f'$origin/{leg}_{joint}/**'
+                for joint in kinematics.JOINT_NAMES]) for leg in legs]
+  series += [
+      rrb.TimeSeriesView(origin='reward',
+                         name='Reward terms and their weighted sum'),
+      rrb.TimeSeriesView(origin='attitude', name='Roll, pitch and yaw'),
+      rrb.TimeSeriesView(origin='velocity', name='Body velocity'),
+      rrb.TimeSeriesView(origin='action', name='Action'),
+  ]
+  return rrb.Blueprint(
+      rrb.Horizontal(scene, rrb.Grid(*series), column_shares=[2, 3]),
+      collapse_panels=True)
 
 
 def _log_frame(log: rerun_log.RunLog, physics, step: int,

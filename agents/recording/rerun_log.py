@@ -41,16 +41,19 @@ class RunLog:
   """
 
   def __init__(self, application_id: str, path: Optional[str],
-               timeline: str = 'iteration', spawn: bool = False):
+               timeline: str = 'iteration', spawn: bool = False,
+               blueprint=None):
+    """`blueprint` (`rerun.blueprint.Blueprint`): the layout the viewer
+    opens the file (or the spawned viewer) on."""
     self._path = path
     self._timeline = timeline
     # (timeline, entity path) -> (steps, values).
     self._series: dict[tuple[str, str], tuple[list[int], list[float]]] = {}
     self._recording = rr.RecordingStream(application_id)
     if spawn:
-      self._recording.spawn()
+      self._recording.spawn(default_blueprint=blueprint)
     else:
-      self._recording.save(path)
+      self._recording.save(path, default_blueprint=blueprint)
     self._closed = False
 
   def log_scalars(self, step: int, values: Mapping[str, float],
@@ -188,6 +191,36 @@ def static_entity_paths(path: str) -> set[str]:
   """Entity paths of an .rrd file's static data (bar charts, meshes)."""
   return {chunk.entity_path.lstrip('/')
           for chunk in rr.chunk.RrdReader(path).stream() if chunk.is_static}
+
+
+def read_static(path: str, entity_path: str) -> dict[str, list]:
+  """The components of one entity's static data, by Rerun's column name
+  ('Mesh3D:vertex_normals', ...): each the logged batch, as lists."""
+  components = {}
+  for chunk in rr.chunk.RrdReader(path).stream():
+    if chunk.is_static and chunk.entity_path.lstrip('/') == entity_path:
+      batch = chunk.to_record_batch()
+      for name in batch.schema.names:
+        if ':' in name:
+          components[name] = batch.column(name).to_pylist()[-1]
+  return components
+
+
+def read_views(path: str) -> list[tuple[str, str, str]]:
+  """(kind, name, origin) of every view of the file's blueprint ('3D',
+  'TimeSeries', ...); empty if it saved none."""
+  reader = rr.chunk.RrdReader(path)
+  views = []
+  for store in reader.blueprints():
+    for chunk in reader.stream(store=store):
+      batch = chunk.to_record_batch()
+      if 'ViewBlueprint:display_name' not in batch.schema.names:
+        continue
+      for kind, name, origin in zip(*(
+          batch.column(f'ViewBlueprint:{field}').to_pylist()
+          for field in ('class_identifier', 'display_name', 'space_origin'))):
+        views.append((kind[0], name[0], origin[0]))
+  return views
 
 
 def read_columns(path: str, entity_path: str, timeline: str = 'step'

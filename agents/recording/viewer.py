@@ -1,4 +1,12 @@
-"""The dm_control viewer on the suite, and whether it can open here."""
+"""The dm_control viewer on the suite, and whether it can open here.
+
+dm_control's viewer opens paused on its free camera, which frames the whole
+16 m terrain (the robot is a dot). `launch` opens it running, on the
+walker's tracking camera. That reaches into the viewer's application (its
+pause flag and camera selector, which dm_control does not expose). If a
+dm_control release renames them, the viewer opens as before, and the keys
+are: space runs or pauses, ']' and '[' cycle the cameras.
+"""
 
 import os
 import sys
@@ -45,7 +53,33 @@ def environment_loader(policy: policies.LinearPolicy,
   return lambda: policy.make_environment(random=seed)
 
 
+TRACKING_CAMERA = 'walker/tracking'
+
+
+def camera_index(physics, name: str = TRACKING_CAMERA) -> int:
+  """The id of camera `name` in `physics`' model (the viewer's index)."""
+  return physics.model.name2id(name, 'camera')
+
+
 def launch(policy: policies.LinearPolicy, seed: Optional[int]) -> None:
-  """Opens the viewer with `policy` acting; returns when it is closed."""
-  from dm_control import viewer  # pylint: disable=g-import-not-at-top
-  viewer.launch(environment_loader(policy, seed), policy=policy)
+  """Opens the viewer with `policy` acting, running, on the tracking
+  camera; returns when it is closed."""
+  from dm_control.viewer import application  # pylint: disable=g-import-not-at-top
+
+  class OnTheRobot(application.Application):
+    """Starts running, and puts every (re)loaded episode on the robot."""
+
+    def __init__(self, *args, **kwargs):
+      super().__init__(*args, **kwargs)
+      if getattr(self._pause_subject, 'value', True):
+        self._pause_subject.toggle()
+
+    def _perform_deferred_reload(self, params):
+      super()._perform_deferred_reload(params)
+      selector = getattr(self._viewer, '_camera_select', None)
+      if selector is not None and hasattr(selector, '_commit_selection'):
+        selector._camera_idx = camera_index(self._environment.physics)  # pylint: disable=protected-access
+        selector._commit_selection()  # pylint: disable=protected-access
+
+  OnTheRobot(title='hexapod_suite').launch(environment_loader(policy, seed),
+                                           policy=policy)
