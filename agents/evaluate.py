@@ -61,6 +61,9 @@ _SEED = flags.DEFINE_integer('seed', 0, 'Seed of the terrain seeds and the '
                              'bootstrap.', lower_bound=0)
 _OUTPUT_DIR = flags.DEFINE_string('output_dir', 'evaluation',
                                   'Where the results go.')
+_SCENES = flags.DEFINE_bool(
+    'scenes', True, "Walk each controller again on Figure 8's terrain (0) "
+    'and record it in 3D into evaluation.rrd.')
 
 flags.register_validator(
     'controllers',
@@ -177,7 +180,8 @@ def _evaluate() -> None:
       'wall_minutes': minutes,
   }
   evaluation.write_outputs(_OUTPUT_DIR.value, results, summary, config,
-                           tasks.CONTROL_TIMESTEP)
+                           tasks.CONTROL_TIMESTEP,
+                           scenes=controllers if _SCENES.value else None)
   print(evaluation.table_markdown(summary, _NUM_TERRAINS.value, _STEPS.value))
   print(f'{len(results)} episodes in {minutes:.1f} min; results in '
         f'{_OUTPUT_DIR.value}')

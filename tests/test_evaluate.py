@@ -82,6 +82,18 @@ def test_a_tiny_evaluation_writes_every_output(tmp_path):
   assert ('TimeSeries', 'Figure 8: roll and pitch on terrain 0') in views
   for name in evaluation.CONTROLLERS:
     assert ('BarChart', f'Figure 9, {name}: abs_roll') in views
+    assert ('3D', f'{name} on terrain 0') in views
+    # Terrain 0 walked again in 3D: the same episode as the evaluation's.
+    scene = f'{evaluation.SCENES}/{name}/world'
+    assert 'Mesh3D:vertex_normals' in rerun_log.read_static(
+        rrd, f'{scene}/terrain')
+    torso = rerun_log.read_columns(rrd, f'{scene}/robot/torso')
+    path = np.array([row[0] for row in torso['Transform3D:translation']])
+    (row,) = [r for r in rows if (r['controller'], r['terrain']) == (name, '0')]
+    assert len(path) == int(row['steps']) + 1
+    np.testing.assert_allclose(path[-1, 1] - path[0, 1], float(row['d_y']),
+                               rtol=0, atol=1e-6)  # Rerun keeps float32.
+    assert rerun_log.read_columns(rrd, f'{scene}/foot_trails/left_front')
 
 
 def _joint_policy_with_wrong_observation(path):

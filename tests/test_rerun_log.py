@@ -163,3 +163,18 @@ def test_columns_and_timelines_read_back(tmp_path):
   np.testing.assert_array_equal(points['step'], [0, 1])
   assert [len(p) for p in points['Points3D:positions']] == [1, 2]
   assert 'mesh' in rerun_log.static_entity_paths(path)
+
+
+def test_a_view_under_a_prefix_writes_there_into_the_same_file(tmp_path):
+  path = str(tmp_path / 'under.rrd')
+  with rerun_log.RunLog('test', path, timeline='step') as log:
+    episode = log.under('scene/cpg')
+    episode.log_scalars(0, {'reward/total': 1.5})
+    episode.under('world').log_static('terrain', rr.Points3D([[0, 0, 0]]))
+    episode.send_scalar_columns(np.arange(3), {'attitude/roll': np.ones(3)})
+    log.log_scalars(0, {'distance/cpg': 2.0})
+    with pytest.raises(ValueError, match='Entity path'):
+      log.under('bad prefix')
+  assert set(rerun_log.read_scalars(path, timeline='step')) == {
+      'scene/cpg/reward/total', 'scene/cpg/attitude/roll', 'distance/cpg'}
+  assert 'scene/cpg/world/terrain' in rerun_log.static_entity_paths(path)

@@ -56,10 +56,17 @@ def test_a_run_directory_holds_config_checkpoint_policy_and_curves(
           'time/iteration_s'} <= set(curves)
   views = {name for _, name, _ in rerun_log.read_views(
       str(run / training.CURVES))}
-  assert {'Return of the rollouts: mean, max, min',
+  assert {'Return: mean, max, min; mean best of the top directions',
           'Forward distance per rollout, m', 'Falls and diverged rollouts',
-          'Reward terms per rollout (energy: the power)',
+          'Power of the 18 joints, W',
+          'Reward terms, unweighted, mean per step',
           'Terrain level (difficulty, with a curriculum)'} <= views
+  # The top directions' best returns lie between the mean and the max.
+  top = curves['return/top_directions'][1]
+  assert np.all(values < top) and np.all(top <= curves['return/max'][1])
+  power = curves['episode/power'][1]
+  np.testing.assert_array_equal(power, -curves['reward_terms/energy'][1])
+  assert np.all(power > 0)
   saved = policies.read(str(run / training.POLICY))
   np.testing.assert_array_equal(saved.weights, policy.weights)
   assert not np.all(policy.weights == 0)  # It learned something.

@@ -22,6 +22,13 @@ def test_update_matches_a_hand_computed_example():
                      step_size=0.1), expected, rtol=1e-12)
 
 
+def test_best_directions_rank_by_the_better_sign_and_keep_ties_in_order():
+  plus = np.array([3.0, 1.0, 0.0, 4.0])
+  minus = np.array([1.0, 4.0, 0.5, 2.0])
+  np.testing.assert_array_equal(update.best_directions(plus, minus, 3),
+                                [1, 3, 0])
+
+
 def test_update_without_signal_keeps_the_weights():
   weights = np.ones(3)
   same = np.full(2, 5.0)

@@ -176,7 +176,8 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
                              hyper.step_size)
     stats = stats.merged(rollouts.stats_of(results, policy.observation_size))
     history.append(_figures(iteration, results, returns, history,
-                            time.perf_counter() - began, difficulties))
+                            time.perf_counter() - began, difficulties,
+                            hyper.top_directions))
     if config.schedule == 'curriculum':
       distances = np.array([r.forward_distance for r in results])
       levels = curriculum.next_levels(
@@ -231,7 +232,7 @@ def _with(policy, weights, stats, normalize):
 
 
 def _figures(iteration, results, returns, history, wall_time,
-             difficulties) -> dict:
+             difficulties, top_directions) -> dict:
   steps = sum(r.steps for r in results)
   previous = history[-1]['env_steps'] if history else 0
   figures = {
@@ -239,6 +240,9 @@ def _figures(iteration, results, returns, history, wall_time,
       'return_mean': float(returns.mean()),
       'return_max': float(returns.max()),
       'return_min': float(returns.min()),
+      # The returns the update follows: max(r+, r-) of the b best directions.
+      'return_top_mean': float(returns[update.best_directions(
+          returns[:, 0], returns[:, 1], top_directions)].max(axis=1).mean()),
       'episode_length_mean': steps / len(results),
       'falls': int(sum(r.failed for r in results)),
       'diverged': int(sum(r.diverged for r in results)),
@@ -258,14 +262,17 @@ def _figures(iteration, results, returns, history, wall_time,
 def curves_blueprint() -> rrb.Blueprint:
   """The run log's layout: a panel per meaning, on the iteration axis."""
   return rrb.Blueprint(rrb.Grid(
-      rrb.TimeSeriesView(origin='return',
-                         name='Return of the rollouts: mean, max, min'),
+      rrb.TimeSeriesView(
+          origin='return',
+          name='Return: mean, max, min; mean best of the top directions'),
       rrb.TimeSeriesView(origin='episode', name='Forward distance per rollout, m',
                          contents=['$origin/forward_distance']),
       rrb.TimeSeriesView(origin='episode', name='Falls and diverged rollouts',
                          contents=['$origin/falls', '$origin/diverged']),
+      rrb.TimeSeriesView(origin='episode', name='Power of the 18 joints, W',
+                         contents=['$origin/power']),
       rrb.TimeSeriesView(origin='reward_terms',
-                         name='Reward terms per rollout (energy: the power)'),
+                         name='Reward terms, unweighted, mean per step'),
       rrb.TimeSeriesView(origin='terrain',
                          name='Terrain level (difficulty, with a curriculum)'),
       rrb.TimeSeriesView(origin='env', name='Env steps and steps per second'),
@@ -281,10 +288,13 @@ def write_curves(history, path: str) -> None:
       log.log_scalars(row['iteration'], {
           'return/mean': row['return_mean'], 'return/max': row['return_max'],
           'return/min': row['return_min'],
+          **({'return/top_directions': row['return_top_mean']}
+             if 'return_top_mean' in row else {}),
           'episode/length': row['episode_length_mean'],
           'episode/falls': row['falls'],
           'episode/diverged': row.get('diverged', 0),
           'episode/forward_distance': row['forward_distance_mean'],
+          'episode/power': -row['reward_energy'],  # Eq. 10's penalty is -W.
           'env/steps': row['env_steps'],
           'env/steps_per_second': row['env_steps_per_second'],
           'time/iteration_s': row['wall_time_s'],

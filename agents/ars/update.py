@@ -48,6 +48,14 @@ class ARSConfig:
                        f'{self.step_size} and {self.noise}.')
 
 
+def best_directions(returns_plus: np.ndarray, returns_minus: np.ndarray,
+                    top_directions: int) -> np.ndarray:
+  """Indices of the b directions with the highest max(r+, r-), best first
+  (ties in direction order): the ones the update uses."""
+  best = np.maximum(returns_plus, returns_minus)
+  return np.argsort(-best, kind='stable')[:top_directions]
+
+
 def ars_update(weights: np.ndarray, directions: np.ndarray,
                returns_plus: np.ndarray, returns_minus: np.ndarray,
                top_directions: int, step_size: float) -> np.ndarray:
@@ -60,8 +68,7 @@ def ars_update(weights: np.ndarray, directions: np.ndarray,
     top_directions: b.
     step_size: alpha.
   """
-  best = np.maximum(returns_plus, returns_minus)
-  top = np.argsort(-best, kind='stable')[:top_directions]
+  top = best_directions(returns_plus, returns_minus, top_directions)
   sigma = np.std(np.concatenate([returns_plus[top], returns_minus[top]]))
   if sigma == 0:
     return weights.copy()  # No signal: every return was the same.

@@ -21,6 +21,7 @@ from agents.ars import update
 from agents.measuring import episodes
 from agents.measuring import figures
 from agents.measuring import statistics
+from agents.recording import recorder
 from agents.recording import rerun_log
 from hexapod_suite import atomic_files
 
@@ -276,14 +277,18 @@ def histograms(results: Sequence[episodes.EpisodeResult]) -> dict[str, np.ndarra
   return counts
 
 
-def rerun_blueprint(controllers: Sequence[str]) -> rrb.Blueprint:
+SCENES = 'scene'  # evaluation.rrd's 3D episodes: scene/<controller>/world.
+
+
+def rerun_blueprint(controllers: Sequence[str],
+                    scenes: bool = False) -> rrb.Blueprint:
   """evaluation.rrd's layout: per-terrain distance and offset of every
-  controller, Figure 8's attitude, and Figure 9's histograms per
-  controller."""
+  controller, Figure 8's attitude, Figure 9's histograms per controller,
+  and (with `scenes`) each controller walking Figure 8's terrain in 3D."""
   histograms = [rrb.BarChartView(origin=f'figure9/{name}/{axis}',
                                  name=f'Figure 9, {name}: {axis}')
                 for name in controllers for axis in ('abs_roll', 'abs_pitch')]
-  return rrb.Blueprint(rrb.Vertical(
+  series = rrb.Vertical(
       rrb.Horizontal(
           rrb.TimeSeriesView(origin='distance',
                              name='Distance d_y per terrain, each controller'),
@@ -291,14 +296,24 @@ def rerun_blueprint(controllers: Sequence[str]) -> rrb.Blueprint:
                              name='Offset |d_x| per terrain, each controller'),
           rrb.TimeSeriesView(origin='figure8',
                              name='Figure 8: roll and pitch on terrain 0')),
-      rrb.Grid(*histograms)), collapse_panels=True)
+      rrb.Grid(*histograms))
+  if not scenes:
+    return rrb.Blueprint(series, collapse_panels=True)
+  views = rrb.Tabs(*(recorder.scene_view(
+      f'{SCENES}/{name}/', f'{name} on terrain {figures.FIGURE8_TERRAIN}')
+                     for name in controllers))
+  return rrb.Blueprint(rrb.Horizontal(views, series, column_shares=[2, 3]),
+                       collapse_panels=True)
 
 
 def _write_rerun(path: str, results: Sequence[episodes.EpisodeResult],
-                 counts: Mapping[str, np.ndarray]) -> None:
+                 counts: Mapping[str, np.ndarray],
+                 scenes: Mapping[str, policies.LinearPolicy],
+                 difficulty: Optional[float]) -> None:
   controllers = list(dict.fromkeys(r.row['controller'] for r in results))
   with rerun_log.RunLog('hexapod_suite_evaluation', path, timeline='step',
-                        blueprint=rerun_blueprint(controllers)) as log:
+                        blueprint=rerun_blueprint(controllers,
+                                                  bool(scenes))) as log:
     for result in results:
       name, terrain = result.row['controller'], result.row['terrain']
       log.log_scalars(terrain, {f'distance/{name}': result.row['d_y'],
@@ -308,14 +323,24 @@ def _write_rerun(path: str, results: Sequence[episodes.EpisodeResult],
         log.send_scalar_columns(np.arange(len(result.attitudes)), {
             f'figure8/{name}/roll': result.attitudes[:, 0],
             f'figure8/{name}/pitch': result.attitudes[:, 1]})
+        if name in scenes:
+          # The same episode again, in a Composer env (== the batched one).
+          recorder.record(scenes[name], result.row['seed'],
+                          result.row['steps'], log.under(f'{SCENES}/{name}'),
+                          difficulty=difficulty)
     for name, histogram in counts.items():
       log.log_bar_chart(f'figure9/{name}/abs_roll', histogram[0])
       log.log_bar_chart(f'figure9/{name}/abs_pitch', histogram[1])
 
 
 def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
-                  summary: dict, config: dict, timestep: float) -> None:
+                  summary: dict, config: dict, timestep: float,
+                  scenes: Optional[Mapping[str, policies.LinearPolicy]] = None
+                  ) -> None:
   """Writes every file of `OUTPUT_FILES`, all or none.
+
+  `scenes` (controller name -> its policy) are walked again on Figure 8's
+  terrain, recorded in 3D into evaluation.rrd.
 
   Each is written beside its path (`atomic_files.atomic_path`) and renamed
   into place only when all of them are complete, summary.json last, so an
@@ -336,7 +361,8 @@ def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
       f.write(table_markdown(summary, config['num_terrains'],
                              config['steps']))
     counts = histograms(results)
-    _write_rerun(paths['evaluation.rrd'], results, counts)
+    _write_rerun(paths['evaluation.rrd'], results, counts, scenes or {},
+                 config.get('difficulty'))
     figures.attitude_series(paths['figure8_attitude.png'], results, timestep)
     figures.distributions(paths['figure9_distributions.png'], counts,
                           HISTOGRAM_EDGES)

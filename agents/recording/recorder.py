@@ -19,6 +19,8 @@ more than the episode. Entity paths:
 `blueprint` is the layout saved into the file, which `rerun file.rrd` opens.
 """
 
+from typing import Optional
+
 import mujoco
 import numpy as np
 import rerun as rr
@@ -120,8 +122,10 @@ def _descends(model, body: int, root: int) -> bool:
 def record(policy: policies.LinearPolicy, seed: int, steps: int,
            log: rerun_log.RunLog, render: bool = False,
            render_every: int = 5, video=None, video_every: int = 1,
-           video_size: tuple[int, int] = VIDEO_SIZE) -> dict:
-  """Runs `policy` on terrain `seed` for at most `steps` and logs it all.
+           video_size: tuple[int, int] = VIDEO_SIZE,
+           difficulty: Optional[float] = None) -> dict:
+  """Runs `policy` on terrain `seed` (at `difficulty`; None: the task's own)
+  for at most `steps` and logs it all.
 
   `video(frame)`, if given, receives the tracking camera's frame of
   `video_size` at step 0 and every `video_every` steps.
@@ -131,7 +135,7 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   """
   env = episodes.walk_environment(policy, seed, steps)
   engine = driver.ComposerEngine(env)
-  observation = engine.reset([seed])
+  observation = engine.reset([seed], [difficulty])
   physics, task = env.physics, env.task
   model, data = physics.model.ptr, physics.data.ptr
   robot = _Robot(physics, task.walker)
@@ -257,17 +261,23 @@ def height_colours(heights: np.ndarray) -> np.ndarray:
   return (low + t[:, None] * (high - low)).astype(np.uint8)
 
 
+def scene_view(root: str = '', name: str = 'Robot on the terrain'
+               ) -> rrb.Spatial3DView:
+  """The 3D view of an episode recorded under `root` ('' or 'a/b/'): the
+  camera follows the torso, and the foot trails grow to the time cursor."""
+  cursor = rrb.VisibleTimeRange(
+      'step', start=rrb.TimeRangeBoundary.infinite(),
+      end=rrb.TimeRangeBoundary.cursor_relative())
+  return rrb.Spatial3DView(
+      origin=f'{root}world', name=name,
+      eye_controls=rrb.EyeControls3D(tracking_entity=f'{root}{ROBOT}/torso'),
+      overrides={f'{root}{FOOT_TRAILS}': [rrb.VisibleTimeRanges(cursor)]})
+
+
 def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
   """The recording's layout: the 3D scene following the robot beside the
   series, grouped by meaning."""
   legs = kinematics.LEG_NAMES
-  cursor = rrb.VisibleTimeRange(
-      'step', start=rrb.TimeRangeBoundary.infinite(),
-      end=rrb.TimeRangeBoundary.cursor_relative())
-  scene = rrb.Spatial3DView(
-      origin='world', name='Robot on the terrain',
-      eye_controls=rrb.EyeControls3D(tracking_entity=f'{ROBOT}/torso'),
-      overrides={FOOT_TRAILS: [rrb.VisibleTimeRanges(cursor)]})
   series = []
   if policy.action_space == 'cpg':
     series.append(rrb.TimeSeriesView(origin='cpg',
@@ -286,7 +296,7 @@ def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
       rrb.TimeSeriesView(origin='action', name='Action'),
   ]
   return rrb.Blueprint(
-      rrb.Horizontal(scene, rrb.Grid(*series), column_shares=[2, 3]),
+      rrb.Horizontal(scene_view(), rrb.Grid(*series), column_shares=[2, 3]),
       collapse_panels=True)
 
 

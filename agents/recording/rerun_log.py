@@ -139,6 +139,10 @@ class RunLog:
     """Logs a static bar chart (a histogram's counts, say) right away."""
     self.log_static(entity_path, rr.BarChart(np.asarray(values, float)))
 
+  def under(self, prefix: str) -> 'Under':
+    """This log seen from `prefix` (several episodes in one file)."""
+    return Under(self, prefix)
+
   def close(self) -> None:
     """Flushes, then writes the file's footer; closing twice is harmless."""
     if self._closed:
@@ -154,6 +158,49 @@ class RunLog:
   def __exit__(self, *exc_info) -> None:
     del exc_info  # Unused: what was logged before an error is kept.
     self.close()
+
+
+class Under:
+  """A view of a `RunLog` that logs every entity path at `prefix/<path>`.
+
+  It writes into its log's file and is closed with it; `recorder.record`
+  given `log.under('scene/cpg')` records a whole episode there.
+  """
+
+  def __init__(self, log: RunLog, prefix: str):
+    log._check(prefix)
+    self._log, self._prefix = log, prefix
+
+  def _at(self, entity_path: str) -> str:
+    return f'{self._prefix}/{entity_path}'
+
+  def under(self, prefix: str) -> 'Under':
+    return Under(self._log, self._at(prefix))
+
+  def log_scalars(self, step: int, values: Mapping[str, float],
+                  timeline: Optional[str] = None) -> None:
+    self._log.log_scalars(step, {self._at(path): value
+                                 for path, value in values.items()}, timeline)
+
+  def send_scalar_columns(self, steps, series, seconds=None) -> None:
+    self._log.send_scalar_columns(
+        steps, {self._at(path): values for path, values in series.items()},
+        seconds)
+
+  def send_columns(self, entity_path, steps, columns, seconds=None,
+                   timeline=None) -> None:
+    self._log.send_columns(self._at(entity_path), steps, columns, seconds,
+                           timeline)
+
+  def log_static(self, entity_path: str, archetype) -> None:
+    self._log.log_static(self._at(entity_path), archetype)
+
+  def log_at(self, step: int, seconds: float, entity_path: str,
+             archetype) -> None:
+    self._log.log_at(step, seconds, self._at(entity_path), archetype)
+
+  def log_bar_chart(self, entity_path: str, values: np.ndarray) -> None:
+    self._log.log_bar_chart(self._at(entity_path), values)
 
 
 def read_scalars(path: str, timeline: str = 'iteration'
