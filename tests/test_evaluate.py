@@ -78,10 +78,14 @@ def test_a_tiny_evaluation_writes_every_output(tmp_path):
   assert {f'figure9/{name}/abs_roll' for name in evaluation.CONTROLLERS} <= (
       rerun_log.static_entity_paths(rrd))
   views = {(kind, name) for kind, name, _ in rerun_log.read_views(rrd)}
-  assert ('TimeSeries', 'Distance d_y per terrain, each controller') in views
   assert ('TimeSeries', 'Figure 8: roll and pitch on terrain 0') in views
   for name in evaluation.CONTROLLERS:
-    assert ('BarChart', f'Figure 9, {name}: abs_roll') in views
+    assert ('BarChart', f'{name} |roll| (Figure 9)') in views
+    assert ('BarChart', f'{name} d_y per terrain, m') in views
+    (bars,) = rerun_log.read_static(
+        rrd, f'{evaluation.PER_TERRAIN}/{name}/d_y')['BarChart:values']
+    np.testing.assert_allclose(bars['buffer'], [
+        float(r['d_y']) for r in rows if r['controller'] == name])
     assert ('3D', f'{name} on terrain 0') in views
     # Terrain 0 walked again in 3D: the same episode as the evaluation's.
     scene = f'{evaluation.SCENES}/{name}/world'

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from agents.measuring import speed
+from agents.recording import recorder
 from agents.recording import rerun_log
 from hexapod_suite import kinematics
 from hexapod_suite import rewards
@@ -167,9 +168,29 @@ def test_the_recording_opens_on_its_blueprint(rl_cpg_recording):
                'Reward terms and their weighted sum', 'Roll, pitch and yaw',
                'Body velocity', 'Action'):
     assert ('TimeSeries', name) in views
-  assert {name for kind, name in views if name.startswith('Joint target')} == {
-      f'Joint target and angle: {leg.replace("_", " ")}'
-      for leg in kinematics.LEG_NAMES}
+  assert {name for kind, name in views if name.endswith('joint targets, angles')
+          } == {f'{leg.replace("_", " ")} leg: joint targets, angles'
+                for leg in kinematics.LEG_NAMES}
+  blueprint = rerun_log.read_blueprint(rl_cpg_recording)
+  (eye,) = [c for path, c in blueprint.items()
+            if path.endswith('/EyeControls3D')]
+  assert eye['EyeControls3D:tracking_entity'] == [recorder.TRACKING_CAMERA]
+  # The eye rides the video's camera, which follows the robot.
+  camera = rerun_log.read_columns(rl_cpg_recording, recorder.TRACKING_CAMERA)
+  torso = rerun_log.read_columns(rl_cpg_recording, 'world/robot/torso')
+  eye_path, torso_path = (np.array([row[0] for row in columns[
+      'Transform3D:translation']]) for columns in (camera, torso))
+  assert len(eye_path) == _STEPS + 1
+  np.testing.assert_allclose(eye_path[-1] - eye_path[0],
+                             torso_path[-1] - torso_path[0], atol=0.02)
+  assert eye_path[0, 1] < torso_path[0, 1] - 0.5  # Behind it (-y).
+  for leg in kinematics.LEG_NAMES:
+    # Each trail (not only their parent) shows from the start to the cursor.
+    (ranges,) = [c['VisibleTimeRanges:ranges'] for path, c in blueprint.items()
+                 if path.endswith(f'/overrides/world/foot_trails/{leg}/'
+                                  'visualizers')]
+    assert {r['timeline']: r['range'] for r in ranges} == {
+        timeline: {'start': None, 'end': 0} for timeline in ('step', 'time')}
 
 
 def test_the_terrain_is_shaded_and_the_foot_paths_grow(rl_cpg_recording):

@@ -265,7 +265,8 @@ def curves_blueprint() -> rrb.Blueprint:
       rrb.TimeSeriesView(
           origin='return',
           name='Return: mean, max, min; mean best of the top directions'),
-      rrb.TimeSeriesView(origin='episode', name='Forward distance per rollout, m',
+      rrb.TimeSeriesView(origin='episode',
+                         name='Forward distance per rollout, m',
                          contents=['$origin/forward_distance']),
       rrb.TimeSeriesView(origin='episode', name='Falls and diverged rollouts',
                          contents=['$origin/falls', '$origin/diverged']),

@@ -278,31 +278,36 @@ def histograms(results: Sequence[episodes.EpisodeResult]) -> dict[str, np.ndarra
 
 
 SCENES = 'scene'  # evaluation.rrd's 3D episodes: scene/<controller>/world.
+PER_TERRAIN = 'per_terrain'  # Static bar charts: per_terrain/<controller>/d_y.
 
 
 def rerun_blueprint(controllers: Sequence[str],
                     scenes: bool = False) -> rrb.Blueprint:
-  """evaluation.rrd's layout: per-terrain distance and offset of every
-  controller, Figure 8's attitude, Figure 9's histograms per controller,
-  and (with `scenes`) each controller walking Figure 8's terrain in 3D."""
-  histograms = [rrb.BarChartView(origin=f'figure9/{name}/{axis}',
-                                 name=f'Figure 9, {name}: {axis}')
-                for name in controllers for axis in ('abs_roll', 'abs_pitch')]
+  """evaluation.rrd's layout: Figure 8's attitude; per controller, d_y and
+  |d_x| on each terrain and Figure 9's histograms (bar charts, which show
+  on any timeline); and (with `scenes`) each controller walking Figure 8's
+  terrain in 3D."""
+  charts = []
+  for name in controllers:
+    charts += [
+        rrb.BarChartView(origin=f'{PER_TERRAIN}/{name}/d_y',
+                         name=f'{name} d_y per terrain, m'),
+        rrb.BarChartView(origin=f'{PER_TERRAIN}/{name}/abs_d_x',
+                         name=f'{name} |d_x| per terrain, m'),
+        *(rrb.BarChartView(origin=f'figure9/{name}/abs_{axis}',
+                           name=f'{name} |{axis}| (Figure 9)')
+          for axis in ('roll', 'pitch'))]
   series = rrb.Vertical(
-      rrb.Horizontal(
-          rrb.TimeSeriesView(origin='distance',
-                             name='Distance d_y per terrain, each controller'),
-          rrb.TimeSeriesView(origin='offset',
-                             name='Offset |d_x| per terrain, each controller'),
-          rrb.TimeSeriesView(origin='figure8',
-                             name='Figure 8: roll and pitch on terrain 0')),
-      rrb.Grid(*histograms))
+      rrb.TimeSeriesView(origin='figure8',
+                         name='Figure 8: roll and pitch on terrain 0'),
+      rrb.Grid(*charts, grid_columns=4), row_shares=[1, len(controllers)])
   if not scenes:
     return rrb.Blueprint(series, collapse_panels=True)
   views = rrb.Tabs(*(recorder.scene_view(
       f'{SCENES}/{name}/', f'{name} on terrain {figures.FIGURE8_TERRAIN}')
                      for name in controllers))
   return rrb.Blueprint(rrb.Horizontal(views, series, column_shares=[2, 3]),
+                       rrb.TimePanel(timeline='step', state='collapsed'),
                        collapse_panels=True)
 
 
@@ -328,6 +333,11 @@ def _write_rerun(path: str, results: Sequence[episodes.EpisodeResult],
           recorder.record(scenes[name], result.row['seed'],
                           result.row['steps'], log.under(f'{SCENES}/{name}'),
                           difficulty=difficulty)
+    for name in controllers:
+      rows = [r.row for r in results if r.row['controller'] == name]
+      for column in ('d_y', 'abs_d_x'):
+        log.log_bar_chart(f'{PER_TERRAIN}/{name}/{column}',
+                          np.array([row[column] for row in rows]))
     for name, histogram in counts.items():
       log.log_bar_chart(f'figure9/{name}/abs_roll', histogram[0])
       log.log_bar_chart(f'figure9/{name}/abs_pitch', histogram[1])

@@ -11,6 +11,7 @@ more than the episode. Entity paths:
     world/robot/<body>                  pose per step; geoms static below it
     world/feet/<leg>, world/contacts    points per step, sized for a 12 mm foot
     world/foot_trails/<leg>             the feet again, shown up to the cursor
+    world/tracking_camera               the video's camera, which the 3D eye rides
     gait/<leg>                          'stance' / 'swing' changes (foot contact)
     cpg/x/<leg>, cpg/y/<leg>, action/<name>, joints/<joint>/{target,angle},
     reward/<term>, reward/total, attitude/{roll,pitch,yaw}, velocity/{x,y,z}
@@ -35,10 +36,15 @@ from hexapod_suite import rewards
 
 ROBOT = 'world/robot'
 FOOT_TRAILS = 'world/foot_trails'
+TRACKING_CAMERA = 'world/tracking_camera'
 # Marker radii, m: the foot sphere's (12 mm), a trail, a contact point.
 FOOT_RADIUS = 0.012
 TRAIL_RADIUS = 0.003
 CONTACT_RADIUS = 0.008
+# Where the 3D view's eye starts: behind, right of and above the robot,
+# which starts at the origin facing +y (m).
+EYE_POSITION = (0.8, -0.9, 0.6)
+EYE_TARGET = (0.0, 0.1, 0.1)
 RENDER_SIZE = (240, 320)  # Height, width of camera frames.
 VIDEO_SIZE = (480, 640)  # Height, width of video frames.
 RENDER_CAMERA = 'walker/tracking'
@@ -146,6 +152,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   is_cpg = policy.action_space == 'cpg'
   # Indexing by id arrays copies, so each step's rows stay as they were.
   poses = [(data.xpos[robot.bodies], data.xquat[robot.bodies])]
+  camera = physics.model.name2id(RENDER_CAMERA, 'camera')
+  cameras = [(data.cam_xpos[camera].copy(), data.cam_xmat[camera].copy())]
   feet = [data.xpos[robot.feet]]
   contacts, contact_counts = [], []
   foot_contacts = []  # (6,) per step: each foot down or not.
@@ -165,6 +173,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
         return
       action = actions[0]
       poses.append((data.xpos[robot.bodies], data.xquat[robot.bodies]))
+      cameras.append((data.cam_xpos[camera].copy(),
+                      data.cam_xmat[camera].copy()))
       feet.append(data.xpos[robot.feet])
       contact = data.contact
       touching = contact.pos[is_ground[contact.geom1]
@@ -207,6 +217,16 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
     log.send_columns(f'{ROBOT}/{name}', all_steps, rr.Transform3D.columns(
         translation=translations[:, index],
         quaternion=quaternions[:, index]), seconds)
+  # The video's camera, which the 3D view's eye rides (MuJoCo's cameras
+  # look along -z with +y up: RUB).
+  log.log_static(TRACKING_CAMERA, rr.Pinhole(
+      fov_y=np.radians(model.cam_fovy[camera]),
+      aspect_ratio=VIDEO_SIZE[1] / VIDEO_SIZE[0],
+      camera_xyz=rr.ViewCoordinates.RUB, image_plane_distance=0.05,
+      color=(0, 0, 0, 0), line_width=0.0))  # An eye, not a drawn frustum.
+  log.send_columns(TRACKING_CAMERA, all_steps, rr.Transform3D.columns(
+      translation=np.array([p for p, _ in cameras]),
+      mat3x3=np.array([m.reshape(3, 3) for _, m in cameras])), seconds)
   for leg, name in enumerate(kinematics.LEG_NAMES):
     log.send_columns(f'world/feet/{name}', all_steps, rr.Points3D.columns(
         positions=feet[:, leg], radii=np.full(len(feet), FOOT_RADIUS)),
@@ -264,14 +284,20 @@ def height_colours(heights: np.ndarray) -> np.ndarray:
 def scene_view(root: str = '', name: str = 'Robot on the terrain'
                ) -> rrb.Spatial3DView:
   """The 3D view of an episode recorded under `root` ('' or 'a/b/'): the
-  camera follows the torso, and the foot trails grow to the time cursor."""
-  cursor = rrb.VisibleTimeRange(
-      'step', start=rrb.TimeRangeBoundary.infinite(),
+  eye starts behind the robot and rides the tracking camera (the video's,
+  which follows the robot's centre of mass); each foot's trail
+  shows from the start to the time cursor on either timeline."""
+  from_start = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(
+      timeline, start=rrb.TimeRangeBoundary.infinite(),
       end=rrb.TimeRangeBoundary.cursor_relative())
+                                      for timeline in ('step', 'time')])
   return rrb.Spatial3DView(
       origin=f'{root}world', name=name,
-      eye_controls=rrb.EyeControls3D(tracking_entity=f'{root}{ROBOT}/torso'),
-      overrides={f'{root}{FOOT_TRAILS}': [rrb.VisibleTimeRanges(cursor)]})
+      eye_controls=rrb.EyeControls3D(
+          position=EYE_POSITION, look_target=EYE_TARGET, eye_up=(0, 0, 1),
+          tracking_entity=f'{root}{TRACKING_CAMERA}'),
+      overrides={f'{root}{FOOT_TRAILS}/{leg}': [from_start]
+                 for leg in kinematics.LEG_NAMES})
 
 
 def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
@@ -285,7 +311,8 @@ def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
   series.append(rrb.StateTimelineView(
       origin='gait', name='Gait diagram: stance or swing per leg'))
   series += [rrb.TimeSeriesView(
-      origin='joints', name=f'Joint target and angle: {leg.replace("_", " ")}',
+      origin='joints',
+      name=f'{leg.replace("_", " ")} leg: joint targets, angles',
       contents=[f'$origin/{leg}_{joint}/**'
                 for joint in kinematics.JOINT_NAMES]) for leg in legs]
   series += [
@@ -297,6 +324,7 @@ def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
   ]
   return rrb.Blueprint(
       rrb.Horizontal(scene_view(), rrb.Grid(*series), column_shares=[2, 3]),
+      rrb.TimePanel(timeline='step', state='collapsed', play_state='playing'),
       collapse_panels=True)
 
 

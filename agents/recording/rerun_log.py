@@ -270,6 +270,22 @@ def read_views(path: str) -> list[tuple[str, str, str]]:
   return views
 
 
+def read_blueprint(path: str) -> dict[str, dict[str, list]]:
+  """The components of every entity of the file's blueprint, by its path
+  ('/view/<id>/EyeControls3D', '.../overrides/<entity>/visualizers') and
+  Rerun's column name: each the last logged batch, as lists."""
+  reader = rr.chunk.RrdReader(path)
+  entities: dict[str, dict[str, list]] = {}
+  for store in reader.blueprints():
+    for chunk in reader.stream(store=store):
+      batch = chunk.to_record_batch()
+      components = entities.setdefault(chunk.entity_path, {})
+      for name in batch.schema.names:
+        if ':' in name:
+          components[name] = batch.column(name).to_pylist()[-1]
+  return entities
+
+
 def read_columns(path: str, entity_path: str, timeline: str = 'step'
                  ) -> dict[str, np.ndarray]:
   """Every component column of one entity's data on `timeline`, by step.
