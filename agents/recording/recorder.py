@@ -37,10 +37,12 @@ from hexapod_suite import rewards
 ROBOT = 'world/robot'
 FOOT_TRAILS = 'world/foot_trails'
 TRACKING_CAMERA = 'world/tracking_camera'
-# Marker radii, m: the foot sphere's (12 mm), a trail, a contact point.
+# Marker radii, m: the foot sphere's (12 mm), a trail, a contact point
+# (wider than the foot, so that it shows around the sphere resting on it).
 FOOT_RADIUS = 0.012
 TRAIL_RADIUS = 0.003
-CONTACT_RADIUS = 0.008
+CONTACT_RADIUS = 0.016
+CONTACT_COLOUR = (230, 40, 40)
 # Where the 3D view's eye starts: behind, right of and above the robot,
 # which starts at the origin facing +y (m).
 EYE_POSITION = (0.8, -0.9, 0.6)
@@ -240,7 +242,8 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
       'world/contacts', all_steps[1:],
       rr.Points3D.columns(
           positions=np.concatenate(contacts),
-          radii=np.full(sum(contact_counts), CONTACT_RADIUS)).partition(
+          radii=np.full(sum(contact_counts), CONTACT_RADIUS),
+          colors=np.tile(CONTACT_COLOUR, (sum(contact_counts), 1))).partition(
               contact_counts), seconds[1:])
   stance = np.array(foot_contacts)
   for leg, name in enumerate(kinematics.LEG_NAMES):
