@@ -42,3 +42,27 @@ def test_workers_end_when_the_trainer_fails(tmp_path):
   shutil.rmtree(tmp_path / 'run')  # Its next checkpoint cannot be written.
   assert trainer.wait(timeout=120) != 0
   assert not processes.wait_until_gone(children, 10)
+
+
+def test_an_interrupt_while_a_worker_spawns_leaves_no_traceback(
+    monkeypatch, capfd):
+  from agents.backends import local  # pylint: disable=g-import-not-at-top
+  from multiprocessing import util  # pylint: disable=g-import-not-at-top
+  spawn = util.spawnv_passfds
+
+  def spawn_then_interrupt(path, args, passfds):
+    # Ctrl-C after a worker exists, before its start has been written to it.
+    pid = spawn(path, args, passfds)
+    if 'spawn_main' in ' '.join(map(os.fsdecode, args)):  # Not the tracker.
+      signal.raise_signal(signal.SIGINT)
+    return pid
+
+  monkeypatch.setattr(util, 'spawnv_passfds', spawn_then_interrupt)
+  backend = local.LocalBackend(2)
+  with pytest.raises(KeyboardInterrupt):
+    backend.run([1, 2, 3], abs)
+  monkeypatch.undo()
+  workers = [pid for pid in processes.children(os.getpid())
+             if 'spawn_main' in processes.command(pid)]
+  assert not processes.wait_until_gone(workers, 10)
+  assert 'Traceback' not in capfd.readouterr().err

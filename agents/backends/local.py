@@ -1,12 +1,13 @@
 """Worker processes on this machine: the default backend."""
 
 import concurrent.futures
+import contextlib
 import multiprocessing
 import os
 import signal
 import threading
 import time
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Iterator, Optional, Sequence
 
 from agents.backends import protocol
 
@@ -78,7 +79,11 @@ class LocalBackend:
     """Runs the `pending` jobs on the pool; whether a worker died or hung."""
     broken = False
     try:
-      futures = {self._pool.submit(function, specs[i]): i for i in pending}
+      # Submitting spawns the workers; a Ctrl-C or SIGTERM raised halfway
+      # through a spawn would leave a child reading its half-written start
+      # (a traceback on stderr) that no list of the pool's names yet.
+      with _interrupts_deferred():
+        futures = {self._pool.submit(function, specs[i]): i for i in pending}
       waiting = set(futures)
       while waiting:
         done, waiting = concurrent.futures.wait(
@@ -116,6 +121,27 @@ class LocalBackend:
     if self._pool is not None:
       self._pool.shutdown()
       self._pool = None
+
+
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+  """SIGINT and SIGTERM that arrive inside the block are raised at its end
+  (in the main thread; elsewhere no handler can be set, nor need be)."""
+  numbers = (signal.SIGINT, signal.SIGTERM)
+  if (threading.current_thread() is not threading.main_thread()
+      or None in map(signal.getsignal, numbers)):  # Handlers set outside Python.
+    yield
+    return
+  arrived = []
+  previous = {number: signal.signal(number, lambda n, _: arrived.append(n))
+              for number in numbers}
+  try:
+    yield
+  finally:
+    for number, handler in previous.items():
+      signal.signal(number, handler)
+    for number in arrived[:1]:
+      signal.raise_signal(number)
 
 
 def _start_worker(started, parent: int) -> None:
