@@ -9,6 +9,7 @@ from agents.ars import update
 from agents.backends import lanes
 from agents.backends import local
 from agents.measuring import evaluation
+from agents.recording import rerun_log
 from hexapod_suite import suite
 
 
@@ -65,3 +66,28 @@ def test_a_killed_episode_worker_is_replaced_and_its_episode_redone(
   assert backend.restarts == 1
   assert [r.row['seed'] for r in results] == [5, 6]
   assert [r.row['steps'] for r in results] == [30, 30]
+
+
+def test_without_scenes_the_evaluation_recording_has_no_3d_views(tmp_path):
+  controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod',
+                                            {})
+  backend = local.LocalBackend(1)
+  try:
+    results = evaluation.evaluate(controllers, [11], 20, backend)
+  finally:
+    backend.close()
+  summary = evaluation.summarise(results, np.random.RandomState(0))
+  config = {'num_terrains': 1, 'steps': 20}
+  for scenes, directory in ((None, 'without'), (controllers, 'with')):
+    evaluation.write_outputs(str(tmp_path / directory), results, summary,
+                             config, 0.01, scenes=scenes)
+  views = {directory: {kind for kind, _, _ in rerun_log.read_views(
+      str(tmp_path / directory / 'evaluation.rrd'))}
+           for directory in ('without', 'with')}
+  assert '3D' not in views['without'] and '3D' in views['with']
+  scene_paths = {directory: {
+      path for path in rerun_log.static_entity_paths(
+          str(tmp_path / directory / 'evaluation.rrd'))
+      if path.startswith(evaluation.SCENES)} for directory in views}
+  assert not scene_paths['without']
+  assert f'{evaluation.SCENES}/cpg/world/terrain' in scene_paths['with']
