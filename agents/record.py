@@ -26,8 +26,6 @@ from agents.recording import recorder
 from agents.recording import rerun_log
 from agents.recording import video
 from hexapod_suite import atomic_files
-from hexapod_suite import cpg
-from hexapod_suite import rhythm
 
 _SEED = flags.DEFINE_integer('seed', 0, 'Terrain seed.', lower_bound=0)
 _STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps at most.',
@@ -63,14 +61,13 @@ def _video_every(control_timestep: float) -> int:
 
 def _write_gait_diagram(policy, contacts) -> None:
   """Three cycles of the policy's gait after the first second."""
-  gait = cpg.gait(policy.gait)
-  seconds = 3 * rhythm.cycle_period(gait, cpg.HopfParameters())
   try:
     with atomic_files.atomic_path(_GAIT_DIAGRAM.value) as temporary:
       figures.gait_diagram(
           temporary, contacts, policy.control_timestep,
           f'{controller_flags.CONTROLLER.value}, {policy.gait} gait, '
-          f'{policy.task}, seed {_SEED.value}', seconds=seconds)
+          f'{policy.task}, seed {_SEED.value}',
+          seconds=figures.gait_diagram_seconds(policy.gait))
   except OSError as error:
     sys.exit(f'agents.record: cannot write --gait_diagram='
              f'{_GAIT_DIAGRAM.value}: {error.strerror}.')

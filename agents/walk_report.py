@@ -29,7 +29,6 @@ from agents.measuring import figures
 from agents.measuring import tables
 from hexapod_suite import atomic_files
 from hexapod_suite import cpg
-from hexapod_suite import rhythm
 from hexapod_suite import suite
 
 _GAITS = flags.DEFINE_list('gaits', sorted(cpg.GAITS), 'Gaits to measure.')
@@ -89,8 +88,7 @@ def _write_gait_diagrams(controllers) -> None:
   same ground and start), three cycles after the first second."""
   os.makedirs(_GAIT_DIAGRAMS.value, exist_ok=True)
   for label, policy in controllers.items():
-    seconds = 3 * rhythm.cycle_period(cpg.gait(policy.gait),
-                                      cpg.HopfParameters())
+    seconds = figures.gait_diagram_seconds(policy.gait)
     steps = min(_STEPS.value,
                 int(round((1.0 + seconds) / policy.control_timestep)) + 1)
     trajectory = episodes.record_episode(policy, _FIRST_SEED.value, steps)

@@ -203,9 +203,8 @@ class Rhythm:
 
   def __init__(self, schedule_: Schedule | cpg.Gait,
                params: cpg.HopfParameters, dt: float):
-    if isinstance(schedule_, cpg.Gait):
-      schedule_ = ((0, schedule_),)
-    self._schedule, self._params, self._dt = tuple(schedule_), params, dt
+    self._schedule = _as_schedule(schedule_)
+    self._params, self._dt = params, dt
     self._rings = {
         gait_.name: cpg.ring_coupling(
             cpg.coupling_phase_differences(gait_.phases))
@@ -356,9 +355,14 @@ def cache_directory() -> str:
 def rhythm(schedule_: Schedule | cpg.Gait, params: cpg.HopfParameters,
            dt: float) -> Rhythm:
   """The `Rhythm` of a schedule (or a gait), shared in this process."""
+  return _shared_rhythm(_as_schedule(schedule_), params, dt)
+
+
+def _as_schedule(schedule_: Schedule | cpg.Gait) -> Schedule:
+  """A gait as the schedule that walks it from step 0."""
   if isinstance(schedule_, cpg.Gait):
-    schedule_ = ((0, schedule_),)
-  return _shared_rhythm(tuple(schedule_), params, dt)
+    return ((0, schedule_),)
+  return tuple(schedule_)
 
 
 @functools.lru_cache(maxsize=64)

@@ -8,9 +8,12 @@ import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
 import numpy as np
 
 from agents.measuring import metrics
+from hexapod_suite import cpg
 from hexapod_suite import kinematics
+from hexapod_suite import rhythm
 
 FIGURE8_TERRAIN = 0  # The terrain whose episode Figure 8 shows.
+GAIT_DIAGRAM_CYCLES = 3  # Cycles of its gait a gait diagram shows.
 _DPI = 120
 
 
@@ -107,6 +110,13 @@ def difficulty_sweep(path: str, summary: Sequence[Mapping]) -> None:
     axes[-1, column].set_xlabel('difficulty')
   axes[0, 0].legend(fontsize=7)
   _save(figure, path)
+
+
+def gait_diagram_seconds(gait_name: str) -> float:
+  """How long a gait diagram of `gait_name` runs: GAIT_DIAGRAM_CYCLES of
+  its cycles, s."""
+  return GAIT_DIAGRAM_CYCLES * rhythm.cycle_period(cpg.gait(gait_name),
+                                                   cpg.HopfParameters())
 
 
 def gait_diagram(path: str, contacts: np.ndarray, control_timestep: float,

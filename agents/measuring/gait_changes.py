@@ -155,12 +155,13 @@ def measure(task: str, seeds: Sequence[int], seconds: float,
   network = rhythm.rhythm(rhythm.schedule(start_gait, schedule, dt), hopf, dt)
   _, y = network.states(steps)
   transitioning = network.transitioning(steps)
-  switching = _walk(task, start_gait, seeds, steps, nthread,
-                    {'gait_schedule': schedule})
+  switching, _ = _walk(task, start_gait, seeds, steps, nthread,
+                       {'gait_schedule': schedule})
   speeds = {}  # Gait -> (seeds,) mean forward speed after its first second.
   steady_walks = {}
   for name in cpg.GAITS:
-    steady = steady_walks[name] = _walk(task, name, seeds, steps, nthread, {})
+    steady, _ = _walk(task, name, seeds, steps, nthread, {})
+    steady_walks[name] = steady
     speeds[name] = np.array([
         metrics.forward_distance(t.positions[_SETTLE_STEPS:]) / (
             (len(t.positions) - 1 - _SETTLE_STEPS) * dt) for t in steady])
@@ -194,8 +195,8 @@ def measure(task: str, seeds: Sequence[int], seconds: float,
 def _walk(task, gait, seeds, steps, nthread, task_kwargs, difficulty=None,
           selector_config=None):
   """The pure CPG of `gait` on each seed; with `selector_config`, changing
-  gait as a `GaitSelector` says. Returns the trajectories (and the
-  selector)."""
+  gait as a `GaitSelector` says. Returns the trajectories and the selector
+  (None without one)."""
   policy = episodes.pure_cpg(task, gait, task_kwargs)
   engine = batched.BatchedWalk(task, {
       **task_kwargs, 'gait': gait,
@@ -212,7 +213,7 @@ def _walk(task, gait, seeds, steps, nthread, task_kwargs, difficulty=None,
         observer)
   finally:
     engine.close()
-  return (trajectories, selector) if selector is not None else trajectories
+  return trajectories, selector
 
 
 class _Selecting(driver.Observer):
@@ -238,8 +239,8 @@ def compare_selector(task: str, task_kwargs: dict,
   figures plus difficulty, success and the selector's gait changes."""
   rows = []
   for difficulty in difficulties:
-    walks = {f'cpg_{name}': (_walk(task, name, seeds, steps, nthread,
-                                   task_kwargs, difficulty), None)
+    walks = {f'cpg_{name}': _walk(task, name, seeds, steps, nthread,
+                                  task_kwargs, difficulty)
              for name in sorted(cpg.GAITS)}
     walks['selector'] = _walk(task, config.gaits[0], seeds, steps, nthread,
                               task_kwargs, difficulty, config)

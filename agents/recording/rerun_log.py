@@ -240,34 +240,22 @@ def static_entity_paths(path: str) -> set[str]:
           for chunk in rr.chunk.RrdReader(path).stream() if chunk.is_static}
 
 
+def _keep_last_components(batch, components: dict[str, list]) -> None:
+  """Puts the last logged batch of each of `batch`'s components into
+  `components`, by Rerun's column name, as lists."""
+  for name in batch.schema.names:
+    if ':' in name:  # Components are 'Archetype:field'; indexes are not.
+      components[name] = batch.column(name).to_pylist()[-1]
+
+
 def read_static(path: str, entity_path: str) -> dict[str, list]:
   """The components of one entity's static data, by Rerun's column name
   ('Mesh3D:vertex_normals', ...): each the logged batch, as lists."""
   components = {}
   for chunk in rr.chunk.RrdReader(path).stream():
     if chunk.is_static and chunk.entity_path.lstrip('/') == entity_path:
-      batch = chunk.to_record_batch()
-      for name in batch.schema.names:
-        if ':' in name:
-          components[name] = batch.column(name).to_pylist()[-1]
+      _keep_last_components(chunk.to_record_batch(), components)
   return components
-
-
-def read_views(path: str) -> list[tuple[str, str, str]]:
-  """(kind, name, origin) of every view of the file's blueprint ('3D',
-  'TimeSeries', ...); empty if it saved none."""
-  reader = rr.chunk.RrdReader(path)
-  views = []
-  for store in reader.blueprints():
-    for chunk in reader.stream(store=store):
-      batch = chunk.to_record_batch()
-      if 'ViewBlueprint:display_name' not in batch.schema.names:
-        continue
-      for kind, name, origin in zip(*(
-          batch.column(f'ViewBlueprint:{field}').to_pylist()
-          for field in ('class_identifier', 'display_name', 'space_origin'))):
-        views.append((kind[0], name[0], origin[0]))
-  return views
 
 
 def read_blueprint(path: str) -> dict[str, dict[str, list]]:
@@ -278,12 +266,18 @@ def read_blueprint(path: str) -> dict[str, dict[str, list]]:
   entities: dict[str, dict[str, list]] = {}
   for store in reader.blueprints():
     for chunk in reader.stream(store=store):
-      batch = chunk.to_record_batch()
-      components = entities.setdefault(chunk.entity_path, {})
-      for name in batch.schema.names:
-        if ':' in name:
-          components[name] = batch.column(name).to_pylist()[-1]
+      _keep_last_components(chunk.to_record_batch(),
+                            entities.setdefault(chunk.entity_path, {}))
   return entities
+
+
+def read_views(path: str) -> list[tuple[str, str, str]]:
+  """(kind, name, origin) of every view of the file's blueprint ('3D',
+  'TimeSeries', ...); empty if it saved none."""
+  return [tuple(components[f'ViewBlueprint:{field}'][0] for field in
+                ('class_identifier', 'display_name', 'space_origin'))
+          for components in read_blueprint(path).values()
+          if 'ViewBlueprint:display_name' in components]
 
 
 def read_columns(path: str, entity_path: str, timeline: str = 'step'
