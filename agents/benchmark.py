@@ -32,7 +32,6 @@ in one run on this machine:
     python -m agents.benchmark --output_json=benchmark.json
 """
 
-import json
 import os
 import tempfile
 
@@ -42,6 +41,7 @@ import mujoco
 import numba
 import numpy as np
 
+from agents.cli import output_flags
 from agents.measuring import speed
 from agents.measuring import tables
 
@@ -81,8 +81,6 @@ _LANE_ROLLOUTS = flags.DEFINE_integer(
     'lane_rollouts', 8,
     "Rollouts of the training lane timed part by part (the default run's "
     'share of one of 2 workers); 0 skips it.', lower_bound=0)
-_OUTPUT_JSON = flags.DEFINE_string('output_json', None,
-                                   'Where to write the figures as JSON.')
 
 _ENVIRONMENT_COLUMNS = (
     ('task', 'task', ''),
@@ -156,6 +154,7 @@ def _rate(what: str, cores: int, env_steps_per_second: float,
 
 def main(argv):
   del argv  # Unused.
+  output_flags.check('agents.benchmark')
   cores = os.cpu_count()
   environments = [speed.measure_task(task, _STEPS.value, _REPEATS.value)
                   for task in _TASKS.value]
@@ -295,21 +294,17 @@ def main(argv):
   if recordings:
     print()
     print(tables.format_table(recordings, _RECORDING_COLUMNS))
-  if _OUTPUT_JSON.value:
-    with open(_OUTPUT_JSON.value, 'w') as f:
-      json.dump({'numpy': np.__version__, 'numba': numba.__version__,
-                 'mujoco': mujoco.__version__,
-                 'cores': cores,
-                 'limit_control_steps_per_second_per_core': limit,
-                 'limit_samples': limit_samples,
-                 'raw_on_all_cores_control_steps_per_second':
-                     raw_on_cores[cores],
-                 'raw_on_all_cores_samples': together_samples,
-                 'environments': environments, 'anchors': anchors,
-                 'composer_step_costs': stages, 'lane_step_costs': lanes,
-                 'rates': rates,
-                 'training': training, 'evaluation': evaluations,
-                 'scaling': sweep, 'recording': recordings}, f, indent=2)
+  output_flags.write('agents.benchmark', {
+      'numpy': np.__version__, 'numba': numba.__version__,
+      'mujoco': mujoco.__version__, 'cores': cores,
+      'limit_control_steps_per_second_per_core': limit,
+      'limit_samples': limit_samples,
+      'raw_on_all_cores_control_steps_per_second': raw_on_cores[cores],
+      'raw_on_all_cores_samples': together_samples,
+      'environments': environments, 'anchors': anchors,
+      'composer_step_costs': stages, 'lane_step_costs': lanes,
+      'rates': rates, 'training': training, 'evaluation': evaluations,
+      'scaling': sweep, 'recording': recordings})
 
 
 if __name__ == '__main__':

@@ -17,6 +17,7 @@ tripod, tetrapod and wave CPGs and the shipped RL-CPG) and writes
 difficulty_sweep.csv / .png / .json.
 """
 
+import contextlib
 import sys
 import time
 
@@ -29,6 +30,7 @@ from agents.cli import environment_flags
 from agents.cli import interrupts
 from agents.measuring import evaluation
 from agents.measuring import sweep
+from hexapod_suite import atomic_files
 from hexapod_suite import tasks
 from hexapod_suite import terrain
 
@@ -99,7 +101,16 @@ def _policy_paths() -> dict[str, str]:
           'rl_curriculum': _RL_CURRICULUM_POLICY.value}
 
 
-def _run_sweep(seeds) -> None:
+def _hold_output_dir(stack: contextlib.ExitStack) -> None:
+  """Before the first episode: --output_dir is made and held for this
+  process alone, or the evaluation stops here."""
+  try:
+    stack.enter_context(atomic_files.exclusive_directory(_OUTPUT_DIR.value))
+  except ValueError as error:
+    sys.exit(f'agents.evaluate: --output_dir: {error}')
+
+
+def _run_sweep(seeds, stack: contextlib.ExitStack) -> None:
   names = (_CONTROLLERS.value if _CONTROLLERS.present
            else list(sweep.CALIBRATION))
   try:
@@ -107,6 +118,7 @@ def _run_sweep(seeds) -> None:
                     for d in _SWEEP_DIFFICULTIES.value]
   except ValueError as error:
     sys.exit(f'agents.evaluate: --sweep_difficulties: {error}')
+  _hold_output_dir(stack)
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:
@@ -134,17 +146,18 @@ def main(argv):
   del argv  # Unused.
   # The outputs are written all at once at the end (all or none).
   with interrupts.stopped_cleanly(
-      'agents.evaluate', f'nothing was written to {_OUTPUT_DIR.value}.'):
-    _evaluate()
+      'agents.evaluate', f'nothing was written to {_OUTPUT_DIR.value}.'), (
+          contextlib.ExitStack()) as stack:
+    _evaluate(stack)
 
 
-def _evaluate() -> None:
+def _evaluate(stack: contextlib.ExitStack) -> None:
   if environment_flags.GAIT_SCHEDULE.value:
     sys.exit('agents.evaluate: --gait_schedule is not evaluated; '
              'python -m agents.gait_report measures gait changes.')
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
   if _SWEEP.value:
-    _run_sweep(seeds)
+    _run_sweep(seeds, stack)
     return
   task = environment_flags.task()
   # The difficulty goes with each episode, not the environment, so that
@@ -158,6 +171,7 @@ def _evaluate() -> None:
         _policy_paths(), task_kwargs)
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
+  _hold_output_dir(stack)
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:

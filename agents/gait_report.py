@@ -22,11 +22,12 @@ against each fixed gait on a ladder family (--selector_terrain).
 """
 
 import dataclasses
-import json
 
 from absl import app
 from absl import flags
 
+from agents.cli import finite_flags
+from agents.cli import output_flags
 from agents.measuring import gait_changes
 from agents.measuring import tables
 from hexapod_suite import suite
@@ -41,10 +42,11 @@ _EPISODES = flags.DEFINE_integer('episodes', 50, 'Episodes per task.',
                                  lower_bound=1)
 _FIRST_SEED = flags.DEFINE_integer('first_seed', 70_000,
                                    'Terrain seed of the first episode.')
-_SECONDS = flags.DEFINE_float('seconds', 50.0, 'Episode length, s.',
-                              lower_bound=1.0)
-_EVERY = flags.DEFINE_float('every', gait_changes.SWITCH_EVERY_S,
-                            'Seconds between gait switches.', lower_bound=0.5)
+_SECONDS = finite_flags.define('seconds', 50.0, 'Episode length, s.',
+                               lower_bound=1.0)
+_EVERY = finite_flags.define('every', gait_changes.SWITCH_EVERY_S,
+                             'Seconds between gait switches.',
+                             lower_bound=0.5)
 _THREADS = flags.DEFINE_integer('threads', 0, 'MuJoCo threads (0: every '
                                 'core).', lower_bound=0)
 _SELECTOR_DIFFICULTIES = flags.DEFINE_list(
@@ -61,9 +63,6 @@ _SELECTOR_FIRST_SEED = flags.DEFINE_integer(
     'episode.')
 _STEPS = flags.DEFINE_integer('selector_steps', 5000, 'Control steps per '
                               'selector episode.', lower_bound=1)
-_OUTPUT_JSON = flags.DEFINE_string('output_json', None,
-                                   'Where to write the segments (and the '
-                                   "selector's episodes) as JSON.")
 
 flags.register_validator(
     'tasks', lambda names: set(names) <= {t for _, t in suite.ALL_TASKS},
@@ -108,6 +107,7 @@ _SELECTOR_TABLE = (
 
 def main(argv):
   del argv  # Unused.
+  output_flags.check('agents.gait_report')
   seeds = list(range(_FIRST_SEED.value, _FIRST_SEED.value + _EPISODES.value))
   report = {}
   if _SWITCH_POINTS.value:
@@ -135,9 +135,7 @@ def main(argv):
     print(f'selector against fixed gaits, {_SELECTOR_TERRAIN.value}:')
     print(tables.format_table(summary, _SELECTOR_TABLE))
     report['selector'] = {'summary': summary, 'episodes': rows}
-  if _OUTPUT_JSON.value:
-    with open(_OUTPUT_JSON.value, 'w') as f:
-      json.dump(report, f, indent=2)
+  output_flags.write('agents.gait_report', report)
 
 
 if __name__ == '__main__':

@@ -11,12 +11,12 @@ warnings, termination reasons and memory growth per 100 episodes; exits 1 if
 anything broke.
 """
 
-import json
 import sys
 
 from absl import app
 from absl import flags
 
+from agents.cli import output_flags
 from agents.measuring import soak
 
 _EPISODES = flags.DEFINE_integer('episodes', 1000, 'Episodes (Composer).',
@@ -27,19 +27,16 @@ _SEED = flags.DEFINE_integer('seed', 0, 'Seed of terrains and actions.')
 _VECTOR_ENVS = flags.DEFINE_integer('vector_envs', 4, 'Rows of the vector '
                                     'environment per terrain (0: none).',
                                     lower_bound=0)
-_OUTPUT_JSON = flags.DEFINE_string('output_json', None,
-                                   'Where to write the report as JSON.')
 
 
 def main(argv):
   del argv  # Unused.
+  output_flags.check('agents.soak')
   report = soak.soak(_EPISODES.value, _STEPS.value, _SEED.value,
                      _VECTOR_ENVS.value).as_dict()
   for key, value in report.items():
     print(f'{key}: {value}')
-  if _OUTPUT_JSON.value:
-    with open(_OUTPUT_JSON.value, 'w') as f:
-      json.dump(report, f, indent=2)
+  output_flags.write('agents.soak', report)
   broken = (report['exceptions'] or report['non_finite_steps']
             or report['nan_actions_accepted'])
   sys.exit(1 if broken else 0)

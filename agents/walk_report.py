@@ -13,8 +13,8 @@ early terminations: the means over seeds of `episodes.measure`'s figures
         --gait_diagrams=docs
 """
 
-import json
 import os
+import re
 import sys
 
 from absl import app
@@ -23,6 +23,7 @@ import numpy as np
 
 from agents.ars import policies
 from agents.cli import backend_flags
+from agents.cli import output_flags
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.measuring import figures
@@ -30,6 +31,8 @@ from agents.measuring import tables
 from hexapod_suite import atomic_files
 from hexapod_suite import cpg
 from hexapod_suite import suite
+
+_PROGRAM = 'agents.walk_report'
 
 _GAITS = flags.DEFINE_list('gaits', sorted(cpg.GAITS), 'Gaits to measure.')
 _TASKS = flags.DEFINE_list('tasks', ['flat_walk', 'rough_walk'],
@@ -45,8 +48,6 @@ _POLICIES = flags.DEFINE_list('policies', [],
                               'files); each on its own task and gait.')
 _PURE_CPG = flags.DEFINE_bool('pure_cpg', True,
                               'Measure the pure CPG gaits.')
-_OUTPUT_JSON = flags.DEFINE_string('output_json', None,
-                                   'Where to write every episode as JSON.')
 _GAIT_DIAGRAMS = flags.DEFINE_string(
     'gait_diagrams', None, 'A folder for each controller\'s gait diagram '
     '(three cycles of its first seed\'s episode, from the foot contacts).')
@@ -83,17 +84,22 @@ flags.register_validator(
     f'{sorted(t for _, t in suite.ALL_TASKS)}.')
 
 
+def _diagram_path(label: str) -> str:
+  """gait_<label>.png in --gait_diagrams, the label's spaces and path
+  characters (a policy given as a file) made underscores."""
+  return os.path.join(_GAIT_DIAGRAMS.value,
+                      'gait_' + re.sub(r'[^A-Za-z0-9_.-]', '_', label) + '.png')
+
+
 def _write_gait_diagrams(controllers) -> None:
   """gait_<label>.png per controller: its first seed's episode again (the
   same ground and start), three cycles after the first second."""
-  os.makedirs(_GAIT_DIAGRAMS.value, exist_ok=True)
   for label, policy in controllers.items():
     seconds = figures.gait_diagram_seconds(policy.gait)
     steps = min(_STEPS.value,
                 int(round((1.0 + seconds) / policy.control_timestep)) + 1)
     trajectory = episodes.record_episode(policy, _FIRST_SEED.value, steps)
-    path = os.path.join(_GAIT_DIAGRAMS.value,
-                        'gait_' + label.replace(' ', '_') + '.png')
+    path = _diagram_path(label)
     with atomic_files.atomic_path(path) as temporary:
       figures.gait_diagram(temporary, trajectory.contacts,
                            policy.control_timestep,
@@ -104,6 +110,13 @@ def _write_gait_diagrams(controllers) -> None:
 
 def main(argv):
   del argv  # Unused.
+  output_flags.check(_PROGRAM)
+  if _GAIT_DIAGRAMS.value:
+    try:
+      os.makedirs(_GAIT_DIAGRAMS.value, exist_ok=True)
+      atomic_files.check_writable(_diagram_path('check'))
+    except OSError as error:
+      sys.exit(f'{_PROGRAM}: --gait_diagrams: {error}')
   controllers = {}
   if _PURE_CPG.value:
     for task in _TASKS.value:
@@ -113,7 +126,7 @@ def main(argv):
     try:
       policy = policies.load(name)
     except ValueError as error:
-      sys.exit(f'agents.walk_report: {error}')
+      sys.exit(f'{_PROGRAM}: {error}')
     controllers[f'{name} {policy.task} {policy.gait}'] = policy
   jobs = [episodes.EpisodeJob(label, policy, terrain=i,
                               seed=_FIRST_SEED.value + i, steps=_STEPS.value)
@@ -130,13 +143,11 @@ def main(argv):
       policy.gait].duty_factor, **summary[label]}
           for label, policy in controllers.items()]
   print(tables.format_table(rows, _TABLE))
+  # The JSON first: it holds the measurement, the diagrams only show it.
+  output_flags.write(_PROGRAM, {
+      'summary': rows, 'episodes': [result.row for result in results]})
   if _GAIT_DIAGRAMS.value:
     _write_gait_diagrams(controllers)
-  if _OUTPUT_JSON.value:
-    with open(_OUTPUT_JSON.value, 'w') as f:
-      json.dump({'summary': rows,
-                 'episodes': [result.row for result in results]}, f,
-                indent=2)
 
 
 if __name__ == '__main__':

@@ -6,7 +6,7 @@ Install (from the repository root) and run:
     pip install -e '.[examples]'        # the suite, Gymnasium, Stable-Baselines3
     python examples/sb3_ppo.py --smoke  # seconds: the whole pipeline, tiny
     python examples/sb3_ppo.py          # the real run (4M steps, one core)
-    python examples/sb3_ppo.py --eval_only --output /tmp/sb3_ppo  # evaluate again
+    python examples/sb3_ppo.py --eval_only  # evaluate runs/sb3_ppo again
 
 What it shows:
   * `SB3VecEnv`, a small adapter from a Gymnasium 1.x `VectorEnv` (here
@@ -71,6 +71,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 import torch
 
 import hexapod_suite.gym_envs  # noqa: F401  Registers RoughWalk-v0.
+from hexapod_suite import atomic_files
 
 ENV_ID = 'hexapod_suite.gym_envs:RoughWalk-v0'
 # Training terrains are drawn from seeds in this range (agents/ars/update.py's
@@ -227,7 +228,8 @@ def train(args) -> tuple[PPO, VecNormalize]:
   seconds = time.perf_counter() - began
   print(f'\nTraining: {model.num_timesteps} env steps in {seconds:.0f} s '
         f'({model.num_timesteps / seconds:.0f} env steps/s, one core).')
-  os.makedirs(args.output, exist_ok=True)
+  # Only this user may write where the model is later unpickled from.
+  os.makedirs(args.output, mode=0o700, exist_ok=True)
   model.save(os.path.join(args.output, MODEL_FILE))
   venv.save(os.path.join(args.output, NORMALIZER_FILE))
   print(f'Saved {MODEL_FILE} and {NORMALIZER_FILE} to {args.output}.')
@@ -236,6 +238,12 @@ def train(args) -> tuple[PPO, VecNormalize]:
 
 
 def load(output: str) -> tuple[PPO, VecNormalize]:
+  """The model and statistics `train` saved in `output`. Both files are
+  unpickled, which runs code, so the folder and the files must be this
+  user's and writable by nobody else (ValueError otherwise)."""
+  for path in (output, os.path.join(output, MODEL_FILE),
+               os.path.join(output, NORMALIZER_FILE)):
+    atomic_files.check_private(path)
   model = PPO.load(os.path.join(output, MODEL_FILE), device='cpu')
   # VecNormalize.load is this plus set_venv; only its statistics are needed.
   with open(os.path.join(output, NORMALIZER_FILE), 'rb') as file:
@@ -348,8 +356,10 @@ def main():
   parser.add_argument('--eval_terrains', type=int, default=16)
   parser.add_argument('--eval_seed', type=int, default=1000,
                       help='First held-out terrain seed (below 1e9).')
-  parser.add_argument('--output', default='/tmp/sb3_ppo',
-                      help='Directory of the saved model and statistics.')
+  parser.add_argument('--output', default=os.path.join('runs', 'sb3_ppo'),
+                      help='Directory of the saved model and statistics '
+                      '(made writable by you alone; --eval_only refuses one '
+                      'that others can write).')
   parser.add_argument('--eval_only', action='store_true',
                       help='Evaluate the model saved in --output.')
   parser.add_argument('--smoke', action='store_true',
@@ -367,7 +377,10 @@ def main():
   torch.set_num_threads(1)
 
   if args.eval_only:
-    model, normalizer = load(args.output)
+    try:
+      model, normalizer = load(args.output)
+    except (OSError, ValueError) as error:
+      parser.error(str(error))
   else:
     model, normalizer = train(args)
   began = time.perf_counter()

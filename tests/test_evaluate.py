@@ -146,3 +146,63 @@ def test_an_interrupted_evaluation_says_so_and_writes_nothing(tmp_path, how):
   assert evaluator.returncode == 130
   assert 'Traceback' not in stderr and 'interrupted' in stderr
   assert not output.exists() or not os.listdir(output)
+
+
+def test_a_second_evaluation_into_a_held_folder_is_refused(tmp_path):
+  output = tmp_path / 'evaluation'
+  first = subprocess.Popen(
+      [sys.executable, '-m', 'agents.evaluate', '--num_terrains=50',
+       '--steps=2000', '--num_workers=1', f'--output_dir={output}'],
+      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+      env=dict(os.environ, MUJOCO_GL='egl'))
+  try:
+    first.stdout.readline()  # Walking, so holding its folder.
+    second = _evaluate('--num_terrains=1', '--steps=10',
+                       f'--output_dir={output}')
+    assert second.returncode != 0
+    assert 'Traceback' not in second.stderr
+    assert f'in use by process {first.pid}' in second.stderr
+    assert 'ETA' not in second.stdout  # Refused before its first episode.
+  finally:
+    first.kill()
+    first.wait()
+
+
+def test_an_output_dir_that_cannot_be_made_fails_before_any_episode(tmp_path):
+  (tmp_path / 'file').write_text('')
+  result = _evaluate('--num_terrains=1', '--steps=10',
+                     f'--output_dir={tmp_path}/file/evaluation')
+  assert result.returncode != 0
+  assert 'Traceback' not in result.stderr
+  assert result.stderr.strip().splitlines()[-1].startswith(
+      'agents.evaluate: --output_dir:')
+  assert 'ETA' not in result.stdout
+
+
+_WITH_FILE_SIZE_LIMIT = '''
+import resource, runpy, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # Writes then fail: EFBIG.
+resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[1]),) * 2)
+sys.argv = sys.argv[2:]
+runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)
+'''
+
+
+def test_a_file_size_limit_is_one_line_and_leaves_no_partial_outputs(
+    tmp_path):
+  output = tmp_path / 'evaluation'
+  output.mkdir()
+  (output / 'results.csv').write_text('an earlier run')
+  result = subprocess.run(
+      [sys.executable, '-c', _WITH_FILE_SIZE_LIMIT, str(20_000),
+       'agents.evaluate', '--num_terrains=2', '--steps=50',
+       '--num_workers=1', f'--output_dir={output}'],
+      capture_output=True, text=True, timeout=600,
+      env=dict(os.environ, MUJOCO_GL='egl'))
+  assert result.returncode == 1, result.stderr
+  assert 'Traceback' not in result.stderr
+  last = result.stderr.strip().splitlines()[-1]
+  assert last.startswith(f"agents.evaluate: Cannot write '{output}/")
+  assert 'File too large' in last
+  assert os.listdir(output) == ['results.csv']
+  assert (output / 'results.csv').read_text() == 'an earlier run'

@@ -9,6 +9,8 @@ A worker that dies is replaced and its jobs redone, at most `MAX_ATTEMPTS`
 times each.
 """
 
+import math
+import numbers
 from typing import Any, Callable, Optional, Protocol, Sequence
 
 # A job whose worker dies this many times stops the run: it is not the
@@ -63,6 +65,10 @@ def make_backend(name: str, num_workers: int,
   # pylint: disable=g-import-not-at-top
   from agents.backends import local
   timeout = local.JOB_TIMEOUT_S if job_timeout_s is None else job_timeout_s
+  if not (isinstance(timeout, numbers.Real) and math.isfinite(timeout)
+          and timeout > 0):
+    raise ValueError('job_timeout_s must be a finite number of seconds '
+                     f'above 0, got {job_timeout_s!r}.')
   if name == 'local':
     return local.LocalBackend(num_workers, timeout)
   if name == 'ray':

@@ -9,6 +9,7 @@ import os
 from absl import flags
 
 from agents.backends import protocol
+from agents.cli import finite_flags
 
 NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
                                    'Worker processes, or Ray actors.',
@@ -21,7 +22,7 @@ BACKEND = flags.DEFINE_enum(
     'numbers.')
 RAY_ADDRESS = flags.DEFINE_string('ray_address', None,
                                   'Ray cluster address (with --backend=ray).')
-JOB_TIMEOUT = flags.DEFINE_float(
+JOB_TIMEOUT = finite_flags.define(
     'job_timeout', None, 'Seconds the workers (processes or Ray actors) may '
     'return no result before they count as hung and their jobs run again '
     '(default 300).', lower_bound=1)

@@ -9,6 +9,7 @@ from typing import Optional
 
 from absl import flags
 
+from agents.cli import finite_flags
 from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import terrain_families
@@ -26,7 +27,7 @@ TERRAIN = flags.DEFINE_enum(
 GAIT_SCHEDULE = flags.DEFINE_list(
     'gait_schedule', [], 'Gait changes within every episode, as time:gait '
     "pairs in seconds, e.g. '5:wave,10:tripod' (record, explore, demo).")
-DIFFICULTY = flags.DEFINE_float(
+DIFFICULTY = finite_flags.define(
     'difficulty', 0.5, 'Terrain difficulty in [0, 1] (with --terrain).',
     lower_bound=0, upper_bound=1)
 

@@ -9,7 +9,6 @@ fixes both). Figures come from the simulator state through `metrics`;
 import collections
 import csv
 import json
-import contextlib
 import os
 from typing import Callable, Mapping, Optional, Sequence
 
@@ -352,18 +351,15 @@ def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
   `scenes` (controller name -> its policy) are walked again on Figure 8's
   terrain, recorded in 3D into evaluation.rrd.
 
-  Each is written beside its path (`atomic_files.atomic_path`) and renamed
-  into place only when all of them are complete, summary.json last, so an
+  Each is written beside its path and renamed into place only when all of
+  them are complete, summary.json last (`atomic_files.atomic_paths`), so an
   error leaves no partial set behind as if complete.
   """
   os.makedirs(output_dir, exist_ok=True)
-  marker = os.path.join(output_dir, 'summary.json')
-  with contextlib.ExitStack() as stack:
-    # Entered first, renamed last: where summary.json is new, so is the rest.
-    paths = {name: stack.enter_context(atomic_files.atomic_path(
-        os.path.join(output_dir, name)))
-             for name in sorted(OUTPUT_FILES,
-                                key=lambda name: name != 'summary.json')}
+  names = sorted(OUTPUT_FILES, key=lambda name: name != 'summary.json')
+  with atomic_files.atomic_paths(
+      [os.path.join(output_dir, name) for name in names]) as temporaries:
+    paths = dict(zip(names, temporaries))
     _write_csv(paths['results.csv'], results)
     with open(paths['summary.json'], 'w') as f:
       json.dump({'config': config, **summary}, f, indent=2)
@@ -377,5 +373,3 @@ def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
     figures.distributions(paths['figure9_distributions.png'], counts,
                           HISTOGRAM_EDGES)
     figures.distance_per_terrain(paths['distance_per_terrain.png'], results)
-    if os.path.exists(marker):
-      os.remove(marker)

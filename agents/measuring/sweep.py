@@ -21,6 +21,7 @@ from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.measuring import figures
 from agents.measuring import statistics
+from hexapod_suite import atomic_files
 from hexapod_suite import terrain_families
 
 FAMILIES = tuple(terrain_families.FAMILIES)
@@ -107,15 +108,20 @@ def summarise(rows: Sequence[dict], random_state: np.random.RandomState,
 
 def write_outputs(output_dir: str, rows: Sequence[dict],
                   summary: Sequence[dict], config: dict) -> None:
-  """The per-cell CSV, the per-episode CSV, the JSON and the figure."""
+  """The per-cell CSV, the per-episode CSV, the JSON and the figure, all or
+  none (`atomic_files.atomic_paths`, the JSON last)."""
   os.makedirs(output_dir, exist_ok=True)
-  _write_csv(os.path.join(output_dir, EPISODES_FILE), _EPISODE_COLUMNS, rows)
-  _write_csv(os.path.join(output_dir, CSV_FILE), _CELL_COLUMNS,
-             [dict(e, terminations=json.dumps(e['terminations']))
-              for e in summary])
-  with open(os.path.join(output_dir, JSON_FILE), 'w') as f:
-    json.dump({'config': config, 'cells': summary}, f, indent=2)
-  figures.difficulty_sweep(os.path.join(output_dir, FIGURE_FILE), summary)
+  with atomic_files.atomic_paths([
+      os.path.join(output_dir, name)
+      for name in (JSON_FILE, EPISODES_FILE, CSV_FILE, FIGURE_FILE)]) as (
+          json_path, episodes_path, cells_path, figure_path):
+    _write_csv(episodes_path, _EPISODE_COLUMNS, rows)
+    _write_csv(cells_path, _CELL_COLUMNS,
+               [dict(e, terminations=json.dumps(e['terminations']))
+                for e in summary])
+    with open(json_path, 'w') as f:
+      json.dump({'config': config, 'cells': summary}, f, indent=2)
+    figures.difficulty_sweep(figure_path, summary)
 
 
 def read_rows(path: str) -> list[dict]:
