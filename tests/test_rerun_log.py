@@ -81,16 +81,16 @@ def test_flush_midway_keeps_every_row_once(tmp_path):
 
 
 @pytest.mark.filterwarnings('ignore:RRD file has no footer')  # Still open.
-def test_flushed_rows_are_on_disk_before_close(tmp_path):
-  path = str(tmp_path / 'run.rrd')
-  log = rerun_log.RunLog('test_run', path)
+def test_the_file_is_written_whole_on_close(tmp_path):
+  path = tmp_path / 'run.rrd'
+  log = rerun_log.RunLog('test_run', str(path))
   for step in range(5):
     log.log_scalars(step, _row(step))
   log.flush()
-  log.log_scalars(5, _row(5))  # Unflushed: what a crash would lose.
-  _assert_series_equal(rerun_log.read_scalars(path), _expected(range(5)))
+  log.log_scalars(5, _row(5))
+  assert not path.exists()
   log.close()
-  _assert_series_equal(rerun_log.read_scalars(path), _expected(range(6)))
+  _assert_series_equal(rerun_log.read_scalars(str(path)), _expected(range(6)))
 
 
 def test_two_logs_in_one_process_write_separate_files(tmp_path):
@@ -178,3 +178,31 @@ def test_a_view_under_a_prefix_writes_there_into_the_same_file(tmp_path):
   assert set(rerun_log.read_scalars(path, timeline='step')) == {
       'scene/cpg/reward/total', 'scene/cpg/attitude/roll', 'distance/cpg'}
   assert 'scene/cpg/world/terrain' in rerun_log.static_entity_paths(path)
+
+
+_LOG_UNDER_A_FILE_SIZE_LIMIT = '''
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # Writes then fail: EFBIG.
+resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+from agents.recording import rerun_log
+from hexapod_suite import atomic_files
+try:
+  with atomic_files.atomic_path(sys.argv[1]) as temporary:
+    with rerun_log.RunLog('limited', temporary) as log:
+      for step in range(20_000):
+        log.log_scalars(step, {'a/b': float(step)})
+except atomic_files.WriteFailed as error:
+  print(error)
+'''
+
+
+def test_a_file_rerun_cannot_write_is_a_write_failure_naming_it(tmp_path):
+  """Rerun's own file writer says 'File-writer thread shut down
+  prematurely', or its flush blocks for ever."""
+  path = tmp_path / 'curves.rrd'
+  result = subprocess.run(
+      [sys.executable, '-c', _LOG_UNDER_A_FILE_SIZE_LIMIT, str(path)],
+      capture_output=True, text=True, timeout=120)
+  assert result.returncode == 0, result.stderr
+  assert result.stdout == f"Cannot write '{path}': File too large.\n"
+  assert os.listdir(tmp_path) == []

@@ -15,6 +15,8 @@ from typing import Mapping, Optional
 import numpy as np
 import rerun as rr
 
+from hexapod_suite import atomic_files
+
 # An entity path: '/'-separated names of ASCII letters, digits, '_', '-', '.'.
 # Rerun escapes or rewrites anything else ('a b' is stored as 'a\ b', 'a//b' as
 # 'a/b'), so a wider set would not read back under the name it was logged as.
@@ -35,9 +37,12 @@ def _is_real(value) -> bool:
 class RunLog:
   """Buffers scalar rows and writes them to one .rrd file as columns.
 
-  `flush()` bounds what a crash can lose to the rows logged since the last
-  flush; `close()` (or leaving a `with` block) finishes the file. With
-  `spawn=True` the log streams to a new Rerun viewer instead of a file.
+  The file is written on `close()` (or on leaving a `with` block), whole.
+  Rerun's own file writer is not used: once one of its writes fails (a full
+  disk, a size limit) its flush and disconnect can block for ever (0.41),
+  so the recording is kept in memory and written here, where a failure is
+  a WriteFailed naming the file. With `spawn=True` the log streams to a new
+  Rerun viewer instead.
   """
 
   def __init__(self, application_id: str, path: Optional[str],
@@ -50,10 +55,14 @@ class RunLog:
     # (timeline, entity path) -> (steps, values).
     self._series: dict[tuple[str, str], tuple[list[int], list[float]]] = {}
     self._recording = rr.RecordingStream(application_id)
+    self._memory = None
     if spawn:
       self._recording.spawn(default_blueprint=blueprint)
     else:
-      self._recording.save(path, default_blueprint=blueprint)
+      self._memory = self._recording.memory_recording()
+      if blueprint is not None:  # As `save(path, default_blueprint=)`.
+        rr.send_blueprint(blueprint, make_active=False, make_default=True,
+                          recording=self._recording)
     self._closed = False
 
   def log_scalars(self, step: int, values: Mapping[str, float],
@@ -86,7 +95,7 @@ class RunLog:
       self.send_columns(entity_path, steps, rr.Scalars.columns(
           scalars=np.asarray(values, np.float64)), timeline=timeline)
     self._series = {}
-    self._recording.flush()  # Blocks until the chunks reach the file.
+    self._recording.flush()  # Blocks until the chunks reach the sink.
 
   def _check(self, entity_path: str) -> None:
     if self._closed:
@@ -144,13 +153,21 @@ class RunLog:
     return Under(self, prefix)
 
   def close(self) -> None:
-    """Flushes, then writes the file's footer; closing twice is harmless."""
+    """Flushes, then writes the file; closing twice is harmless."""
     if self._closed:
       return
     self.flush()
-    # A file sink is finished (footer written, file closed) on disconnect.
-    self._recording.disconnect()
     self._closed = True
+    data = self._memory.drain_as_bytes() if self._memory else None
+    self._recording.disconnect()
+    if data is None:
+      return
+    try:
+      with open(self._path, 'wb') as f:
+        f.write(data)
+    except OSError as error:
+      raise atomic_files.WriteFailed(error.errno, error.strerror,
+                                     self._path) from error
 
   def __enter__(self) -> 'RunLog':
     return self
