@@ -19,9 +19,16 @@ for, NEXT_STEP (Gymnasium's default: the step after an episode's last one
 resets that sub-environment, ignores its action and returns reward 0) or
 SAME_STEP (the last step resets it at once and returns its first
 observation, with `info['final_obs']` and `info['final_info']`).
+
+`reset(options={'reset_mask': m})` restarts the rows where m, num_envs
+bools, is True; as in Gymnasium's SyncVectorEnv anything else is refused
+(here a ValueError naming reset_mask), but an all-False mask changes nothing
+instead of being an error, and the caller's dict keeps its mask. The first
+reset must start every row: SyncVectorEnv's would leave the others without
+an episode, to fail at their first step.
 """
 
-from typing import Any, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import gymnasium
 from gymnasium.vector import utils as vector_utils
@@ -36,7 +43,26 @@ from hexapod_suite import rewards
 _NONE = int(rewards.Termination.NONE)
 _MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 _ERR_MODE = 'autoreset_mode must be one of {valid}, got {mode!r}.'
-_ERR_SEEDS = 'reset(seed=...) takes an int or one seed per environment ({n}).'
+_ERR_SEEDS = ('reset(seed=...) takes an int, None, or a list of one seed per '
+              'environment ({n}: ints or None); got {seed!r}.')
+# numpy's RandomState takes seeds in [0, 2**32 - 1].
+_MAX_SEED = 2**32 - 1
+_ERR_SEED_RANGE = ('reset(seed={seed!r}) must be in [0, {top}]: environment i '
+                   'takes seed + i, and numpy seeds are in [0, 2**32 - 1].')
+_ERR_SEED_ENTRY = ('reset(seed=...) gives environment {i} seed {seed!r}; '
+                   'seeds are in [0, 2**32 - 1].')
+_ERR_NUM_ENVS = 'num_envs must be a positive int; got {num_envs!r}.'
+_ERR_MASK = ("options['reset_mask'] must be {n} bools (a numpy bool array or "
+             "a list of bools, one per environment); got {mask!r}.")
+_ERR_OPTIONS = 'reset(options=...) takes a dict or None; got {options!r}.'
+_ERR_FIRST_MASK = ("options['reset_mask'] of the first reset must be all "
+                   "True: the other environments have no episode yet; got "
+                   "{mask!r}.")
+
+
+def _is_int(value) -> bool:
+  return (isinstance(value, (int, np.integer))
+          and not isinstance(value, (bool, np.bool_)))
 
 
 def _termination_names(codes: np.ndarray) -> np.ndarray:
@@ -78,6 +104,11 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     if mode not in _MODES:
       raise ValueError(_ERR_MODE.format(valid=[m.value for m in _MODES],
                                         mode=mode.value))
+    if not _is_int(num_envs):
+      raise TypeError(_ERR_NUM_ENVS.format(num_envs=num_envs))
+    if num_envs < 1:
+      raise ValueError(_ERR_NUM_ENVS.format(num_envs=num_envs))
+    num_envs = int(num_envs)
     task_kwargs.pop('max_episode_steps', None)  # The task has its limit.
     self.num_envs = num_envs
     self.metadata = dict(self.metadata, autoreset_mode=mode)
@@ -107,38 +138,81 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     """The batched engine underneath (its numpy API)."""
     return self._engine
 
-  def reset(self, *, seed: Optional[int | Sequence[int]] = None,
+  def reset(self, *, seed: Optional[int | Sequence[Optional[int]]] = None,
             options: Optional[dict[str, Any]] = None):
-    """Starts every sub-environment (or those of `options['reset_mask']`).
+    """Starts every sub-environment, or those of `options['reset_mask']`
+    (num_envs bools: a numpy bool array or a list of bools; all False
+    changes nothing). The first reset starts them all, so its mask, if
+    any, is all True.
 
-    seed: s seeds sub-environment i with s + i; a list gives each its own;
-    None draws fresh ones.
+    seed: s seeds sub-environment i with s + i; a list gives each its own
+    (None: that one's own stream); None continues every sub-environment's
+    own stream (fresh ones at the first reset), as `gymnasium.make`'s
+    environments do.
     """
-    super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
-    mask = np.ones(self.num_envs, bool)
-    if options is not None and 'reset_mask' in options:
-      mask = np.asarray(options['reset_mask'], bool)
+    mask = self._reset_mask(options)
+    seeds = self._seeds(seed)
+    if not mask.any():
+      return self._observations.copy(), {}
+    super().reset(seed=int(seed) if _is_int(seed) else None)
     ids = np.flatnonzero(mask)
-    if seed is None:
-      seeds = [None] * len(ids)
-    elif isinstance(seed, (int, np.integer)):
-      seeds = [int(seed) + int(i) for i in ids]
-    elif len(seed) == self.num_envs:
-      seeds = [seed[i] for i in ids]
+    if self._random_states is None:
+      self._random_states = [np.random.RandomState(s) for s in seeds]
+      observation = self._engine.reset(self._random_states)
     else:
-      raise ValueError(_ERR_SEEDS.format(n=self.num_envs))
-    fresh = [np.random.RandomState(s) for s in seeds]
-    if self._random_states is None or len(ids) == self.num_envs:
-      self._random_states = fresh
-      observation = self._engine.reset(fresh)
-    else:
-      for i, state in zip(ids, fresh):
-        self._random_states[i] = state
-      observation = self._engine.reset(fresh, ids=ids)
+      for i in ids:
+        if seeds[i] is not None:
+          self._random_states[i] = np.random.RandomState(seeds[i])
+      observation = self._engine.reset(
+          [self._random_states[i] for i in ids],
+          ids=None if mask.all() else ids)
     self._observations[ids] = gym_envs.flatten(observation, self._keys, 1)
     self._ended[ids] = False
     self._actions.reset(ids)
     return self._observations.copy(), {}
+
+  def _reset_mask(self, options: Optional[dict[str, Any]]) -> np.ndarray:
+    """(num_envs,) bool: the sub-environments `options` resets."""
+    if options is not None and not isinstance(options, Mapping):
+      raise TypeError(_ERR_OPTIONS.format(options=options))
+    if options is None or 'reset_mask' not in options:
+      return np.ones(self.num_envs, bool)
+    given = options['reset_mask']
+    if isinstance(given, np.ndarray):
+      is_bools = given.dtype == np.bool_
+    else:
+      is_bools = isinstance(given, (list, tuple)) and all(
+          isinstance(b, (bool, np.bool_)) for b in given)
+    mask = np.asarray(given) if is_bools else None
+    if mask is None or mask.shape != (self.num_envs,):
+      raise ValueError(_ERR_MASK.format(n=self.num_envs, mask=given))
+    if self._random_states is None and not mask.all():
+      raise ValueError(_ERR_FIRST_MASK.format(mask=given))
+    return mask
+
+  def _seeds(self, seed) -> list[Optional[int]]:
+    """num_envs seeds (None: the sub-environment's own stream) of
+    `reset(seed=...)`, Python ints in RandomState's range."""
+    n = self.num_envs
+    if seed is None:
+      return [None] * n
+    if _is_int(seed):
+      if not 0 <= seed <= _MAX_SEED + 1 - n:
+        raise ValueError(_ERR_SEED_RANGE.format(seed=seed,
+                                                top=_MAX_SEED + 1 - n))
+      return [int(seed) + i for i in range(n)]
+    if not isinstance(seed, (list, tuple, np.ndarray)):
+      raise TypeError(_ERR_SEEDS.format(n=n, seed=seed))
+    if (isinstance(seed, np.ndarray) and seed.ndim != 1) or len(seed) != n:
+      raise ValueError(_ERR_SEEDS.format(n=n, seed=seed))
+    seeds = []
+    for i, s in enumerate(seed):
+      if s is not None and not _is_int(s):
+        raise TypeError(_ERR_SEEDS.format(n=n, seed=seed))
+      if s is not None and not 0 <= s <= _MAX_SEED:
+        raise ValueError(_ERR_SEED_ENTRY.format(i=i, seed=s))
+      seeds.append(None if s is None else int(s))
+    return seeds
 
   def step(self, actions_: np.ndarray):
     if self._random_states is None:

@@ -27,8 +27,11 @@ target moves faster either.
 import dataclasses
 import functools
 import hashlib
+import importlib
 import numbers
 import os
+import platform
+import stat
 from typing import Optional, Sequence
 
 import numpy as np
@@ -195,8 +198,10 @@ class Rhythm:
   Integrated with numpy on (6,) arrays, a row costs about 100 us, which is
   most of a fresh process's first CPG episode; so the rows are also kept on
   disk (`cache_directory`), like numba's compiled formulas, keyed by the
-  schedule, the constants, dt, numpy's version and the two modules' source,
-  and a later process reads them (the same bits: numpy computed them).
+  schedule, the constants, dt, the two modules' source, numpy's version and
+  the CPU features it dispatches on, and a later process reads them (the
+  same bits: numpy computed them on such a machine). The file carries its
+  key and a checksum: one that fails to prove itself is computed again.
   """
 
   _FIRST_CHUNK = 256
@@ -212,8 +217,9 @@ class Rhythm:
     x, y = cpg.initial_state(self._schedule[0][1], params)
     self._set(x[None], y[None], np.zeros((1, cpg.NUM_LEGS)),
               np.array([[self._schedule[0][1].duty_factor, False]]))
+    self._key = self._cache_key()
     self._cache_path = os.path.join(cache_directory(),
-                                    f'rhythm-{self._cache_key()}.npy')
+                                    f'rhythm-{self._key[:24]}.npz')
 
   @property
   def schedule(self) -> Schedule:
@@ -314,35 +320,101 @@ class Rhythm:
       for part in (repr(start), gait_.phases.tobytes(),
                    repr(gait_.duty_factor)):
         key.update(part if isinstance(part, bytes) else part.encode())
-    for part in (repr(self._params), repr(self._dt), np.__version__):
+    for part in (repr(self._params), repr(self._dt), _numpy_machine()):
       key.update(part.encode())
-    return key.hexdigest()[:24]
+    return key.hexdigest()
 
   def _read_cache(self) -> None:
-    """Takes the cached rows if there are more of them; a file that is not
-    a table of this rhythm is ignored (and later replaced)."""
-    try:
-      table = np.load(self._cache_path, allow_pickle=False)
-    except (OSError, ValueError, EOFError):
-      return
-    valid = (table.ndim == 3 and table.shape[1:] == (4, cpg.NUM_LEGS)
-             and np.array_equal(table[0, 0], self._x[0])
-             and np.array_equal(table[0, 1], self._y[0]))
-    if valid and len(table) > len(self._x):
-      self._set(*(np.ascontiguousarray(table[:, i]) for i in range(3)),
-                np.ascontiguousarray(table[:, 3, :2]))
+    """Takes the cached rows if there are more of them. A file that is not
+    this rhythm's table, whole, is ignored (and later replaced)."""
+    table = _read_table(self._cache_path, self._key)
+    if (table is not None and len(table['x']) > len(self._x)
+        and np.array_equal(table['x'][0], self._x[0])
+        and np.array_equal(table['y'][0], self._y[0])):
+      self._set(*(table[name] for name in _TABLE_COLUMNS))
 
   def _write_cache(self) -> None:
+    table = dict(zip(_TABLE_COLUMNS,
+                     (self._x, self._y, self._delays, self._stage)))
     try:
       os.makedirs(os.path.dirname(self._cache_path), exist_ok=True)
       with atomic_files.atomic_path(self._cache_path) as temporary:
         with open(temporary, 'wb') as f:
-          stage = np.zeros_like(self._x)
-          stage[:, :2] = self._stage
-          np.save(f, np.stack([self._x, self._y, self._delays, stage],
-                              axis=1))
+          np.savez(f, key=np.array(self._key),
+                   checksum=np.array(_checksum(self._key, table)),
+                   **table)
     except OSError:
       pass  # A cache that cannot be written is only slower.
+
+
+# A cached table's rows (`Rhythm._set`) and their widths.
+_TABLE_COLUMNS = ('x', 'y', 'delays', 'stage')
+_TABLE_WIDTHS = (cpg.NUM_LEGS, cpg.NUM_LEGS, cpg.NUM_LEGS, 2)
+
+
+@functools.lru_cache(maxsize=1)
+def _numpy_machine() -> str:
+  """What numpy's results depend on besides its input: its version, the
+  machine, and the CPU features it dispatches its SIMD loops on (tanh and
+  exp differ in the last bit between them)."""
+  features = None
+  for name in ('numpy._core._multiarray_umath',
+               'numpy.core._multiarray_umath'):
+    try:
+      features = importlib.import_module(name).__cpu_features__
+      break
+    except (ImportError, AttributeError):
+      continue
+  enabled = (sorted(k for k, v in features.items() if v)
+             if isinstance(features, dict) else ['unknown'])
+  return ' '.join([np.__version__, platform.system(), platform.machine()]
+                  + enabled)
+
+
+def _checksum(key: str, table: dict[str, np.ndarray]) -> str:
+  """sha256 of the key and of each column's name, dtype, shape and bytes."""
+  digest = hashlib.sha256(key.encode())
+  for name in _TABLE_COLUMNS:
+    rows = np.ascontiguousarray(table[name])
+    for part in (name, rows.dtype.str, repr(rows.shape)):
+      digest.update(part.encode())
+    digest.update(rows.tobytes())
+  return digest.hexdigest()
+
+
+def _read_table(path: str, key: str) -> Optional[dict[str, np.ndarray]]:
+  """The columns of the cache file at `path` if it holds, whole, a table of
+  `key`: float64 rows of the right widths, as many of each, finite, and
+  their checksum. None for anything else, whatever it is."""
+  try:
+    # Not blocking on a FIFO; only a regular file is read.
+    handle = os.open(path, os.O_RDONLY | getattr(os, 'O_NONBLOCK', 0))
+  except OSError:
+    return None
+  try:
+    if not stat.S_ISREG(os.fstat(handle).st_mode):
+      return None
+    with os.fdopen(handle, 'rb', closefd=False) as f:
+      with np.load(f, allow_pickle=False) as stored:
+        if str(stored['key'][()]) != key:
+          return None
+        table = {name: stored[name] for name in _TABLE_COLUMNS}
+        checksum = str(stored['checksum'][()])
+  except Exception:  # pylint: disable=broad-except
+    # Any file at all may be at the path (another program's, half of one,
+    # a zip of other things): it is only a cache, computed again.
+    return None
+  finally:
+    os.close(handle)
+  length = table['x'].shape[:1]
+  for name, width in zip(_TABLE_COLUMNS, _TABLE_WIDTHS):
+    rows = table[name]
+    if (not length or not length[0] or rows.dtype != np.float64
+        or rows.shape != length + (width,) or not np.isfinite(rows).all()):
+      return None
+  if checksum != _checksum(key, table):
+    return None
+  return table
 
 
 def cache_directory() -> str:

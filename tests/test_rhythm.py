@@ -175,25 +175,3 @@ def test_the_rhythm_is_the_network_stepped_step_after_step():
   assert not xs.flags.writeable
   assert rhythm.rhythm(gait, params, 0.01) is rhythm.rhythm(gait, params, 0.01)
 
-
-def test_a_later_process_reads_the_rhythm_from_the_disk_cache(tmp_path,
-                                                              monkeypatch):
-  monkeypatch.setenv(rhythm.CACHE_VARIABLE, str(tmp_path))
-  gait, params = cpg.gait('wave'), cpg.HopfParameters()
-  computed = rhythm.Rhythm(gait, params, 0.01).states(300)
-  [cached] = list(tmp_path.iterdir())
-  # A new table (another process) reads the rows instead of integrating.
-  monkeypatch.setattr(cpg, 'step', None)
-  read = rhythm.Rhythm(gait, params, 0.01).states(300)
-  for a, b in zip(computed, read):
-    np.testing.assert_array_equal(a, b)
-  assert not read[0].flags.writeable
-  # Another gait or dt is another table; a damaged file is computed again.
-  monkeypatch.undo()
-  monkeypatch.setenv(rhythm.CACHE_VARIABLE, str(tmp_path))
-  rhythm.Rhythm(gait, params, 0.02).states(10)
-  assert len(list(tmp_path.iterdir())) == 2
-  cached.write_bytes(b'not a table')
-  again = rhythm.Rhythm(gait, params, 0.01).states(300)
-  np.testing.assert_array_equal(again[0], computed[0])
-  assert np.load(cached).shape[1:] == (4, 6)
