@@ -21,6 +21,7 @@ from absl import app
 from absl import flags
 
 from agents.cli import controller_flags
+from agents.cli import interrupts
 from agents.measuring import figures
 from agents.recording import recorder
 from agents.recording import rerun_log
@@ -75,6 +76,13 @@ def _write_gait_diagram(policy, contacts) -> None:
 
 def main(argv):
   del argv  # Unused.
+  with interrupts.stopped_cleanly(
+      'agents.record', 'what was at --output, --video and --gait_diagram is '
+      'as it was.'):
+    _record()
+
+
+def _record() -> None:
   policy = controller_flags.controller('agents.record')
   start = time.perf_counter()
   with contextlib.ExitStack() as stack:

@@ -16,6 +16,7 @@ from agents.ars import policies
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.recording import rerun_log
+import file_size_limit
 
 
 def _evaluate(*flags):
@@ -179,26 +180,14 @@ def test_an_output_dir_that_cannot_be_made_fails_before_any_episode(tmp_path):
   assert 'ETA' not in result.stdout
 
 
-_WITH_FILE_SIZE_LIMIT = '''
-import resource, runpy, signal, sys
-signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # Writes then fail: EFBIG.
-resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[1]),) * 2)
-sys.argv = sys.argv[2:]
-runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)
-'''
-
-
 def test_a_file_size_limit_is_one_line_and_leaves_no_partial_outputs(
     tmp_path):
   output = tmp_path / 'evaluation'
   output.mkdir()
   (output / 'results.csv').write_text('an earlier run')
-  result = subprocess.run(
-      [sys.executable, '-c', _WITH_FILE_SIZE_LIMIT, str(20_000),
-       'agents.evaluate', '--num_terrains=2', '--steps=50',
-       '--num_workers=1', f'--output_dir={output}'],
-      capture_output=True, text=True, timeout=600,
-      env=dict(os.environ, MUJOCO_GL='egl'))
+  result = file_size_limit.run_module(
+      'agents.evaluate', ['--num_terrains=2', '--steps=50', '--num_workers=1',
+                          f'--output_dir={output}'], limit_bytes=20_000)
   assert result.returncode == 1, result.stderr
   assert 'Traceback' not in result.stderr
   last = result.stderr.strip().splitlines()[-1]

@@ -10,6 +10,7 @@ import pytest
 from agents.measuring import speed
 from agents.recording import recorder
 from agents.recording import rerun_log
+import file_size_limit
 from hexapod_suite import kinematics
 from hexapod_suite import rewards
 from hexapod_suite import suite
@@ -121,6 +122,21 @@ def test_bad_input_fails_clearly_and_leaves_no_file(tmp_path, case):
           else '--output') in result.stderr
   assert 'Traceback' not in result.stderr
   assert sorted(os.listdir(tmp_path)) == ['a_file']
+
+
+def test_a_recording_past_a_file_size_limit_is_one_line(tmp_path):
+  output = tmp_path / 'episode.rrd'
+  output.write_text('an earlier recording')
+  result = file_size_limit.run_module(
+      'agents.record', ['--steps=200', f'--output={output}'],
+      limit_bytes=50_000)
+  assert result.returncode == 1, result.stderr
+  assert 'Traceback' not in result.stderr
+  assert result.stderr.strip().splitlines()[-1] == (
+      f"agents.record: Cannot write '{output}': File too large. What was at "
+      '--output, --video and --gait_diagram is as it was.')
+  assert os.listdir(tmp_path) == ['episode.rrd']
+  assert output.read_text() == 'an earlier recording'
 
 
 def test_the_recording_benchmark_reports_its_figures():
