@@ -43,8 +43,7 @@ class WriteFailed(OSError):
 
 
 def _failed(path: str, error: OSError) -> WriteFailed:
-  if isinstance(error, WriteFailed):
-    return error
+  """`error` as a WriteFailed naming `path` (not its temporary)."""
   return WriteFailed(error.errno, error.strerror or str(error), path)
 
 
