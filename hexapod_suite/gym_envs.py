@@ -26,6 +26,7 @@ import numpy as np
 
 from hexapod_suite import actions
 from hexapod_suite import suite
+from hexapod_suite import terrain
 
 ENVIRONMENTS = {'RoughWalk-v0': 'rough_walk', 'FlatWalk-v0': 'flat_walk',
                 'TerrainWalk-v0': 'terrain_walk'}
@@ -34,6 +35,8 @@ _ERR_NEEDS_RESET = ('The episode has ended (or not begun): call reset() '
                     'before step().')
 _ERR_NORMALIZED = ("normalized_actions applies to action_space='joints' (the "
                    'CPG action is in [-1, 1] already).')
+_ERR_NORMALIZED_TYPE = 'normalized_actions must be a bool, got {value!r}.'
+_TIME_CONSTANT_BOUND = 'non-negative, s (0: no filter)'
 
 
 def box(spec, dtype) -> spaces.Box:
@@ -72,8 +75,8 @@ class LearnerActions:
     normalized_actions: joint space only; the action is in [-1, 1]^18 and
       `actions.normalized_joint_targets` maps it around the standing pose
       (0 stands; ARS's policies use the same map).
-    action_time_constant: s; > 0 low-passes the actions
-      (`actions.ActionFilter`, ARS's own filter at
+    action_time_constant: s; > 0 low-passes the actions, clipped to the
+      environment's range (`actions.ActionFilter`, ARS's own filter at
       `actions.ACTION_TIME_CONSTANT`), starting each episode from the action
       that holds the gait (0, or the standing pose). Without it, independent
       noise each step at 100 Hz makes the servos chatter and the energy term
@@ -84,6 +87,12 @@ class LearnerActions:
   def __init__(self, action_spec, standing: np.ndarray, joint_space: bool,
                normalized_actions: bool, action_time_constant: float,
                control_timestep: float, n: int = 1):
+    if not isinstance(normalized_actions, (bool, np.bool_)):
+      raise TypeError(_ERR_NORMALIZED_TYPE.format(value=normalized_actions))
+    # NaN or inf would silently be no filter, or one that never moves.
+    action_time_constant = terrain.checked_real(
+        action_time_constant, 'action_time_constant', _TIME_CONSTANT_BOUND,
+        lambda value: value >= 0)
     if normalized_actions and not joint_space:
       raise ValueError(_ERR_NORMALIZED)
     self._standing = standing
@@ -99,6 +108,9 @@ class LearnerActions:
                               ones.astype(np.float32), dtype=np.float32)
     else:
       self.space = box(action_spec, np.float32)
+    # The environment's own action range (the environment clips to it).
+    self._range = (np.broadcast_to(action_spec.minimum, action_spec.shape),
+                   np.broadcast_to(action_spec.maximum, action_spec.shape))
 
   def reset(self, rows=slice(None)) -> None:
     """Starts the filter of `rows` again from the gait's action."""
@@ -109,6 +121,11 @@ class LearnerActions:
     """The environment's actions for rows of learner actions (checked)."""
     if self._normalized:
       action = actions.normalized_joint_targets(action, self._standing)
+    elif self._filter is not None:
+      # Clipped as the environment would clip it, before the filter: a
+      # finite 1.7e308 after -1.7e308 overflowed it, and every later
+      # action of the episode was NaN.
+      action = np.minimum(np.maximum(action, self._range[0]), self._range[1])
     if self._filter is not None:
       action = self._filter(action, rows)
     return action
@@ -124,7 +141,8 @@ class HexapodEnv(gymnasium.Env):
                camera: str = 'walker/tracking',
                normalized_actions: bool = False,
                action_time_constant: float = 0.0, **task_kwargs):
-    if render_mode not in (None, 'rgb_array'):
+    if render_mode is not None and not (isinstance(render_mode, str)
+                                        and render_mode == 'rgb_array'):
       raise ValueError(f"render_mode must be None or 'rgb_array', got "
                        f'{render_mode!r}.')
     self.render_mode = render_mode
@@ -159,7 +177,8 @@ class HexapodEnv(gymnasium.Env):
             options: Optional[dict[str, Any]] = None):
     """A new episode; `seed` fixes its terrain and start, as `random` does."""
     del options  # Unused.
-    super().reset(seed=seed)
+    seed = suite.check_seed(seed, 'seed', states=False)
+    super().reset(seed=None if seed is None else int(seed))
     if self._env is None:  # Closed: Gymnasium's checkers reset after close().
       self._env = suite.load(suite.DOMAIN, self._task,
                              task_kwargs=self._task_kwargs)

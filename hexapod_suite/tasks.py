@@ -33,8 +33,27 @@ _START_CLEARANCE = 1e-3  # m between the highest foot and the ground at reset.
 _PROBE_RINGS = (0.0, 0.25, 0.5, 0.7, 0.85, 1.0)
 _PROBES_PER_RING = 12
 _MAX_PLACEMENT_LIFTS = 5
+# The longest episode, s: an hour, 72 of the paper's. The batched engine
+# integrates the CPG's rhythm of a whole episode up front (`rhythm`: about
+# 100 us and 160 bytes a step, 36 s and 58 MB at this limit, then cached on
+# disk); unbounded, inf was an OverflowError and 1e9 s would fill the memory.
+MAX_TIME_LIMIT = 3600.0
 
-_ERR_TIME_LIMIT = 'time_limit must be positive (seconds), got {value!r}.'
+_ERR_PLACEMENT = ('Could not place the walker on the terrain without '
+                  'penetration: after {lifts} lifts a part of it is still '
+                  '{depth:.3g} m inside the ground (the ground around the '
+                  'start is too steep for it to stand on).')
+_TIME_LIMIT_BOUND = (f'positive, at most {MAX_TIME_LIMIT:g} s '
+                     '(tasks.MAX_TIME_LIMIT), and at least one control step')
+
+
+class PlacementError(composer.EpisodeInitializationError, ValueError):
+  """The walker cannot stand on this episode's terrain at the start.
+
+  Composer draws the episode again (`max_reset_attempts`, an
+  `EpisodeInitializationError`); after the last attempt it is a ValueError:
+  the terrain the walker was given is no ground to start on.
+  """
 
 
 class Walk(composer.Task):
@@ -59,8 +78,7 @@ class Walk(composer.Task):
       physics_timestep: MuJoCo step, s.
       control_timestep: agent step, s; a multiple of `physics_timestep`.
     """
-    if not time_limit > 0:
-      raise ValueError(_ERR_TIME_LIMIT.format(value=time_limit))
+    time_limit = check_time_limit(time_limit, control_timestep)
     self._walker = walker
     self._arena = arena
     self._walker.create_root_joints(self._arena.attach(self._walker))
@@ -73,8 +91,7 @@ class Walk(composer.Task):
                        control_timestep=control_timestep)
     # Counted in steps, not read off the accumulated physics time, so that a
     # limit of N control steps gives exactly N steps.
-    self._step_limit = int(np.ceil(self._time_limit / self.control_timestep
-                                   - _STEP_COUNT_TOLERANCE))
+    self._step_limit = step_count(self._time_limit, self.control_timestep)
     self._steps = 0
     self._start = np.zeros(2)
     self._reward_terms = {}
@@ -181,8 +198,8 @@ class Walk(composer.Task):
         return
       self._walker.shift_pose(physics,
                               position=(0, 0, depth + _START_CLEARANCE))
-    raise composer.EpisodeInitializationError(
-        'Could not place the walker on the terrain without penetration.')
+    raise PlacementError(_ERR_PLACEMENT.format(lifts=_MAX_PLACEMENT_LIFTS,
+                                               depth=depth))
 
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec
@@ -220,6 +237,23 @@ class Walk(composer.Task):
   def should_terminate_episode(self, physics):
     del physics  # Unused.
     return self._termination != rewards.Termination.NONE
+
+
+def step_count(time_limit: float, control_timestep: float) -> int:
+  """Control steps in an episode of `time_limit` s: the time rounded up to
+  a whole step, within `_STEP_COUNT_TOLERANCE`."""
+  return int(np.ceil(time_limit / control_timestep - _STEP_COUNT_TOLERANCE))
+
+
+def check_time_limit(time_limit,
+                     control_timestep: float = CONTROL_TIMESTEP) -> float:
+  """`time_limit` as a float; ValueError (TypeError for a non-number)
+  unless it is positive, at most `MAX_TIME_LIMIT` s and at least one
+  control step long once rounded (`step_count`)."""
+  return terrain.checked_real(
+      time_limit, 'time_limit', _TIME_LIMIT_BOUND,
+      lambda value: (0 < value <= MAX_TIME_LIMIT
+                     and step_count(value, control_timestep) >= 1))
 
 
 def _foot_lift_clearing_ground(arena, feet_xy: np.ndarray,

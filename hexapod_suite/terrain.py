@@ -7,6 +7,8 @@ iterations and the implicit-fast integrator.
 
 import abc
 import functools
+import math
+import numbers
 from typing import Callable, Optional, Sequence
 
 from dm_control import composer
@@ -19,12 +21,12 @@ from scipy import ndimage
 # k1 = 0.04 and mu = 1 (m). Section 3.4: the ground varies by at most 75% of it.
 NOMINAL_FOOT_LIFT = 0.04
 DEFAULT_MAX_HEIGHT = 0.75 * NOMINAL_FOOT_LIFT
-_SAMPLE_SPACING = 0.025  # m between heightfield samples.
+SAMPLE_SPACING = 0.025  # m between the samples of `Rough`.
 # m between independent random heights. At the sample spacing every sample is
 # independent: the rugged ground of PyBullet's random heightfields (the
 # paper's simulator), which costs the pure CPG heading and sway as the paper's
 # Table 2 shows. Larger values give smooth rolling bumps (WORKSPACE.md).
-DEFAULT_BUMP_SIZE = _SAMPLE_SPACING
+DEFAULT_BUMP_SIZE = SAMPLE_SPACING
 # Side of the square terrain (m): the robot starts at the centre, and the
 # default distance termination (6 m) ends an episode before it reaches an edge.
 DEFAULT_SIZE = 16.0
@@ -35,18 +37,53 @@ FLAT_MESH_HALF_SIZE = 10.0  # m: the infinite plane, as a viewer draws it.
 # Side of the smallest terrain, m: the standing robot spans 0.52 m from foot
 # to foot, and needs a stride of ground on every side.
 MIN_TERRAIN_SIDE = 1.0
+# Side of the largest terrain, m. An hour (tasks.MAX_TIME_LIMIT) at the
+# fastest the robot was ever driven (1.52 m/s, rewards.MAX_BODY_SPEED) is
+# 5.5 km, inside +-10 km; float32 (the viewers' meshes) still resolves 1 mm
+# there. Unbounded, samples 1e308 m apart made MuJoCo's heightfield infinite
+# and crashed it (a segmentation fault).
+MAX_TERRAIN_SIDE = 20_000.0
+# The largest |height| of a terrain sample, m: 680 standing heights of the
+# robot (0.147 m), 40 times the ladder's relief (`terrain_families`). It
+# bounds what the arena computes from heights: unbounded, heights of +-1e308
+# overflow the shift to the lowest sample, and MuJoCo crashes on the NaN (a
+# segmentation fault).
+MAX_ABS_HEIGHT = 100.0
+# The highest relief a heightfield may hold, m: a terrain function's is twice
+# its first draw's relief (`suite.terrain_walk`). MuJoCo keeps heights as
+# float32 fractions of it: 2**-24 of it is 24 um, a 500th of the foot's radius.
+MAX_ELEVATION = 4 * MAX_ABS_HEIGHT
+# The most samples of a heightfield: 2049 x 2049, a square of 51.2 m at the
+# default 2.5 cm (ten times the default terrain's samples). Building it costs
+# 1.7 s and 0.5 GB, a reset 0.75 s (measured); unbounded, terrain_size=1e7
+# asks for an exabyte.
+MAX_SAMPLES = 2049**2
 
-_ERR_NEGATIVE = '{name} must be {bound}, got {value!r}.'
+_ERR_BOUND = '{name} must be {bound}, got {value!r}.'
+_ERR_NOT_REAL = '{name} must be a real number, {bound}; got {value!r}.'
 _ERR_DIFFICULTY = ('difficulty must be a finite number in [0, 1] (or a '
                    'composer.variation of one), got {value!r}.')
 _ERR_NO_DIFFICULTY = 'The {arena} arena has no difficulty to set.'
 _ERR_NDIM = ('Terrain heights must be a 2-D array (rows along +y, columns '
              'along +x), got shape {shape}.')
 _ERR_FINITE = 'Terrain heights must be finite; got {count} non-finite values.'
+_ERR_HEIGHTS_TYPE = ('Terrain heights must be an array (nrow, ncol) of real '
+                     'numbers, m; numpy makes no array of this {kind}.')
+_ERR_HEIGHTS_DTYPE = ('Terrain heights must be real numbers (an integer or '
+                      'float array), m; got dtype {dtype}.')
+_ERR_HIGH = ('Terrain heights must be within +-{maximum} m '
+             '(terrain.MAX_ABS_HEIGHT); got {value!r} m.')
+_ERR_SAMPLES = ('A terrain of {shape} samples is {count} samples; a '
+                'heightfield holds at most {maximum} (terrain.MAX_SAMPLES).')
+_ERR_SIDE_SAMPLES = ('terrain_size {size!r} m at terrain_spacing {spacing!r} '
+                     'm is {per_side:.3g} samples a side; a heightfield holds '
+                     'at most {maximum} in all (terrain.MAX_SAMPLES): make '
+                     'terrain_size smaller or terrain_spacing larger.')
+_ERR_LARGE = ('A terrain of {shape} samples {spacing} m apart is {size} m; '
+              'its sides are at most {maximum} m (terrain.MAX_TERRAIN_SIDE).')
 _ERR_SMALL = ('A terrain of {shape} samples {spacing} m apart is {size} m; the '
               'robot needs at least {minimum} m on each side.')
-_ERR_SPACING = ('terrain_spacing must be a positive number of metres, got '
-                '{value!r}.')
+_SPACING_BOUND = 'a positive number of metres'
 _ERR_SHAPE = ('This episode drew terrain heights of shape {got}; the '
               'heightfield was built for {expected}.')
 _ERR_ELEVATION = ('This episode drew a terrain {got:.3f} m from lowest to '
@@ -167,12 +204,20 @@ class Heightfield(_Ground):
         evaluated with the episode's random state.
       name: the arena's MJCF model name.
     """
+    spacing = check_spacing(spacing, 'spacing')
+    _check_grid(shape, spacing)
+    if not isinstance(difficulty, variation.Variation):
+      check_difficulty(difficulty)
+    elevation = checked_real(
+        elevation, 'elevation',
+        f'non-negative, at most {MAX_ELEVATION} m (terrain.MAX_ELEVATION)',
+        lambda value: 0 <= value <= MAX_ELEVATION)
     super()._build(name=name)
     self._draw = draw
     self._built_difficulty = difficulty
     self.difficulty = difficulty
-    self._spacing = float(spacing)
-    self._elevation = max(float(elevation), _MIN_ELEVATION)
+    self._spacing = spacing
+    self._elevation = max(elevation, _MIN_ELEVATION)
     self._half_extents = (np.array(shape[::-1], float) - 1) * spacing / 2
     self._hfield = self._mjcf_root.asset.add(
         'hfield', name='terrain', nrow=shape[0], ncol=shape[1],
@@ -226,8 +271,8 @@ class Heightfield(_Ground):
     """
     difficulty = check_difficulty(variation.evaluate(
         self._difficulty, random_state=random_state))
-    heights = np.asarray(self._draw(random_state, difficulty), float)
-    check_heights(heights, self._spacing)
+    heights = check_heights(self._draw(random_state, difficulty),
+                            self._spacing)
     if heights.shape != self._heights.shape:
       raise ValueError(_ERR_SHAPE.format(got=heights.shape,
                                          expected=self._heights.shape))
@@ -286,12 +331,20 @@ class Rough(Heightfield):
         the surface between them is a cubic spline.
       size: side of the square terrain, m (> bump_size).
     """
-    _check(max_height >= 0, 'max_height', 'non-negative', max_height)
-    _check(bump_size > 0, 'bump_size', 'positive', bump_size)
+    max_height = checked_real(
+        max_height, 'max_height',
+        f'non-negative, at most {MAX_ABS_HEIGHT} m (terrain.MAX_ABS_HEIGHT)',
+        lambda value: 0 <= value <= MAX_ABS_HEIGHT)
+    bump_size = checked_real(bump_size, 'bump_size', 'positive, m',
+                             lambda value: value > 0)
+    samples, _ = grid_shape(size, SAMPLE_SPACING, 'size')
     _check(size > bump_size, 'size', 'larger than bump_size', size)
-    samples = int(round(size / _SAMPLE_SPACING)) + 1
-    self._max_height = float(max_height)
-    self._bump_size = float(bump_size)
+    # The independent heights are a grid too (`rough_heights`).
+    _check(size / bump_size <= _MAX_SIDE - 1, 'bump_size',
+           f'at least size / {_MAX_SIDE - 1} (terrain.MAX_SAMPLES)',
+           bump_size)
+    self._max_height = max_height
+    self._bump_size = bump_size
 
     def draw(random_state, difficulty):
       del difficulty  # Unused: the paper's ground has one setting.
@@ -335,33 +388,127 @@ def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
   return fine
 
 
-def check_difficulty(difficulty) -> float:
-  """`difficulty` as a float; ValueError unless it is finite and in [0, 1]."""
+def checked_real(value, name: str, bound: str,
+                 within: Callable[[float], bool]) -> float:
+  """`value` as a float: TypeError unless it is a real number (a bool or a
+  string is not), ValueError unless it is finite and `within(value)`.
+
+  The suite's one check of a number argument; `bound` says in words what
+  `within` allows, for the message, which names the argument.
+  """
+  number = _real(value)
+  if number is None:
+    raise TypeError(_ERR_NOT_REAL.format(name=name, bound=bound, value=value))
+  if not (math.isfinite(number) and within(number)):
+    raise ValueError(_ERR_BOUND.format(name=name, bound=bound,
+                                          value=value))
+  return number
+
+
+def _real(value) -> Optional[float]:
+  """`value` as a float if it is a real number (a Python or numpy number,
+  or a 0-d array of one; not a bool), else None. Beyond a float's range it
+  is infinite."""
+  if isinstance(value, np.ndarray) and value.ndim == 0:
+    if value.dtype.kind not in 'iuf':
+      return None
+    value = value[()]
+  if isinstance(value, (bool, np.bool_)) or not isinstance(value,
+                                                           numbers.Real):
+    return None
   try:
-    value = float(difficulty)
-  except (TypeError, ValueError):
-    raise ValueError(_ERR_DIFFICULTY.format(value=difficulty)) from None
-  if not (np.isfinite(value) and 0.0 <= value <= 1.0):
+    return float(value)
+  except OverflowError:  # An int beyond 1.8e308.
+    return math.inf if value > 0 else -math.inf
+
+
+def check_difficulty(difficulty) -> float:
+  """`difficulty` as a float; ValueError unless it is a real number (not a
+  bool or a string), finite and in [0, 1]."""
+  value = _real(difficulty)
+  if value is None or not (math.isfinite(value) and 0.0 <= value <= 1.0):
     raise ValueError(_ERR_DIFFICULTY.format(value=difficulty))
   return value
 
 
-def check_heights(heights: np.ndarray, spacing: float) -> None:
-  """ValueError unless `heights` can be the ground: a finite 2-D array,
-  samples `spacing` > 0 m apart, at least `MIN_TERRAIN_SIDE` on each side."""
-  if not (np.isscalar(spacing) and np.isfinite(spacing) and spacing > 0):
-    raise ValueError(_ERR_SPACING.format(value=spacing))
-  heights = np.asarray(heights)
-  if heights.ndim != 2:
-    raise ValueError(_ERR_NDIM.format(shape=heights.shape))
-  if not np.isfinite(heights).all():
-    raise ValueError(_ERR_FINITE.format(
-        count=int(np.size(heights) - np.isfinite(heights).sum())))
-  size = (np.array(heights.shape) - 1) * spacing
+def check_spacing(spacing, name: str = 'terrain_spacing') -> float:
+  """`spacing` as a float; TypeError or ValueError unless it is a finite
+  positive number (m between samples)."""
+  return checked_real(spacing, name, _SPACING_BOUND, lambda value: value > 0)
+
+
+def grid_shape(size, spacing, name: str = 'terrain_size') -> tuple[int, int]:
+  """(n, n): the samples `spacing` m apart of a square terrain of side
+  `size` m. ValueError (TypeError for a non-number) naming `name` unless it
+  is between `MIN_TERRAIN_SIDE` and `MAX_TERRAIN_SIDE` and its grid at most
+  `MAX_SAMPLES`."""
+  spacing = check_spacing(spacing)
+  size = checked_real(
+      size, name, f'a number of metres in [{MIN_TERRAIN_SIDE}, '
+      f'{MAX_TERRAIN_SIDE:g}] (terrain.MAX_TERRAIN_SIDE)',
+      lambda value: MIN_TERRAIN_SIDE <= value <= MAX_TERRAIN_SIDE)
+  per_side = size / spacing  # May overflow to inf: compared before int().
+  if not per_side <= _MAX_SIDE - 1:
+    raise ValueError(_ERR_SIDE_SAMPLES.format(
+        size=size, spacing=spacing, per_side=per_side + 1,
+        maximum=MAX_SAMPLES))
+  samples = int(round(per_side)) + 1
+  _check_grid((samples, samples), spacing)
+  return samples, samples
+
+
+def check_heights(heights, spacing) -> np.ndarray:
+  """`heights` as a float array (nrow, ncol), m, if they can be the ground.
+
+  TypeError unless an array of real numbers (not bools, complex numbers,
+  objects or strings); ValueError unless 2-D, finite, within
+  +-`MAX_ABS_HEIGHT`, of at most `MAX_SAMPLES` samples `spacing` > 0 m apart
+  and between `MIN_TERRAIN_SIDE` and `MAX_TERRAIN_SIDE` on each side.
+  """
+  spacing = check_spacing(spacing)
+  try:
+    array = np.asarray(heights)
+  except (TypeError, ValueError):  # A ragged list, for one.
+    raise TypeError(_ERR_HEIGHTS_TYPE.format(
+        kind=type(heights).__name__)) from None
+  if array.dtype.kind not in 'iuf':
+    raise TypeError(_ERR_HEIGHTS_DTYPE.format(dtype=array.dtype))
+  if array.ndim != 2:
+    raise ValueError(_ERR_NDIM.format(shape=array.shape))
+  _check_grid(array.shape, spacing)
+  array = np.asarray(array, float)
+  finite = np.isfinite(array)
+  if not finite.all():
+    raise ValueError(_ERR_FINITE.format(count=int(array.size - finite.sum())))
+  highest = np.abs(array).max()
+  if highest > MAX_ABS_HEIGHT:
+    raise ValueError(_ERR_HIGH.format(maximum=MAX_ABS_HEIGHT,
+                                      value=float(highest)))
+  return array
+
+
+# Samples of a square of `MAX_SAMPLES`.
+_MAX_SIDE = math.isqrt(MAX_SAMPLES)
+
+
+def _check_grid(shape, spacing: float) -> None:
+  """ValueError unless (nrow, ncol) samples `spacing` m apart are at least
+  `MIN_TERRAIN_SIDE` and at most `MAX_TERRAIN_SIDE` on each side, and at
+  most `MAX_SAMPLES`."""
+  with np.errstate(over='ignore'):  # An infinite size is refused.
+    size = (np.array(shape, float) - 1) * spacing
   if size.min() < MIN_TERRAIN_SIDE:
-    raise ValueError(_ERR_SMALL.format(shape=heights.shape, spacing=spacing,
+    raise ValueError(_ERR_SMALL.format(shape=tuple(shape), spacing=spacing,
                                        size=tuple(size.round(3).tolist()),
                                        minimum=MIN_TERRAIN_SIDE))
+  if size.max() > MAX_TERRAIN_SIDE:
+    raise ValueError(_ERR_LARGE.format(shape=tuple(shape), spacing=spacing,
+                                       size=tuple(size.tolist()),
+                                       maximum=MAX_TERRAIN_SIDE))
+  count = math.prod(shape)
+  if count > MAX_SAMPLES:
+    raise ValueError(_ERR_SAMPLES.format(shape=tuple(shape), count=count,
+                                         maximum=MAX_SAMPLES))
 
 
 def heightfield_height(heights: np.ndarray, half_size,
@@ -449,4 +596,4 @@ def _grid_triangles(nrow: int, ncol: int) -> np.ndarray:
 
 def _check(condition, name, bound, value):
   if not condition:
-    raise ValueError(_ERR_NEGATIVE.format(name=name, bound=bound, value=value))
+    raise ValueError(_ERR_BOUND.format(name=name, bound=bound, value=value))

@@ -1,5 +1,6 @@
 """The walking tasks: start, termination, determinism and standing still."""
 
+from dm_control import composer
 from dm_control import mjcf
 import dm_env
 import mujoco
@@ -9,6 +10,9 @@ import pytest
 import faults
 from hexapod_suite import rewards
 from hexapod_suite import suite
+from hexapod_suite import tasks
+from hexapod_suite import terrain
+from hexapod_suite import walker as walker_module
 
 
 def _load(task='rough_walk', seed=0, **kwargs):
@@ -310,3 +314,37 @@ def test_a_diverging_simulation_ends_the_episode_named_with_discount_0(
   assert all(np.isfinite(value).all()
              for value in time_step.observation.values())
   assert env.step(action).first()  # The next episode starts as usual.
+
+
+@pytest.mark.parametrize('time_limit, message', [
+    (float('inf'), 'time_limit must be positive'),
+    (float('nan'), 'time_limit must be positive'),
+    (10**400, 'time_limit must be positive'),
+    (tasks.MAX_TIME_LIMIT * (1 + 1e-12), 'at most 3600 s'),
+    (1e-9, 'at least one control step'),
+])
+def test_a_time_limit_out_of_range_is_a_value_error(time_limit, message):
+  with pytest.raises(ValueError, match=message):
+    tasks.Walk(walker_module.Hexapod(), terrain.Flat(), time_limit=time_limit)
+
+
+def test_the_longest_and_the_shortest_time_limits_count_their_steps():
+  assert tasks.check_time_limit(tasks.MAX_TIME_LIMIT) == 3600.0
+  assert tasks.step_count(tasks.MAX_TIME_LIMIT, tasks.CONTROL_TIMESTEP) == (
+      360_000)
+  env = _load('flat_walk', time_limit=1e-3)
+  assert env.task.step_limit == 1
+  env.reset()
+  assert env.step(env.task.walker.standing_joint_angles).last()
+
+
+def test_ground_the_walker_cannot_stand_on_is_a_value_error():
+  # Spikes 20 m tall every 5 cm: lifting the walker out of one leaves it in
+  # the next, and drawing the episode again (a fixed terrain) cannot help.
+  spikes = np.where(np.indices((41, 41)).sum(axis=0) % 2 == 0, 10.0, -10.0)
+  env = suite.load('hexapod', 'terrain_walk', task_kwargs={
+      'terrain': spikes, 'terrain_spacing': 0.05, 'random': 0},
+                   environment_kwargs={'max_reset_attempts': 2})
+  with pytest.raises(ValueError, match='Could not place the walker') as error:
+    env.reset()
+  assert isinstance(error.value, composer.EpisodeInitializationError)

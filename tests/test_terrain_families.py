@@ -211,3 +211,62 @@ def test_rough_walk_is_the_paper_setting_unchanged():
                                    0.025, 0.03)
   np.testing.assert_array_equal(paper.task.arena.heights, expected)
   assert paper.task.arena.half_size == 8.0
+
+
+@pytest.mark.parametrize('kwargs, error, message', [
+    ({'terrain_size': 0.5}, ValueError, 'terrain_size must be .* in \\[1.0, '),
+    ({'terrain_size': 1e7}, ValueError, 'terrain_size must be .* 20000'),
+    ({'terrain_size': 60.0}, ValueError, 'terrain_size 60.0 m at'),
+    ({'terrain_size': float('inf')}, ValueError, 'terrain_size must be'),
+    ({'terrain_spacing': 0.3, 'terrain_size': 1.0}, ValueError,
+     'the robot needs at least'),
+    ({'terrain_spacing': 0}, ValueError, 'terrain_spacing must be a positive'),
+    ({'terrain_spacing': float('nan')}, ValueError, 'terrain_spacing must be'),
+    ({'terrain': ['rugged']}, TypeError, 'got dtype <U6'),
+    ({'terrain': np.full((41, 41), 1e308), 'terrain_spacing': 0.05},
+     ValueError, 'within \\+-100.0 m'),
+    ({'terrain': np.ones((41, 41)) * 1j, 'terrain_spacing': 0.05}, TypeError,
+     'got dtype complex128'),
+    ({'terrain': lambda random_state, difficulty: 'flat'}, TypeError,
+     'got dtype <U4'),
+    ({'terrain': lambda random_state, difficulty: None}, TypeError,
+     'got dtype object'),
+    ({'terrain': lambda: np.zeros((41, 41))}, ValueError,
+     'The terrain function .* raised TypeError'),
+])
+def test_bad_terrain_walk_arguments_are_refused_when_loading(kwargs, error,
+                                                             message):
+  with pytest.raises(error, match=message):
+    suite.load('hexapod', 'terrain_walk', task_kwargs=kwargs)
+
+
+def test_a_terrain_function_that_raises_is_a_value_error_chained_to_it():
+  failure = KeyError('no such terrain')
+
+  def broken(random_state, difficulty):
+    del random_state  # Unused.
+    if difficulty < 1:
+      raise failure
+    return np.zeros((41, 41))
+
+  env = suite.load('hexapod', 'terrain_walk', task_kwargs={
+      'terrain': broken, 'terrain_spacing': 0.05, 'difficulty': 0.5})
+  with pytest.raises(ValueError, match="raised KeyError.*difficulty 0.5"
+                     ) as error:
+    env.reset()
+  assert error.value.__cause__ is failure
+
+
+@pytest.mark.parametrize('episode, error, message', [
+    (np.full((41, 41), np.nan), ValueError, 'must be finite'),
+    (np.full((41, 41), -1e308), ValueError, 'within \\+-100.0 m'),
+    (np.zeros((41, 41), complex), TypeError, 'got dtype complex128'),
+])
+def test_a_terrain_function_drawing_bad_heights_later_is_refused(
+    episode, error, message):
+  draws = iter([np.zeros((41, 41)), episode])
+  env = suite.load('hexapod', 'terrain_walk', task_kwargs={
+      'terrain': lambda random_state, difficulty: next(draws),
+      'terrain_spacing': 0.05})
+  with pytest.raises(error, match=message):
+    env.reset()
