@@ -21,12 +21,19 @@ JOINT_ACTION_SCALE = 0.25
 
 _ERR_SHAPE = 'Expected {what} of shape {expected}, got {got}.'
 _ERR_FINITE = '{what} must be finite, got {action}.'
+_ERR_NOT_REAL = '{what} must be real numbers, got dtype {dtype}.'
 
 
 def checked_action(action, shape: tuple[int, ...],
                    what: str = 'an action') -> np.ndarray:
-  """`action` as floats; ValueError unless it has `shape` and is finite."""
-  action = np.asarray(action, dtype=float)
+  """`action` as floats; ValueError unless it has `shape` and is finite,
+  TypeError unless it is real numbers (a complex action would lose its
+  imaginary part without a word)."""
+  action = np.asarray(action)
+  if action.dtype.kind not in 'biuf':
+    raise TypeError(_ERR_NOT_REAL.format(what=what[0].upper() + what[1:],
+                                         dtype=action.dtype))
+  action = action.astype(float, copy=False)
   if action.shape != tuple(shape):
     raise ValueError(_ERR_SHAPE.format(what=what, expected=tuple(shape),
                                        got=action.shape))

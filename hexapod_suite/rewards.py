@@ -7,6 +7,7 @@ evaluation all compute the very same numbers, fast. Angles in rad, angular veloc
 
 import dataclasses
 import enum
+import numbers
 from typing import Callable, Mapping
 
 import numpy as np
@@ -14,6 +15,10 @@ import numpy as np
 from hexapod_suite import compiled
 
 TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
+# The largest weight or delta a RewardConfig takes: a million times the
+# defaults', where a step's reward is still far from overflowing (1e308 as a
+# weight made it -inf).
+MAX_REWARD_PARAMETER = 1e6
 
 
 def _default_weights():
@@ -42,8 +47,13 @@ class RewardConfig:
                        f'got {tuple(self.weights)}.')
     values = list(self.weights.values()) + [self.delta_attitude,
                                             self.delta_rate]
-    if not np.all(np.isfinite(values)):
-      raise ValueError(f'Reward weights must be finite, got {self}.')
+    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool)
+               for v in values):
+      raise TypeError(f'Reward weights must be real numbers, got {self}.')
+    if not (np.all(np.isfinite(values))
+            and np.all(np.abs(values) <= MAX_REWARD_PARAMETER)):
+      raise ValueError('Reward weights and deltas must be finite and within '
+                       f'+-{MAX_REWARD_PARAMETER:g}, got {self}.')
 
 
 @compiled.formula

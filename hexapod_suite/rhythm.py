@@ -72,7 +72,8 @@ def schedule(start: str, gait_schedule: Sequence[tuple[float, str]],
   for entry in gait_schedule:
     if (isinstance(entry, (str, bytes)) or not hasattr(entry, '__len__')
         or len(entry) != 2 or not isinstance(entry[1], str)
-        or not isinstance(entry[0], numbers.Real)):
+        or not isinstance(entry[0], numbers.Real)
+        or isinstance(entry[0], bool)):
       raise ValueError(_ERR_PAIRS.format(entry=entry))
     time, name = float(entry[0]), entry[1]
     if not np.isfinite(time) or time < 0:

@@ -347,12 +347,14 @@ def test_terrain_functions_work_or_are_refused_in_our_words(terrain,
 
 # Actions: any floats, of the right shape mostly, or of another.
 # What an action's values are drawn from: mostly finite ones (huge ones
-# too), else any float (NaN, inf).
+# too), else any float (NaN, inf), complex numbers or strings.
 _ACTION_VALUES = _mostly(
     st.just(st.one_of(st.floats(-2, 2),
                       st.floats(allow_nan=False, allow_infinity=False),
                       st.sampled_from([1.7e308, -1.7e308, 5e-324]))),
-    st.just(st.floats(allow_nan=True, allow_infinity=True)))
+    st.just(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                      st.complex_numbers(max_magnitude=2),
+                      st.text(max_size=2))))
 
 
 def _actions(shape):

@@ -153,3 +153,19 @@ def test_the_height_bound_ends_episodes_exactly_as_the_exact_height():
     else:
       np.testing.assert_array_equal(bound, torso - ground)
   assert 0 < len(lookups) < 200  # Both branches ran.
+
+
+@pytest.mark.parametrize('change, error, message', [
+    ({'weights': {'balance': 1e308, 'rotation': 1.0, 'forward': 1.0,
+                  'energy': 0.025}}, ValueError, r'within \+-1e\+06'),
+    ({'delta_attitude': -2e6}, ValueError, r'within \+-1e\+06'),
+    ({'delta_rate': float('nan')}, ValueError, 'finite'),
+    ({'weights': {'balance': '1', 'rotation': 1.0, 'forward': 1.0,
+                  'energy': 0.025}}, TypeError, 'real numbers'),
+    ({'delta_rate': True}, TypeError, 'real numbers'),
+])
+def test_config_refuses_weights_a_reward_would_overflow_on(change, error,
+                                                          message):
+  """A weight of 1e308 made every step's reward -inf."""
+  with pytest.raises(error, match=message):
+    rewards.RewardConfig(**change)

@@ -82,6 +82,7 @@ def test_a_schedule_starting_at_zero_replaces_the_start_gait():
     ([(1.0, 'wave'), (1.002, 'tripod')], 'same control step'),
     ([('wave', 1.0)], r'\(time in s, gait name\) pairs'),
     (['wave'], 'pairs'),
+    ([(True, 'wave')], 'pairs'),  # Not one second.
 ])
 def test_a_bad_schedule_is_a_value_error_naming_the_fault(schedule, message):
   with pytest.raises(ValueError, match=message):

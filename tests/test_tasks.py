@@ -279,6 +279,16 @@ def test_bad_actions_are_refused(action, message):
     env.step(action)
 
 
+@pytest.mark.parametrize('action', [np.zeros(18, complex),
+                                    np.array(['0.1'] * 18)])
+def test_actions_that_are_not_real_numbers_are_a_type_error(action):
+  """A complex action lost its imaginary part without a word."""
+  env = _load('flat_walk')
+  env.reset()
+  with pytest.raises(TypeError, match='must be real numbers'):
+    env.step(action)
+
+
 def test_a_default_episode_of_standing_lasts_exactly_5000_steps():
   env = _load('flat_walk')
   time_step = env.reset()
