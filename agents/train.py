@@ -48,7 +48,8 @@ _NOISE = flags.DEFINE_float('noise', _DEFAULTS.hyperparameters.noise,
 _EPISODE_LENGTH = flags.DEFINE_integer(
     'episode_length', _DEFAULTS.episode_length,
     'Control steps per training episode.', lower_bound=1)
-_SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.')
+_SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.',
+                             lower_bound=0)
 _CURRICULUM = flags.DEFINE_bool(
     'curriculum', False, 'Difficulty by curriculum (with --terrain).')
 _UNIFORM = flags.DEFINE_bool(
@@ -109,10 +110,11 @@ def main(argv):
     sys.exit(f'agents.train: {error}')
   backend = backend_flags.make_backend()
   # The checkpoint is replaced whole after each iteration: a resume goes on
-  # from the last complete one.
+  # from the last complete one, after Ctrl-C or a write that failed.
   with interrupts.stopped_cleanly(
       'agents.train', 'resume with the same flags and --resume (the '
-      f'checkpoint in {_LOGDIR.value} is the last complete iteration).'):
+      f'checkpoint in {_LOGDIR.value} is the last complete iteration; '
+      'without one, start again).'):
     try:
       training.train(config, _LOGDIR.value, backend, resume=_RESUME.value,
                      report=_print_progress)

@@ -1,10 +1,16 @@
 """Policy files: save, load, refuse, act in the environment."""
 
+import io
+import os
+import zipfile
+
 import numpy as np
 import pytest
 
 from agents.ars import policies
+from hexapod_suite import actions
 from hexapod_suite import suite
+from hexapod_suite import tasks
 
 
 def _policy(action_space='cpg', task='flat_walk'):
@@ -159,3 +165,134 @@ def test_a_batch_of_actions_is_each_observation_acting_alone():
   expected = offset + scale * np.clip(
       np.einsum('nao,no->na', weights, (observations - mean) / std), -1, 1)
   np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
+
+
+def _saved(tmp_path) -> str:
+  path = str(tmp_path / 'policy.npz')
+  _policy().save(path)
+  return path
+
+
+def _rewritten(path: str, field: str, value) -> str:
+  """The policy file at `path` with `field` set to `value` (None: gone)."""
+  with np.load(path) as data:
+    fields = {key: data[key] for key in data.files}
+  if value is None:
+    del fields[field]
+  else:
+    fields[field] = value
+  with open(path, 'wb') as f:
+    np.savez(f, **fields)
+  return path
+
+
+_BAD_FIELDS = [
+    ('format_version', 2), ('format_version', 1.0),
+    ('weights', np.zeros((7, 51), complex)), ('weights', np.zeros(357)),
+    ('weights', np.zeros((7, 51), int)), ('weights', np.zeros((7, 0))),
+    ('weights', np.full((7, 51), np.nan)), ('weights', None),
+    ('obs_mean', np.zeros(50)), ('obs_mean', np.full(51, np.inf)),
+    ('obs_std', np.full(51, -1.0)), ('obs_std', np.full(51, np.nan)),
+    ('obs_std', np.ones(51, np.float128)),
+    ('observation_keys', np.array(['a', 'a'])),
+    ('observation_keys', np.array(['a', ''])),
+    ('observation_keys', np.array([1, 2])),
+    ('observation_keys', np.array([['a', 'b']])),
+    ('observation_keys', np.array([f'key{i}' for i in range(52)])),
+    ('action_offset', np.zeros(6)), ('action_offset', np.zeros(7, complex)),
+    ('action_scale', np.zeros(7)), ('action_scale', np.ones(7, bool)),
+    ('task', 'swim'), ('task', np.array(['rough_walk'])), ('task', 3),
+    ('action_space', 'torques'), ('gait', 'gallop'),
+    ('metadata', 'not json'), ('metadata', '[1, 2]'),
+    ('metadata', '[' * 100_000), ('task_kwargs', '["mixed"]'),
+    ('action_time_constant', -0.05), ('action_time_constant', np.inf),
+    ('action_time_constant', np.nan), ('action_time_constant', 0.05j),
+    ('action_time_constant', np.array([0.05, 0.05])),
+    ('control_timestep', 0.0), ('control_timestep', -0.01),
+    ('control_timestep', 0.02), ('control_timestep', np.nan),
+    ('control_timestep', '0.01'), ('control_timestep', None),
+]
+
+
+@pytest.mark.parametrize('field, value', _BAD_FIELDS,
+                         ids=[f'{f}-{i}' for i, (f, _) in
+                              enumerate(_BAD_FIELDS)])
+def test_a_bad_field_is_refused_naming_the_file_and_the_field(
+    tmp_path, field, value):
+  path = _rewritten(_saved(tmp_path), field, value)
+  with pytest.raises(ValueError) as error:
+    policies.load(path)
+  assert path in str(error.value) and repr(field) in str(error.value)
+
+
+def test_a_zero_control_timestep_would_have_frozen_the_policy_to_the_cpg():
+  # Why the step is checked: the filter then never leaves the offset.
+  policy = _policy()
+  policy.control_timestep = 0.0
+  smooth = policy.action_filter()
+  action = smooth(np.ones(policy.action_size))
+  np.testing.assert_array_equal(action, policy.action_offset)
+
+
+def _with_header(path: str, field: str, shape: tuple[int, ...]) -> str:
+  """`field` replaced by a member whose header declares `shape` of float64
+  but which holds only a few bytes."""
+  header = io.BytesIO()
+  np.lib.format.write_array_header_1_0(
+      header, {'descr': '<f8', 'fortran_order': False, 'shape': shape})
+  with np.load(path) as data:
+    fields = {key: data[key] for key in data.files if key != field}
+  with zipfile.ZipFile(path, 'w') as archive:
+    for key, value in fields.items():
+      with archive.open(f'{key}.npy', 'w') as f:
+        np.lib.format.write_array(f, value)
+    archive.writestr(f'{field}.npy', header.getvalue() + b'\0' * 64)
+  return path
+
+
+def test_a_header_declaring_a_huge_array_is_refused_before_allocating(
+    tmp_path):
+  path = _with_header(_saved(tmp_path), 'weights', (10**6, 10**6))
+  with pytest.raises(ValueError, match="'weights'.*more than the file"):
+    policies.load(path)
+  # A header within reason but longer than the member: refused alike.
+  (tmp_path / 'other').mkdir()
+  path = _with_header(_saved(tmp_path / 'other'), 'obs_mean', (51,))
+  with pytest.raises(ValueError, match="'obs_mean'.*more than the file"):
+    policies.load(path)
+
+
+@pytest.mark.parametrize('what', ['a directory', 'an .npy array', 'text'])
+def test_a_path_that_is_no_policy_file_is_refused(tmp_path, what):
+  path = tmp_path / 'policy.npz'
+  if what == 'a directory':
+    path.mkdir()
+  elif what == 'an .npy array':
+    with open(path, 'wb') as f:
+      np.save(f, np.zeros(3))
+  else:
+    path.write_text('weights = 0')
+  with pytest.raises(ValueError, match='Cannot read the policy file'):
+    policies.load(str(path))
+
+
+def test_float32_arrays_are_read_as_the_float64_numbers_they_hold(tmp_path):
+  path = _saved(tmp_path)
+  weights = np.random.default_rng(1).normal(size=(7, 51)).astype(np.float32)
+  policy = policies.load(_rewritten(path, 'weights', weights))
+  assert policy.weights.dtype == np.float64
+  np.testing.assert_array_equal(policy.weights, weights)
+
+
+@pytest.mark.parametrize('name', sorted(policies.SHIPPED))
+def test_shipped_policies_read_as_the_very_arrays_they_hold(name):
+  policy = policies.load(name)
+  path = os.path.join(os.path.dirname(policies.__file__), '..', 'trained',
+                      policies.SHIPPED[name])
+  with np.load(path) as data:
+    for field in ('weights', 'obs_mean', 'obs_std', 'action_offset',
+                  'action_scale'):
+      assert getattr(policy, field).dtype == data[field].dtype == np.float64
+      np.testing.assert_array_equal(getattr(policy, field), data[field])
+  assert policy.control_timestep == tasks.CONTROL_TIMESTEP
+  assert policy.action_time_constant == actions.ACTION_TIME_CONSTANT

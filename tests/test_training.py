@@ -1,7 +1,9 @@
 """Training end to end on tiny runs: backends, resume, dead workers, errors."""
 
 import functools
+import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,6 +22,7 @@ from agents.backends import local
 from agents.backends import protocol
 from agents.backends import ray_actors
 from agents.recording import rerun_log
+from hexapod_suite import atomic_files
 
 _TINY = training.TrainConfig(
     task='rough_walk', iterations=2, episode_length=40, seed=3,
@@ -300,7 +303,7 @@ def test_an_unwritable_run_directory_fails_before_any_rollout(tmp_path,
   else:
     logdir = '/proc/hexapod_suite_run'
   backend = local.LocalBackend(1)
-  with pytest.raises(ValueError, match='Cannot write the run directory'):
+  with pytest.raises(ValueError, match=f'Cannot lock the folder.*{logdir}'):
     training.train(_TINY, str(logdir), backend)
   assert backend.worker_pids() == []  # No rollout ran.
   result = subprocess.run(
@@ -362,3 +365,158 @@ def test_repeatedly_killed_workers_leave_the_weights_unchanged(
   # after the final iteration's.
   assert backend._backend.restarts >= 2  # pylint: disable=protected-access
   np.testing.assert_array_equal(policy.weights, reference.weights)
+
+
+@pytest.mark.parametrize('kwargs, name', [
+    ({'seed': -1}, 'seed'), ({'seed': 1.5}, 'seed'), ({'seed': True}, 'seed'),
+    ({'iterations': 2.5}, 'iterations'), ({'iterations': -1}, 'iterations'),
+    ({'episode_length': 0}, 'episode_length'),
+    ({'difficulty': float('nan')}, 'difficulty'),
+    ({'step_size': float('inf')}, 'step_size'),
+    ({'noise': float('nan')}, 'noise'), ({'noise': float('inf')}, 'noise'),
+    ({'num_directions': 2.5, 'top_directions': 2}, 'num_directions'),
+    ({'num_directions': 4, 'top_directions': 5}, 'top_directions'),
+    ({'normalize_observations': 'yes'}, 'normalize_observations'),
+    ({'hyperparameters': {'num_directions': 8}}, 'hyperparameters'),
+    ({'task': ['rough_walk']}, 'task'),
+])
+def test_a_config_that_could_not_run_is_refused_naming_the_field(kwargs,
+                                                                 name):
+  hyper = {key: kwargs.pop(key) for key in list(kwargs)
+           if key in update.ARSConfig.__dataclass_fields__}
+  with pytest.raises((ValueError, TypeError), match=name):
+    if hyper:
+      kwargs['hyperparameters'] = update.ARSConfig(**hyper)
+    training.TrainConfig(**kwargs)
+
+
+def test_numpy_numbers_in_a_config_are_stored_as_plain_ones(tmp_path):
+  config = training.TrainConfig(
+      seed=np.int64(3), iterations=np.int32(2),
+      hyperparameters=update.ARSConfig(num_directions=np.int64(3),
+                                       top_directions=np.uint8(2),
+                                       step_size=np.float32(0.015)))
+  assert type(config.seed) is int and config.seed == 3
+  assert type(config.hyperparameters.top_directions) is int
+  assert type(config.hyperparameters.step_size) is float
+  json.dumps(config.to_json())  # numpy numbers would not serialise.
+
+
+def _checkpoint_fields(run) -> dict:
+  with np.load(run / training.CHECKPOINT) as data:
+    return {key: data[key] for key in data.files}
+
+
+def _write_fields(run, fields: dict) -> None:
+  with open(run / training.CHECKPOINT, 'wb') as f:
+    np.savez(f, **fields)
+
+
+@pytest.fixture(scope='module')
+def one_iteration(tmp_path_factory):
+  """A run directory after one of _TINY's two iterations."""
+  first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  root = tmp_path_factory.mktemp('one')
+  _train(root, 'run', local.LocalBackend(1), config=first)
+  return root / 'run'
+
+
+def _history_with(row_change) -> str:
+  def changed(fields):
+    history = json.loads(str(fields['history']))
+    row_change(history)
+    return json.dumps(history)
+  return changed
+
+
+_LEVELS = curriculum.LEVELS
+_BAD_CHECKPOINT_FIELDS = [
+    ('version', lambda f: 2), ('version', lambda f: 1.0),
+    ('config', lambda f: '[1, 2]'), ('config', lambda f: '{'),
+    ('config', lambda f: np.array([1, 2])),
+    ('weights', lambda f: f['weights'].astype(complex)),
+    ('weights', lambda f: f['weights'][:, :-1]),
+    ('weights', lambda f: np.full_like(f['weights'], np.nan)),
+    ('stats_count', lambda f: -1.0), ('stats_count', lambda f: np.nan),
+    ('stats_count', lambda f: 1.5), ('stats_count', lambda f: np.inf),
+    ('stats_count', lambda f: 0.0),  # With statistics of samples.
+    ('stats_mean', lambda f: np.full_like(f['stats_mean'], np.nan)),
+    ('stats_mean', lambda f: f['stats_mean'][:-1]),
+    ('stats_m2', lambda f: -f['stats_m2'] - 1),
+    ('stats_m2', lambda f: np.full_like(f['stats_m2'], np.nan)),
+    ('history', lambda f: '{"iteration": 0}'),
+    ('history', lambda f: '[1]'),
+    ('history', _history_with(lambda h: h[0].pop('return_mean'))),
+    ('history', _history_with(lambda h: h[0].update(falls='none'))),
+    ('history', _history_with(lambda h: h[0].update(iteration=5))),
+    ('next_iteration', lambda f: 2), ('next_iteration', lambda f: -1),
+    ('next_iteration', lambda f: 1.0),
+    ('next_iteration', lambda f: np.uint64(2**64 - 1)),
+    ('levels', lambda f: np.full(3, np.nan)),
+    ('levels', lambda f: np.full(3, _LEVELS)),
+    ('levels', lambda f: np.full(3, -1)),
+    ('levels', lambda f: np.zeros(2, int)),
+    ('stats_m2', lambda f: None), ('history', lambda f: None),
+]
+
+
+@pytest.mark.parametrize('field, change', _BAD_CHECKPOINT_FIELDS,
+                         ids=[f'{f}-{i}' for i, (f, _) in
+                              enumerate(_BAD_CHECKPOINT_FIELDS)])
+def test_a_checkpoint_with_a_bad_field_is_refused_naming_file_and_field(
+    tmp_path, one_iteration, field, change):
+  run = tmp_path / 'run'
+  shutil.copytree(one_iteration, run)
+  fields = _checkpoint_fields(run)
+  value = change(fields)
+  if value is None:
+    del fields[field]
+  else:
+    fields[field] = value
+  _write_fields(run, fields)
+  backend = local.LocalBackend(1)
+  with pytest.raises(ValueError) as error:
+    _train(tmp_path, 'run', backend, resume=True)
+  message = str(error.value)
+  assert str(run / training.CHECKPOINT) in message
+  assert repr(field) in message, message
+  assert backend.worker_pids() == []  # No rollout ran.
+
+
+def test_resuming_with_fewer_iterations_than_done_is_refused(tmp_path,
+                                                             reference):
+  _train(tmp_path, 'run', local.LocalBackend(1))
+  fewer = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  with pytest.raises(ValueError, match='holds 2 iterations.*iterations=1'):
+    _train(tmp_path, 'run', local.LocalBackend(1), config=fewer, resume=True)
+  # As many as done: nothing more to run, the same policy written again.
+  (tmp_path / 'run' / training.POLICY).unlink()
+  again = _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
+  np.testing.assert_array_equal(again.weights, reference.weights)
+  assert policies.read(str(tmp_path / 'run' / training.POLICY)).metadata[
+      'iterations'] == 2
+
+
+def test_a_held_run_directory_is_refused_naming_the_holder(tmp_path):
+  run = tmp_path / 'run'
+  backend = local.LocalBackend(1)
+  with atomic_files.exclusive_directory(str(run)):
+    with pytest.raises(atomic_files.DirectoryInUse,
+                       match=f'process {os.getpid()}'):
+      _train(tmp_path, 'run', backend)
+  assert backend.worker_pids() == []
+  assert not (run / training.CHECKPOINT).exists()
+
+
+def test_resuming_a_missing_run_makes_no_directory(tmp_path):
+  with pytest.raises(ValueError, match='Nothing to resume'):
+    _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
+  assert not (tmp_path / 'run').exists()
+
+
+def test_a_checkpoint_that_is_a_directory_is_refused(tmp_path):
+  (tmp_path / 'run' / training.CHECKPOINT).mkdir(parents=True)
+  with pytest.raises(ValueError, match='unreadable.*Is a directory'):
+    _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
+  with pytest.raises(ValueError, match='already holds a run'):
+    _train(tmp_path, 'run', local.LocalBackend(1))

@@ -6,14 +6,20 @@ concatenated) to an action:
     a = action_offset + action_scale * clip(W (o - mean) / std, -1, 1)
 
 so that zero weights give the pure CPG gait (RL-CPG) or the standing pose
-(joint space), then low-passes it over the episode (`actions.ActionFilter`). Saved as `.npz` of plain arrays and strings, never pickles.
+(joint space), then low-passes it over the episode (`actions.ActionFilter`).
+Saved as `.npz` of plain arrays and strings, never pickles; read back field
+by field (`NpzFields`), each checked before use, since a wrong number in a
+policy file acts without an error (a zero control step freezes the filter
+at the pure CPG).
 """
 
+import contextlib
 import dataclasses
 import json
+import math
 import os
 import zipfile
-from typing import Mapping, Optional
+from typing import Iterator, Mapping, Optional, Sequence
 
 import dm_env
 import numpy as np
@@ -21,6 +27,7 @@ import numpy as np
 from hexapod_suite import actions
 from hexapod_suite import atomic_files
 from hexapod_suite import compiled
+from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import tasks
 
@@ -37,6 +44,8 @@ _FORMAT_VERSION = 1
 _ERR_UNKNOWN = ('No policy {name!r}: neither a file nor one of the shipped '
                 'policies {shipped}.')
 _ERR_CORRUPT = 'Cannot read the policy file {path!r}: {error}'
+_ERR_CONTROL_TIMESTEP = ('{value!r} s, but every task of the suite steps at '
+                         '{expected!r} s')
 _ERR_OBSERVATION = ('The policy expects observation keys {expected} of total '
                     'size {size}; the environment gives {got}.')
 
@@ -173,9 +182,153 @@ def linear_action(observation: np.ndarray, weights: np.ndarray,
   return offset + scale * np.minimum(np.maximum(product, -1.0), 1.0)
 
 
-# What np.load raises on a file that is not a complete .npz of plain arrays.
+# What np.load raises on a file that is not a complete .npz of plain arrays
+# (MemoryError: a header declaring more than this machine holds).
 NPZ_READ_ERRORS = (OSError, KeyError, ValueError, EOFError, TypeError,
-                   AttributeError, zipfile.BadZipFile)
+                   AttributeError, zipfile.BadZipFile, MemoryError)
+# Bytes one field of a policy or checkpoint may hold: far above what the
+# suite writes (a checkpoint's history grows ~2.5 kB an iteration), far
+# below what a forged header could make a reader allocate.
+_MAX_FIELD_BYTES = 1 << 30
+
+_ERR_FIELD = 'field {field!r}: {problem}'
+_ERR_VERSION = '{version}, but this package reads version {expected}'
+_ERR_NOT_NPZ = 'not an .npz archive of named arrays'
+
+
+class FieldError(ValueError):
+  """A field of an .npz file is missing or not what it must be."""
+
+  def __init__(self, field: str, problem: str):
+    super().__init__(_ERR_FIELD.format(field=field, problem=problem))
+
+
+class NpzFields:
+  """The fields of an open .npz file, each read only once its header (dtype,
+  shape, size) checks out, so that a forged header allocates nothing; every
+  failure is a FieldError naming the field."""
+
+  def __init__(self, data: np.lib.npyio.NpzFile):
+    self._data = data
+
+  def __contains__(self, field: str) -> bool:
+    return field in self._data.files
+
+  def _header(self, field: str) -> tuple[tuple[int, ...], np.dtype]:
+    if field not in self:
+      raise FieldError(field, 'missing')
+    archive = self._data.zip
+    member = (f'{field}.npy' if f'{field}.npy' in archive.namelist()
+              else field)
+    try:
+      with archive.open(member) as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+          shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+          shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+          raise ValueError(f'.npy format version {version}')
+    except ValueError as error:
+      raise FieldError(field, f'not an array ({error})') from error
+    size = math.prod(shape) * dtype.itemsize
+    if size > min(archive.getinfo(member).file_size, _MAX_FIELD_BYTES):
+      raise FieldError(field, f'its header declares {shape} of {dtype} '
+                       f'({size} bytes), more than the file holds')
+    return shape, dtype
+
+  def _array(self, field: str, kinds: str, what: str,
+             shape: Sequence[Optional[int]]) -> np.ndarray:
+    """The field's array, of a dtype of `kinds` and `shape` (None: any
+    non-zero length), checked before it is read."""
+    found, dtype = self._header(field)
+    if dtype.kind not in kinds or (dtype.kind == 'f' and dtype.itemsize > 8):
+      raise FieldError(field, f'dtype {dtype}, not {what}')
+    if (len(found) != len(shape)
+        or any(n != (m if m is not None else max(n, 1))
+               for n, m in zip(found, shape))):
+      expected = ', '.join('n' if m is None else str(m) for m in shape)
+      raise FieldError(field, f'shape {found}, expected '
+                       f"({expected}{',' if len(shape) == 1 else ''})")
+    return self._data[field]
+
+  def reals(self, field: str, shape: Sequence[Optional[int]],
+            above: Optional[float] = None,
+            at_least: Optional[float] = None) -> np.ndarray:
+    """Finite real numbers of `shape`, as float64 (the file's own array
+    where it is float64), each > `above` and >= `at_least` if given."""
+    values = np.asarray(self._array(field, 'f', 'real floating point', shape),
+                        dtype=np.float64)
+    if not np.all(np.isfinite(values)):
+      raise FieldError(field, 'non-finite numbers')
+    if above is not None and not np.all(values > above):
+      raise FieldError(field, 'non-positive numbers' if above == 0
+                       else f'numbers not above {above}')
+    if at_least is not None and not np.all(values >= at_least):
+      raise FieldError(field, 'negative numbers' if at_least == 0
+                       else f'numbers below {at_least}')
+    return values
+
+  def real(self, field: str, above: Optional[float] = None,
+           at_least: Optional[float] = None) -> float:
+    """A finite real number (a 0-d array)."""
+    return float(self.reals(field, (), above, at_least))
+
+  def integers(self, field: str, shape: Sequence[Optional[int]],
+               low: Optional[int] = None,
+               high: Optional[int] = None) -> np.ndarray:
+    """Integers of `shape` in [low, high] (where given), as int64."""
+    values = self._array(field, 'iu', 'integer', shape)
+    if low is not None and not np.all(values >= low):
+      raise FieldError(field, f'numbers below {low}')
+    high = np.iinfo(np.int64).max if high is None else high
+    if not np.all(values <= high):
+      raise FieldError(field, f'numbers above {high}')
+    return values.astype(np.int64)
+
+  def integer(self, field: str, low: Optional[int] = None,
+              high: Optional[int] = None) -> int:
+    """An integer (a 0-d array)."""
+    return int(self.integers(field, (), low, high))
+
+  def texts(self, field: str) -> tuple[str, ...]:
+    """Distinct non-empty strings (a 1-D array of them)."""
+    values = tuple(str(v) for v in
+                   self._array(field, 'U', 'strings', (None,)))
+    if not all(values) or len(set(values)) != len(values):
+      raise FieldError(field, f'empty or repeated names in {list(values)}')
+    return values
+
+  def text(self, field: str, valid: Optional[Sequence[str]] = None) -> str:
+    """A string (a 0-d array), one of `valid` where given."""
+    value = str(self._array(field, 'U', 'a string', ()))
+    if valid is not None and value not in valid:
+      raise FieldError(field, f'{value!r}, not one of {list(valid)}')
+    return value
+
+  def json(self, field: str, kind: type) -> object:
+    """A JSON text holding a `kind` (dict or list)."""
+    try:
+      value = json.loads(self.text(field))
+    except (ValueError, RecursionError) as error:
+      if isinstance(error, FieldError):
+        raise
+      raise FieldError(field, f'not JSON ({error})') from error
+    if not isinstance(value, kind):
+      raise FieldError(field, f'a JSON {type(value).__name__}, not a '
+                       f'{kind.__name__}')
+    return value
+
+
+@contextlib.contextmanager
+def open_npz(path: str) -> Iterator[NpzFields]:
+  """The fields of the .npz at `path`; raises `NPZ_READ_ERRORS` where it
+  is not one (FieldError, a ValueError, where a field is bad)."""
+  data = np.load(path, allow_pickle=False)
+  if not isinstance(data, np.lib.npyio.NpzFile):
+    raise ValueError(_ERR_NOT_NPZ)
+  with data:
+    yield NpzFields(data)
 
 
 def write_npz_atomically(path: str, **arrays) -> None:
@@ -213,37 +366,48 @@ def new_policy(env: dm_env.Environment, task: str, action_space: str,
 
 
 def read(path: str) -> LinearPolicy:
-  """Reads a policy file; ValueError if it is not one."""
+  """Reads a policy file; ValueError naming the file and the field unless
+  every field is what a policy needs (dtype, shape, range, finite)."""
   try:
-    with np.load(path, allow_pickle=False) as data:
-      if int(data['format_version']) != _FORMAT_VERSION:
-        raise ValueError(f"format version {int(data['format_version'])}")
+    with open_npz(path) as fields:
+      version = fields.integer('format_version')
+      if version != _FORMAT_VERSION:
+        raise FieldError('format_version', _ERR_VERSION.format(
+            version=version, expected=_FORMAT_VERSION))
+      weights = fields.reals('weights', (None, None))
+      action_size, size = weights.shape
+      keys = fields.texts('observation_keys')
+      if len(keys) > size:
+        raise FieldError('observation_keys', f'{len(keys)} keys for an '
+                         f'observation of size {size}')
+      gait = fields.text('gait')
+      try:
+        cpg.gait(gait)
+      except ValueError as error:
+        raise FieldError('gait', str(error)) from None
+      control_timestep = fields.real('control_timestep')
+      # The action filter's blend is control_timestep / time constant: any
+      # other step than the environment's filters every action wrongly.
+      if control_timestep != tasks.CONTROL_TIMESTEP:
+        raise FieldError('control_timestep', _ERR_CONTROL_TIMESTEP.format(
+            value=control_timestep, expected=tasks.CONTROL_TIMESTEP))
       policy = LinearPolicy(
-          weights=data['weights'], obs_mean=data['obs_mean'],
-          obs_std=data['obs_std'],
-          observation_keys=tuple(str(k) for k in data['observation_keys']),
-          action_offset=data['action_offset'],
-          action_scale=data['action_scale'], task=str(data['task']),
-          action_space=str(data['action_space']), gait=str(data['gait']),
-          metadata=json.loads(str(data['metadata'])),
-          task_kwargs=task_kwargs_tuple(json.loads(
-              str(data['task_kwargs'])) if 'task_kwargs' in data else {}),
-          action_time_constant=float(data['action_time_constant']),
-          control_timestep=float(data['control_timestep']))
-    valid = (
-        policy.weights.ndim == 2
-        and policy.obs_mean.shape == policy.obs_std.shape
-        == (policy.weights.shape[1],)
-        and policy.action_offset.shape == policy.action_scale.shape
-        == (policy.weights.shape[0],))
-    if not valid:
-      raise ValueError('inconsistent array shapes')
-    arrays = (policy.weights, policy.obs_mean, policy.obs_std,
-              policy.action_offset, policy.action_scale)
-    if not all(np.all(np.isfinite(a)) for a in arrays):
-      raise ValueError('non-finite numbers')
-    if not np.all(policy.obs_std > 0):
-      raise ValueError('a non-positive normaliser std')
+          weights=weights, obs_mean=fields.reals('obs_mean', (size,)),
+          obs_std=fields.reals('obs_std', (size,), above=0),
+          observation_keys=keys,
+          action_offset=fields.reals('action_offset', (action_size,)),
+          action_scale=fields.reals('action_scale', (action_size,),
+                                    above=0),
+          task=fields.text('task', [name for _, name in suite.ALL_TASKS]),
+          action_space=fields.text('action_space', suite.ACTION_SPACES),
+          gait=gait, metadata=fields.json('metadata', dict),
+          task_kwargs=task_kwargs_tuple(
+              fields.json('task_kwargs', dict) if 'task_kwargs' in fields
+              else {}),
+          # 0 is no low-pass (`actions.ActionFilter`).
+          action_time_constant=fields.real('action_time_constant',
+                                           at_least=0),
+          control_timestep=control_timestep)
   except NPZ_READ_ERRORS as error:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
   return policy

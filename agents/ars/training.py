@@ -3,11 +3,13 @@
 `train` is what `python -m agents.train` runs. A run directory holds
 `config.json`, `checkpoint.npz` (rewritten atomically after every iteration,
 so a crash loses at most the iteration in flight), `policy.npz` (the final
-policy) and `training.rrd` (the curves, for the Rerun viewer).
+policy) and `training.rrd` (the curves, for the Rerun viewer); one process
+at a time holds it, from the first check to the last write.
 """
 
 import dataclasses
 import json
+import numbers
 import os
 import time
 from typing import Callable, Optional
@@ -39,11 +41,14 @@ _CHECKPOINT_VERSION = 1
 
 _ERR_EXISTS = ('{logdir!r} already holds a run ({checkpoint}); pass --resume '
                'to continue it or choose another --logdir.')
-_ERR_UNWRITABLE = 'Cannot write the run directory {logdir!r}: {error}.'
 _ERR_NO_CHECKPOINT = 'Nothing to resume: {path!r} does not exist.'
 _ERR_CORRUPT = 'The checkpoint {path!r} is unreadable or incomplete: {error}'
 _ERR_MISMATCH = ('The checkpoint {path!r} was made with {field}={saved!r}, '
                  'but this run asks for {field}={wanted!r}.')
+_ERR_FEWER = ('The checkpoint {path!r} holds {done} iterations, but this run '
+              'asks for iterations={iterations}: pass at least {done}.')
+_ERR_INTEGER = '{name} must be an integer >= {low}, got {value!r}.'
+_ERR_HYPERPARAMETERS = 'hyperparameters must be an update.ARSConfig, got {!r}.'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,26 +68,33 @@ class TrainConfig:
   schedule: str = 'fixed'
 
   def __post_init__(self):
-    if (suite.DOMAIN, self.task) not in suite.ALL_TASKS:
+    """Refuses a run that could not go through, before anything is written."""
+    # As plain Python numbers, which config.json and the checkpoint hold.
+    for name, low in (('iterations', 0), ('episode_length', 1),
+                      # As the noise table and the run's np.random take it.
+                      ('seed', 0)):
+      object.__setattr__(self, name,
+                         _checked_integer(name, getattr(self, name), low))
+    if not isinstance(self.hyperparameters, update.ARSConfig):
+      # It checks its own fields.
+      raise TypeError(_ERR_HYPERPARAMETERS.format(self.hyperparameters))
+    if not isinstance(self.task, str) or (
+        (suite.DOMAIN, self.task) not in suite.ALL_TASKS):
       raise ValueError(f'Unknown task {self.task!r}; valid: '
                        f'{[name for _, name in suite.ALL_TASKS]}.')
     cpg.gait(self.gait)
     if self.action_space not in suite.ACTION_SPACES:
       raise ValueError(f'Unknown action_space {self.action_space!r}; valid: '
                        f'{list(suite.ACTION_SPACES)}.')
-    if self.iterations < 0:
-      raise ValueError(f'iterations must be >= 0, got {self.iterations}.')
-    if self.episode_length < 1:
-      raise ValueError(
-          f'episode_length must be >= 1, got {self.episode_length}.')
     curriculum.check_schedule(self.schedule)
+    # Checked with or without a terrain: the checkpoint compares it.
+    terrain.check_difficulty(self.difficulty)
     if (self.terrain is None) != (self.task != 'terrain_walk'):
       raise ValueError('A terrain family goes with the terrain_walk task, and '
                        f'only with it; got task {self.task!r} and terrain '
                        f'{self.terrain!r}.')
     if self.terrain is not None:
       terrain_families.family(self.terrain)
-      terrain.check_difficulty(self.difficulty)
     elif self.schedule != 'fixed':
       raise ValueError(f'The {self.schedule!r} schedule needs a terrain '
                        'family (terrain_walk).')
@@ -96,6 +108,13 @@ class TrainConfig:
 
   def to_json(self) -> dict:
     return dataclasses.asdict(self)
+
+
+def _checked_integer(name: str, value, low: int) -> int:
+  if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
+      or value < low):
+    raise ValueError(_ERR_INTEGER.format(name=name, low=low, value=value))
+  return int(value)
 
 
 # Fields of the checkpoint that must equal the resuming run's.
@@ -116,6 +135,12 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
           ) -> policies.LinearPolicy:
   """Runs (or continues) ARS; returns the final policy.
 
+  The run holds `logdir` throughout (`atomic_files.exclusive_directory`):
+  another run or resume of it is refused (DirectoryInUse, a ValueError).
+  A file that cannot be written (a full disk) raises
+  `atomic_files.WriteFailed` naming it; the checkpoint then holds the last
+  complete iteration, and a resume goes on from there.
+
   Args:
     config: the run.
     logdir: the run directory.
@@ -124,12 +149,22 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
     report: called with each iteration's figures (e.g. to print them).
   """
   checkpoint_path = os.path.join(logdir, CHECKPOINT)
+  if resume and not os.path.exists(checkpoint_path):
+    # Before the hold, which would make the folder.
+    raise ValueError(_ERR_NO_CHECKPOINT.format(path=checkpoint_path))
   env = suite.load(suite.DOMAIN, config.task, task_kwargs={
       'action_space': config.action_space, 'gait': config.gait,
       **config.task_kwargs})
   policy = policies.new_policy(env, config.task, config.action_space,
                                config.gait, config.task_kwargs)
   env.close()
+  with atomic_files.exclusive_directory(logdir):
+    return _run(config, logdir, backend, resume, report, policy)
+
+
+def _run(config, logdir, backend, resume, report, policy):
+  """`train` in the held run directory."""
+  checkpoint_path = os.path.join(logdir, CHECKPOINT)
   hyper = config.hyperparameters
   levels = curriculum.initial_levels(hyper.num_directions)
   if resume:
@@ -143,18 +178,11 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
                                           checkpoint=CHECKPOINT))
     start, weights, history = 0, policy.weights, []
     stats = normalizer.RunningStats.empty(policy.observation_size)
-  try:
-    # Before the first rollout: a run directory that cannot take the
-    # config and a checkpoint (read-only, full, not a folder) stops here.
-    os.makedirs(logdir, exist_ok=True)
-    with atomic_files.atomic_path(os.path.join(logdir, CONFIG)) as path:
-      with open(path, 'w') as f:
-        json.dump(config.to_json(), f, indent=2)
-    _write_checkpoint(checkpoint_path, start, weights, stats, history,
-                      config, levels)
-  except OSError as error:
-    raise ValueError(_ERR_UNWRITABLE.format(logdir=logdir,
-                                            error=error.strerror)) from error
+  # Before the first rollout: a run directory that cannot take the config
+  # and a checkpoint (read-only, full) stops here.
+  atomic_files.write_json(os.path.join(logdir, CONFIG), config.to_json())
+  _write_checkpoint(checkpoint_path, start, weights, stats, history, config,
+                    levels)
 
   table = noise.NoiseTable(config.seed)
   episode_seconds = config.episode_length * tasks.CONTROL_TIMESTEP
@@ -281,7 +309,8 @@ def curves_blueprint() -> rrb.Blueprint:
 
 
 def write_curves(history, path: str) -> None:
-  """The training curves as a Rerun recording (rewritten whole, atomically)."""
+  """The training curves as a Rerun recording (rewritten whole, atomically;
+  `atomic_files.WriteFailed` naming `path` where it cannot be written)."""
   with atomic_files.atomic_path(path) as temporary, rerun_log.RunLog(
       'hexapod_suite_training', temporary,
       blueprint=curves_blueprint()) as log:
@@ -316,43 +345,91 @@ def _write_checkpoint(path, next_iteration, weights, stats, history, config,
 
 
 def _read_checkpoint(path, config, policy):
+  """The checkpoint's contents, each field checked (dtype, shape, range,
+  finite) against this run; ValueError naming the file and the field."""
+  num_directions = config.hyperparameters.num_directions
+  size = policy.observation_size
   try:
-    with np.load(path, allow_pickle=False) as data:
-      if int(data['version']) != _CHECKPOINT_VERSION:
-        raise ValueError(f"version {int(data['version'])}")
-      saved = json.loads(str(data['config']))
-      weights = np.array(data['weights'])
-      stats = normalizer.RunningStats(float(data['stats_count']),
-                                      np.array(data['stats_mean']),
-                                      np.array(data['stats_m2']))
-      history = json.loads(str(data['history']))
-      start = int(data['next_iteration'])
-      num_directions = config.hyperparameters.num_directions
+    with policies.open_npz(path) as fields:
+      version = fields.integer('version')
+      if version != _CHECKPOINT_VERSION:
+        raise policies.FieldError('version', f'{version}, but this package '
+                                  f'reads version {_CHECKPOINT_VERSION}')
+      saved = fields.json('config', dict)
+      _check_same_run(path, saved, config)
+      # Shapes known before reading: a forged header allocates nothing.
+      weights = fields.reals('weights', policy.weights.shape)
+      stats = normalizer.RunningStats(
+          _stats_count(fields), fields.reals('stats_mean', (size,)),
+          fields.reals('stats_m2', (size,), at_least=0))
+      if stats.count == 0 and (stats.mean.any() or stats.m2.any()):
+        raise policies.FieldError('stats_count', '0 samples, but their '
+                                  'stats_mean or stats_m2 is not zero')
+      history = fields.json('history', list)
+      start = fields.integer('next_iteration', low=0)
+      if start != len(history):
+        raise policies.FieldError('next_iteration', f'{start}, but the '
+                                  f'history holds {len(history)} iterations')
+      _check_history(history)
       # Checkpoints from before curricula hold no levels.
-      levels = (np.array(data['levels']) if 'levels' in data
+      levels = (fields.integers('levels', (num_directions,), 0,
+                                curriculum.LEVELS - 1) if 'levels' in fields
                 else curriculum.initial_levels(num_directions))
-    size = policy.observation_size
-    if (stats.mean.shape != (size,) or stats.m2.shape != (size,)
-        or stats.count < 0 or start != len(history) or start < 0):
-      raise ValueError('inconsistent contents')
-    if not (np.all(np.isfinite(weights)) and np.all(np.isfinite(stats.mean))
-            and np.all(np.isfinite(stats.m2))):
-      raise ValueError('non-finite numbers')
   except policies.NPZ_READ_ERRORS as error:
+    if isinstance(error, _Mismatch):
+      raise
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
+  if config.iterations < start:
+    # Going on would label `start` iterations' weights as fewer.
+    raise ValueError(_ERR_FEWER.format(path=path, done=start,
+                                       iterations=config.iterations))
+  return start, weights, stats, history, levels
+
+
+class _Mismatch(ValueError):
+  """A sound checkpoint of another run."""
+
+
+def _check_same_run(path, saved, config):
   wanted = _flat_config(config)
   defaults = _flat_config(TrainConfig())
   for field in _MUST_MATCH:
     # A field older checkpoints lack had its default value.
     if saved.get(field, defaults[field]) != wanted[field]:
-      raise ValueError(_ERR_MISMATCH.format(path=path, field=field,
-                                            saved=saved.get(field),
-                                            wanted=wanted[field]))
-  if weights.shape != policy.weights.shape:
-    raise ValueError(_ERR_MISMATCH.format(
-        path=path, field='weight shape', saved=weights.shape,
-        wanted=policy.weights.shape))
-  if levels.shape != (num_directions,):
-    raise ValueError(_ERR_CORRUPT.format(path=path, error='curriculum levels '
-                                         f'of shape {levels.shape}'))
-  return start, weights, stats, history, levels
+      raise _Mismatch(_ERR_MISMATCH.format(path=path, field=field,
+                                           saved=saved.get(field),
+                                           wanted=wanted[field]))
+
+
+def _stats_count(fields):
+  """The normaliser's sample count: a whole number >= 0."""
+  count = fields.real('stats_count', at_least=0)
+  if count != int(count):
+    raise policies.FieldError('stats_count', f'{count}, not a whole number')
+  return count
+
+
+# What every row of a checkpoint's history holds (`_figures`; the curves and
+# the progress line read them), a real number each; NaN is kept.
+_HISTORY_FIELDS = (('iteration', 'return_mean', 'return_max', 'return_min',
+                    'episode_length_mean', 'falls', 'forward_distance_mean',
+                    'env_steps', 'wall_time_s', 'env_steps_per_second')
+                   + tuple(f'reward_{name}' for name in rewards.TERM_NAMES))
+# Rows of older checkpoints may lack these.
+_HISTORY_OPTIONAL = ('return_top_mean', 'diverged', 'difficulty_mean')
+
+
+def _check_history(history):
+  for i, row in enumerate(history):
+    if not isinstance(row, dict):
+      raise policies.FieldError('history', f'row {i} is not an object')
+    for name in _HISTORY_FIELDS + _HISTORY_OPTIONAL:
+      if name not in row and name in _HISTORY_FIELDS:
+        raise policies.FieldError('history', f'row {i} has no {name}')
+      value = row.get(name, 0.0)
+      if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise policies.FieldError(
+            'history', f'row {i}: {name} is {value!r}, not a number')
+    if row['iteration'] != i:
+      raise policies.FieldError(
+          'history', f"row {i} is iteration {row['iteration']!r}")

@@ -11,6 +11,8 @@ iteration and merged after it.
 """
 
 import dataclasses
+import math
+import numbers
 
 import numpy as np
 
@@ -37,6 +39,22 @@ class ARSConfig:
   normalize_observations: bool = True
 
   def __post_init__(self):
+    """Refuses settings no run could use; keeps them as plain Python
+    numbers (a numpy one breaks config.json)."""
+    for name in ('num_directions', 'top_directions'):
+      value = getattr(self, name)
+      if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+        raise ValueError(f'{name} must be an integer, got {value!r}.')
+      object.__setattr__(self, name, int(value))
+    for name in ('step_size', 'noise'):
+      value = getattr(self, name)
+      if (not isinstance(value, numbers.Real) or isinstance(value, bool)
+          or not math.isfinite(value)):
+        raise ValueError(f'{name} must be a finite number, got {value!r}.')
+      object.__setattr__(self, name, float(value))
+    if not isinstance(self.normalize_observations, bool):
+      raise TypeError('normalize_observations must be a bool, got '
+                      f'{self.normalize_observations!r}.')
     if self.num_directions < 1:
       raise ValueError(f'num_directions must be at least 1, got '
                        f'{self.num_directions}.')
