@@ -50,7 +50,10 @@ def _failed(path: str, error: OSError) -> WriteFailed:
 def _new_temporary(path: str) -> str:
   """Creates an empty file beside `path` with the permissions open() would
   give `path` (0o666 less the umask, applied by the kernel: reading the
-  umask would mean setting it, which races with other threads)."""
+  umask would mean setting it, which races with other threads). A folder
+  at `path` is IsADirectoryError: it could never be renamed over."""
+  if os.path.isdir(path):
+    raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), path)
   directory, name = os.path.split(os.path.abspath(path))
   # The extension stays last, for writers that choose a format by it.
   extension = os.path.splitext(name)[1]
@@ -68,8 +71,6 @@ def _new_temporary(path: str) -> str:
 def check_writable(path: str) -> None:
   """Raises WriteFailed where a file cannot be made at `path` (no folder,
   no permission, a folder in its place), leaving nothing behind."""
-  if os.path.isdir(path):
-    raise WriteFailed(errno.EISDIR, os.strerror(errno.EISDIR), path)
   try:
     os.remove(_new_temporary(path))
   except OSError as error:

@@ -145,3 +145,14 @@ def test_a_file_another_user_owns_is_not_private(tmp_path):
   os.chown(path, 12345, -1)
   with pytest.raises(ValueError, match='owned by user 12345, not you'):
     atomic_files.check_private(str(path))
+
+
+@pytest.mark.parametrize('start', [
+    atomic_files.check_writable,
+    lambda path: atomic_files.atomic_path(path).__enter__()])
+def test_a_folder_at_the_path_fails_before_anything_is_written(tmp_path,
+                                                               start):
+  (tmp_path / 'episode.rrd').mkdir()
+  with pytest.raises(atomic_files.WriteFailed, match='Is a directory'):
+    start(str(tmp_path / 'episode.rrd'))
+  assert os.listdir(tmp_path) == ['episode.rrd']
