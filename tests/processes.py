@@ -78,3 +78,22 @@ def start_trainer(logdir, backend: str, ready, stdout=subprocess.DEVNULL):
     time.sleep(0.2)
   trainer.kill()
   raise AssertionError('the workers did not start')
+
+
+# Holds the folder argv[1] (atomic_files.exclusive_directory) until killed.
+HOLD_DIRECTORY = '''
+import sys, time
+from hexapod_suite import atomic_files
+with atomic_files.exclusive_directory(sys.argv[1]):
+  print('held', flush=True)
+  time.sleep(600)
+'''
+
+
+def hold_directory(directory) -> subprocess.Popen:
+  """A process that holds `directory` until killed, once it holds it."""
+  process = subprocess.Popen([sys.executable, '-c', HOLD_DIRECTORY,
+                              str(directory)], stdout=subprocess.PIPE,
+                             text=True)
+  assert process.stdout.readline() == 'held\n'
+  return process

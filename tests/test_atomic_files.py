@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from hexapod_suite import atomic_files
+import processes
 
 
 def test_the_file_appears_whole_with_the_usual_permissions(tmp_path):
@@ -74,30 +75,13 @@ def test_write_json_is_whole_and_leaves_no_temporary(tmp_path):
   assert os.listdir(tmp_path) == ['c.json']
 
 
-_HOLD = '''
-import sys, time
-from hexapod_suite import atomic_files
-with atomic_files.exclusive_directory(sys.argv[1]):
-  print('held', flush=True)
-  time.sleep(float(sys.argv[2]))
-'''
-
-
-def _holding_process(directory, seconds):
-  process = subprocess.Popen([sys.executable, '-c', _HOLD, str(directory),
-                              str(seconds)], stdout=subprocess.PIPE,
-                             text=True)
-  assert process.stdout.readline() == 'held\n'
-  return process
-
-
 def test_a_second_process_is_refused_naming_the_holder(tmp_path):
   directory = tmp_path / 'run'
-  holder = _holding_process(directory, 60)
+  holder = processes.hold_directory(directory)
   try:
-    second = subprocess.run([sys.executable, '-c', _HOLD, str(directory),
-                             '0'], capture_output=True, text=True,
-                            timeout=60)
+    second = subprocess.run(
+        [sys.executable, '-c', processes.HOLD_DIRECTORY, str(directory)],
+        capture_output=True, text=True, timeout=60)
     assert second.returncode != 0
     last = second.stderr.strip().splitlines()[-1]
     assert last.startswith('hexapod_suite.atomic_files.DirectoryInUse:')

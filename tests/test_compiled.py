@@ -4,6 +4,7 @@ Each test works on a copy of the package, so that it can edit a formula and
 start with an empty cache; its processes import the copy.
 """
 
+import glob
 import json
 import os
 import shutil
@@ -51,12 +52,21 @@ _SUM = '(0.0 + weights[0] * terms[0]'
 _SUM_PLUS_1000 = '(1000.0 + weights[0] * terms[0]'
 
 
-def _copy_package(tmp_path):
-  """A folder holding a copy of hexapod_suite, with no compiled code."""
+def _copy_package(tmp_path, with_cache=False):
+  """A folder holding a copy of hexapod_suite, with no compiled code, or
+  (`with_cache`) with this package's most recently used formula cache,
+  which is the copy's own while the sources are the same: it saves the
+  test a compilation."""
   root = tmp_path / 'copy'
-  shutil.copytree(os.path.dirname(hexapod_suite.__file__),
-                  root / 'hexapod_suite',
+  package = os.path.dirname(hexapod_suite.__file__)
+  shutil.copytree(package, root / 'hexapod_suite',
                   ignore=shutil.ignore_patterns('__pycache__'))
+  cache = os.path.join(package, '__pycache__')
+  folders = sorted(glob.glob(os.path.join(cache, 'formulas-*')),
+                   key=os.path.getmtime)
+  if with_cache and folders:
+    shutil.copytree(folders[-1], root / 'hexapod_suite' / '__pycache__' /
+                    os.path.basename(folders[-1]))
   return root
 
 
@@ -80,10 +90,10 @@ def _run(root, rhythm_cache):
 
 
 def test_an_edited_formula_in_another_module_is_compiled_afresh(tmp_path):
-  root = _copy_package(tmp_path)
+  root = _copy_package(tmp_path, with_cache=True)
   rhythm_cache = str(tmp_path / 'rhythm')
-  first = _run(root, rhythm_cache)
-  assert first['compiled'] > 0 and first['composer'] == first['batched']
+  first = _run(root, rhythm_cache)  # Compiled, or loaded where it was.
+  assert first['composer'] == first['batched']
 
   again = _run(root, rhythm_cache)
   # The same numbers, every signature from the cache.

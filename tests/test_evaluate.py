@@ -17,6 +17,7 @@ from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.recording import rerun_log
 import file_size_limit
+import processes
 
 
 def _evaluate(*flags):
@@ -151,22 +152,17 @@ def test_an_interrupted_evaluation_says_so_and_writes_nothing(tmp_path, how):
 
 def test_a_second_evaluation_into_a_held_folder_is_refused(tmp_path):
   output = tmp_path / 'evaluation'
-  first = subprocess.Popen(
-      [sys.executable, '-m', 'agents.evaluate', '--num_terrains=50',
-       '--steps=2000', '--num_workers=1', f'--output_dir={output}'],
-      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-      env=dict(os.environ, MUJOCO_GL='egl'))
+  holder = processes.hold_directory(output)  # As a running evaluation does.
   try:
-    first.stdout.readline()  # Walking, so holding its folder.
     second = _evaluate('--num_terrains=1', '--steps=10',
                        f'--output_dir={output}')
     assert second.returncode != 0
     assert 'Traceback' not in second.stderr
-    assert f'in use by process {first.pid}' in second.stderr
+    assert f'in use by process {holder.pid}' in second.stderr
     assert 'ETA' not in second.stdout  # Refused before its first episode.
   finally:
-    first.kill()
-    first.wait()
+    holder.kill()
+    holder.wait()
 
 
 def test_an_output_dir_that_cannot_be_made_fails_before_any_episode(tmp_path):

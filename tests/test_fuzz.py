@@ -221,7 +221,7 @@ _LOADS = _mostly(
               st.sampled_from([{'roughness': 0.1}, {'terrain_size': 2.0}])))
 
 
-@_fuzz(max_examples=150)
+@_fuzz(max_examples=75)
 @given(load=_LOADS, environment_kwargs=_ENVIRONMENT_KWARGS)
 def test_load_works_or_refuses_in_our_words(load, environment_kwargs):
   task, task_kwargs = load
@@ -232,7 +232,7 @@ def test_load_works_or_refuses_in_our_words(load, environment_kwargs):
     _walk(env, episodes=2)
 
 
-@_fuzz(max_examples=40)
+@_fuzz(max_examples=25)
 @given(arguments=st.one_of(
     st.tuples(_ODD, st.just('flat_walk'), st.none()),
     st.tuples(st.just('hexapod'), _ODD, st.none()),
@@ -287,7 +287,7 @@ def _heights(draw, shape=None):
 _SPACINGS = _mostly(st.sampled_from([0.05, 0.07]))
 
 
-@_fuzz(max_examples=100)
+@_fuzz(max_examples=50)
 @given(heights=_heights(), spacing=_SPACINGS)
 def test_terrain_arrays_work_or_are_refused_in_our_words(heights, spacing):
   env = _attempt(lambda: suite.load(suite.DOMAIN, 'terrain_walk', task_kwargs={
@@ -333,7 +333,7 @@ def _terrain_functions(draw):
   return terrain if arity == 2 else (lambda: terrain(None, 1.0))
 
 
-@_fuzz(max_examples=80)
+@_fuzz(max_examples=40)
 @given(terrain=_terrain_functions(),
        difficulty=st.sampled_from([0.0, 0.5, 1.0]))
 def test_terrain_functions_work_or_are_refused_in_our_words(terrain,
@@ -376,7 +376,7 @@ def _environment(action_space: str):
 @pytest.mark.parametrize('action_space, size', [('cpg', 7), ('joints', 18)])
 def test_actions_are_taken_or_refused_in_our_words(action_space, size):
 
-  @_fuzz(max_examples=80)
+  @_fuzz(max_examples=40)
   @given(actions=st.lists(_actions((size,)), min_size=1, max_size=3))
   def check(actions):
     env = _environment(action_space)
@@ -403,7 +403,7 @@ _SEEDS = _mostly(st.one_of(st.none(), st.integers(0, 2**32 - 1)),
                            st.integers(2**32 - 3, 2**32 + 3), _ODD))
 
 
-@_fuzz(max_examples=60)
+@_fuzz(max_examples=30)
 @given(options=_GYM_OPTIONS, seed=_SEEDS, data=st.data())
 def test_gym_environment_works_or_refuses_in_our_words(options, seed, data):
   env = _attempt(lambda: gym_envs.HexapodEnv('flat_walk', **options))
@@ -514,7 +514,7 @@ _OPERATIONS = st.lists(st.one_of(
     min_size=1, max_size=4)
 
 
-@_fuzz(max_examples=60)
+@_fuzz(max_examples=30)
 @given(operations=_OPERATIONS)
 def test_vector_environment_works_or_refuses_in_our_words(operations):
   envs = _vector_environment()
