@@ -25,8 +25,8 @@ from gymnasium import spaces
 import numpy as np
 
 from hexapod_suite import actions
+from hexapod_suite import arguments
 from hexapod_suite import suite
-from hexapod_suite import terrain
 
 ENVIRONMENTS = {'RoughWalk-v0': 'rough_walk', 'FlatWalk-v0': 'flat_walk',
                 'TerrainWalk-v0': 'terrain_walk'}
@@ -90,7 +90,7 @@ class LearnerActions:
     if not isinstance(normalized_actions, (bool, np.bool_)):
       raise TypeError(_ERR_NORMALIZED_TYPE.format(value=normalized_actions))
     # NaN or inf would silently be no filter, or one that never moves.
-    action_time_constant = terrain.checked_real(
+    action_time_constant = arguments.checked_real(
         action_time_constant, 'action_time_constant', _TIME_CONSTANT_BOUND,
         lambda value: value >= 0)
     if normalized_actions and not joint_space:

@@ -11,6 +11,7 @@ from dm_control import composer
 import numpy as np
 
 from hexapod_suite import actions
+from hexapod_suite import arguments
 from hexapod_suite import rewards
 from hexapod_suite import terrain
 from hexapod_suite import transition
@@ -250,7 +251,7 @@ def check_time_limit(time_limit,
   """`time_limit` as a float; ValueError (TypeError for a non-number)
   unless it is positive, at most `MAX_TIME_LIMIT` s and at least one
   control step long once rounded (`step_count`)."""
-  return terrain.checked_real(
+  return arguments.checked_real(
       time_limit, 'time_limit', _TIME_LIMIT_BOUND,
       lambda value: (0 < value <= MAX_TIME_LIMIT
                      and step_count(value, control_timestep) >= 1))

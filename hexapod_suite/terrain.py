@@ -8,7 +8,6 @@ iterations and the implicit-fast integrator.
 import abc
 import functools
 import math
-import numbers
 from typing import Callable, Optional, Sequence
 
 from dm_control import composer
@@ -16,6 +15,8 @@ from dm_control.composer import variation
 from dm_control.mujoco.wrapper import mjbindings
 import numpy as np
 from scipy import ndimage
+
+from hexapod_suite import arguments
 
 # The CPG's nominal foot lift, k1 * sqrt(mu) of Eq. 5 with the paper's
 # k1 = 0.04 and mu = 1 (m). Section 3.4: the ground varies by at most 75% of it.
@@ -60,7 +61,6 @@ MAX_ELEVATION = 4 * MAX_ABS_HEIGHT
 MAX_SAMPLES = 2049**2
 
 _ERR_BOUND = '{name} must be {bound}, got {value!r}.'
-_ERR_NOT_REAL = '{name} must be a real number, {bound}; got {value!r}.'
 _ERR_DIFFICULTY = ('difficulty must be a finite number in [0, 1] (or a '
                    'composer.variation of one), got {value!r}.')
 _ERR_NO_DIFFICULTY = 'The {arena} arena has no difficulty to set.'
@@ -208,7 +208,7 @@ class Heightfield(_Ground):
     _check_grid(shape, spacing)
     if not isinstance(difficulty, variation.Variation):
       check_difficulty(difficulty)
-    elevation = checked_real(
+    elevation = arguments.checked_real(
         elevation, 'elevation',
         f'non-negative, at most {MAX_ELEVATION} m (terrain.MAX_ELEVATION)',
         lambda value: 0 <= value <= MAX_ELEVATION)
@@ -331,11 +331,11 @@ class Rough(Heightfield):
         the surface between them is a cubic spline.
       size: side of the square terrain, m (> bump_size).
     """
-    max_height = checked_real(
+    max_height = arguments.checked_real(
         max_height, 'max_height',
         f'non-negative, at most {MAX_ABS_HEIGHT} m (terrain.MAX_ABS_HEIGHT)',
         lambda value: 0 <= value <= MAX_ABS_HEIGHT)
-    bump_size = checked_real(bump_size, 'bump_size', 'positive, m',
+    bump_size = arguments.checked_real(bump_size, 'bump_size', 'positive, m',
                              lambda value: value > 0)
     samples, _ = grid_shape(size, SAMPLE_SPACING, 'size')
     _check(size > bump_size, 'size', 'larger than bump_size', size)
@@ -388,44 +388,10 @@ def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
   return fine
 
 
-def checked_real(value, name: str, bound: str,
-                 within: Callable[[float], bool]) -> float:
-  """`value` as a float: TypeError unless it is a real number (a bool or a
-  string is not), ValueError unless it is finite and `within(value)`.
-
-  The suite's one check of a number argument; `bound` says in words what
-  `within` allows, for the message, which names the argument.
-  """
-  number = _real(value)
-  if number is None:
-    raise TypeError(_ERR_NOT_REAL.format(name=name, bound=bound, value=value))
-  if not (math.isfinite(number) and within(number)):
-    raise ValueError(_ERR_BOUND.format(name=name, bound=bound,
-                                          value=value))
-  return number
-
-
-def _real(value) -> Optional[float]:
-  """`value` as a float if it is a real number (a Python or numpy number,
-  or a 0-d array of one; not a bool), else None. Beyond a float's range it
-  is infinite."""
-  if isinstance(value, np.ndarray) and value.ndim == 0:
-    if value.dtype.kind not in 'iuf':
-      return None
-    value = value[()]
-  if isinstance(value, (bool, np.bool_)) or not isinstance(value,
-                                                           numbers.Real):
-    return None
-  try:
-    return float(value)
-  except OverflowError:  # An int beyond 1.8e308.
-    return math.inf if value > 0 else -math.inf
-
-
 def check_difficulty(difficulty) -> float:
   """`difficulty` as a float; ValueError unless it is a real number (not a
   bool or a string), finite and in [0, 1]."""
-  value = _real(difficulty)
+  value = arguments.real_or_none(difficulty)
   if value is None or not (math.isfinite(value) and 0.0 <= value <= 1.0):
     raise ValueError(_ERR_DIFFICULTY.format(value=difficulty))
   return value
@@ -434,7 +400,7 @@ def check_difficulty(difficulty) -> float:
 def check_spacing(spacing, name: str = 'terrain_spacing') -> float:
   """`spacing` as a float; TypeError or ValueError unless it is a finite
   positive number (m between samples)."""
-  return checked_real(spacing, name, _SPACING_BOUND, lambda value: value > 0)
+  return arguments.checked_real(spacing, name, _SPACING_BOUND, lambda value: value > 0)
 
 
 def grid_shape(size, spacing, name: str = 'terrain_size') -> tuple[int, int]:
@@ -443,7 +409,7 @@ def grid_shape(size, spacing, name: str = 'terrain_size') -> tuple[int, int]:
   is between `MIN_TERRAIN_SIDE` and `MAX_TERRAIN_SIDE` and its grid at most
   `MAX_SAMPLES`."""
   spacing = check_spacing(spacing)
-  size = checked_real(
+  size = arguments.checked_real(
       size, name, f'a number of metres in [{MIN_TERRAIN_SIDE}, '
       f'{MAX_TERRAIN_SIDE:g}] (terrain.MAX_TERRAIN_SIDE)',
       lambda value: MIN_TERRAIN_SIDE <= value <= MAX_TERRAIN_SIDE)

@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from hexapod_suite import arguments
 from hexapod_suite import suite
 from hexapod_suite import terrain
 
@@ -252,7 +253,7 @@ def test_heights_of_integers_and_float32_are_floats():
     (-0.0, None), (float('nan'), None), (float('inf'), None), (10**400, None),
 ])
 def test_a_number_argument_is_a_finite_real(value, expected):
-  check = functools.partial(terrain.checked_real, name='size', bound='positive',
+  check = functools.partial(arguments.checked_real, name='size', bound='positive',
                             within=lambda number: number > 0)
   if expected is None:
     with pytest.raises(ValueError, match='size must be positive, got'):
@@ -266,7 +267,7 @@ def test_a_number_argument_is_a_finite_real(value, expected):
                                    np.array([1.0]), np.array('1'), 1j])
 def test_a_number_argument_of_another_type_is_a_type_error(value):
   with pytest.raises(TypeError, match='size must be a real number, positive'):
-    terrain.checked_real(value, 'size', 'positive', lambda number: True)
+    arguments.checked_real(value, 'size', 'positive', lambda number: True)
 
 
 def test_the_grid_of_a_square_is_bounded_before_it_is_allocated():

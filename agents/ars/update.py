@@ -11,10 +11,11 @@ iteration and merged after it.
 """
 
 import dataclasses
-import math
 import numbers
 
 import numpy as np
+
+from hexapod_suite import arguments
 
 # Terrain seeds of training episodes are drawn from this range; evaluation
 # uses seeds below it, so no evaluation terrain is ever trained on.
@@ -47,11 +48,9 @@ class ARSConfig:
         raise ValueError(f'{name} must be an integer, got {value!r}.')
       object.__setattr__(self, name, int(value))
     for name in ('step_size', 'noise'):
-      value = getattr(self, name)
-      if (not isinstance(value, numbers.Real) or isinstance(value, bool)
-          or not math.isfinite(value)):
-        raise ValueError(f'{name} must be a finite number, got {value!r}.')
-      object.__setattr__(self, name, float(value))
+      object.__setattr__(self, name, arguments.checked_real(
+          getattr(self, name), name, 'a finite number above 0',
+          lambda value: value > 0))
     if not isinstance(self.normalize_observations, bool):
       raise TypeError('normalize_observations must be a bool, got '
                       f'{self.normalize_observations!r}.')
@@ -61,9 +60,6 @@ class ARSConfig:
     if not 1 <= self.top_directions <= self.num_directions:
       raise ValueError(f'top_directions must be in [1, num_directions='
                        f'{self.num_directions}], got {self.top_directions}.')
-    if not self.step_size > 0 or not self.noise > 0:
-      raise ValueError('step_size and noise must be positive, got '
-                       f'{self.step_size} and {self.noise}.')
 
 
 def best_directions(returns_plus: np.ndarray, returns_minus: np.ndarray,
