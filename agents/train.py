@@ -24,6 +24,7 @@ from absl import app
 from absl import flags
 
 from agents.ars import training
+from agents.ars import validation
 from agents.cli import backend_flags
 from agents.cli import environment_flags
 from agents.cli import interrupts
@@ -55,6 +56,21 @@ _CURRICULUM = flags.DEFINE_bool(
 _UNIFORM = flags.DEFINE_bool(
     'uniform_difficulty', False,
     'Difficulty drawn uniformly per direction (with --terrain).')
+_VALIDATE_EVERY = flags.DEFINE_integer(
+    'validate_every', _DEFAULTS.validation.every,
+    'Iterations between walks of the policy on the validation terrains '
+    '(0: none).', lower_bound=0)
+_VALIDATION_TERRAINS = flags.DEFINE_integer(
+    'validation_terrains', _DEFAULTS.validation.terrains,
+    'Validation terrains (their own seeds, apart from training and '
+    'evaluation).', lower_bound=1)
+_VALIDATION_STEPS = flags.DEFINE_integer(
+    'validation_steps', _DEFAULTS.validation.steps,
+    'Control steps per validation episode.', lower_bound=1)
+_SELECT = flags.DEFINE_bool(
+    'select_by_validation', _DEFAULTS.validation.select,
+    'policy.npz is the iterate that walked farthest on the validation '
+    'terrains (the last one goes to final_policy.npz).')
 _LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
 _RESUME = flags.DEFINE_bool('resume', False,
                             'Continue the run in --logdir from its checkpoint.')
@@ -79,6 +95,8 @@ def _print_progress(figures: dict) -> None:
            if 'difficulty_mean' in figures else '')
   if figures['diverged']:
     level += f", {figures['diverged']} diverged"
+  if 'validation_distance' in figures:
+    level += f", validation {figures['validation_distance']:.3f} m"
   print(f"iteration {done}/{figures['iterations']}: return "
         f"{figures['return_mean']:.1f} (max {figures['return_max']:.1f}), "
         f"forward {figures['forward_distance_mean']:.2f} m, falls "
@@ -105,7 +123,10 @@ def main(argv):
         hyperparameters=dataclasses.replace(
             _DEFAULTS.hyperparameters, num_directions=_NUM_DIRECTIONS.value,
             top_directions=_TOP_DIRECTIONS.value, step_size=_STEP_SIZE.value,
-            noise=_NOISE.value))
+            noise=_NOISE.value),
+        validation=validation.ValidationConfig(
+            every=_VALIDATE_EVERY.value, terrains=_VALIDATION_TERRAINS.value,
+            steps=_VALIDATION_STEPS.value, select=_SELECT.value))
   except ValueError as error:
     sys.exit(f'agents.train: {error}')
   backend = backend_flags.make_backend()

@@ -2,9 +2,11 @@
 
 `train` is what `python -m agents.train` runs. A run directory holds
 `config.json`, `checkpoint.npz` (rewritten atomically after every iteration,
-so a crash loses at most the iteration in flight), `policy.npz` (the final
-policy) and `training.rrd` (the curves, for the Rerun viewer); one process
-at a time holds it, from the first check to the last write.
+so a crash loses at most the iteration in flight), `policy.npz` (the run's
+policy: the last iterate, or with `validation.select` the one that walked
+farthest on the validation terrains, the last then in `final_policy.npz`)
+and `training.rrd` (the curves, for the Rerun viewer); one process at a time
+holds it, from the first check to the last write.
 """
 
 import dataclasses
@@ -23,6 +25,7 @@ from agents.ars import normalizer
 from agents.ars import policies
 from agents.ars import rollouts
 from agents.ars import update
+from agents.ars import validation
 from agents.recording import rerun_log
 from hexapod_suite import atomic_files
 from hexapod_suite import cpg
@@ -34,6 +37,7 @@ from hexapod_suite import terrain_families
 
 CHECKPOINT = 'checkpoint.npz'
 POLICY = 'policy.npz'
+FINAL_POLICY = 'final_policy.npz'  # The last iterate, where it is not POLICY.
 CONFIG = 'config.json'
 CURVES = 'training.rrd'
 _CURVES_EVERY = 10  # Iterations between rewrites of the Rerun file.
@@ -66,6 +70,8 @@ class TrainConfig:
   terrain: Optional[str] = None
   difficulty: float = 0.5
   schedule: str = 'fixed'
+  # Validation episodes during training, and whether they pick the policy.
+  validation: 'validation.ValidationConfig' = validation.ValidationConfig()
 
   def __post_init__(self):
     """Refuses a run that could not go through, before anything is written."""
@@ -78,6 +84,9 @@ class TrainConfig:
     if not isinstance(self.hyperparameters, update.ARSConfig):
       # It checks its own fields.
       raise TypeError(_ERR_HYPERPARAMETERS.format(self.hyperparameters))
+    if not isinstance(self.validation, validation.ValidationConfig):
+      raise TypeError('validation must be a validation.ValidationConfig, '
+                      f'got {self.validation!r}.')
     if not isinstance(self.task, str) or (
         (suite.DOMAIN, self.task) not in suite.ALL_TASKS):
       raise ValueError(f'Unknown task {self.task!r}; valid: '
@@ -120,14 +129,23 @@ def _checked_integer(name: str, value, low: int) -> int:
 # Fields of the checkpoint that must equal the resuming run's.
 _MUST_MATCH = ('task', 'gait', 'action_space', 'episode_length', 'seed',
                'num_directions', 'top_directions', 'step_size', 'noise',
-               'normalize_observations', 'terrain', 'difficulty', 'schedule')
+               'normalize_observations', 'terrain', 'difficulty', 'schedule',
+               'validation_every', 'validation_terrains', 'validation_steps',
+               'validation_select')
 
 
 def _flat_config(config: TrainConfig) -> dict:
   flat = {k: v for k, v in config.to_json().items()
-          if k != 'hyperparameters'}
+          if k not in ('hyperparameters', 'validation')}
   flat.update(dataclasses.asdict(config.hyperparameters))
+  flat.update({f'validation_{k}': v for k, v in
+               dataclasses.asdict(config.validation).items()})
   return flat
+
+
+# What a checkpoint from before a field existed ran with.
+_LEGACY = _flat_config(dataclasses.replace(
+    TrainConfig(), validation=validation.ValidationConfig()))
 
 
 def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
@@ -162,69 +180,137 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
     return _run(config, logdir, backend, resume, report, policy)
 
 
+@dataclasses.dataclass
+class _State:
+  """Where a run is: what its checkpoint holds."""
+  next_iteration: int
+  weights: np.ndarray
+  stats: normalizer.RunningStats
+  history: list
+  levels: np.ndarray
+  validations: list  # `validation.summary` rows, in order.
+  # The weights and normaliser of the validation that walked farthest.
+  best_weights: np.ndarray
+  best_stats: normalizer.RunningStats
+
+  @classmethod
+  def start(cls, policy, num_directions: int) -> '_State':
+    stats = normalizer.RunningStats.empty(policy.observation_size)
+    return cls(0, policy.weights, stats, [],
+               curriculum.initial_levels(num_directions), [], policy.weights,
+               stats)
+
+
 def _run(config, logdir, backend, resume, report, policy):
   """`train` in the held run directory."""
   checkpoint_path = os.path.join(logdir, CHECKPOINT)
   hyper = config.hyperparameters
-  levels = curriculum.initial_levels(hyper.num_directions)
   if resume:
     if not os.path.exists(checkpoint_path):
       raise ValueError(_ERR_NO_CHECKPOINT.format(path=checkpoint_path))
-    start, weights, stats, history, levels = _read_checkpoint(
-        checkpoint_path, config, policy)
+    state = _read_checkpoint(checkpoint_path, config, policy)
   else:
     if os.path.exists(checkpoint_path):
       raise ValueError(_ERR_EXISTS.format(logdir=logdir,
                                           checkpoint=CHECKPOINT))
-    start, weights, history = 0, policy.weights, []
-    stats = normalizer.RunningStats.empty(policy.observation_size)
+    state = _State.start(policy, hyper.num_directions)
   # Before the first rollout: a run directory that cannot take the config
   # and a checkpoint (read-only, full) stops here.
   atomic_files.write_json(os.path.join(logdir, CONFIG), config.to_json())
-  _write_checkpoint(checkpoint_path, start, weights, stats, history, config,
-                    levels)
+  _write_checkpoint(checkpoint_path, state, config)
+  if not state.validations and validation.due(config.validation, 0,
+                                              config.iterations):
+    _validate(config, policy, state, backend)
+    _write_checkpoint(checkpoint_path, state, config)
 
   table = noise.NoiseTable(config.seed)
   episode_seconds = config.episode_length * tasks.CONTROL_TIMESTEP
-  for iteration in range(start, config.iterations):
+  for iteration in range(state.next_iteration, config.iterations):
     began = time.perf_counter()
-    frozen = _with(policy, weights, stats, hyper.normalize_observations)
+    frozen = _with(policy, state.weights, state.stats,
+                   hyper.normalize_observations)
     difficulties = (curriculum.difficulties(
-        config.schedule, config.difficulty, levels, config.seed, iteration)
-                    if config.terrain is not None else None)
+        config.schedule, config.difficulty, state.levels, config.seed,
+        iteration) if config.terrain is not None else None)
     offsets, specs = iteration_rollouts(config, frozen, iteration, table.size,
                                         difficulties)
     results = backend.run(specs, rollouts.run_rollout)
     returns = np.array([r.total_reward for r in results]).reshape(-1, 2)
-    directions = np.stack([table.get(int(o), weights.size)
+    directions = np.stack([table.get(int(o), state.weights.size)
                            for o in offsets]).reshape(
-                               (-1,) + weights.shape)
-    weights = update.ars_update(weights, directions, returns[:, 0],
-                             returns[:, 1], hyper.top_directions,
-                             hyper.step_size)
-    stats = stats.merged(rollouts.stats_of(results, policy.observation_size))
-    history.append(_figures(iteration, results, returns, history,
-                            time.perf_counter() - began, difficulties,
-                            hyper.top_directions))
+                               (-1,) + state.weights.shape)
+    state.weights = update.ars_update(
+        state.weights, directions, returns[:, 0], returns[:, 1],
+        hyper.top_directions, hyper.step_size)
+    state.stats = state.stats.merged(
+        rollouts.stats_of(results, policy.observation_size))
+    state.history.append(_figures(
+        iteration, results, returns, state.history,
+        time.perf_counter() - began, difficulties, hyper.top_directions))
     if config.schedule == 'curriculum':
       distances = np.array([r.forward_distance for r in results])
-      levels = curriculum.next_levels(
-          levels, distances.reshape(-1, 2).mean(axis=1), episode_seconds,
-          config.seed, iteration)
-    _write_checkpoint(checkpoint_path, iteration + 1, weights, stats,
-                      history, config, levels)
+      state.levels = curriculum.next_levels(
+          state.levels, distances.reshape(-1, 2).mean(axis=1),
+          episode_seconds, config.seed, iteration)
+    state.next_iteration = iteration + 1
+    if validation.due(config.validation, iteration + 1, config.iterations):
+      _validate(config, policy, state, backend)
+    _write_checkpoint(checkpoint_path, state, config)
     if report:
-      report(dict(history[-1], iterations=config.iterations))
+      report(dict(state.history[-1], iterations=config.iterations))
     if (iteration + 1) % _CURVES_EVERY == 0:
-      write_curves(history, os.path.join(logdir, CURVES))
-  write_curves(history, os.path.join(logdir, CURVES))
-  final = _with(policy, weights, stats, hyper.normalize_observations)
-  final.metadata = {'iterations': config.iterations, 'seed': config.seed,
-                    'episode_length': config.episode_length,
-                    'final_mean_return': history[-1]['return_mean']
-                                         if history else None}
-  final.save(os.path.join(logdir, POLICY))
-  return final
+      write_curves(state.history, os.path.join(logdir, CURVES),
+                   state.validations)
+  write_curves(state.history, os.path.join(logdir, CURVES), state.validations)
+  return _save_policies(config, logdir, policy, state)
+
+
+def _validate(config, policy, state, backend) -> None:
+  """Walks the run's current policy on the validation terrains; keeps it
+  as the best where it walked farthest so far."""
+  began = time.perf_counter()
+  current = _with(policy, state.weights, state.stats,
+                  config.hyperparameters.normalize_observations)
+  difficulty = config.difficulty if config.terrain is not None else None
+  results = backend.run(
+      validation.specs(current, config.validation, difficulty),
+      rollouts.run_rollout)
+  row = validation.summary(state.next_iteration, results)
+  row['env_steps'] = state.history[-1]['env_steps'] if state.history else 0
+  row['time_s'] = time.perf_counter() - began
+  # Training's and validation's own, the run's wall clock so far.
+  row['wall_time_s'] = (sum(h['wall_time_s'] for h in state.history)
+                        + sum(v['time_s'] for v in state.validations)
+                        + row['time_s'])
+  state.validations.append(row)
+  if validation.best(state.validations) == len(state.validations) - 1:
+    state.best_weights, state.best_stats = state.weights, state.stats
+  if state.history:
+    state.history[-1]['validation_distance'] = row['distance_mean']
+
+
+def _save_policies(config, logdir, policy, state) -> policies.LinearPolicy:
+  """Writes the run's policy (and, where it is another iterate, the last)."""
+  normalize = config.hyperparameters.normalize_observations
+  metadata = {'iterations': config.iterations, 'seed': config.seed,
+              'episode_length': config.episode_length,
+              'final_mean_return': state.history[-1]['return_mean']
+                                   if state.history else None}
+  final = _with(policy, state.weights, state.stats, normalize)
+  final.metadata = dict(metadata, selected_iteration=config.iterations)
+  if state.validations:
+    final.metadata['validation_distance'] = (
+        state.validations[-1]['distance_mean'])
+  if not config.validation.select:
+    final.save(os.path.join(logdir, POLICY))
+    return final
+  row = state.validations[validation.best(state.validations)]
+  chosen = _with(policy, state.best_weights, state.best_stats, normalize)
+  chosen.metadata = dict(metadata, selected_iteration=row['iteration'],
+                         validation_distance=row['distance_mean'])
+  final.save(os.path.join(logdir, FINAL_POLICY))
+  chosen.save(os.path.join(logdir, POLICY))
+  return chosen
 
 
 def iteration_rollouts(config: TrainConfig, policy: policies.LinearPolicy,
@@ -305,10 +391,14 @@ def curves_blueprint() -> rrb.Blueprint:
       rrb.TimeSeriesView(origin='terrain',
                          name='Terrain level (difficulty, with a curriculum)'),
       rrb.TimeSeriesView(origin='env', name='Env steps and steps per second'),
+      rrb.TimeSeriesView(
+          origin='validation',
+          name='Validation: mean distance of the policy, m (after k '
+               'iterations)'),
   ), collapse_panels=True)
 
 
-def write_curves(history, path: str) -> None:
+def write_curves(history, path: str, validations=()) -> None:
   """The training curves as a Rerun recording (rewritten whole, atomically;
   `atomic_files.WriteFailed` naming `path` where it cannot be written)."""
   with atomic_files.atomic_path(path) as temporary, rerun_log.RunLog(
@@ -332,23 +422,29 @@ def write_curves(history, path: str) -> None:
              if 'difficulty_mean' in row else {}),
           **{f'reward_terms/{name}': row[f'reward_{name}']
              for name in rewards.TERM_NAMES}})
+    for row in validations:
+      log.log_scalars(row['iteration'], {
+          'validation/distance': row['distance_mean'],
+          'validation/falls': row['falls']})
 
 
-def _write_checkpoint(path, next_iteration, weights, stats, history, config,
-                      levels):
+def _write_checkpoint(path, state: _State, config):
+  best = state.best_stats
   policies.write_npz_atomically(
-      path, version=_CHECKPOINT_VERSION, next_iteration=next_iteration,
-      levels=levels,
-      weights=weights, stats_count=stats.count, stats_mean=stats.mean,
-      stats_m2=stats.m2, history=json.dumps(history),
-      config=json.dumps(_flat_config(config)))
+      path, version=_CHECKPOINT_VERSION, next_iteration=state.next_iteration,
+      levels=state.levels, weights=state.weights,
+      stats_count=state.stats.count, stats_mean=state.stats.mean,
+      stats_m2=state.stats.m2, history=json.dumps(state.history),
+      config=json.dumps(_flat_config(config)),
+      validations=json.dumps(state.validations),
+      best_weights=state.best_weights, best_stats_count=best.count,
+      best_stats_mean=best.mean, best_stats_m2=best.m2)
 
 
-def _read_checkpoint(path, config, policy):
+def _read_checkpoint(path, config, policy) -> _State:
   """The checkpoint's contents, each field checked (dtype, shape, range,
   finite) against this run; ValueError naming the file and the field."""
   num_directions = config.hyperparameters.num_directions
-  size = policy.observation_size
   try:
     with policies.open_npz(path) as fields:
       version = fields.integer('version')
@@ -359,12 +455,7 @@ def _read_checkpoint(path, config, policy):
       _check_same_run(path, saved, config)
       # Shapes known before reading: a forged header allocates nothing.
       weights = fields.reals('weights', policy.weights.shape)
-      stats = normalizer.RunningStats(
-          _stats_count(fields), fields.reals('stats_mean', (size,)),
-          fields.reals('stats_m2', (size,), at_least=0))
-      if stats.count == 0 and (stats.mean.any() or stats.m2.any()):
-        raise policies.FieldError('stats_count', '0 samples, but their '
-                                  'stats_mean or stats_m2 is not zero')
+      stats = _read_stats(fields, 'stats', policy.observation_size)
       history = fields.json('history', list)
       start = fields.integer('next_iteration', low=0)
       if start != len(history):
@@ -375,6 +466,15 @@ def _read_checkpoint(path, config, policy):
       levels = (fields.integers('levels', (num_directions,), 0,
                                 curriculum.LEVELS - 1) if 'levels' in fields
                 else curriculum.initial_levels(num_directions))
+      # Nor those from before validation its rows and best iterate.
+      if 'validations' in fields:
+        validations = fields.json('validations', list)
+        _check_validations(validations, start, config)
+        best_weights = fields.reals('best_weights', policy.weights.shape)
+        best_stats = _read_stats(fields, 'best_stats',
+                                 policy.observation_size)
+      else:
+        validations, best_weights, best_stats = [], weights, stats
   except policies.NPZ_READ_ERRORS as error:
     if isinstance(error, _Mismatch):
       raise
@@ -383,7 +483,53 @@ def _read_checkpoint(path, config, policy):
     # Going on would label `start` iterations' weights as fewer.
     raise ValueError(_ERR_FEWER.format(path=path, done=start,
                                        iterations=config.iterations))
-  return start, weights, stats, history, levels
+  return _State(start, weights, stats, history, levels, validations,
+                best_weights, best_stats)
+
+
+def _read_stats(fields, prefix: str, size: int) -> normalizer.RunningStats:
+  """The normaliser statistics stored under `prefix`_count, _mean, _m2."""
+  stats = normalizer.RunningStats(
+      _stats_count(fields, f'{prefix}_count'),
+      fields.reals(f'{prefix}_mean', (size,)),
+      fields.reals(f'{prefix}_m2', (size,), at_least=0))
+  if stats.count == 0 and (stats.mean.any() or stats.m2.any()):
+    raise policies.FieldError(f'{prefix}_count', '0 samples, but their '
+                              f'{prefix}_mean or {prefix}_m2 is not zero')
+  return stats
+
+
+def _check_validations(rows, next_iteration: int, config: TrainConfig
+                       ) -> None:
+  """Rows of `validation.summary` (plus time and steps), one per due
+  iteration up to `next_iteration`, each distance a finite number."""
+  for i, row in enumerate(rows):
+    if not isinstance(row, dict):
+      raise policies.FieldError('validations', f'row {i} is not an object')
+    distances = row.get('distances')
+    terrains = config.validation.terrains
+    if (not isinstance(distances, list) or len(distances) != terrains
+        or not all(isinstance(d, (int, float)) and not isinstance(d, bool)
+                   and np.isfinite(d) for d in distances)):
+      raise policies.FieldError('validations', f'row {i} does not hold '
+                                f'{terrains} finite distances')
+    for name in ('iteration', 'distance_mean', 'falls', 'env_steps',
+                 'time_s', 'wall_time_s'):
+      value = row.get(name)
+      if (not isinstance(value, (int, float)) or isinstance(value, bool)
+          or not np.isfinite(value)):
+        raise policies.FieldError('validations',
+                                  f'row {i}: {name} is {value!r}')
+  done = [row['iteration'] for row in rows]
+  every = config.validation.every
+  # Each multiple of `every` so far (none before the first validation);
+  # a run extended with more iterations also holds its old last one.
+  wanted = set(range(0, next_iteration + 1, every)) if every and done else set()
+  if (done != sorted(set(done)) or not wanted <= set(done)
+      or any(not 0 <= k <= next_iteration for k in done)):
+    raise policies.FieldError('validations', f'rows after iterations {done}, '
+                              f'but the run validates every {every} of '
+                              f'{next_iteration}')
 
 
 class _Mismatch(ValueError):
@@ -392,20 +538,18 @@ class _Mismatch(ValueError):
 
 def _check_same_run(path, saved, config):
   wanted = _flat_config(config)
-  defaults = _flat_config(TrainConfig())
   for field in _MUST_MATCH:
-    # A field older checkpoints lack had its default value.
-    if saved.get(field, defaults[field]) != wanted[field]:
+    if saved.get(field, _LEGACY[field]) != wanted[field]:
       raise _Mismatch(_ERR_MISMATCH.format(path=path, field=field,
                                            saved=saved.get(field),
                                            wanted=wanted[field]))
 
 
-def _stats_count(fields):
+def _stats_count(fields, field: str):
   """The normaliser's sample count: a whole number >= 0."""
-  count = fields.real('stats_count', at_least=0)
+  count = fields.real(field, at_least=0)
   if count != int(count):
-    raise policies.FieldError('stats_count', f'{count}, not a whole number')
+    raise policies.FieldError(field, f'{count}, not a whole number')
   return count
 
 

@@ -1,0 +1,120 @@
+"""The configurations a study trains over seeds, and where it measures them.
+
+A configuration is a learner with every setting fixed but the seed: the
+default command (`rl_cpg`), the gaits' and the curriculum's policies, and
+the joint-space baselines with the settings the field uses for them. Each
+seed's policy is measured at two settings, on the evaluation's terrains:
+the paper's (`rough_walk`) and the ladder's hard setting (`terrain_walk`,
+mixed families at difficulty 0.5).
+"""
+
+import dataclasses
+from typing import Callable, Mapping, Optional
+
+from agents.ars import training
+from agents.ars import update
+from agents.ars import validation
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+  """Where a policy is measured: a task, its keyword arguments, and the
+  terrain difficulty of each episode (None: the task's own)."""
+  task: str
+  task_kwargs: Mapping[str, object]
+  difficulty: Optional[float]
+
+
+SETTINGS = {
+    'paper': Setting('rough_walk', {}, None),
+    'hard': Setting('terrain_walk', {'terrain': 'mixed'}, 0.5),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyConfig:
+  """A learner with everything fixed but its seed.
+
+  Attributes:
+    name: the configuration's name, also its folder in a study.
+    description: what it is, in a line, with the command it equals.
+    gait: the gait it walks (its pure CPG is its baseline).
+    train_config: the ARS run of a seed; None for the pure CPG, which has
+      nothing to train and one "seed".
+  """
+  name: str
+  description: str
+  gait: str = 'tripod'
+  train_config: Optional[Callable[[int], training.TrainConfig]] = None
+
+  @property
+  def trains(self) -> bool:
+    return self.train_config is not None
+
+
+# Every RL-CPG run of a study validates every 25 iterations (11 times in
+# the default run's 250) and keeps its best iterate; its last one is
+# measured beside it (`runner`), and validating leaves the weights as they
+# are, so the last iterate is the default command's policy bit for bit.
+RL_CPG_VALIDATION = validation.ValidationConfig(every=25, select=True)
+
+
+def _default(seed: int, **changes) -> training.TrainConfig:
+  """The default command's run (`python -m agents.train --seed=S`), with
+  `changes`, validated."""
+  return dataclasses.replace(training.TrainConfig(seed=seed),
+                             **{'validation': RL_CPG_VALIDATION, **changes})
+
+
+# ARS on MuJoCo's Ant as its authors and rl-baselines3-zoo ran it: 60
+# directions, the best 20, step 0.015, noise 0.025, normalised observations
+# (../shared/reference/baselines.md). 150 iterations are at most 18 M env
+# steps (60 x 2 x 1000 x 150), which fits 45 min on 2 cores.
+ARS_ANT = update.ARSConfig(num_directions=60, top_directions=20,
+                           step_size=0.015, noise=0.025)
+ARS_ANT_ITERATIONS = 150
+# The joint-space learners validate about as often in env steps as the
+# default run (every 4 x 120 k steps against its 25 x 16 k), and keep their
+# best iterate too.
+_JOINT_VALIDATION = validation.ValidationConfig(every=4, select=True)
+
+CONFIGS = {config.name: config for config in (
+    StudyConfig('cpg', 'The pure CPG tripod: the RL-CPG action space at '
+                'zero.'),
+    StudyConfig('cpg_tetrapod', 'The pure CPG tetrapod.', gait='tetrapod'),
+    StudyConfig('cpg_wave', 'The pure CPG wave.', gait='wave'),
+    StudyConfig('rl_cpg', 'python -m agents.train --seed=S --validate_every=25 '
+                '--select_by_validation',
+                train_config=_default),
+    StudyConfig('rl_cpg_tetrapod', 'the same with --gait=tetrapod',
+                gait='tetrapod',
+                train_config=lambda seed: _default(seed, gait='tetrapod')),
+    StudyConfig('rl_cpg_wave', 'the same with --gait=wave', gait='wave',
+                train_config=lambda seed: _default(seed, gait='wave')),
+    StudyConfig('rl_cpg_curriculum', 'the same with --terrain=mixed '
+                '--curriculum --iterations=700',
+                train_config=lambda seed: _default(
+                    seed, task='terrain_walk', terrain='mixed',
+                    schedule='curriculum', iterations=700)),
+    StudyConfig('ars_joints', 'ARS on the joints with the ARS paper\'s Ant '
+                'settings, on the paper\'s ground',
+                train_config=lambda seed: _default(
+                    seed, action_space='joints', hyperparameters=ARS_ANT,
+                    iterations=ARS_ANT_ITERATIONS,
+                    validation=_JOINT_VALIDATION)),
+    StudyConfig('ars_joints_curriculum', 'ARS on the joints with the Ant '
+                'settings, across the ladder with the curriculum',
+                train_config=lambda seed: _default(
+                    seed, action_space='joints', hyperparameters=ARS_ANT,
+                    iterations=ARS_ANT_ITERATIONS, task='terrain_walk',
+                    terrain='mixed', schedule='curriculum',
+                    validation=_JOINT_VALIDATION)),
+)}
+
+
+def config(name: str) -> StudyConfig:
+  """The configuration called `name`; ValueError naming the valid ones."""
+  if name not in CONFIGS:
+    raise ValueError(f'Unknown study configuration {name!r}; valid: '
+                     f'{list(CONFIGS)}.')
+  return CONFIGS[name]
