@@ -112,10 +112,10 @@ def short_run(tmp_path_factory):
 
 
 # Bytes: less than config.json (~350); than the checkpoint after a few of the
-# 6 iterations (~7 kB + 2 kB an iteration); than training.rrd (~90 kB), but
-# more than the last checkpoint (~20 kB).
+# 6 iterations (~12.5 kB + 2 kB an iteration); than training.rrd (~90 kB),
+# but more than the last checkpoint (~25 kB).
 @pytest.mark.parametrize('limit, name, done', [
-    (200, training.CONFIG, None), (12_000, training.CHECKPOINT, 'some'),
+    (200, training.CONFIG, None), (17_000, training.CHECKPOINT, 'some'),
     (40_000, training.CURVES, 6), (None, training.POLICY, 6)])
 def test_a_write_that_fails_is_one_line_and_the_run_resumes(
     tmp_path, short_run, limit, name, done):
