@@ -19,6 +19,7 @@ import sys
 
 from absl import app
 from absl import flags
+from absl import logging
 
 from agents.cli import backend_flags
 from agents.cli import interrupts
@@ -78,6 +79,7 @@ def _print_iteration(figures: dict) -> None:
 
 
 def _report() -> None:
+  logging.set_verbosity(logging.WARNING)  # rliable logs every estimate.
   try:
     report.write(_STUDY_DIR.value, _OUTPUT_DIR.value)
   except ValueError as error:

@@ -204,7 +204,6 @@ def per_seed(matrices: Mapping[tuple[str, str], Scores]) -> list[dict]:
   """Per controller, setting and training seed: mean d_y, its gain over the
   pure CPG on the same terrains (paired), Died and success."""
   rows = []
-  state = np.random.RandomState(SEED)
   for (name, setting), score in sorted(matrices.items()):
     reference = matrices.get((baseline(name), setting))
     for i, seed in enumerate(score.seeds):
@@ -214,7 +213,7 @@ def per_seed(matrices: Mapping[tuple[str, str], Scores]) -> list[dict]:
              'terrains': score.d_y.shape[1]}
       if reference is not None and reference is not score:
         test = statistics.paired_difference(score.d_y[i], reference.d_y[0],
-                                            state)
+                                            np.random.RandomState(SEED))
         row.update(gain=test['mean'], gain_low=test['ci95'][0],
                    gain_high=test['ci95'][1], farther=test['greater'],
                    shorter=test['less'], wilcoxon_p=test['wilcoxon_p'])
@@ -285,17 +284,23 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
         axis.axhline(mine[0]['distance_mean'], linestyle='--', color='k',
                      linewidth=1, label=f'{name} (pure)')
         continue
-      by_steps = {}
+      # Seeds validate at the same iterations; their env steps differ a
+      # little where episodes ended early. Runs still training count where
+      # they have got to.
+      by_iteration = {}
       for r in mine:
-        if r['env_steps'] > 0:
-          by_steps.setdefault(r['env_steps'], []).append(r['distance_mean'])
-      steps = sorted(s for s, v in by_steps.items()
-                     if len(v) == max(map(len, by_steps.values())))
-      if not steps:
+        by_iteration.setdefault(r['iteration'], []).append(r)
+      seeds = len({r['seed'] for r in mine})
+      points = [(np.mean([r['env_steps'] for r in rows_k]),
+                 [r['distance_mean'] for r in rows_k])
+                for _, rows_k in sorted(by_iteration.items())]
+      points = [(steps, values) for steps, values in points if steps > 0]
+      if not points:
         continue
-      values = [by_steps[s] for s in steps]
+      steps = [p[0] for p in points]
+      values = [p[1] for p in points]
       line, = axis.plot(steps, [np.mean(v) for v in values],
-                        label=f'{name} ({len(values[0])} seeds)')
+                        label=f'{name} ({seeds} seeds: mean, range)')
       axis.fill_between(steps, [min(v) for v in values],
                         [max(v) for v in values], color=line.get_color(),
                         alpha=0.2)

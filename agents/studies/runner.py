@@ -90,7 +90,8 @@ def run(study: str, config: configs.StudyConfig, seeds: Sequence[int],
                              report)
       for setting in plan.settings:
         _evaluate(config, seed, setting, directory, backend, plan, report)
-    write_tables(study, config, plan)
+      # After every seed: a report can read what is done so far.
+      write_tables(study, config, plan)
 
 
 def _say(report, line: str) -> None:
