@@ -205,3 +205,20 @@ def test_each_configuration_validates_where_it_trains():
       configs.config('rl_cpg_curriculum').train_config(0)) == 'hard'
   assert runner.validation_setting(training.TrainConfig(
       task='terrain_walk', terrain='steps', difficulty=0.3)) == 'steps@0.3'
+
+
+def test_sample_efficiency_of_each_finished_run_against_its_cpg():
+  row = lambda config, seed, iteration, steps, distance: {
+      'config': config, 'seed': float(seed), 'setting': 'paper',
+      'iteration': float(iteration), 'env_steps': float(steps),
+      'wall_time_s': steps / 1000, 'distance_mean': distance,
+      'falls': 0.0}
+  curves = [row('cpg', 0, 0, 0, 5.0),
+            row('rl_cpg', 0, 0, 0, 5.0), row('rl_cpg', 0, 25, 400, 5.05),
+            row('rl_cpg', 0, 50, 800, 5.2),
+            row('rl_cpg', 1, 0, 0, 5.0)]  # Still training: left out.
+  (run,) = report.sample_efficiency(curves)
+  assert (run['training_seed'], run['cpg_distance']) == (0, 5.0)
+  assert run['steps_to_1.02_cpg'] == 800  # 5.1 m first passed at 800.
+  assert run['steps_to_0.9_cpg'] == 0
+  assert run['plateau_env_steps'] == 800  # 90% of the 0.2 m gain.

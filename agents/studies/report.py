@@ -240,8 +240,16 @@ def sample_efficiency(curves: Sequence[dict]) -> list[dict]:
     if configs.config(row['config']).trains:
       runs.setdefault((row['config'], row['setting'], int(row['seed'])),
                       []).append(row)
+  # A run still training (or stopped) is left out until it ends where the
+  # configuration's other runs end.
+  ends = {}
+  for (name, setting, _), curve in runs.items():
+    last = max(r['iteration'] for r in curve)
+    ends[name, setting] = max(ends.get((name, setting), 0), last)
   out = []
   for (name, setting, seed), curve in sorted(runs.items()):
+    if max(r['iteration'] for r in curve) < ends[name, setting]:
+      continue
     curve = sorted(curve, key=lambda r: r['env_steps'])
     reference = cpg.get((baseline(name), setting))
     distances = [r['distance_mean'] for r in curve]
@@ -290,7 +298,7 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
       by_iteration = {}
       for r in mine:
         by_iteration.setdefault(r['iteration'], []).append(r)
-      seeds = len({r['seed'] for r in mine})
+      seeds = len({r['seed'] for r in mine if r['iteration'] > 0})
       points = [(np.mean([r['env_steps'] for r in rows_k]),
                  [r['distance_mean'] for r in rows_k])
                 for _, rows_k in sorted(by_iteration.items())]
