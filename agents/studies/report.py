@@ -278,13 +278,29 @@ def _write_csv(path: str, rows: Sequence[dict]) -> None:
     writer.writerows(rows)
 
 
+def _setting_axes(settings: Sequence[str]):
+  """A figure with one panel per setting, titled."""
+  figure, axes = plt.subplots(1, max(len(settings), 1), squeeze=False,
+                              figsize=(6.5 * max(len(settings), 1), 4.5))
+  for axis, setting in zip(axes[0], settings):
+    axis.set_title(f'{setting} setting')
+  return figure, axes[0]
+
+
+def _save(figure, path: str, axes) -> None:
+  for axis in axes:
+    axis.legend(fontsize=7)
+  figure.tight_layout()
+  figure.savefig(path, dpi=120)
+  plt.close(figure)
+
+
 def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
   """Validation distance against env steps (log axis), the mean over seeds
   with their range, per learner; each setting's pure CPG as a line."""
   settings = sorted({row['setting'] for row in curves})
-  figure, axes = plt.subplots(1, max(len(settings), 1), squeeze=False,
-                              figsize=(6.5 * max(len(settings), 1), 4.5))
-  for axis, setting in zip(axes[0], settings):
+  figure, axes = _setting_axes(settings)
+  for axis, setting in zip(axes, settings):
     rows = [r for r in curves if r['setting'] == setting]
     for name in dict.fromkeys(r['config'] for r in rows):
       mine = [r for r in rows if r['config'] == name]
@@ -315,11 +331,7 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
     axis.set_xscale('log')
     axis.set_xlabel('env steps')
     axis.set_ylabel('validation distance d_y, m (50 s episodes)')
-    axis.set_title(f'{setting} setting')
-    axis.legend(fontsize=7)
-  figure.tight_layout()
-  figure.savefig(path, dpi=120)
-  plt.close(figure)
+  _save(figure, path, axes)
 
 
 def performance_profiles_figure(path: str,
@@ -329,9 +341,8 @@ def performance_profiles_figure(path: str,
   tau, with stratified-bootstrap 95% bands (rliable)."""
   from rliable import library  # pylint: disable=g-import-not-at-top
   settings = sorted({setting for _, setting in matrices})
-  figure, axes = plt.subplots(1, max(len(settings), 1), squeeze=False,
-                              figsize=(6.5 * max(len(settings), 1), 4.5))
-  for axis, setting in zip(axes[0], settings):
+  figure, axes = _setting_axes(settings)
+  for axis, setting in zip(axes, settings):
     chosen = {name: score.d_y for (name, s), score in sorted(matrices.items())
               if s == setting and not name.endswith('_last')}
     with _global_numpy_seeded(SEED):
@@ -343,11 +354,7 @@ def performance_profiles_figure(path: str,
                         color=line.get_color(), alpha=0.2)
     axis.set_xlabel('tau: distance d_y, m')
     axis.set_ylabel('fraction of episodes with d_y > tau')
-    axis.set_title(f'{setting} setting')
-    axis.legend(fontsize=7)
-  figure.tight_layout()
-  figure.savefig(path, dpi=120)
-  plt.close(figure)
+  _save(figure, path, axes)
 
 
 def _cell(row: dict, name: str, spec: str = '.3f') -> str:
