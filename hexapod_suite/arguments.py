@@ -15,6 +15,7 @@ import numpy as np
 
 _ERR_BOUND = '{name} must be {bound}, got {value!r}.'
 _ERR_NOT_REAL = '{name} must be a real number, {bound}; got {value!r}.'
+_ERR_INTEGER = '{name} must be an integer >= {low}, got {value!r}.'
 
 
 def checked_real(value, name: str, bound: str,
@@ -31,6 +32,15 @@ def checked_real(value, name: str, bound: str,
   if not (math.isfinite(number) and within(number)):
     raise ValueError(_ERR_BOUND.format(name=name, bound=bound, value=value))
   return number
+
+
+def checked_integer(value, name: str, low: int) -> int:
+  """`value` as a Python int: ValueError naming `name` unless it is an
+  integer (not a bool) of at least `low`."""
+  if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
+      or value < low):
+    raise ValueError(_ERR_INTEGER.format(name=name, low=low, value=value))
+  return int(value)
 
 
 def real_or_none(value) -> Optional[float]:

@@ -11,7 +11,6 @@ holds it, from the first check to the last write.
 
 import dataclasses
 import json
-import numbers
 import os
 import time
 from typing import Callable, Optional
@@ -27,6 +26,7 @@ from agents.ars import rollouts
 from agents.ars import update
 from agents.ars import validation
 from agents.recording import rerun_log
+from hexapod_suite import arguments
 from hexapod_suite import atomic_files
 from hexapod_suite import cpg
 from hexapod_suite import rewards
@@ -51,7 +51,6 @@ _ERR_MISMATCH = ('The checkpoint {path!r} was made with {field}={saved!r}, '
                  'but this run asks for {field}={wanted!r}.')
 _ERR_FEWER = ('The checkpoint {path!r} holds {done} iterations, but this run '
               'asks for iterations={iterations}: pass at least {done}.')
-_ERR_INTEGER = '{name} must be an integer >= {low}, got {value!r}.'
 _ERR_HYPERPARAMETERS = 'hyperparameters must be an update.ARSConfig, got {!r}.'
 
 
@@ -80,7 +79,8 @@ class TrainConfig:
                       # As the noise table and the run's np.random take it.
                       ('seed', 0)):
       object.__setattr__(self, name,
-                         _checked_integer(name, getattr(self, name), low))
+                         arguments.checked_integer(getattr(self, name), name,
+                                                   low))
     if not isinstance(self.hyperparameters, update.ARSConfig):
       # It checks its own fields.
       raise TypeError(_ERR_HYPERPARAMETERS.format(self.hyperparameters))
@@ -117,13 +117,6 @@ class TrainConfig:
 
   def to_json(self) -> dict:
     return dataclasses.asdict(self)
-
-
-def _checked_integer(name: str, value, low: int) -> int:
-  if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
-      or value < low):
-    raise ValueError(_ERR_INTEGER.format(name=name, low=low, value=value))
-  return int(value)
 
 
 # Fields of the checkpoint that must equal the resuming run's.

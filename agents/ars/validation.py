@@ -14,13 +14,13 @@ without it, a run's weights are the same.
 """
 
 import dataclasses
-import numbers
 from typing import Optional, Sequence
 
 import numpy as np
 
 from agents.ars import policies
 from agents.ars import rollouts
+from hexapod_suite import arguments
 
 # Terrain seeds of validation episodes; no training or evaluation terrain
 # comes from this range.
@@ -28,7 +28,6 @@ VALIDATION_SEEDS = (2_000_000_000, 3_000_000_000)
 _SEED_STREAM = 20_240_524  # Fixes which validation terrains there are.
 _MAX_STEPS = 360_000  # tasks.check_time_limit's hour at 0.01 s a step.
 
-_ERR_INTEGER = 'validation {name} must be an integer >= {low}, got {value!r}.'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,11 +48,11 @@ class ValidationConfig:
 
   def __post_init__(self):
     for name, low in (('every', 0), ('terrains', 1), ('steps', 1)):
-      value = getattr(self, name)
-      if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
-          or value < low or (name == 'steps' and value > _MAX_STEPS)):
-        raise ValueError(_ERR_INTEGER.format(name=name, low=low, value=value))
-      object.__setattr__(self, name, int(value))
+      object.__setattr__(self, name, arguments.checked_integer(
+          getattr(self, name), f'validation {name}', low))
+    if self.steps > _MAX_STEPS:
+      raise ValueError(f'validation steps must be at most {_MAX_STEPS}, '
+                       f'got {self.steps}.')
     if not isinstance(self.select, bool):
       raise TypeError(f'validation select must be a bool, got '
                       f'{self.select!r}.')
