@@ -15,9 +15,14 @@ configuration the study holds and writes the cross-seed statistics
 --output_dir.
 """
 
+import os
 import sys
 
-from absl import app
+# A study never renders. With MuJoCo's EGL loaded, PPO's PyTorch would crash
+# (agents/ppo/training.py); without a renderer it cannot.
+os.environ['MUJOCO_GL'] = 'disabled'
+
+from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 from absl import logging
 

@@ -9,7 +9,8 @@ Install (from the repository root) and run:
     python examples/sb3_ppo.py --eval_only  # evaluate runs/sb3_ppo again
 
 What it shows:
-  * `SB3VecEnv`, a small adapter from a Gymnasium 1.x `VectorEnv` (here
+  * `agents.ppo.vec_env.SB3VecEnv`, a small adapter from a Gymnasium 1.x
+    `VectorEnv` (here
     `hexapod_suite.gym_vector.HexapodVectorEnv`, autoreset mode SameStep) to
     SB3's `VecEnv`: SB3 2.x has none of its own. On an episode's end the
     returned observation is the next episode's first one, the last one is
@@ -59,21 +60,17 @@ import time
 # process (segmentation fault) when another LLVM is already loaded.
 os.environ['MUJOCO_GL'] = 'disabled'
 
-import gymnasium
-from gymnasium.vector.vector_env import AutoresetMode
 import numpy as np
 from scipy import stats
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env import VecMonitor
 from stable_baselines3.common.vec_env import VecNormalize
 import torch
 
-import hexapod_suite.gym_envs  # noqa: F401  Registers RoughWalk-v0.
+from agents.ppo import vec_env
 from hexapod_suite import atomic_files
 
-ENV_ID = 'hexapod_suite.gym_envs:RoughWalk-v0'
 # Training terrains are drawn from seeds in this range (agents/ars/update.py's
 # TRAINING_SEEDS); evaluation seeds must lie below it.
 TRAINING_SEED_BASE = 1_000_000_000
@@ -82,111 +79,10 @@ MODEL_FILE, NORMALIZER_FILE = 'ppo.zip', 'vecnormalize.pkl'
 
 
 def make_vector_env(num_envs: int, autoreset_mode: str, **task_kwargs):
-  """The suite's batched Gymnasium vector environment, on one thread."""
-  return gymnasium.make_vec(ENV_ID, num_envs=num_envs,
-                            vectorization_mode='vector_entry_point',
-                            num_threads=1, autoreset_mode=autoreset_mode,
-                            action_time_constant=ACTION_TIME_CONSTANT,
-                            **task_kwargs)
-
-
-class SB3VecEnv(VecEnv):
-  """A Gymnasium 1.x `VectorEnv` in SameStep autoreset mode as an SB3 VecEnv.
-
-  The sub-environments of a batched vector environment are rows of one
-  simulation batch, not objects, so `get_attr`/`env_method` reach the vector
-  environment itself (the same value for every index) and `set_attr` only
-  takes all of them at once.
-
-  Besides SB3's keys, the info of a row whose episode ended carries
-  'distance' (the forward distance the episode walked, m, from the
-  environment's final info), 'fell' (terminated) and 'termination' (the
-  environment's reason).
-  """
-
-  def __init__(self, vector_env: gymnasium.vector.VectorEnv):
-    mode = vector_env.metadata.get('autoreset_mode')
-    if mode != AutoresetMode.SAME_STEP:
-      raise ValueError(f'SB3VecEnv needs autoreset_mode=SameStep, got {mode}.')
-    self.vector_env = vector_env
-    self._actions = None
-    super().__init__(vector_env.num_envs, vector_env.single_observation_space,
-                     vector_env.single_action_space)
-
-  def reset(self):
-    seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
-    options = [o for o in self._options if o]
-    if options and any(o != options[0] for o in options):
-      raise ValueError('The vector environment takes one options dict.')
-    observations, info = self.vector_env.reset(
-        seed=seeds, options=options[0] if options else None)
-    self.reset_infos = [dict(_row(info, i)) for i in range(self.num_envs)]
-    self._reset_seeds()
-    self._reset_options()
-    return observations
-
-  def step_async(self, actions: np.ndarray) -> None:
-    self._actions = np.asarray(actions, np.float32)
-
-  def step_wait(self):
-    observations, rewards, terminated, truncated, info = (
-        self.vector_env.step(self._actions))
-    dones = terminated | truncated
-    infos = [{} for _ in range(self.num_envs)]
-    for i in np.flatnonzero(dones):
-      infos[i] = _row(info.get('final_info', {}), i)
-      infos[i]['terminal_observation'] = info['final_obs'][i]
-      infos[i]['TimeLimit.truncated'] = bool(truncated[i] and
-                                             not terminated[i])
-      infos[i]['fell'] = bool(terminated[i])
-      infos[i]['distance'] = float(infos[i]['forward_distance'])
-    return observations, rewards.astype(np.float32), dones, infos
-
-  def close(self) -> None:
-    self.vector_env.close()
-
-  def _indices(self, indices):
-    if indices is None:
-      return range(self.num_envs)
-    if isinstance(indices, int):
-      return [indices]
-    return indices
-
-  def get_attr(self, attr_name, indices=None):
-    value = getattr(self.vector_env.unwrapped, attr_name)
-    return [value for _ in self._indices(indices)]
-
-  def set_attr(self, attr_name, value, indices=None) -> None:
-    if sorted(self._indices(indices)) != list(range(self.num_envs)):
-      raise ValueError('A batched vector environment sets attributes of all '
-                       'its sub-environments at once.')
-    setattr(self.vector_env.unwrapped, attr_name, value)
-
-  def env_method(self, method_name, *method_args, indices=None,
-                 **method_kwargs):
-    result = getattr(self.vector_env.unwrapped, method_name)(*method_args,
-                                                             **method_kwargs)
-    return [result for _ in self._indices(indices)]
-
-  def env_is_wrapped(self, wrapper_class, indices=None):
-    del wrapper_class  # Rows of a batch are wrapped by nothing.
-    return [False for _ in self._indices(indices)]
-
-  def get_images(self):
-    raise NotImplementedError('The vector environment does not render.')
-
-
-def _row(info: dict, i: int) -> dict:
-  """Row i of a Gymnasium vector info dict (entries whose mask is set)."""
-  row = {}
-  for key, value in info.items():
-    if key.startswith('_'):
-      continue
-    mask = info.get('_' + key)
-    if mask is not None and not mask[i]:
-      continue
-    row[key] = _row(value, i) if isinstance(value, dict) else value[i]
-  return row
+  """The suite's batched vector environment, ARS's action filter on."""
+  return vec_env.make_vector_env(num_envs, autoreset_mode,
+                                 action_time_constant=ACTION_TIME_CONSTANT,
+                                 **task_kwargs)
 
 
 class WalkLogger(BaseCallback):
@@ -207,7 +103,8 @@ class WalkLogger(BaseCallback):
 def train(args) -> tuple[PPO, VecNormalize]:
   """PPO on the training terrains; saves model and normalizer statistics."""
   task_kwargs = {'time_limit': args.time_limit} if args.time_limit else {}
-  venv = SB3VecEnv(make_vector_env(args.num_envs, 'SameStep', **task_kwargs))
+  venv = vec_env.SB3VecEnv(make_vector_env(args.num_envs, 'SameStep',
+                                           **task_kwargs))
   venv = VecMonitor(venv, info_keywords=('distance', 'fell'))
   venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
                       gamma=args.gamma)

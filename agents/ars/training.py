@@ -38,6 +38,7 @@ from hexapod_suite import terrain_families
 CHECKPOINT = 'checkpoint.npz'
 POLICY = 'policy.npz'
 FINAL_POLICY = 'final_policy.npz'  # The last iterate, where it is not POLICY.
+load_policy = policies.load  # What reads POLICY and FINAL_POLICY.
 CONFIG = 'config.json'
 CURVES = 'training.rrd'
 _CURVES_EVERY = 10  # Iterations between rewrites of the Rerun file.
@@ -304,6 +305,17 @@ def _save_policies(config, logdir, policy, state) -> policies.LinearPolicy:
   final.save(os.path.join(logdir, FINAL_POLICY))
   chosen.save(os.path.join(logdir, POLICY))
   return chosen
+
+
+def validations(logdir: str) -> list[dict]:
+  """The run's validation rows so far, from its checkpoint (none before
+  its first, or from a checkpoint older than validation)."""
+  path = os.path.join(logdir, CHECKPOINT)
+  if not os.path.exists(path):
+    return []
+  with policies.open_npz(path) as fields:
+    return (fields.json('validations', list) if 'validations' in fields
+            else [])
 
 
 def iteration_rollouts(config: TrainConfig, policy: policies.LinearPolicy,

@@ -90,9 +90,17 @@ def specs(policy: policies.LinearPolicy, config: ValidationConfig,
 def summary(done: int, results: Sequence[rollouts.RolloutResult]) -> dict:
   """One validation's row: after `done` iterations, the distance along +y
   of each terrain, their mean, and the episodes that fell."""
-  distances = [float(r.forward_distance) for r in results]
+  return row(done, [r.forward_distance for r in results],
+             [r.failed for r in results])
+
+
+def row(done: int, distances: Sequence[float],
+        failed: Sequence[bool]) -> dict:
+  """A validation's row of any learner, from its episodes' distances and
+  failures."""
+  distances = [float(d) for d in distances]
   return {'iteration': done, 'distance_mean': float(np.mean(distances)),
-          'falls': int(sum(r.failed for r in results)),
+          'falls': int(sum(bool(f) for f in failed)),
           'distances': distances}
 
 

@@ -9,7 +9,7 @@ the sweeps and the walk report.
 
 import dataclasses
 import time
-from typing import Mapping, Optional, Sequence
+from typing import Callable, Mapping, Optional, Sequence
 
 import dm_env
 import numpy as np
@@ -36,10 +36,11 @@ def pure_cpg(task: str, gait: str,
 
 
 def controller(name_or_path: str, task: str, gait: str,
-               task_kwargs: Mapping[str, object] = ()
+               task_kwargs: Mapping[str, object] = (),
+               load: Callable[[str], policies.LinearPolicy] = policies.load
                ) -> policies.LinearPolicy:
-  """The pure CPG ('cpg') of `gait` or a trained policy, acting on `task`
-  with `task_kwargs` (whatever it was trained on).
+  """The pure CPG ('cpg') of `gait` or a trained policy (read by `load`),
+  acting on `task` with `task_kwargs` (whatever it was trained on).
 
   A trained policy keeps the gait it was trained with. ValueError if there
   is no such policy or it does not fit the task.
@@ -47,7 +48,7 @@ def controller(name_or_path: str, task: str, gait: str,
   if name_or_path == 'cpg':
     return pure_cpg(task, gait, task_kwargs)
   policy = dataclasses.replace(
-      policies.load(name_or_path), task=task,
+      load(name_or_path), task=task,
       task_kwargs=policies.task_kwargs_tuple(task_kwargs))
   policy.make_environment().close()  # Checks observation and action.
   policy.metadata = dict(policy.metadata, name=name_or_path)

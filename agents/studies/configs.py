@@ -14,6 +14,7 @@ from typing import Callable, Mapping, Optional
 from agents.ars import training
 from agents.ars import update
 from agents.ars import validation
+from agents.ppo import config as ppo_config
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,13 +40,15 @@ class StudyConfig:
     name: the configuration's name, also its folder in a study.
     description: what it is, in a line, with the command it equals.
     gait: the gait it walks (its pure CPG is its baseline).
-    train_config: the ARS run of a seed; None for the pure CPG, which has
+    train_config: the run of a seed (ARS's `TrainConfig` or PPO's
+      `PPOConfig`); None for the pure CPG, which has
       nothing to train and one "seed".
   """
   name: str
   description: str
   gait: str = 'tripod'
-  train_config: Optional[Callable[[int], training.TrainConfig]] = None
+  train_config: Optional[Callable[[int], training.TrainConfig
+                                   | ppo_config.PPOConfig]] = None
 
   @property
   def trains(self) -> bool:
@@ -78,6 +81,15 @@ ARS_ANT_ITERATIONS = 150
 # best iterate too.
 _JOINT_VALIDATION = validation.ValidationConfig(every=4, select=True)
 
+# PPO gets the env steps of the ARS learner on its action space: the
+# default run's 4 M on the CPG action (977 iterations of 16 x 256 steps),
+# ARS_ANT's 18 M on the joints (4395). Each validates about as often in env
+# steps as its ARS counterpart, and keeps its best iterate.
+PPO_CPG = ppo_config.PPOConfig()
+PPO_JOINTS = ppo_config.PPOConfig(
+    action_space='joints', iterations=4395,
+    validation=validation.ValidationConfig(every=120, select=True))
+
 CONFIGS = {config.name: config for config in (
     StudyConfig('cpg', 'The pure CPG tripod: the RL-CPG action space at '
                 'zero.'),
@@ -109,6 +121,14 @@ CONFIGS = {config.name: config for config in (
                     iterations=ARS_ANT_ITERATIONS, task='terrain_walk',
                     terrain='mixed', schedule='curriculum',
                     validation=_JOINT_VALIDATION)),
+    StudyConfig('ppo_cpg', 'Stable-Baselines3 PPO on the RL-CPG action, on '
+                'the vector env (agents.ppo; the [examples] extra)',
+                train_config=lambda seed: dataclasses.replace(PPO_CPG,
+                                                              seed=seed)),
+    StudyConfig('ppo_joints', 'Stable-Baselines3 PPO on the joints, '
+                'normalised actions, the action filter (agents.ppo)',
+                train_config=lambda seed: dataclasses.replace(PPO_JOINTS,
+                                                              seed=seed)),
 )}
 
 

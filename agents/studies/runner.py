@@ -20,12 +20,12 @@ import json
 import os
 from typing import Callable, Optional, Sequence
 
-from agents.ars import policies
 from agents.ars import rollouts
 from agents.ars import training
 from agents.ars import validation
 from agents.measuring import episodes
 from agents.measuring import evaluation
+from agents.ppo import config as ppo_config
 from agents.studies import configs
 from hexapod_suite import atomic_files
 
@@ -40,8 +40,6 @@ RESULT_COLUMNS = ('config', 'training_seed', 'setting',
                   *episodes.EPISODE_COLUMNS)
 EPISODE_STEPS = 5000  # The evaluation's 50 s, as Table 2's.
 NUM_TERRAINS = 100
-# The policy files of a seed's run, and the name each is reported under.
-_POLICY_FILES = ((training.POLICY, ''), (training.FINAL_POLICY, '_last'))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,16 +97,26 @@ def _say(report, line: str) -> None:
     report(line)
 
 
-def _train(train_config: training.TrainConfig, directory: str, backend,
-           report, train_report) -> None:
+def learner(train_config):
+  """The training module of a run's configuration: ARS's, or for a
+  `PPOConfig` PPO's (which needs the [examples] extra)."""
+  if isinstance(train_config, ppo_config.PPOConfig):
+    from agents.ppo import training as ppo_training  # pylint: disable=g-import-not-at-top
+    return ppo_training
+  return training
+
+
+def _train(train_config, directory: str, backend, report,
+           train_report) -> None:
   """The seed's run: started, resumed, or (with its policy written) kept."""
-  if os.path.exists(os.path.join(directory, training.POLICY)):
+  module = learner(train_config)
+  if os.path.exists(os.path.join(directory, module.POLICY)):
     _say(report, f'{directory}: trained')
     return
-  resume = os.path.exists(os.path.join(directory, training.CHECKPOINT))
+  resume = os.path.exists(os.path.join(directory, module.CHECKPOINT))
   _say(report, f"{directory}: {'resuming' if resume else 'training'}")
-  training.train(train_config, directory, backend, resume=resume,
-                 report=train_report)
+  module.train(train_config, directory, backend, resume=resume,
+               report=train_report)
 
 
 def validation_setting(config: training.TrainConfig) -> str:
@@ -159,12 +167,14 @@ def _evaluate(config: configs.StudyConfig, seed: int, setting_name: str,
   _say(report, f'{path}: measuring')
   setting = configs.SETTINGS[setting_name]
   controllers = {}
-  for file, suffix in (_POLICY_FILES if config.trains else (('cpg', ''),)):
+  module = learner(config.train_config(seed)) if config.trains else training
+  for file, suffix in (((module.POLICY, ''), (module.FINAL_POLICY, '_last'))
+                       if config.trains else (('cpg', ''),)):
     source = os.path.join(directory, file) if config.trains else 'cpg'
     if config.trains and not os.path.exists(source):
       continue
     policy = episodes.controller(source, setting.task, config.gait,
-                                 setting.task_kwargs)
+                                 setting.task_kwargs, module.load_policy)
     controllers[config.name + suffix] = policy
   seeds = evaluation.terrain_seeds(plan.terrain_seed, plan.num_terrains)
   results = evaluation.evaluate(controllers, seeds, plan.steps, backend,
@@ -194,12 +204,7 @@ def curve_rows(config: configs.StudyConfig, seed: int,
         with open(path) as f:
           rows.append(dict(json.load(f), setting=setting))
   else:
-    path = os.path.join(directory, training.CHECKPOINT)
-    if not os.path.exists(path):
-      return []
-    with policies.open_npz(path) as fields:
-      rows = (fields.json('validations', list) if 'validations' in fields
-              else [])
+    rows = learner(config.train_config(seed)).validations(directory)
     setting = validation_setting(config.train_config(seed))
     rows = [dict(row, setting=setting) for row in rows]
   return [dict(config=config.name, seed=seed,
