@@ -56,6 +56,10 @@ _TRAINING_ITERATIONS = flags.DEFINE_integer(
     'ARS iterations of the default run timed with 1 worker and with every '
     'core (the first is start-up and not counted); 0 skips training.',
     lower_bound=0)
+_TRAINING_EPISODE_LENGTH = flags.DEFINE_integer(
+    'training_episode_length', 1000,
+    "Episode length of those training iterations (the default run's).",
+    lower_bound=1)
 _BACKENDS = flags.DEFINE_list('backends', ['local', 'batched'],
                               'Training backends to time.')
 _EVALUATION_EPISODES = flags.DEFINE_integer(
@@ -227,7 +231,8 @@ def main(argv):
       for workers in sorted({1, cores}):
         sample_limits()
         training.append(speed.training_rate(
-            workers, iterations=_TRAINING_ITERATIONS.value, backend=backend))
+            workers, iterations=_TRAINING_ITERATIONS.value,
+            episode_length=_TRAINING_EPISODE_LENGTH.value, backend=backend))
         measured.append((f'training {backend}, workers={workers}', workers,
                          training[-1]['env_steps_per_second']))
   evaluations = []

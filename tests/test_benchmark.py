@@ -14,6 +14,7 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   result = subprocess.run(
       [sys.executable, '-m', 'agents.benchmark', '--tasks=rough_walk',
        '--steps=20', '--repeats=1', '--training_iterations=2',
+       '--training_episode_length=20',
        '--evaluation_episodes=2', '--evaluation_steps=20', '--directions=8',
        '--episode_lengths=20', '--sweep_episode_length=20',
        '--recording_steps=20', f'--output_json={output}'],

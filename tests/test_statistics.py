@@ -34,3 +34,16 @@ def test_paired_difference_and_wilcoxon():
   assert test['wilcoxon_p'] < 1e-4
   assert test['greater'] == 30 and test['pairs'] == 30
   assert statistics.wilcoxon_p_value(np.zeros(5)) == 1.0
+
+
+def test_a_new_draw_lands_in_the_prediction_interval_95_times_in_100():
+  rng = np.random.default_rng(0)
+  trials = 4000
+  inside = 0
+  for _ in range(trials):
+    seeds = rng.normal(5.0, 0.1, size=6)
+    low, high = statistics.prediction_interval(seeds[:5])
+    inside += low <= seeds[5] <= high
+  # Binomial sd at 0.95 over 4000 trials: 0.0034.
+  assert abs(inside / trials - 0.95) < 0.012
+  assert np.isnan(statistics.prediction_interval([5.0])).all()

@@ -89,3 +89,17 @@ def proportion_interval(successes: int, trials: int,
   interval = stats.binomtest(successes, trials).proportion_ci(
       confidence, method='exact')
   return float(interval.low), float(interval.high)
+
+
+def prediction_interval(values: np.ndarray,
+                        confidence: float = CONFIDENCE) -> tuple[float, float]:
+  """Where one more draw from the population of `values` falls, under a
+  normal model: mean +- t * s * sqrt(1 + 1/n). Across training seeds it is
+  the interval a new seed's figure should land in (NaN below 2 values)."""
+  values = np.asarray(values, float)
+  n = len(values)
+  if n < 2:
+    return float('nan'), float('nan')
+  half = (stats.t.ppf(0.5 + confidence / 2, n - 1) * values.std(ddof=1)
+          * np.sqrt(1 + 1 / n))
+  return float(values.mean() - half), float(values.mean() + half)

@@ -69,6 +69,10 @@ def _default(seed: int, **changes) -> training.TrainConfig:
                              **{'validation': RL_CPG_VALIDATION, **changes})
 
 
+# The default run's hyperparameters before issue 24: all 8 directions in
+# every update (b = N).
+V1_HYPERPARAMETERS = update.ARSConfig(top_directions=8)
+
 # ARS on MuJoCo's Ant as its authors and rl-baselines3-zoo ran it: 60
 # directions, the best 20, step 0.015, noise 0.025, normalised observations
 # (../shared/reference/baselines.md). 150 iterations are at most 18 M env
@@ -98,6 +102,11 @@ CONFIGS = {config.name: config for config in (
     StudyConfig('rl_cpg', 'python -m agents.train --seed=S --validate_every=25 '
                 '--select_by_validation',
                 train_config=_default),
+    StudyConfig('rl_cpg_v1', 'the same with --top_directions=8: every '
+                'direction in the update, the default until issue 24 (the '
+                'shipped rl_cpg_v1)',
+                train_config=lambda seed: _default(
+                    seed, hyperparameters=V1_HYPERPARAMETERS)),
     StudyConfig('rl_cpg_tetrapod', 'the same with --gait=tetrapod',
                 gait='tetrapod',
                 train_config=lambda seed: _default(seed, gait='tetrapod')),

@@ -188,8 +188,14 @@ def summarise(matrices: Mapping[tuple[str, str], Scores],
            'run_mean_min': score.d_y.mean(axis=1).min(),
            'run_mean_max': score.d_y.mean(axis=1).max(),
            'died_rate': score.died.mean(), 'success_rate': score.success.mean()}
+    run_means = score.d_y.mean(axis=1)
+    row['new_seed_low'], row['new_seed_high'] = (
+        statistics.prediction_interval(run_means))
     reference = matrices.get((baseline(name), setting))
     if reference is not None and reference is not score:
+      gains = run_means - reference.d_y.mean(axis=1).mean()
+      row['new_seed_gain_low'], row['new_seed_gain_high'] = (
+          statistics.prediction_interval(gains))
       low, high = improvement_interval(score.d_y, reference.d_y, resamples,
                                        np.random.RandomState(SEED))
       row.update(baseline=baseline(name),
@@ -364,17 +370,24 @@ def _cell(row: dict, name: str, spec: str = '.3f') -> str:
 
 def markdown(summary: Sequence[dict], seeds: Sequence[dict]) -> str:
   lines = ['| controller | setting | runs | IQM d_y m | mean d_y m | '
-           'run means | P(farther than its CPG) | Died | success |',
-           '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+           "run means | a new seed's mean, gain (95% prediction) | "
+           'P(farther than its CPG) | Died | success |',
+           '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
   for row in summary:
     improvement = (_cell(row, 'p_improvement', '.2f')
                    if 'p_improvement' in row and not np.isnan(
                        row.get('p_improvement', np.nan)) else '')
+    new_seed = ''
+    if row['new_seed_low'] == row['new_seed_low']:  # Not NaN: >= 2 runs.
+      new_seed = f"[{row['new_seed_low']:.3f}, {row['new_seed_high']:.3f}]"
+      if 'new_seed_gain_low' in row:
+        new_seed += (f", [{row['new_seed_gain_low']:+.3f}, "
+                     f"{row['new_seed_gain_high']:+.3f}]")
     lines.append(
         f"| {row['controller']} | {row['setting']} | {row['runs']} | "
         f"{_cell(row, 'iqm')} | {_cell(row, 'mean')} | "
         f"{row['run_mean_min']:.3f}-{row['run_mean_max']:.3f} | "
-        f"{improvement} | {row['died_rate']:.1%} | "
+        f"{new_seed} | {improvement} | {row['died_rate']:.1%} | "
         f"{row['success_rate']:.1%} |")
   lines += ['', '| controller | setting | seed | d_y m | gain over its CPG m '
             '| farther / shorter | Died | success |',
