@@ -57,7 +57,7 @@ _UNIFORM = flags.DEFINE_bool(
     'uniform_difficulty', False,
     'Difficulty drawn uniformly per direction (with --terrain).')
 _VALIDATE_EVERY = flags.DEFINE_integer(
-    'validate_every', _DEFAULTS.validation.every,
+    'validate_every', validation.DEFAULT_RUN.every,
     'Iterations between walks of the policy on the validation terrains '
     '(0: none).', lower_bound=0)
 _VALIDATION_TERRAINS = flags.DEFINE_integer(
@@ -68,7 +68,7 @@ _VALIDATION_STEPS = flags.DEFINE_integer(
     'validation_steps', _DEFAULTS.validation.steps,
     'Control steps per validation episode.', lower_bound=1)
 _SELECT = flags.DEFINE_bool(
-    'select_by_validation', _DEFAULTS.validation.select,
+    'select_by_validation', validation.DEFAULT_RUN.select,
     'policy.npz is the iterate that walked farthest on the validation '
     'terrains (the last one goes to final_policy.npz).')
 _LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
@@ -126,7 +126,11 @@ def main(argv):
             noise=_NOISE.value),
         validation=validation.ValidationConfig(
             every=_VALIDATE_EVERY.value, terrains=_VALIDATION_TERRAINS.value,
-            steps=_VALIDATION_STEPS.value, select=_SELECT.value))
+            steps=_VALIDATION_STEPS.value,
+            # Selection is on by default, but not without validations
+            # unless asked for (ValidationConfig then refuses it).
+            select=_SELECT.value and (_VALIDATE_EVERY.value > 0
+                                      or _SELECT.present)))
   except ValueError as error:
     sys.exit(f'agents.train: {error}')
   backend = backend_flags.make_backend()

@@ -70,7 +70,8 @@ def start_trainer(logdir, backend: str, ready, stdout=subprocess.DEVNULL):
   trainer = subprocess.Popen(
       [sys.executable, '-m', 'agents.train', f'--logdir={logdir}',
        '--iterations=1000', '--episode_length=200', f'--backend={backend}',
-       '--num_workers=2'], stdout=stdout, stderr=subprocess.DEVNULL)
+       '--num_workers=2', '--validate_every=0'], stdout=stdout,
+      stderr=subprocess.DEVNULL)
   deadline = time.time() + 120
   while time.time() < deadline:
     if ready(trainer.pid):

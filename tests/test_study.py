@@ -134,8 +134,18 @@ def test_the_report_is_rliable_s_statistics_of_the_runs(tmp_path, study):
       cpg = matrices[('cpg', row['setting'])].d_y
       expected = np.mean((d_y > cpg) + 0.5 * (d_y == cpg))
       assert row['p_improvement'] == pytest.approx(expected)
-  assert report.write(str(study), str(tmp_path / 'again'),
-                      resamples=200) == summary
+  def comparable(rows):  # NaN (a one-run prediction interval) == NaN.
+    return [{k: None if v != v else v for k, v in row.items()}
+            for row in rows]
+  assert comparable(report.write(str(study), str(tmp_path / 'again'),
+                                 resamples=200)) == comparable(summary)
+  for row in summary:
+    runs = matrices[(row['controller'], row['setting'])].d_y.mean(axis=1)
+    if len(runs) > 1:  # A new seed's interval holds the seeds' mean.
+      assert row['new_seed_low'] < runs.mean() < row['new_seed_high']
+      assert row['new_seed_gain_low'] < row['new_seed_gain_high']
+    else:
+      assert np.isnan(row['new_seed_low'])
   seeds = _read(tmp_path / 'docs' / report.SEEDS_FILE)
   assert {(r['controller'], r['training_seed']) for r in seeds} >= {
       ('rl_cpg', '0'), ('rl_cpg', '1'), ('cpg', '0')}

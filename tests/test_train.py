@@ -17,7 +17,8 @@ from agents.ars import training
 from agents.recording import rerun_log
 
 _FLAGS = ('--iterations=12', '--episode_length=100', '--num_directions=2',
-          '--top_directions=2', '--num_workers=2', '--backend=local')
+          '--top_directions=2', '--num_workers=2', '--backend=local',
+          '--validate_every=0')
 
 
 def _train(logdir, *flags, **kwargs):
@@ -89,7 +90,8 @@ def test_a_second_process_on_a_held_run_directory_is_refused(tmp_path):
 
 
 _SHORT = ('--iterations=6', '--episode_length=50', '--num_directions=2',
-          '--top_directions=2', '--num_workers=2', '--backend=local')
+          '--top_directions=2', '--num_workers=2', '--backend=local',
+          '--validate_every=0')
 
 
 def _run_short(logdir, *flags, file_size_limit=None):

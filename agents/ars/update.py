@@ -24,17 +24,22 @@ TRAINING_SEEDS = (1_000_000_000, 2_000_000_000)
 
 @dataclasses.dataclass(frozen=True)
 class ARSConfig:
-  """Hyperparameters; the defaults are the paper's (Section 3.4).
+  """Hyperparameters; the defaults are the paper's (Section 3.4) but b,
+  which the paper does not give.
 
   Attributes:
     num_directions: N, directions per iteration (8 in the paper).
-    top_directions: b <= N, directions used in the update.
+    top_directions: b <= N, directions used in the update: the 4 of 8 with
+      the highest max(r+, r-) (ARS's V2-t). With all 8 the default run's
+      gain over the CPG spread 5x over training seeds; on three seeds no
+      study reports, the best 4 walked farther on validation
+      (WORKSPACE.md, "Results over training seeds").
     step_size: alpha (0.015 in the paper).
     noise: nu, exploration noise std (0.05 in the paper).
     normalize_observations: V2 (True) or V1 (False).
   """
   num_directions: int = 8
-  top_directions: int = 8
+  top_directions: int = 4
   step_size: float = 0.015
   noise: float = 0.05
   normalize_observations: bool = True

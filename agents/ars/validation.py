@@ -65,6 +65,12 @@ class ValidationConfig:
     return self.every > 0
 
 
+# What `python -m agents.train` does unless told otherwise: validate every
+# 25 iterations (11 times in the default 250) and keep the farthest iterate.
+# The library's `TrainConfig` validates only when asked.
+DEFAULT_RUN = ValidationConfig(every=25, select=True)
+
+
 def terrain_seeds(count: int) -> np.ndarray:
   """`count` distinct validation terrain seeds, the same in every run."""
   low, high = VALIDATION_SEEDS

@@ -55,11 +55,10 @@ class StudyConfig:
     return self.train_config is not None
 
 
-# Every RL-CPG run of a study validates every 25 iterations (11 times in
-# the default run's 250) and keeps its best iterate; its last one is
-# measured beside it (`runner`), and validating leaves the weights as they
-# are, so the last iterate is the default command's policy bit for bit.
-RL_CPG_VALIDATION = validation.ValidationConfig(every=25, select=True)
+# Every RL-CPG run of a study validates as the default command does (every
+# 25 iterations, keeping its best iterate); its last one is measured beside
+# it (`runner`), and validating leaves the weights as they are.
+RL_CPG_VALIDATION = validation.DEFAULT_RUN
 
 
 def _default(seed: int, **changes) -> training.TrainConfig:
@@ -69,7 +68,7 @@ def _default(seed: int, **changes) -> training.TrainConfig:
                              **{'validation': RL_CPG_VALIDATION, **changes})
 
 
-# The default run's hyperparameters before issue 24: all 8 directions in
+# The default run's first hyperparameters: all 8 directions in
 # every update (b = N).
 V1_HYPERPARAMETERS = update.ARSConfig(top_directions=8)
 
@@ -99,11 +98,10 @@ CONFIGS = {config.name: config for config in (
                 'zero.'),
     StudyConfig('cpg_tetrapod', 'The pure CPG tetrapod.', gait='tetrapod'),
     StudyConfig('cpg_wave', 'The pure CPG wave.', gait='wave'),
-    StudyConfig('rl_cpg', 'python -m agents.train --seed=S --validate_every=25 '
-                '--select_by_validation',
+    StudyConfig('rl_cpg', 'python -m agents.train --seed=S',
                 train_config=_default),
     StudyConfig('rl_cpg_v1', 'the same with --top_directions=8: every '
-                'direction in the update, the default until issue 24 (the '
+                'direction in the update, the first default (the '
                 'shipped rl_cpg_v1)',
                 train_config=lambda seed: _default(
                     seed, hyperparameters=V1_HYPERPARAMETERS)),
