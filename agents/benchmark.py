@@ -198,12 +198,13 @@ def main(argv):
   raw = speed.RawPhysics(limit_task['task'])
   limit_samples = list(limit_task['raw_limit_samples'])
   together_samples = []
+  # Daemons: an error before close() ends them with this process.
+  together = speed.RawOnCores(limit_task['task'], cores) if cores > 1 else None
 
   def sample_limits():
     limit_samples.append(raw.control_rate(_STEPS.value))
-    if cores > 1:
-      together_samples.append(speed.raw_rate_on_cores(
-          limit_task['task'], cores, _STEPS.value))
+    if together is not None:
+      together_samples.append(together.rate(_STEPS.value))
 
   measured = [  # (what, cores, env steps/s)
       (f"{limit_task['task']} joint-space env", 1,
@@ -243,6 +244,8 @@ def main(argv):
     measured.append((f'evaluation {backend}, workers={cores}', cores,
                      evaluations[-1]['env_steps_per_second']))
   sample_limits()
+  if together is not None:
+    together.close()
   limit = float(np.median(limit_samples))
   raw_on_cores = {1: limit, cores: (float(np.median(together_samples))
                                     if together_samples else limit)}

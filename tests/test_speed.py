@@ -43,3 +43,15 @@ def test_a_training_lane_is_timed_part_by_part():
       2 * figures['physics_us_per_simulation_step'])
   with pytest.raises(ValueError, match='even'):
     speed.lane_step_costs(rollouts_per_lane=3)
+
+
+def test_raw_physics_on_every_core_is_sampled_by_the_same_processes():
+  together = speed.RawOnCores('flat_walk', cores=2)
+  processes = list(together._processes)  # pylint: disable=protected-access
+  try:
+    rates = [together.rate(50), together.rate(50)]
+    assert all(rate > 0 for rate in rates)
+    assert all(process.is_alive() for process in processes)
+  finally:
+    together.close()
+  assert not any(process.is_alive() for process in processes)

@@ -53,36 +53,53 @@ class RawPhysics:
     return steps / (time.perf_counter() - start)
 
 
-def _raw_rate_at_once(task: str, seed: int, steps: int, barrier,
-                      rates) -> None:
-  """One process of `raw_rate_on_cores`: builds, waits for the others,
-  measures."""
+def _raw_rates_at_once(task: str, seed: int, barrier, requests,
+                       rates) -> None:
+  """One process of `RawOnCores`: builds once, then for each request of
+  `steps` waits for the others and measures; None ends it."""
   raw = RawPhysics(task, seed)
-  raw.control_rate(steps // 10 + 1)
-  barrier.wait()
-  rates.put(raw.control_rate(steps))
+  while (steps := requests.get()) is not None:
+    raw.control_rate(steps // 10 + 1)
+    barrier.wait()
+    rates.put(raw.control_rate(steps))
 
 
-def raw_rate_on_cores(task: str, cores: int, steps: int,
-                      seed: int = 0) -> float:
+class RawOnCores:
   """Raw `mj_step` control steps/s of `cores` processes stepping at once,
   summed: what MuJoCo itself reaches on that many cores of this machine.
 
   Cores of a virtual machine can share a physical core or its cache and
   power budget, so this can fall short of `cores` times the one-core limit;
-  a trainer on every core can only come near this.
+  a trainer on every core can only come near this. The processes start once
+  and measure whenever asked (`rate`), so that sampling the machine often
+  costs no process starts.
   """
-  context = multiprocessing.get_context('spawn')
-  barrier, rates = context.Barrier(cores), context.Queue()
-  processes = [context.Process(target=_raw_rate_at_once,
-                               args=(task, seed, steps, barrier, rates))
-               for _ in range(cores)]
-  for process in processes:
-    process.start()
-  total = sum(rates.get() for _ in processes)
-  for process in processes:
-    process.join()
-  return total
+
+  def __init__(self, task: str, cores: int, seed: int = 0):
+    context = multiprocessing.get_context('spawn')
+    # Held here: the children open its semaphores after start() returns.
+    self._barrier, self._rates = context.Barrier(cores), context.Queue()
+    self._requests = [context.Queue() for _ in range(cores)]
+    self._processes = [
+        context.Process(target=_raw_rates_at_once,
+                        args=(task, seed, self._barrier, requests,
+                              self._rates),
+                        daemon=True)
+        for requests in self._requests]
+    for process in self._processes:
+      process.start()
+
+  def rate(self, steps: int) -> float:
+    for requests in self._requests:
+      requests.put(steps)
+    # A child that died would leave this waiting for ever.
+    return sum(self._rates.get(timeout=300) for _ in self._processes)
+
+  def close(self) -> None:
+    for requests in self._requests:
+      requests.put(None)
+    for process in self._processes:
+      process.join()
 
 
 def _control_rate(env, action, steps: int) -> float:
