@@ -34,7 +34,10 @@ from hexapod_suite import tasks
 # Trained policies that ship with the package, by name.
 _SHIPPED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)),
                             'trained')
-SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl': 'rl.npz',
+# rl_cpg is the default command's seed 0; rl_cpg_v1 the first default's
+# (all 8 directions in every update), Table 2's first policy.
+SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl_cpg_v1': 'rl_cpg_v1.npz',
+           'rl': 'rl.npz',
            'rl_cpg_curriculum': 'rl_cpg_curriculum.npz',
            'rl_curriculum': 'rl_curriculum.npz',
            'rl_cpg_tetrapod': 'rl_cpg_tetrapod.npz',
