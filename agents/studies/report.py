@@ -304,7 +304,9 @@ def _save(figure, path: str, axes) -> None:
 def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
   """Validation distance against env steps (log axis), the mean over seeds
   with their range, per learner; each setting's pure CPG as a line."""
-  settings = sorted({row['setting'] for row in curves})
+  # A setting no learner validates at has only its CPG line: no panel.
+  settings = sorted({row['setting'] for row in curves
+                     if configs.config(row['config']).trains})
   figure, axes = _setting_axes(settings)
   for axis, setting in zip(axes, settings):
     rows = [r for r in curves if r['setting'] == setting]
