@@ -161,3 +161,23 @@ def test_a_bad_setting_is_refused_before_anything_is_written(
   assert result.returncode != 0 and name in result.stderr
   assert 'Traceback' not in result.stderr
   assert not run.exists()
+
+
+def test_the_default_command_validates_and_keeps_the_farthest_iterate(
+    tmp_path):
+  run = tmp_path / 'run'
+  flags = [f'--logdir={run}', '--iterations=4', '--episode_length=30',
+           '--num_directions=5', '--num_workers=1', '--validation_terrains=2',
+           '--validation_steps=40']
+  result = subprocess.run([sys.executable, '-m', 'agents.train', *flags],
+                          capture_output=True, text=True, timeout=600)
+  assert result.returncode == 0, result.stderr
+  with open(run / training.CONFIG) as f:
+    config = json.load(f)
+  assert config['hyperparameters']['top_directions'] == 4
+  assert config['validation']['every'] == 25 and config['validation']['select']
+  rows = training.validations(str(run))
+  assert [row['iteration'] for row in rows] == [0, 4]  # Start and end.
+  kept = policies.read(str(run / training.POLICY))
+  best = max(rows, key=lambda row: row['distance_mean'])
+  assert kept.metadata['selected_iteration'] == best['iteration']
