@@ -106,9 +106,12 @@ def policy_of(model: PPO, normalizer: VecNormalize,
 
 
 def _chunk_seed(config: ppo_config.PPOConfig, chunk: int) -> int:
-  """The first terrain seed of a chunk's environments (one per env)."""
-  return ppo_config.TRAINING_SEED_BASE + (
-      config.seed * 100_000 + chunk) * config.num_envs
+  """The first terrain seed of a chunk's environments (env i: + i), drawn
+  inside the training range for any run seed, never among the validation
+  or evaluation terrains."""
+  low = ppo_config.TRAINING_SEED_BASE
+  high = 2 * ppo_config.TRAINING_SEED_BASE - config.num_envs
+  return int(np.random.default_rng([config.seed, chunk]).integers(low, high))
 
 
 def _save_state(directory: str, model: PPO, normalizer: VecNormalize) -> None:
