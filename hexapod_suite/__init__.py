@@ -2,6 +2,8 @@
 
 import os
 
+__version__ = '0.1.0'
+
 # dm_control renders through GLFW unless told otherwise; on a machine with no
 # display, offscreen EGL is the working default.
 if not os.environ.get('DISPLAY'):
