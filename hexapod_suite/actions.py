@@ -5,9 +5,9 @@ low-pass their actions (`ActionFilter`): Eq. 5's parameters and joint
 targets should change at the stride's pace (0.4 s), not at 100 Hz. A policy
 of noisy torque and velocity sensors, or a learner that explores with
 independent noise each step, otherwise makes the servos chatter and the
-energy term swamp the reward (WORKSPACE.md, "Reward"). ARS's controllers
-filter their actions, and the Gymnasium environments offer the same filter
-(`action_time_constant`).
+energy term swamp the reward (docs/decisions/action-filter.md). ARS's
+controllers filter their actions, and the Gymnasium environments offer the
+same filter (`action_time_constant`).
 """
 
 import numpy as np
@@ -15,8 +15,8 @@ import numpy as np
 # s, of `ActionFilter`: an eighth of a tripod stride.
 ACTION_TIME_CONSTANT = 0.05
 # A normalised joint action of +-1 moves each joint this far from the
-# standing pose, rad (`normalized_joint_targets`; WORKSPACE.md, "Joint-space
-# actions", has the measurement behind it).
+# standing pose, rad (`normalized_joint_targets`;
+# docs/decisions/joint-space-actions.md has the measurement behind it).
 JOINT_ACTION_SCALE = 0.25
 
 _ERR_SHAPE = 'Expected {what} of shape {expected}, got {got}.'

@@ -3,9 +3,9 @@
 A control step evaluates the observation, the CPG mapping and inverse
 kinematics, the reward terms and the termination: over a hundred small array
 operations, too many to dispatch one by one from numpy next to a batch's
-physics (WORKSPACE.md, "The batched engine"). A compiled formula is one call for
-one robot (the Composer task) or for a batch (the batched engine) alike, and
-it is still the one implementation both use.
+physics (docs/decisions/compiled-formulas.md). A compiled formula is one
+call for one robot (the Composer task) or for a batch (the batched engine)
+alike, and it is still the one implementation both use.
 
 Compiled formulas take arrays and numbers, not lists; their arithmetic is
 IEEE's, operation by operation as written (no fast-math), and their

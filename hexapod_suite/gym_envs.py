@@ -80,7 +80,7 @@ class LearnerActions:
       `actions.ACTION_TIME_CONSTANT`), starting each episode from the action
       that holds the gait (0, or the standing pose). Without it, independent
       noise each step at 100 Hz makes the servos chatter and the energy term
-      swamp the others (WORKSPACE.md, "Learners outside ARS").
+      swamp the others (docs/gymnasium.md, "Options for other learners").
   For n environments at once each call names the rows it concerns.
   """
 

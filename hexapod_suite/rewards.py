@@ -23,7 +23,8 @@ MAX_REWARD_PARAMETER = 1e6
 
 def _default_weights():
   # Progress outweighs the penalties about 8 to 1 for the pure CPG; how the
-  # weights were chosen, and what the others learned: WORKSPACE.md, "Reward".
+  # weights were chosen, and what the others learned:
+  # docs/decisions/reward-weights.md.
   return {'balance': 1.0, 'rotation': 1.0, 'forward': 1.0, 'energy': 0.025}
 
 

@@ -19,7 +19,8 @@ from hexapod_suite import walker as walker_module
 
 # MuJoCo step (s). The servos (30 N m/rad on 5e-3 kg m^2 of armature) ring at
 # ~9 Hz, and contacts stiffen over solref's 20 ms: 5 ms resolves both, and a
-# walking gait covers the same distance within 0.6% as at 1 ms (WORKSPACE.md).
+# walking gait covers the same distance within 0.6% as at 1 ms
+# (docs/decisions/timestep.md).
 PHYSICS_TIMESTEP = 0.005
 # Control step (s): 2 physics steps; 5000 of them, the paper's horizon, is 50 s.
 CONTROL_TIMESTEP = 0.01

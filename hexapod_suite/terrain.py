@@ -1,8 +1,8 @@
 """Arenas: procedural rugged ground regenerated every episode, and flat ground.
 
-Both arenas also set the physics options of the suite (see WORKSPACE.md for
-the measurements behind them): a pyramidal friction cone, no no-slip
-iterations and the implicit-fast integrator.
+Both arenas also set the physics options of the suite (see
+docs/decisions/timestep.md for the measurements behind them): a pyramidal
+friction cone, no no-slip iterations and the implicit-fast integrator.
 """
 
 import abc
@@ -26,7 +26,8 @@ SAMPLE_SPACING = 0.025  # m between the samples of `Rough`.
 # m between independent random heights. At the sample spacing every sample is
 # independent: the rugged ground of PyBullet's random heightfields (the
 # paper's simulator), which costs the pure CPG heading and sway as the paper's
-# Table 2 shows. Larger values give smooth rolling bumps (WORKSPACE.md).
+# Table 2 shows. Larger values give smooth rolling bumps
+# (docs/decisions/terrain-generation.md).
 DEFAULT_BUMP_SIZE = SAMPLE_SPACING
 # Side of the square terrain (m): the robot starts at the centre, and the
 # default distance termination (6 m) ends an episode before it reaches an edge.

@@ -5,7 +5,7 @@ returning ground heights (nrow, ncol), m, rows along +y and columns along +x,
 the robot starting at the centre. Its size at a difficulty is one named
 function of the difficulty (`rugged_relief`, `block_height`, `stair_riser`,
 `slope_grade`, `slope_noise`), in units of the robot: the CPG's 0.04 m foot
-lift and its 0.147 m standing height. WORKSPACE.md has the table of metres
+lift and its 0.147 m standing height. docs/terrain.md has the table of metres
 and degrees, and the calibration that chose the scales' ends: difficulty 0 is
 nearly flat, 1 is past what any shipped controller walks across.
 """

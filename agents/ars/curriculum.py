@@ -21,7 +21,7 @@ import numpy as np
 
 SCHEDULES = ('fixed', 'uniform', 'curriculum')
 LEVELS = 10
-# m/s of the pure CPG tripod on flat ground (5.35 m in 50 s, WORKSPACE.md):
+# m/s of the pure CPG tripod on flat ground (5.35 m in 50 s, docs/gaits.md):
 # what "enough progress" is measured against.
 FLAT_SPEED = 0.107
 PROMOTE = 0.75

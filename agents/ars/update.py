@@ -33,7 +33,7 @@ class ARSConfig:
       the highest max(r+, r-) (ARS's V2-t). With all 8 the default run's
       gain over the CPG spread 5x over training seeds; on three seeds no
       study reports, the best 4 walked farther on validation
-      (WORKSPACE.md, "Results over training seeds").
+      (docs/decisions/ars-hyperparameters.md).
     step_size: alpha (0.015 in the paper).
     noise: nu, exploration noise std (0.05 in the paper).
     normalize_observations: V2 (True) or V1 (False).
