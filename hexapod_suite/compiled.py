@@ -14,7 +14,7 @@ transcendental functions are the C library's.
 The disk cache is keyed by the source of every module a formula may call.
 Numba's own cache is stamped by the formula's file alone, and compiled code
 holds the code of the formulas it calls in other modules: after an edit of
-`rewards.weighted_sum`, `transition._step_arrays` would load the old sum.
+`rewards.total_reward`, `transition._step_arrays` would load the old sum.
 Here each formula's cache lives in a folder named by a hash of every `.py`
 file of this package and of the formula's own folder, so that any edit (or
 an upgrade in place) compiles afresh, and code compiled from other sources

@@ -8,13 +8,23 @@ evaluation all compute the very same numbers, fast. Angles in rad, angular veloc
 import dataclasses
 import enum
 import numbers
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping, NamedTuple
 
 import numpy as np
 
 from hexapod_suite import compiled
 
-TERM_NAMES = ('balance', 'rotation', 'forward', 'energy')
+
+class RewardTerms(NamedTuple):
+  """One value per term of Section 3.2, by name: the unweighted terms
+  (arrays (...,)), or the weights of their sum (`total_reward`)."""
+  balance: Any
+  rotation: Any
+  forward: Any
+  energy: Any
+
+
+TERM_NAMES = RewardTerms._fields
 # The largest weight or delta a RewardConfig takes: a million times the
 # defaults', where a step's reward is still far from overflowing (1e308 as a
 # weight made it -inf).
@@ -54,6 +64,12 @@ class RewardConfig:
             and np.all(np.abs(values) <= MAX_REWARD_PARAMETER)):
       raise ValueError('Reward weights and deltas must be finite and within '
                        f'+-{MAX_REWARD_PARAMETER:g}, got {self}.')
+
+  @property
+  def term_weights(self) -> RewardTerms:
+    """The weights by term, as `total_reward` takes them."""
+    return RewardTerms(**{name: float(weight)
+                          for name, weight in self.weights.items()})
 
 
 @compiled.formula
@@ -127,36 +143,33 @@ def reward_terms(config: RewardConfig, attitude, angular_velocity,
                  forward_velocity, forward_distance, joint_torques,
                  joint_velocities) -> dict[str, np.ndarray]:
   """The four unweighted terms of Section 3.2, keyed by `TERM_NAMES`."""
-  return dict(zip(TERM_NAMES, paper_terms(
-      attitude, angular_velocity, forward_velocity, forward_distance,
-      joint_torques, joint_velocities, config.delta_attitude,
-      config.delta_rate)))
+  return paper_terms(attitude, angular_velocity, forward_velocity,
+                     forward_distance, joint_torques, joint_velocities,
+                     config.delta_attitude, config.delta_rate)._asdict()
 
 
 @compiled.formula
 def paper_terms(attitude, angular_velocity, forward_velocity,
                 forward_distance, joint_torques, joint_velocities,
-                delta_attitude, delta_rate):
-  """`reward_terms` in `TERM_NAMES` order, in one compiled call."""
-  return (balance_reward(attitude, angular_velocity),
-          rotation_penalty(attitude, angular_velocity, delta_attitude,
-                           delta_rate),
-          forward_reward(forward_velocity, forward_distance),
-          energy_penalty(joint_torques, joint_velocities))
-
-
-def total_reward(config: RewardConfig,
-                 terms: Mapping[str, np.ndarray]) -> np.ndarray:
-  """The weighted sum of the terms: the reward the agent receives."""
-  return weighted_sum(tuple(terms[name] for name in TERM_NAMES),
-                       tuple(config.weights[name] for name in TERM_NAMES))
+                delta_attitude, delta_rate) -> RewardTerms:
+  """`reward_terms`, in one compiled call."""
+  return RewardTerms(
+      balance=balance_reward(attitude, angular_velocity),
+      rotation=rotation_penalty(attitude, angular_velocity, delta_attitude,
+                                delta_rate),
+      forward=forward_reward(forward_velocity, forward_distance),
+      energy=energy_penalty(joint_torques, joint_velocities))
 
 
 @compiled.formula
-def weighted_sum(terms, weights):
-  """sum_k weights[k] * terms[k] over the four terms, in their order."""
-  return (0.0 + weights[0] * terms[0] + weights[1] * terms[1]
-          + weights[2] * terms[2] + weights[3] * terms[3])
+def total_reward(terms: RewardTerms, weights: RewardTerms) -> np.ndarray:
+  """r = sum_k weights_k * r_k: the reward the agent receives.
+
+  Added in `TERM_NAMES` order, which fixes its rounding.
+  """
+  return (0.0 + weights.balance * terms.balance
+          + weights.rotation * terms.rotation
+          + weights.forward * terms.forward + weights.energy * terms.energy)
 
 
 class Termination(enum.IntEnum):

@@ -9,6 +9,7 @@ and the termination code of Section 3.3 with the time limit. The Composer task
 """
 
 import dataclasses
+import functools
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -44,14 +45,17 @@ class StepRules:
   limits: rewards.TerminationLimits
   step_limit: int
 
-  @property
-  def weights(self) -> tuple[float, ...]:
-    """The reward weights in `rewards.TERM_NAMES` order."""
-    return self._weights
-
-  def __post_init__(self):
-    object.__setattr__(self, '_weights', tuple(
-        self.reward_config.weights[name] for name in rewards.TERM_NAMES))
+  @functools.cached_property
+  def constants(self) -> '_Constants':
+    """What the compiled step takes of these rules."""
+    gain, bias, force_range = self.servo
+    config, limits = self.reward_config, self.limits
+    return _Constants(
+        gain=gain, bias=bias, force_range=force_range,
+        weights=config.term_weights, delta_attitude=config.delta_attitude,
+        delta_rate=config.delta_rate, max_roll=limits.max_roll,
+        max_pitch=limits.max_pitch, max_yaw=limits.max_yaw,
+        min_height=limits.min_height, max_distance=limits.max_distance)
 
 
 class StepResult(NamedTuple):
@@ -99,40 +103,82 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
   def read(columns):
     return sensordata[..., columns]
 
-  config, limits = rules.reward_config, rules.limits
+  limits = rules.limits
   angular_velocity = read(layout.gyro)
   joint_velocities = read(layout.joint_velocities)
-  (attitude, torques, contacts, terms, reward, travelled, collision, code,
-   above_highest, diverged) = _step_arrays(
-       angular_velocity, read(layout.quaternion),
-       read(layout.world_velocity), read(layout.foot_touch),
-       joint_velocities, read(layout.self_contact), targets,
-       servo_angles, *rules.servo, torso_position, start,
-       rules.weights, config.delta_attitude, config.delta_rate, limits.max_roll,
-       limits.max_pitch, limits.max_yaw, limits.min_height,
-       limits.max_distance, highest_ground, np.asarray(invalidated))
-  if np.any(above_highest < limits.min_height):
+  arrays = _step_arrays(_Readings(
+      angular_velocity=angular_velocity, quaternion=read(layout.quaternion),
+      world_velocity=read(layout.world_velocity),
+      foot_touch=read(layout.foot_touch), joint_velocities=joint_velocities,
+      self_contacts=read(layout.self_contact), targets=targets,
+      servo_angles=servo_angles, torso_position=torso_position, start=start,
+      highest_ground=highest_ground,
+      invalidated=np.asarray(invalidated)), rules.constants)
+  code = arrays.code
+  if np.any(arrays.above_highest < limits.min_height):
     # The ground under a torso decides: look it up.
     code = rewards.termination(
-        limits, attitude, rewards.height_above_ground(
+        limits, arrays.attitude, rewards.height_above_ground(
             limits, torso_position[..., 2], highest_ground, ground_height),
-        travelled, collision)
-  code = np.where(diverged, _DIVERGED, code)
+        arrays.travelled, arrays.collision)
+  code = np.where(arrays.diverged, _DIVERGED, code)
   code = np.where((code == _NONE) & (np.asarray(steps) >= rules.step_limit),
                   _TIME_LIMIT, code)
   observation = dict(zip(OBSERVATION_KEYS, (
-      angular_velocity, attitude, contacts, torques, joint_velocities,
-      read(layout.velocimeter))))
-  return StepResult(observation, dict(zip(rewards.TERM_NAMES, terms)),
-                    reward, code)
+      angular_velocity, arrays.attitude, arrays.contacts, arrays.torques,
+      joint_velocities, read(layout.velocimeter))))
+  return StepResult(observation, arrays.terms._asdict(), arrays.reward, code)
+
+
+class _Readings(NamedTuple):
+  """What `step_result` reads off the simulation (see its arguments)."""
+  angular_velocity: np.ndarray
+  quaternion: np.ndarray
+  world_velocity: np.ndarray
+  foot_touch: np.ndarray
+  joint_velocities: np.ndarray
+  self_contacts: np.ndarray
+  targets: np.ndarray
+  servo_angles: np.ndarray
+  torso_position: np.ndarray
+  start: np.ndarray
+  highest_ground: float
+  invalidated: np.ndarray
+
+
+class _Constants(NamedTuple):
+  """A task's `StepRules` as compiled code takes them: the servos'
+  parameters, the reward's weights and deltas, the termination limits."""
+  gain: np.ndarray
+  bias: np.ndarray
+  force_range: np.ndarray
+  weights: rewards.RewardTerms
+  delta_attitude: float
+  delta_rate: float
+  max_roll: float
+  max_pitch: float
+  max_yaw: float
+  min_height: float
+  max_distance: float
+
+
+class _Arrays(NamedTuple):
+  """What `_step_arrays` computes; `code` from the torso's height above
+  the highest ground, `above_highest`."""
+  attitude: np.ndarray
+  torques: np.ndarray
+  contacts: np.ndarray
+  terms: rewards.RewardTerms
+  reward: np.ndarray
+  travelled: np.ndarray
+  collision: np.ndarray
+  code: np.ndarray
+  above_highest: np.ndarray
+  diverged: np.ndarray
 
 
 @compiled.formula
-def _step_arrays(angular_velocity, quaternion, world_velocity, foot_touch,
-                 joint_velocities, self_contacts, targets, servo_angles, gain,
-                 bias, force_range, torso_position, start, weights,
-                 delta_attitude, delta_rate, max_roll, max_pitch, max_yaw,
-                 min_height, max_distance, highest_ground, invalidated):
+def _step_arrays(readings: _Readings, constants: _Constants) -> _Arrays:
   """`step_result`'s formulas in one compiled call.
 
   After MuJoCo has stepped a batch, its own code fills the caches: each
@@ -141,24 +187,31 @@ def _step_arrays(angular_velocity, quaternion, world_velocity, foot_touch,
   torso's height above the highest ground: where that lower bound is below
   the limit, the true height decides (`rewards.height_above_ground`).
   """
-  attitude = observations.attitude_from_quaternion(quaternion)
-  torques = observations.servo_torques(targets, servo_angles,
-                                       joint_velocities, gain, bias,
-                                       force_range)
+  r, c = readings, constants
+  attitude = observations.attitude_from_quaternion(r.quaternion)
+  torques = observations.servo_torques(r.targets, r.servo_angles,
+                                       r.joint_velocities, c.gain, c.bias,
+                                       c.force_range)
   terms = rewards.paper_terms(
-      attitude, angular_velocity, world_velocity[..., 1],
-      torso_position[..., 1] - start[..., 1], torques, joint_velocities,
-      delta_attitude, delta_rate)
-  travelled = rewards.travelled_distance(torso_position[..., :2], start)
-  collision = rewards.self_collision(self_contacts[..., 0])
-  above_highest = torso_position[..., 2] - highest_ground
+      attitude, r.angular_velocity, r.world_velocity[..., 1],
+      r.torso_position[..., 1] - r.start[..., 1], torques,
+      r.joint_velocities, c.delta_attitude, c.delta_rate)
+  travelled = rewards.travelled_distance(r.torso_position[..., :2], r.start)
+  collision = rewards.self_collision(r.self_contacts[..., 0])
+  above_highest = r.torso_position[..., 2] - r.highest_ground
   code = rewards.first_condition(attitude, above_highest, travelled,
-                                 collision, max_roll, max_pitch, max_yaw,
-                                 min_height, max_distance)
-  diverged = invalidated | rewards.beyond_physical_bounds(world_velocity,
-                                                          joint_velocities)
-  terms = (np.where(diverged, 0.0, terms[0]), np.where(diverged, 0.0, terms[1]),
-           np.where(diverged, 0.0, terms[2]), np.where(diverged, 0.0, terms[3]))
-  return (attitude, torques, observations.foot_contacts(foot_touch), terms,
-          rewards.weighted_sum(terms, weights), travelled, collision, code,
-          above_highest, diverged)
+                                 collision, c.max_roll, c.max_pitch,
+                                 c.max_yaw, c.min_height, c.max_distance)
+  diverged = r.invalidated | rewards.beyond_physical_bounds(
+      r.world_velocity, r.joint_velocities)
+  terms = rewards.RewardTerms(
+      balance=np.where(diverged, 0.0, terms.balance),
+      rotation=np.where(diverged, 0.0, terms.rotation),
+      forward=np.where(diverged, 0.0, terms.forward),
+      energy=np.where(diverged, 0.0, terms.energy))
+  return _Arrays(
+      attitude=attitude, torques=torques,
+      contacts=observations.foot_contacts(r.foot_touch), terms=terms,
+      reward=rewards.total_reward(terms, c.weights), travelled=travelled,
+      collision=collision, code=code, above_highest=above_highest,
+      diverged=diverged)

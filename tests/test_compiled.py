@@ -47,9 +47,9 @@ print(json.dumps({{
     'loaded': sum(sum(s.cache_hits.values()) for s in stats),
     'compiled': sum(sum(s.cache_misses.values()) for s in stats)}}))
 '''
-# `weighted_sum`, called by `transition._step_arrays` in another module.
-_SUM = '(0.0 + weights[0] * terms[0]'
-_SUM_PLUS_1000 = '(1000.0 + weights[0] * terms[0]'
+# `total_reward`, called by `transition._step_arrays` in another module.
+_SUM = '(0.0 + weights.balance * terms.balance'
+_SUM_PLUS_1000 = '(1000.0 + weights.balance * terms.balance'
 
 
 def _copy_package(tmp_path, with_cache=False):
@@ -136,10 +136,9 @@ _UNDER_A_FILE_SIZE_LIMIT = '''
 import resource, signal
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # Writes then fail: EFBIG.
 resource.setrlimit(resource.RLIMIT_FSIZE, (1, 1))
-import numpy as np
 from hexapod_suite import rewards
-print(rewards.weighted_sum(np.array([1.0, 2.0, 3.0, 4.0]),
-                           np.array([1.0, 1.0, 1.0, 1.0])))
+print(rewards.total_reward(rewards.RewardTerms(1.0, 2.0, 3.0, 4.0),
+                           rewards.RewardTerms(1.0, 1.0, 1.0, 1.0)))
 '''
 
 

@@ -53,6 +53,15 @@ def test_terms_broadcast_over_a_batch():
       assert batched[name][i] == pytest.approx(single[name])
 
 
+def test_total_reward_weighs_each_term_by_its_name():
+  # Given in another order than the terms: the names decide.
+  config = rewards.RewardConfig(weights={
+      'energy': 1000.0, 'forward': 100.0, 'rotation': 10.0, 'balance': 1.0})
+  terms = rewards.RewardTerms(balance=1.0, rotation=2.0, forward=3.0,
+                              energy=4.0)
+  assert rewards.total_reward(terms, config.term_weights) == 4321.0
+
+
 def test_config_refuses_missing_or_unknown_terms():
   with pytest.raises(ValueError, match='balance'):
     rewards.RewardConfig(weights={'forward': 1.0})
