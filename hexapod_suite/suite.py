@@ -16,8 +16,8 @@ import dm_env
 import numpy as np
 
 from hexapod_suite import cpg
+from hexapod_suite import gait_schedules
 from hexapod_suite import rewards
-from hexapod_suite import rhythm
 from hexapod_suite import tasks
 from hexapod_suite import terrain as terrain_module
 from hexapod_suite import terrain_families
@@ -273,7 +273,7 @@ def _check_common(task_name, time_limit, random, action_space, gait,
     raise TypeError(_ERR_SCHEDULE_TYPE.format(value=gait_schedule))
   if gait_schedule and action_space != 'cpg':
     raise ValueError(_ERR_SCHEDULE)
-  rhythm.schedule(gait, gait_schedule, tasks.CONTROL_TIMESTEP)
+  gait_schedules.parse(gait, gait_schedule, tasks.CONTROL_TIMESTEP)
   for value, name, kind in ((reward_config, 'reward_config', 'RewardConfig'),
                             (limits, 'limits', 'TerminationLimits')):
     if not isinstance(value, getattr(rewards, kind)):

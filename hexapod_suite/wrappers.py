@@ -16,6 +16,7 @@ import numpy as np
 from hexapod_suite import actions
 from hexapod_suite import compiled
 from hexapod_suite import cpg
+from hexapod_suite import gait_schedules
 from hexapod_suite import kinematics
 from hexapod_suite import rhythm
 from hexapod_suite import terrain
@@ -89,7 +90,7 @@ class CPGAction(dm_env.Environment):
       mapping: Eq. 5's constants and the action's scale.
       phase_observation: whether to add `cpg/phases`, (sin, cos) per leg.
       gait_schedule: (time s, gait name) pairs: the gait changes to each at
-        its time of every episode (`rhythm.schedule`).
+        its time of every episode (`gait_schedules.parse`).
     """
     self._env = env
     self._hopf = hopf
@@ -98,7 +99,7 @@ class CPGAction(dm_env.Environment):
     dt = env.control_timestep()
     # The rhythm is open loop: its rows are read, not integrated per step.
     self._episode_rhythm = rhythm.rhythm(
-        rhythm.schedule(gait, gait_schedule, dt), hopf, dt)
+        gait_schedules.parse(gait, gait_schedule, dt), hopf, dt)
     self._rhythm = self._episode_rhythm
     walker = env.task.walker
     self._geometry = walker.leg_geometry

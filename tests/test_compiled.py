@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 import hexapod_suite
-from hexapod_suite import rhythm
+from hexapod_suite import rhythm_cache
 import pytest
 
 _STEPS = 20
@@ -79,10 +79,10 @@ def _environment(root):
   return env
 
 
-def _run(root, rhythm_cache):
+def _run(root, rhythm_folder):
   """The episodes' results, in a new process importing the copy under
   `root`."""
-  env = {**_environment(root), rhythm.CACHE_VARIABLE: rhythm_cache}
+  env = {**_environment(root), rhythm_cache.CACHE_VARIABLE: rhythm_folder}
   done = subprocess.run([sys.executable, '-c', _EPISODES, str(root)], env=env,
                         cwd=root, capture_output=True, text=True, timeout=600)
   assert done.returncode == 0, done.stderr
@@ -91,11 +91,11 @@ def _run(root, rhythm_cache):
 
 def test_an_edited_formula_in_another_module_is_compiled_afresh(tmp_path):
   root = _copy_package(tmp_path, with_cache=True)
-  rhythm_cache = str(tmp_path / 'rhythm')
-  first = _run(root, rhythm_cache)  # Compiled, or loaded where it was.
+  rhythm_folder = str(tmp_path / 'rhythm')
+  first = _run(root, rhythm_folder)  # Compiled, or loaded where it was.
   assert first['composer'] == first['batched']
 
-  again = _run(root, rhythm_cache)
+  again = _run(root, rhythm_folder)
   # The same numbers, every signature from the cache.
   assert again['composer'] == again['batched'] == first['composer']
   assert again['compiled'] == 0 and again['loaded'] > 0
@@ -104,7 +104,7 @@ def test_an_edited_formula_in_another_module_is_compiled_afresh(tmp_path):
   source = rewards.read_text()
   assert source.count(_SUM) == 1
   rewards.write_text(source.replace(_SUM, _SUM_PLUS_1000))
-  edited = _run(root, rhythm_cache)
+  edited = _run(root, rhythm_folder)
   assert edited['compiled'] > 0
   assert edited['composer'] == edited['batched']
   assert edited['composer'] == pytest.approx(

@@ -7,8 +7,10 @@ import pytest
 
 from agents.ars import driver
 from agents.measuring import gait_changes
+from agents.measuring import rhythm_analysis
 from hexapod_suite import batched
 from hexapod_suite import cpg
+from hexapod_suite import gait_schedules
 from hexapod_suite import rhythm
 from hexapod_suite import suite
 from hexapod_suite import wrappers
@@ -59,7 +61,7 @@ def test_a_transition_settles_without_neighbours_in_the_air_or_fast_feet(
     speeds = gait_changes.foot_target_speeds(x, y)
     assert speeds[during[during > 0] - 1].max() <= steady_speed
     assert speeds[switch:].max() <= steady_speed * 1.001
-    settled = rhythm.settling_time(y, cpg.GAITS[after], _PARAMS, _DT, switch,
+    settled = rhythm_analysis.settling_time(y, cpg.GAITS[after], _PARAMS, _DT, switch,
                                    len(y))
     assert settled is not None and settled <= SETTLED_S, settled
     # No jump: the oscillators move less in a step than a swing turns them.
@@ -68,9 +70,11 @@ def test_a_transition_settles_without_neighbours_in_the_air_or_fast_feet(
 
 
 def test_a_schedule_starting_at_zero_replaces_the_start_gait():
-  assert rhythm.schedule('tripod', [(0.0, 'wave'), (2.0, 'tripod')], _DT) == (
-      (0, cpg.GAITS['wave']), (200, cpg.GAITS['tripod']))
-  assert rhythm.schedule('tetrapod', (), _DT) == ((0, cpg.GAITS['tetrapod']),)
+  assert gait_schedules.parse(
+      'tripod', [(0.0, 'wave'), (2.0, 'tripod')], _DT) == (
+          (0, cpg.GAITS['wave']), (200, cpg.GAITS['tripod']))
+  assert gait_schedules.parse('tetrapod', (), _DT) == (
+      (0, cpg.GAITS['tetrapod']),)
 
 
 @pytest.mark.parametrize('schedule, message', [
@@ -86,7 +90,7 @@ def test_a_schedule_starting_at_zero_replaces_the_start_gait():
 ])
 def test_a_bad_schedule_is_a_value_error_naming_the_fault(schedule, message):
   with pytest.raises(ValueError, match=message):
-    rhythm.schedule('tripod', schedule, _DT)
+    gait_schedules.parse('tripod', schedule, _DT)
   with pytest.raises(ValueError, match=message):
     suite.load('hexapod', 'flat_walk', task_kwargs={'gait_schedule': schedule})
 

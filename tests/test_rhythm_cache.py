@@ -12,6 +12,7 @@ import pytest
 
 from hexapod_suite import cpg
 from hexapod_suite import rhythm
+from hexapod_suite import rhythm_cache
 
 _PARAMS = cpg.HopfParameters()
 _DT = 0.01
@@ -19,7 +20,7 @@ _ROWS = 400
 # Rows 0-199 are the wave's, then a transition to the tripod: every column
 # of the table (states, delays, stage) carries something.
 _SWITCHING = ((0, cpg.gait('wave')), (200, cpg.gait('tripod')))
-_CHECKSUM = rhythm._checksum  # pylint: disable=protected-access
+_CHECKSUM = rhythm_cache._checksum  # pylint: disable=protected-access
 try:
   from numpy._core import _multiarray_umath
 except ImportError:  # numpy 1.
@@ -44,7 +45,7 @@ def _integrated(tmp_path_factory):
   blocker = tmp_path_factory.mktemp('uncached') / 'a file'
   blocker.write_text('')
   with pytest.MonkeyPatch.context() as patch:
-    patch.setenv(rhythm.CACHE_VARIABLE, str(blocker / 'cache'))
+    patch.setenv(rhythm_cache.CACHE_VARIABLE, str(blocker / 'cache'))
     tables = {name: _table(schedule_) for name, schedule_ in
               (('wave', cpg.gait('wave')), ('switching', _SWITCHING))}
   assert not os.path.exists(blocker / 'cache')
@@ -53,7 +54,7 @@ def _integrated(tmp_path_factory):
 
 @pytest.fixture(name='cache')
 def _cache(tmp_path, monkeypatch):
-  monkeypatch.setenv(rhythm.CACHE_VARIABLE, str(tmp_path))
+  monkeypatch.setenv(rhythm_cache.CACHE_VARIABLE, str(tmp_path))
   return tmp_path
 
 
@@ -224,21 +225,21 @@ def test_an_unwritable_cache_folder_only_costs_time(integrated, tmp_path,
     folder = tmp_path / 'cache'
     folder.mkdir()
     folder.chmod(0o555)
-  monkeypatch.setenv(rhythm.CACHE_VARIABLE, str(folder))
+  monkeypatch.setenv(rhythm_cache.CACHE_VARIABLE, str(folder))
   _assert_same(_table(_SWITCHING), integrated['switching'])
   assert not folder.exists() or not list(folder.iterdir())
 
 
 def test_the_key_holds_numpy_and_the_cpu_it_dispatches_on(cache,
                                                           monkeypatch):
-  machine = rhythm._numpy_machine()  # pylint: disable=protected-access
+  machine = rhythm_cache._numpy_machine()  # pylint: disable=protected-access
   assert np.__version__ in machine and platform.machine() in machine
   enabled = [f for f, on in _multiarray_umath.__cpu_features__.items() if on]
   assert enabled and all(f in machine.split() for f in enabled)
   # Another machine's table is another file, and not read here.
   _table(cpg.gait('wave'))
   theirs = _only_file(cache)
-  monkeypatch.setattr(rhythm, '_numpy_machine',
+  monkeypatch.setattr(rhythm_cache, '_numpy_machine',
                       lambda: machine.replace(enabled[-1], ''))
   with monkeypatch.context() as patch:
     patch.setattr(cpg, 'step', None)

@@ -5,7 +5,7 @@ The switching order passes through every ordered pair of gaits. Each
 episode's segment k (between two switches) starts with a transition; its
 figures are
   - how long the oscillators took to come within 10 deg of the new gait's
-    table (`rhythm.settling_time`, from the rhythm: it runs open loop);
+    table (`rhythm_analysis.settling_time`, from the rhythm: it runs open loop);
   - how long until the transition was over (every leg placed, at the new
     duty factor), and the duty factor measured from the feet's contacts
     after that, against eps;
@@ -28,8 +28,10 @@ from agents.ars import driver
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.measuring import metrics
+from agents.measuring import rhythm_analysis
 from hexapod_suite import batched
 from hexapod_suite import cpg
+from hexapod_suite import gait_schedules
 from hexapod_suite import gait_selector
 from hexapod_suite import kinematics
 from hexapod_suite import rhythm
@@ -100,7 +102,7 @@ def transition_table(switch_points: int = 20, seconds: float = 15.0,
                                (switch, cpg.GAITS[after])), params, dt)
       end = switch + int(round(seconds / dt))
       x, y = network.states(end)
-      settling.append(rhythm.settling_time(y, cpg.GAITS[after], params, dt,
+      settling.append(rhythm_analysis.settling_time(y, cpg.GAITS[after], params, dt,
                                            switch, end + 1))
       placed.append(float(network.transitioning(end)[switch:].sum()) * dt)
       lifted.append(neighbours_lifted_together(y[switch:]))
@@ -152,7 +154,8 @@ def measure(task: str, seeds: Sequence[int], seconds: float,
   schedule = switching_schedule(seconds, every)
   start_gait = ORDER[0]
   hopf, dt = cpg.HopfParameters(), tasks.CONTROL_TIMESTEP
-  network = rhythm.rhythm(rhythm.schedule(start_gait, schedule, dt), hopf, dt)
+  network = rhythm.rhythm(gait_schedules.parse(start_gait, schedule, dt), hopf,
+                          dt)
   _, y = network.states(steps)
   transitioning = network.transitioning(steps)
   switching, _ = _walk(task, start_gait, seeds, steps, nthread,
@@ -179,7 +182,7 @@ def measure(task: str, seeds: Sequence[int], seconds: float,
       segments.append(Segment(
           seed=int(seeds[i]), before=gaits[k - 1], after=gaits[k],
           start=start, end=end,
-          settling_s=rhythm.settling_time(y, gait_, hopf, dt, start,
+          settling_s=rhythm_analysis.settling_time(y, gait_, hopf, dt, start,
                                           bounds[k + 1]),
           transition_s=(over - start) * dt if over < bounds[k + 1] else None,
           duty_factor=metrics.duty_factor(trajectory.contacts[over:end]),

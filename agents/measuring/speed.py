@@ -23,7 +23,7 @@ from agents.measuring import evaluation
 from agents.recording import recorder
 from agents.recording import rerun_log
 from hexapod_suite import batched as batched_engine
-from hexapod_suite import rhythm
+from hexapod_suite import rhythm_cache
 from hexapod_suite import suite
 from hexapod_suite import tasks
 from hexapod_suite import walker as walker_module
@@ -235,7 +235,7 @@ def quadruped_overhead(steps: int, repeats: int) -> dict:
 
 def _first_episode(task: str, cache_directory: str, rates) -> None:
   """One process of `first_episode_overhead`."""
-  os.environ[rhythm.CACHE_VARIABLE] = cache_directory
+  os.environ[rhythm_cache.CACHE_VARIABLE] = cache_directory
   env = suite.load(suite.DOMAIN, task, task_kwargs={'random': 0})
   env.reset()
   zero = np.zeros(env.action_spec().shape)
