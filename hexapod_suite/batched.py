@@ -34,6 +34,7 @@ import numpy as np
 
 from hexapod_suite import compiled
 from hexapod_suite import cpg
+from hexapod_suite import heightfield
 from hexapod_suite import rewards
 from hexapod_suite import suite
 from hexapod_suite import terrain
@@ -359,7 +360,7 @@ class BatchedWalk:
         self._state['qpos'][_cells(rows, layout.servo_angles)], targets,
         positions[rows], self._start[rows], self.steps[rows],
         self._top,
-        lambda: terrain.heightfield_height(self._heights, self._half_size,
+        lambda: heightfield.surface_height(self._heights, self._half_size,
                                            positions[:, :2])[rows],
         # MuJoCo answers an invalid state (its warnings, which a batch does
         # not expose) by resetting it, clock included.
