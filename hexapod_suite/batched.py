@@ -25,7 +25,6 @@ Episodes may also be restarted one by one while the others run
 
 import copy
 import dataclasses
-import time
 from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
 import mujoco
@@ -71,6 +70,13 @@ class BatchedWalk:
   would end it (`termination`). One whose simulation MuJoCo refuses to
   advance, or resets as invalid, or that leaves the physical bounds, has
   diverged (`diverged`, a failure).
+
+  Attributes:
+    termination: (n,) each episode's `rewards.Termination` code, NONE while
+      it runs.
+    steps: (n,) control steps each episode has taken since its reset.
+    diverged: (n,) whether each episode's simulation diverged.
+    mass: the robot's mass, kg.
   """
 
   def __init__(self, task: str = 'rough_walk',
@@ -123,10 +129,21 @@ class BatchedWalk:
       self._rhythm = self._episode_rhythm.states(self.step_limit)
     # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
     self._switched = {}
+    # The batch and each episode's state, made for n episodes by the first
+    # full `reset` (`_make_batch`).
     self._batch = None
-    # Wall time spent since construction: resetting, stepping, and of the
-    # stepping in MuJoCo (what a benchmark reports of a lane).
-    self.seconds = {'reset': 0.0, 'step': 0.0, 'physics': 0.0}
+    self._models = None  # Each simulation's own, on a heightfield.
+    self._heights = np.zeros((0, 2, 2))  # Each episode's ground, m.
+    self._tops = np.zeros(0)  # The highest point of each one's, m.
+    self._top = 0.0  # The highest of the batch, m.
+    self._start = np.zeros((0, 2))  # Each episode's start (x, y), m.
+    self._state = {}  # MjData fields, bound to the batch: (n, ...) each.
+    self.termination = np.full(0, _NONE)
+    self.steps = np.zeros(0, int)
+    self.diverged = np.zeros(0, bool)
+    self._running = np.arange(0)
+    # Whether every episode started at the same time (`_rhythm_at`).
+    self._in_step = True
 
   @property
   def n(self) -> int:
@@ -191,9 +208,9 @@ class BatchedWalk:
 
     A seed and difficulty fix the whole reset, so a pair met again within a
     call (the two signs of an ARS direction share a terrain) is copied from
-    its first episode rather than reset again.
+    its first episode rather than reset again; a `RandomState` is drawn
+    from every time.
     """
-    began = time.perf_counter()
     if ids is None:
       self._make_batch(len(seeds))
       ids = np.arange(len(seeds))
@@ -204,22 +221,25 @@ class BatchedWalk:
                          'already reset, one per seed.')
     if difficulties is None:
       difficulties = [None] * len(seeds)
-    walk, first, first_of = self._task, [], {}
+    walk, first = self._task, []
+    # (seed, difficulty): the episode that reset from it, its observation.
+    first_of = {}
     for i, seed, difficulty in zip(ids, seeds, difficulties):
       reused = isinstance(seed, (int, np.integer))
       if reused and (seed, difficulty) in first_of:
-        source = first_of[seed, difficulty]
-        first.append(first[list(ids).index(source)])
+        source, observation = first_of[seed, difficulty]
+        first.append(observation)
         self._copy_episode(source, i)
         continue
       walk.arena.difficulty = difficulty
       if reused:
         self._env.random_state.seed(seed)
-        first_of[seed, difficulty] = i
       else:
         self._env.random_state.set_state(seed.get_state())
       first.append(self._env.reset().observation)
-      if not reused:
+      if reused:
+        first_of[seed, difficulty] = i, first[-1]
+      else:
         seed.set_state(self._env.random_state.get_state())
       self._copy_composer_episode(i)
     if self._heightfield:
@@ -236,9 +256,7 @@ class BatchedWalk:
     # Whether every episode started at the same time, and so has taken as
     # many steps as any other still running.
     self._in_step = len(ids) == self.n
-    observation = {key: np.stack([o[key] for o in first]) for key in first[0]}
-    self.seconds['reset'] += time.perf_counter() - began
-    return observation
+    return {key: np.stack([o[key] for o in first]) for key in first[0]}
 
   def _copy_composer_episode(self, i: int) -> None:
     """Makes episode i the Composer environment's, just reset."""
@@ -330,24 +348,15 @@ class BatchedWalk:
         order; the Composer environment would refuse a non-finite one, this
         engine's callers check their own.
     """
-    began = time.perf_counter()
     ids = self.running
     # While every episode runs (most steps), whole rows: views, not copies.
     rows = rows_index(ids, self.n)
     targets = self.joint_targets(actions, rows)
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
-    physics_began = time.perf_counter()
     clock = self._state['time']
     began_at = clock[rows].copy()
-    refused = np.zeros(self.n, bool)
-    try:
-      self._batch.step(None if isinstance(rows, slice) else ids,
-                       nstep=self._substeps,
-                       stage=mujoco.mjtStage.mjSTAGE_VEL)
-    except mujoco_batch.SimulationError as error:
-      refused[np.asarray(error.ids)] = True
-    self.seconds['physics'] += time.perf_counter() - physics_began
+    refused = self._step_physics(ids, rows)
     self.steps[rows] += 1
     positions = self.torso_positions
     # Every simulation's ground, then the running ones' (indexing the
@@ -373,8 +382,21 @@ class BatchedWalk:
       phases = cpg.phase_observation(*self._rhythm_at(rows))
       observation[wrappers.PHASE_OBSERVATION] = np.broadcast_to(
           phases, (len(ids), phases.shape[-1])).copy()
-    self.seconds['step'] += time.perf_counter() - began
     return Step(ids, observation, reward, terms, code)
+
+  def _step_physics(self, ids: np.ndarray,
+                    rows: np.ndarray | slice) -> np.ndarray:
+    """MuJoCo's substeps of episodes `ids` (`rows`, their index), a method
+    of its own so that a benchmark can time MuJoCo's share of a step;
+    (n,) whether MuJoCo refused to advance each."""
+    refused = np.zeros(self.n, bool)
+    try:
+      self._batch.step(None if isinstance(rows, slice) else ids,
+                       nstep=self._substeps,
+                       stage=mujoco.mjtStage.mjSTAGE_VEL)
+    except mujoco_batch.SimulationError as error:
+      refused[np.asarray(error.ids)] = True
+    return refused
 
   def close(self) -> None:
     self._env.close()

@@ -3,6 +3,7 @@
 import pytest
 
 from agents.measuring import speed
+from agents.measuring import training_speed
 
 
 def test_speed_measures_both_environments():
@@ -31,8 +32,8 @@ def test_the_composer_step_costs_add_up_stage_by_stage():
 
 
 def test_a_training_lane_is_timed_part_by_part():
-  figures = speed.lane_step_costs(rollouts_per_lane=2, episode_length=20,
-                                  repeats=1)
+  figures = training_speed.lane_step_costs(rollouts_per_lane=2,
+                                           episode_length=20, repeats=1)
   assert figures['rollouts'] == 2 and len(figures['samples']) == 1
   for key in ('env_steps_per_second', 'physics_us_per_simulation_step',
               'engine_outside_mujoco_us_per_control_step',
@@ -42,7 +43,7 @@ def test_a_training_lane_is_timed_part_by_part():
   assert figures['physics_us_per_control_step'] == pytest.approx(
       2 * figures['physics_us_per_simulation_step'])
   with pytest.raises(ValueError, match='even'):
-    speed.lane_step_costs(rollouts_per_lane=3)
+    training_speed.lane_step_costs(rollouts_per_lane=3)
 
 
 def test_raw_physics_on_every_core_is_sampled_by_the_same_processes():

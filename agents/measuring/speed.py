@@ -1,6 +1,6 @@
-"""Step rates of the suite against MuJoCo's own limit, measured."""
+"""Step rates of the suite's environments against MuJoCo's own limit,
+measured (training's and evaluation's: `training_speed`)."""
 
-import dataclasses
 import multiprocessing
 import os
 import statistics
@@ -12,14 +12,7 @@ from dm_control import composer
 import mujoco
 import numpy as np
 
-from agents.ars import noise
-from agents.ars import policies
-from agents.ars import rollouts
-from agents.ars import training
-from agents.ars import update
-from agents.backends import protocol
 from agents.measuring import episodes
-from agents.measuring import evaluation
 from agents.recording import recorder
 from agents.recording import rerun_log
 from hexapod_suite import batched as batched_engine
@@ -29,6 +22,22 @@ from hexapod_suite import tasks
 from hexapod_suite import walker as walker_module
 
 _SETTLE_S = 0.3  # s between timed episodes.
+# Measuring processes start afresh, as a new worker does: nothing inherited.
+_SPAWN = multiprocessing.get_context('spawn')
+_ANSWER_TIMEOUT_S = 600  # A child that died would leave a parent waiting.
+
+
+def raw_control_rate(physics, substeps: int, steps: int) -> float:
+  """Control steps/s of raw `mujoco.mj_step` on `physics`'s model from its
+  positions and controls (`substeps` physics steps a control step), over
+  `steps` control steps measured now: what MuJoCo alone reaches."""
+  model = physics.model.ptr
+  data = mujoco.MjData(model)
+  data.qpos[:] = physics.data.qpos
+  data.ctrl[:] = physics.data.ctrl
+  start = time.perf_counter()
+  mujoco.mj_step(model, data, steps * substeps)
+  return steps / (time.perf_counter() - start)
 
 
 class RawPhysics:
@@ -43,14 +52,19 @@ class RawPhysics:
 
   def control_rate(self, steps: int) -> float:
     """Measured now, over `steps` control steps from the start state."""
-    physics = self._env.physics
-    model = physics.model.ptr
-    data = mujoco.MjData(model)
-    data.qpos[:] = physics.data.qpos
-    data.ctrl[:] = physics.data.ctrl
-    start = time.perf_counter()
-    mujoco.mj_step(model, data, steps * self.substeps)
-    return steps / (time.perf_counter() - start)
+    return raw_control_rate(self._env.physics, self.substeps, steps)
+
+
+def _spawn(target, *args):
+  """Starts `target(*args, answers)` in a fresh process; returns the
+  process and `answers`, the queue it answers this one on.
+
+  Daemonic: an error in this process before it joins the child ends both.
+  """
+  answers = _SPAWN.Queue()
+  process = _SPAWN.Process(target=target, args=(*args, answers), daemon=True)
+  process.start()
+  return process, answers
 
 
 def _raw_rates_at_once(task: str, seed: int, barrier, requests,
@@ -76,24 +90,17 @@ class RawOnCores:
   """
 
   def __init__(self, task: str, cores: int, seed: int = 0):
-    context = multiprocessing.get_context('spawn')
     # Held here: the children open its semaphores after start() returns.
-    self._barrier, self._rates = context.Barrier(cores), context.Queue()
-    self._requests = [context.Queue() for _ in range(cores)]
-    self._processes = [
-        context.Process(target=_raw_rates_at_once,
-                        args=(task, seed, self._barrier, requests,
-                              self._rates),
-                        daemon=True)
-        for requests in self._requests]
-    for process in self._processes:
-      process.start()
+    self._barrier = _SPAWN.Barrier(cores)
+    self._requests = [_SPAWN.Queue() for _ in range(cores)]
+    self._processes, self._rates = zip(*(
+        _spawn(_raw_rates_at_once, task, seed, self._barrier, requests)
+        for requests in self._requests))
 
   def rate(self, steps: int) -> float:
     for requests in self._requests:
       requests.put(steps)
-    # A child that died would leave this waiting for ever.
-    return sum(self._rates.get(timeout=300) for _ in self._processes)
+    return sum(rates.get(timeout=_ANSWER_TIMEOUT_S) for rates in self._rates)
 
   def close(self) -> None:
     for requests in self._requests:
@@ -220,11 +227,7 @@ def quadruped_overhead(steps: int, repeats: int) -> dict:
   action = np.zeros(env.action_spec().shape)
   raw_rates, env_rates = [], []
   for _ in range(repeats):
-    data = mujoco.MjData(physics.model.ptr)
-    data.qpos[:] = physics.data.qpos
-    start = time.perf_counter()
-    mujoco.mj_step(physics.model.ptr, data, steps * substeps)
-    raw_rates.append(steps / (time.perf_counter() - start))
+    raw_rates.append(raw_control_rate(physics, substeps, steps))
     env_rates.append(_control_rate(env, action, steps))
   raw, rate = statistics.median(raw_rates), statistics.median(env_rates)
   return {'env': "dm_control suite.load('quadruped', 'walk')",
@@ -252,12 +255,8 @@ def first_episode_overhead(task: str, cache_directory: str) -> dict:
   tripod) in a fresh process, over raw `mj_step` measured right after it
   in that process; with the rhythm cache in `cache_directory` (empty: the
   first process on a machine)."""
-  context = multiprocessing.get_context('spawn')
-  rates = context.Queue()
-  process = context.Process(target=_first_episode,
-                            args=(task, cache_directory, rates))
-  process.start()
-  rate, raw = rates.get()
+  process, rates = _spawn(_first_episode, task, cache_directory)
+  rate, raw = rates.get(timeout=_ANSWER_TIMEOUT_S)
   process.join()
   return {'env_control_steps_per_second': rate,
           'raw_control_steps_per_second': raw,
@@ -343,147 +342,6 @@ def composer_step_costs(task: str, steps: int, repeats: int,
                  'overhead_vs_raw_physics': fastest['raw mj_step'] / rate})
     previous = microseconds
   return rows
-
-
-def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
-                    repeats: int = 3, policy: str = 'rl_cpg',
-                    seed: int = 0) -> dict:
-  """Where a training lane's control step goes.
-
-  A lane is one worker's share of an ARS iteration (the default run's 16
-  rollouts on 2 workers: 8), here the shipped `policy` perturbed as training
-  perturbs it, on training terrains, walked by the batched engine in this
-  process. Per control step of the lane: MuJoCo (and per simulation), the
-  engine outside MuJoCo, and the policy, filter and statistics around it; the
-  resets; the lane's env steps/s against the limit sampled before and after
-  it.
-  Medians over `repeats` lanes after one that warms up.
-  """
-  if rollouts_per_lane < 2 or rollouts_per_lane % 2:
-    raise ValueError('A lane walks both signs of each direction: '
-                     'rollouts_per_lane must be even, got '
-                     f'{rollouts_per_lane}.')
-  walker_policy = policies.load(policy)
-  raw = RawPhysics(walker_policy.task, seed)
-  engine = batched_engine.BatchedWalk(walker_policy.task, {
-      **dict(walker_policy.task_kwargs),
-      'action_space': walker_policy.action_space, 'gait': walker_policy.gait,
-      'time_limit': episode_length * tasks.CONTROL_TIMESTEP}, nthread=1)
-  config = dataclasses.replace(
-      training.TrainConfig(), seed=seed, episode_length=episode_length,
-      hyperparameters=dataclasses.replace(
-          update.ARSConfig(), num_directions=rollouts_per_lane // 2,
-          top_directions=rollouts_per_lane // 2))
-  samples = []
-  for repeat in range(repeats + 1):
-    _, specs = training.iteration_rollouts(config, walker_policy, repeat,
-                                           noise.DEFAULT_SIZE)
-    limit = raw.control_rate(episode_length)
-    before = dict(engine.seconds)
-    start = time.perf_counter()
-    results = rollouts.run_rollouts(engine, specs)
-    wall = time.perf_counter() - start
-    limit = (limit + raw.control_rate(episode_length)) / 2
-    spent = {key: engine.seconds[key] - before[key] for key in before}
-    simulation_steps = sum(result.steps for result in results)
-    control_steps = max(result.steps for result in results)
-    rate = simulation_steps / wall
-    samples.append({
-        'limit_control_steps_per_second': limit,
-        'env_steps_per_second': rate,
-        'fraction_of_limit': rate / limit,
-        'physics_us_per_simulation_step':
-            1e6 * spent['physics'] / simulation_steps,
-        'limit_us_per_control_step': 1e6 / limit,
-        'physics_us_per_control_step': 1e6 * spent['physics'] / control_steps,
-        'engine_outside_mujoco_us_per_control_step':
-            1e6 * (spent['step'] - spent['physics']) / control_steps,
-        'policy_and_statistics_us_per_control_step':
-            1e6 * (wall - spent['reset'] - spent['step']) / control_steps,
-        'resets_s': spent['reset'],
-    })
-  engine.close()
-  timed = samples[1:] or samples
-  figures = {key: statistics.median(sample[key] for sample in timed)
-             for key in timed[0]}
-  return dict(figures, rollouts=rollouts_per_lane,
-              episode_length=episode_length, samples=timed)
-
-
-def _resident_mib(pid: int) -> float:
-  """Resident memory of process `pid` (Linux /proc), MiB; NaN elsewhere."""
-  try:
-    with open(f'/proc/{pid}/status') as f:
-      for line in f:
-        if line.startswith('VmRSS:'):
-          return int(line.split()[1]) / 1024
-  except OSError:
-    pass
-  return float('nan')
-
-
-def training_rate(num_workers: int, iterations: int = 3,
-                  episode_length: int = 1000, backend: str = 'local',
-                  num_directions: int = 8) -> dict:
-  """Env steps/s of ARS training with the default run's settings.
-
-  The median over iterations (this machine's iterations vary by tens of
-  percent) and the mean; the first iteration (worker start-up) is left
-  out. Also the resident memory of each worker at the end (this process
-  when it runs the rollouts itself), MiB.
-  """
-  config = dataclasses.replace(
-      training.TrainConfig(), iterations=iterations,
-      episode_length=episode_length,
-      hyperparameters=dataclasses.replace(
-          update.ARSConfig(), num_directions=num_directions,
-          top_directions=num_directions))
-  figures = []
-  runner = protocol.make_backend(backend, num_workers)
-  try:
-    with tempfile.TemporaryDirectory() as logdir:
-      training.train(config, logdir, runner, report=figures.append)
-    memory = [_resident_mib(pid) for pid in runner.worker_pids()]
-  finally:
-    runner.close()
-  timed = figures[1:] or figures
-  steps = sum(f['env_steps_per_second'] * f['wall_time_s'] for f in timed)
-  return {'num_workers': num_workers, 'backend': backend,
-          'num_directions': num_directions, 'episode_length': episode_length,
-          'env_steps_per_second': statistics.median(
-              f['env_steps_per_second'] for f in timed),
-          'mean_env_steps_per_second':
-              steps / sum(f['wall_time_s'] for f in timed),
-          'seconds_per_iteration': float(np.mean([f['wall_time_s']
-                                                  for f in timed])),
-          'worker_memory_mib': float(np.mean(memory)) if memory else None}
-
-
-def evaluation_rate(num_workers: int, episodes: int, steps: int,
-                    backend: str = 'local') -> dict:
-  """Episodes per minute of `agents.evaluation` (pure CPG, rugged terrains).
-
-  The workers are started before the clock does, as in a long evaluation.
-  """
-  controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod',
-                                            {})
-  name = backend
-  backend = protocol.make_backend(name, num_workers)
-  try:
-    evaluation.evaluate(controllers, evaluation.terrain_seeds(1, num_workers),
-                        1, backend)
-    start = time.perf_counter()
-    results = evaluation.evaluate(
-        controllers, evaluation.terrain_seeds(0, episodes), steps, backend)
-    elapsed = time.perf_counter() - start
-  finally:
-    backend.close()
-  env_steps = sum(r.row['steps'] for r in results)
-  return {'backend': name, 'num_workers': num_workers, 'episodes': episodes,
-          'steps': steps, 'episodes_per_minute': 60 * episodes / elapsed,
-          'env_steps_per_second': env_steps / elapsed,
-          'episodes_per_minute_at_5000_steps':
-              60 * env_steps / elapsed / tasks.EPISODE_STEPS}
 
 
 def recording_overhead(controller: str, task: str, steps: int,
