@@ -6,11 +6,13 @@ evaluation.rrd to --output_dir.
 
     python -m agents.evaluate --output_dir=/tmp/evaluation
     python -m agents.evaluate --num_terrains=2 --steps=100 \
-        --rl_cpg_policy=runs/default/policy.npz --output_dir=/tmp/tiny
+        --policy=rl_cpg=runs/default/policy.npz --output_dir=/tmp/tiny
     python -m agents.evaluate --terrain=steps --difficulty=0.6 \
         --controllers=rl_cpg_curriculum,cpg,rl --output_dir=/tmp/steps
     python -m agents.evaluate --sweep --num_terrains=50 --output_dir=/tmp/sweep
 
+A learned controller is a shipped policy (agents/trained/NAME.npz) by
+default; --policy=NAME=PATH walks another policy in its place.
 --terrain walks a family of `terrain_walk` at --difficulty; --sweep walks
 every family x --sweep_difficulties x controller (default: the pure
 tripod, tetrapod and wave CPGs and the shipped RL-CPG) and writes
@@ -36,18 +38,15 @@ from hexapod_suite import terrain
 
 _CONTROLLERS = flags.DEFINE_list('controllers', list(evaluation.CONTROLLERS),
                                  'Controllers to compare.')
-_RL_CPG_POLICY = flags.DEFINE_string('rl_cpg_policy', 'rl_cpg',
-                                     'The RL-CPG policy: a file or shipped '
-                                     'name.')
-_RL_POLICY = flags.DEFINE_string('rl_policy', 'rl', 'The joint-space RL '
-                                 'policy: a file or shipped name.')
-_RL_CPG_CURRICULUM_POLICY = flags.DEFINE_string(
-    'rl_cpg_curriculum_policy', 'rl_cpg_curriculum',
-    'The RL-CPG policy trained across the ladder: a file or shipped name.')
-_RL_CURRICULUM_POLICY = flags.DEFINE_string(
-    'rl_curriculum_policy', 'rl_curriculum',
-    'The joint-space policy trained across the ladder: a file or shipped '
-    'name.')
+_POLICY = flags.DEFINE_multi_string(
+    'policy', [], 'NAME=PATH: the learned controller NAME walks the policy '
+    'PATH (a file or a shipped name) instead of the shipped NAME.')
+# Table 2's two learned controllers, by the flags the documented commands
+# use: --rl_cpg_policy=PATH is --policy=rl_cpg=PATH.
+_POLICY_ALIASES = {
+    name: flags.DEFINE_string(f'{name}_policy', None,
+                              f'The same as --policy={name}=PATH.')
+    for name in ('rl_cpg', 'rl')}
 _SWEEP = flags.DEFINE_bool('sweep', False, 'Every family x difficulty x '
                            'controller.')
 _SWEEP_DIFFICULTIES = flags.DEFINE_list(
@@ -67,12 +66,18 @@ _SCENES = flags.DEFINE_bool(
     'scenes', True, "Walk each controller again on Figure 8's terrain (0) "
     'and record it in 3D into evaluation.rrd.')
 
+_ERR_POLICY = ('agents.evaluate: --policy={override}: expected NAME=PATH, '
+               'NAME one of the learned controllers {valid}.')
+_ERR_POLICY_TWICE = ('agents.evaluate: --policy: the {name!r} controller\'s '
+                     'policy is given twice.')
+
 flags.register_validator(
     'controllers',
     lambda names: bool(names) and set(names) <= set(
         evaluation.ALL_CONTROLLERS),
     message=f'--controllers must name controllers among '
     f'{list(evaluation.ALL_CONTROLLERS)}.')
+
 flags.register_validator(
     'families', lambda names: set(names) <= set(sweep.FAMILIES),
     message=f'--families must name families among {list(sweep.FAMILIES)}.')
@@ -96,9 +101,20 @@ class _Progress:
 
 
 def _policy_paths() -> dict[str, str]:
-  return {'rl_cpg': _RL_CPG_POLICY.value, 'rl': _RL_POLICY.value,
-          'rl_cpg_curriculum': _RL_CPG_CURRICULUM_POLICY.value,
-          'rl_curriculum': _RL_CURRICULUM_POLICY.value}
+  """The policy of each controller --policy (or an alias) names; exits
+  where one is not NAME=PATH of a learned controller, or names it twice."""
+  overrides = [override.partition('=') for override in _POLICY.value] + [
+      (name, '=', alias.value) for name, alias in _POLICY_ALIASES.items()
+      if alias.value is not None]
+  paths = {}
+  for name, equals, path in overrides:
+    if not equals or not path or name not in evaluation.ACTION_SPACES:
+      sys.exit(_ERR_POLICY.format(override=f'{name}{equals}{path}',
+                                  valid=list(evaluation.ACTION_SPACES)))
+    if name in paths:
+      sys.exit(_ERR_POLICY_TWICE.format(name=name))
+    paths[name] = path
+  return paths
 
 
 def _hold_output_dir(stack: contextlib.ExitStack) -> None:
@@ -118,12 +134,13 @@ def _run_sweep(seeds, stack: contextlib.ExitStack) -> None:
                     for d in _SWEEP_DIFFICULTIES.value]
   except ValueError as error:
     sys.exit(f'agents.evaluate: --sweep_difficulties: {error}')
+  policy_paths = _policy_paths()
   _hold_output_dir(stack)
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:
     rows = sweep.run(names, _FAMILIES.value, difficulties, seeds,
-                     _STEPS.value, backend, _policy_paths(),
+                     _STEPS.value, backend, policy_paths,
                      progress=_Progress())
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')

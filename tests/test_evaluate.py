@@ -112,17 +112,23 @@ def _joint_policy_with_wrong_observation(path):
 
 @pytest.mark.parametrize('case', ['unknown controller', 'missing file',
                                   'wrong action space', 'wrong observation',
-                                  'no terrains'])
+                                  'no path', 'unknown policy name',
+                                  'a policy twice', 'no terrains'])
 def test_bad_input_fails_clearly_and_writes_nothing(tmp_path, case):
   output = tmp_path / 'evaluation'
   wrong = tmp_path / 'wrong.npz'
   _joint_policy_with_wrong_observation(wrong)
   flags, message = {
       'unknown controller': (['--controllers=rl_cpg,ppo'], '--controllers'),
-      'missing file': ([f'--rl_cpg_policy={tmp_path}/none.npz'],
+      'missing file': ([f'--policy=rl_cpg={tmp_path}/none.npz'],
                        'none.npz'),
+      # --rl_cpg_policy and --rl_policy: --policy=rl_cpg=, --policy=rl=.
       'wrong action space': (['--rl_cpg_policy=rl'], 'action space'),
       'wrong observation': ([f'--rl_policy={wrong}'], 'observation'),
+      'no path': (['--policy=rl_cpg'], '--policy=rl_cpg: expected NAME=PATH'),
+      'unknown policy name': (['--policy=ppo=rl'], '--policy=ppo=rl:'),
+      'a policy twice': (['--policy=rl=rl', '--rl_policy=rl'],
+                         "'rl' controller's policy is given twice"),
       'no terrains': (['--num_terrains=0'], 'num_terrains'),
   }[case]
   result = _evaluate(*flags, '--steps=10', f'--output_dir={output}')

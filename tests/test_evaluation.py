@@ -3,8 +3,10 @@
 import functools
 
 import numpy as np
+import pytest
 
 import faults
+from agents.ars import policies
 from agents.ars import update
 from agents.backends import lanes
 from agents.backends import local
@@ -33,6 +35,30 @@ def test_every_controller_starts_on_the_same_ground_at_the_same_place():
     env.close()
   np.testing.assert_array_equal(starts[0][0], starts[1][0])
   np.testing.assert_array_equal(starts[0][1], starts[1][1])
+
+
+def test_the_learned_controllers_are_the_shipped_files_as_they_say():
+  assert set(evaluation.ACTION_SPACES) == set(policies.SHIPPED)
+  for name, action_space in evaluation.ACTION_SPACES.items():
+    assert policies.load(name).action_space == action_space
+  # A policy shipped for another gait than the paper's walks it always.
+  assert evaluation.OWN_GAITS == {'rl_cpg_tetrapod': 'tetrapod',
+                                  'rl_cpg_wave': 'wave'}
+  controllers = evaluation.make_controllers(
+      ['rl_cpg_wave', 'rl_curriculum'], 'rough_walk', 'tripod', {})
+  assert [c.gait for c in controllers.values()] == ['wave', 'tripod']
+
+
+def test_a_learned_controller_refuses_a_policy_that_does_not_fit():
+  with pytest.raises(ValueError, match="'rl_cpg' controller's policy 'rl' "
+                     "acts on the 'joints' action space; it needs 'cpg'"):
+    evaluation.make_controllers(['rl_cpg'], 'rough_walk', 'tripod',
+                                {'rl_cpg': 'rl'})
+  with pytest.raises(ValueError, match="trained for the 'tripod' gait; this "
+                     "evaluation walks the 'wave' gait"):
+    evaluation.make_controllers(['rl_cpg'], 'rough_walk', 'wave', {})
+  with pytest.raises(ValueError, match="Unknown controller 'ppo'"):
+    evaluation.make_controllers(['ppo'], 'rough_walk', 'tripod', {})
 
 
 def test_results_do_not_depend_on_the_backend_or_the_workers():

@@ -1,7 +1,6 @@
 """Policy files: save, load, refuse, act in the environment."""
 
 import io
-import os
 import zipfile
 
 import numpy as np
@@ -287,9 +286,7 @@ def test_float32_arrays_are_read_as_the_float64_numbers_they_hold(tmp_path):
 @pytest.mark.parametrize('name', sorted(policies.SHIPPED))
 def test_shipped_policies_read_as_the_very_arrays_they_hold(name):
   policy = policies.load(name)
-  path = os.path.join(os.path.dirname(policies.__file__), '..', 'trained',
-                      policies.SHIPPED[name])
-  with np.load(path) as data:
+  with np.load(policies.SHIPPED[name]) as data:
     for field in ('weights', 'obs_mean', 'obs_std', 'action_offset',
                   'action_scale'):
       assert getattr(policy, field).dtype == data[field].dtype == np.float64

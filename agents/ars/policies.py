@@ -31,17 +31,17 @@ from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import tasks
 
-# Trained policies that ship with the package, by name.
+# The trained policies that ship with the package: every .npz of
+# agents/trained, named by its stem, so that shipping a policy is adding its
+# file (which says its task, action space and gait). rl_cpg is the default
+# command's seed 0; rl_cpg_v1 the first default's (all 8 directions in every
+# update), Table 2's first policy.
 _SHIPPED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)),
                             'trained')
-# rl_cpg is the default command's seed 0; rl_cpg_v1 the first default's
-# (all 8 directions in every update), Table 2's first policy.
-SHIPPED = {'rl_cpg': 'rl_cpg.npz', 'rl_cpg_v1': 'rl_cpg_v1.npz',
-           'rl': 'rl.npz',
-           'rl_cpg_curriculum': 'rl_cpg_curriculum.npz',
-           'rl_curriculum': 'rl_curriculum.npz',
-           'rl_cpg_tetrapod': 'rl_cpg_tetrapod.npz',
-           'rl_cpg_wave': 'rl_cpg_wave.npz'}
+SHIPPED = {name: os.path.join(_SHIPPED_DIR, name + extension)
+           for name, extension in sorted(map(os.path.splitext,
+                                             os.listdir(_SHIPPED_DIR)))
+           if extension == '.npz'}
 _FORMAT_VERSION = 1
 
 _ERR_UNKNOWN = ('No policy {name!r}: neither a file nor one of the shipped '
@@ -417,9 +417,9 @@ def read(path: str) -> LinearPolicy:
 
 
 def load(path_or_name: str) -> LinearPolicy:
-  """A policy from a file, or a shipped one: 'rl_cpg' or 'rl'."""
+  """A policy from a file, or a shipped one by name ('rl_cpg', 'rl', ...)."""
   if path_or_name in SHIPPED:
-    return read(os.path.join(_SHIPPED_DIR, SHIPPED[path_or_name]))
+    return read(SHIPPED[path_or_name])
   if os.path.exists(path_or_name):
     return read(path_or_name)
   raise ValueError(_ERR_UNKNOWN.format(name=path_or_name,

@@ -29,15 +29,26 @@ BASELINE = 'cpg'  # What the paired differences are taken against.
 # The pure CPG of each gait by name ('cpg' walks the evaluation's gait).
 PURE_CPG_GAITS = {'cpg_tripod': 'tripod', 'cpg_tetrapod': 'tetrapod',
                   'cpg_wave': 'wave'}
-# Each learned controller's action space; the shipped policy of that name by
-# default.
-ACTION_SPACES = {'rl_cpg': 'cpg', 'rl_cpg_curriculum': 'cpg', 'rl': 'joints',
-                 'rl_curriculum': 'joints', 'rl_cpg_tetrapod': 'cpg',
-                 'rl_cpg_wave': 'cpg'}
-# Learned controllers of a gait of their own, whatever the evaluation's.
-OWN_GAITS = {'rl_cpg_tetrapod': 'tetrapod', 'rl_cpg_wave': 'wave'}
-ALL_CONTROLLERS = ('rl_cpg', 'rl_cpg_curriculum', *OWN_GAITS, 'cpg',
-                   *PURE_CPG_GAITS, 'rl', 'rl_curriculum')
+# The paper's gait: a learned controller shipped for another walks it
+# whatever the evaluation's (`_learned_controllers`).
+_PAPER_GAIT = 'tripod'
+
+
+def _learned_controllers() -> tuple[dict[str, str], dict[str, str]]:
+  """The learned controllers, one per shipped policy (the default policy of
+  its name): each one's action space, and the gait of those of a gait of
+  their own, as their files say."""
+  action_spaces, own_gaits = {}, {}
+  for name in policies.SHIPPED:
+    policy = policies.load(name)
+    action_spaces[name] = policy.action_space
+    if policy.action_space == 'cpg' and policy.gait != _PAPER_GAIT:
+      own_gaits[name] = policy.gait
+  return action_spaces, own_gaits
+
+
+ACTION_SPACES, OWN_GAITS = _learned_controllers()
+ALL_CONTROLLERS = (*ACTION_SPACES, 'cpg', *PURE_CPG_GAITS)
 
 # Table 2 of the paper: Avg(d_y), Avg(d_x), Mean|phi_x|, Mean|phi_y|, Died of
 # 100 terrains x 5000 steps.
@@ -66,10 +77,10 @@ OUTPUT_FILES = ('results.csv', 'summary.json', 'table.md', 'evaluation.rrd',
                 'distance_per_terrain.png')
 
 _ERR_CONTROLLER = 'Unknown controller {name!r}; valid: {valid}.'
-_ERR_ACTION_SPACE = ('--{flag}: {path!r} acts on the {got!r} action space; '
-                     'the {name!r} controller needs {expected!r}.')
-_ERR_GAIT = ('--{flag}: {path!r} was trained for the {got!r} gait; this '
-             'evaluation walks the {expected!r} gait.')
+_ERR_ACTION_SPACE = ('The {name!r} controller\'s policy {path!r} acts on the '
+                     '{got!r} action space; it needs {expected!r}.')
+_ERR_GAIT = ('The {name!r} controller\'s policy {path!r} was trained for the '
+             '{got!r} gait; this evaluation walks the {expected!r} gait.')
 
 
 def terrain_seeds(seed: int, num_terrains: int) -> np.ndarray:
@@ -111,14 +122,13 @@ def _learned_controller(name: str, path: str, task: str, gait: str,
   """The policy at `path` for controller `name`; ValueError unless it acts
   on that controller's action space (and, on the CPG, walks `gait`)."""
   policy = episodes.controller(path, task, gait, task_kwargs)
-  flag = f'{name}_policy'
   if policy.action_space != ACTION_SPACES[name]:
     raise ValueError(_ERR_ACTION_SPACE.format(
-        flag=flag, path=path, got=policy.action_space, name=name,
+        name=name, path=path, got=policy.action_space,
         expected=ACTION_SPACES[name]))
   if policy.action_space == 'cpg' and policy.gait != gait:
-    raise ValueError(_ERR_GAIT.format(flag=flag, path=path,
-                                      got=policy.gait, expected=gait))
+    raise ValueError(_ERR_GAIT.format(name=name, path=path, got=policy.gait,
+                                      expected=gait))
   return policy
 
 
