@@ -77,3 +77,30 @@ def test_terrain_families_at_per_episode_difficulties_as_composer():
   # The same seed at another difficulty is other ground.
   assert not np.array_equal(walked[0].positions, walked[2].positions)
   engine.close()
+
+
+def test_a_seed_met_again_is_copied_and_a_random_state_drawn_again():
+  engine = batched.BatchedWalk('rough_walk', {'time_limit': 0.05}, nthread=1)
+  assert len(engine.running) == engine.n == len(engine.steps) == 0
+  random = np.random.RandomState(5)
+  observation = engine.reset([3, 4, np.int64(3), random, 4, random])
+  seeded = suite.load('hexapod', 'rough_walk', task_kwargs={'random': 3})
+  drawing = suite.load('hexapod', 'rough_walk',
+                       task_kwargs={'random': np.random.RandomState(5)})
+  expected = {0: seeded.reset().observation,
+              3: drawing.reset().observation, 5: drawing.reset().observation}
+  # The generator advanced as the environment's own resets advance it.
+  assert random.randint(1 << 30) == drawing.random_state.randint(1 << 30)
+  for row, first in expected.items():
+    for key, value in first.items():
+      np.testing.assert_array_equal(observation[key][row], value)
+  for key, value in observation.items():
+    np.testing.assert_array_equal(value[0], value[2])
+    np.testing.assert_array_equal(value[1], value[4])
+  while len(engine.running):
+    engine.step(np.zeros((len(engine.running), 7)))
+  positions = engine.torso_positions
+  np.testing.assert_array_equal(positions[0], positions[2])
+  np.testing.assert_array_equal(positions[1], positions[4])
+  assert not np.array_equal(positions[3], positions[5])
+  engine.close()
