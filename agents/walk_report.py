@@ -134,7 +134,7 @@ def main(argv):
           for i in range(_SEEDS.value)]
   backend = backend_flags.make_backend()
   try:
-    results = backend.run(jobs, episodes.run_episode)
+    results = backend.run(jobs)
   finally:
     backend.close()
   summary = evaluation.summarise(results, np.random.RandomState(0),

@@ -1,10 +1,11 @@
-"""Faults for the survival tests: job functions that kill or hang their
-worker once or always, a backend that runs every job through one, and
-servos no simulation survives."""
+"""Faults for the survival tests: jobs that kill or hang their worker once
+or always, a backend that runs every job through one, and servos no
+simulation survives."""
 
-import functools
+import dataclasses
 import os
 import time
+from typing import Any, Callable
 
 
 def _first_time(marker: str) -> bool:
@@ -16,30 +17,42 @@ def _first_time(marker: str) -> bool:
   return True
 
 
-def crash_once_then(marker, function, job):
-  """Kills its worker the first time any worker calls it, then runs
-  `function(job)`."""
+def crash_once_then(marker, job):
+  """Kills its worker the first time any worker calls it, then runs `job`."""
   if _first_time(marker):
     os._exit(1)  # pylint: disable=protected-access
-  return function(job)
+  return job.run()
 
 
-def hang_once_then(marker, function, job):
+def hang_once_then(marker, job):
   """Stops answering (sleeps for good) the first time any worker calls it,
-  then runs `function(job)`."""
+  then runs `job`."""
   if _first_time(marker):
     time.sleep(10**6)
-  return function(job)
+  return job.run()
 
 
-def always_crash(function, job):
+def always_crash(job):
   """Kills its worker every time."""
-  del function, job  # Never run.
+  del job  # Never run.
   os._exit(1)  # pylint: disable=protected-access
 
 
+@dataclasses.dataclass(frozen=True)
+class FaultyJob:
+  """`job`, run through `fault(job)`."""
+  fault: Callable[[Any], Any]
+  job: Any
+
+  def run(self):
+    return self.fault(self.job)
+
+  def describe(self) -> str:
+    return self.job.describe()
+
+
 class FaultyBackend:
-  """`backend`, with every job run through `fault(function, job)`."""
+  """`backend`, with every job run through `fault(job)`."""
 
   def __init__(self, fault, backend):
     self._fault = fault
@@ -52,8 +65,8 @@ class FaultyBackend:
   def worker_pids(self) -> list[int]:
     return self._backend.worker_pids()
 
-  def run(self, specs, function, progress=None):
-    return self._backend.run(specs, functools.partial(self._fault, function),
+  def run(self, jobs, progress=None):
+    return self._backend.run([FaultyJob(self._fault, job) for job in jobs],
                              progress)
 
   def close(self) -> None:

@@ -59,6 +59,7 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
 
 
 def test_terrain_families_at_per_episode_difficulties_as_composer():
+  from agents.ars import driver
   from agents.measuring import episodes
   from agents.measuring import evaluation
   policy = evaluation.make_controllers(
@@ -67,7 +68,7 @@ def test_terrain_families_at_per_episode_difficulties_as_composer():
   seeds, difficulties = [11, 12, 11], [0.9, 0.2, 0.2]
   engine = batched.BatchedWalk('terrain_walk', {
       **dict(policy.task_kwargs),
-      'time_limit': episodes.episode_length(120) * 0.01})
+      'time_limit': driver.episode_length(120) * 0.01})
   walked = episodes.record_episodes(engine, policy, seeds, 120, difficulties)
   for seed, difficulty, trajectory in zip(seeds, difficulties, walked):
     alone = episodes.record_episode(policy, seed, 120, difficulty)

@@ -12,10 +12,10 @@ from hexapod_suite import rewards
 
 def test_one_episode_walks_the_same_on_both_engines():
   policy = episodes.controller('rl_cpg', 'rough_walk', 'tripod')
-  env = episodes.walk_environment(policy, 7, 150)
+  env = driver.walk_environment(policy, 7, 150)
   composer = driver.ComposerEngine(env)
   engine = batched.BatchedWalk('rough_walk', {
-      'time_limit': episodes.episode_length(150) * 0.01})
+      'time_limit': driver.episode_length(150) * 0.01})
   walked = [driver.walk(e, policy, [policy.weights], e.reset([7]),
                         max_steps=150) for e in (composer, engine)]
   np.testing.assert_array_equal(walked[0][0], walked[1][0])
@@ -31,7 +31,7 @@ def test_a_diverging_simulation_ends_the_same_on_both_engines(action_space):
   policy = episodes.pure_cpg('flat_walk', 'tripod')
   if action_space == 'joints':
     policy = episodes.controller('rl', 'flat_walk', 'tripod')
-  env = episodes.walk_environment(policy, 0, 200)
+  env = driver.walk_environment(policy, 0, 200)
   composer = driver.ComposerEngine(env)
   engine = batched.BatchedWalk('flat_walk', {
       'action_space': action_space, 'time_limit': 2.0}, nthread=1)

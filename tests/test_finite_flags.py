@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from agents.backends import protocol
+from agents.backends import factory
 
 
 @pytest.mark.parametrize('program, flag', [
@@ -34,4 +34,4 @@ def test_a_non_finite_float_flag_is_refused_in_one_line(program, flag,
 @pytest.mark.parametrize('timeout', [math.nan, math.inf, 0.0, -5.0, '300'])
 def test_a_backend_refuses_a_timeout_that_is_not_a_positive_number(timeout):
   with pytest.raises(ValueError, match='job_timeout_s must be a finite'):
-    protocol.make_backend('local', 1, job_timeout_s=timeout)
+    factory.make_backend('local', 1, job_timeout_s=timeout)

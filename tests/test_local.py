@@ -1,5 +1,6 @@
 """Local worker processes end with the process that started them."""
 
+import dataclasses
 import os
 import shutil
 import signal
@@ -56,6 +57,18 @@ def test_workers_end_when_the_trainer_fails(tmp_path, start_trainer):
   assert not processes.wait_until_gone(children, 10)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Absolute:
+  """A job: the absolute value of a number."""
+  number: int
+
+  def run(self) -> int:
+    return abs(self.number)
+
+  def describe(self) -> str:
+    return f'abs({self.number})'
+
+
 def test_an_interrupt_while_a_worker_spawns_leaves_no_traceback(
     monkeypatch, capfd):
   from agents.backends import local  # pylint: disable=g-import-not-at-top
@@ -72,7 +85,7 @@ def test_an_interrupt_while_a_worker_spawns_leaves_no_traceback(
   monkeypatch.setattr(util, 'spawnv_passfds', spawn_then_interrupt)
   backend = local.LocalBackend(2)
   with pytest.raises(KeyboardInterrupt):
-    backend.run([1, 2, 3], abs)
+    backend.run([_Absolute(1), _Absolute(-2), _Absolute(3)])
   monkeypatch.undo()
   workers = [pid for pid in processes.children(os.getpid())
              if 'spawn_main' in processes.command(pid)]

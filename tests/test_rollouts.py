@@ -18,7 +18,7 @@ def test_a_diverging_rollout_fails_with_finite_statistics():
   policy = episodes.pure_cpg('flat_walk', 'tripod')
   _, specs = training.iteration_rollouts(config, policy, 0, noise.DEFAULT_SIZE)
   spec = dataclasses.replace(specs[0], sign=0)  # The pure CPG gait.
-  env = episodes.walk_environment(policy, 0, 100)
+  env = driver.walk_environment(policy, 0, 100)
   engine = driver.ComposerEngine(env)
   env.reset()  # Composer builds its physics on the first reset.
   model = env.physics.model

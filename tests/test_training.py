@@ -19,7 +19,7 @@ from agents.ars import training
 from agents.ars import update
 from agents.backends import lanes
 from agents.backends import local
-from agents.backends import protocol
+from agents.backends import factory
 from agents.backends import ray_actors
 from agents.recording import rerun_log
 from hexapod_suite import atomic_files
@@ -103,7 +103,7 @@ def _backend(name: str, **kwargs):
     ray = pytest.importorskip('ray')
     # The actors do not have tests/ on their path: send the faults by value.
     ray.cloudpickle.register_pickle_by_value(faults)
-  return protocol.make_backend(name, 2, **kwargs)
+  return factory.make_backend(name, 2, **kwargs)
 
 
 @pytest.mark.parametrize('backend_name', ['local', 'ray'])
@@ -143,7 +143,7 @@ def test_a_rollout_that_always_kills_its_worker_stops_the_run(tmp_path):
 @pytest.mark.parametrize('backend_name', ['local', 'batched'])
 def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference,
                                                         backend_name):
-  backend = protocol.make_backend(backend_name, 2)
+  backend = factory.make_backend(backend_name, 2)
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
   training.train(first, str(tmp_path / 'run'), backend)
   os.kill(backend.worker_pids()[0], signal.SIGKILL)
@@ -330,17 +330,17 @@ class _KillingAWorkerEveryOtherIteration:
       os.kill(pids[0], signal.SIGKILL)
       self.kills += 1
 
-  def run(self, specs, function, progress=None):
+  def run(self, jobs, progress=None):
     del progress  # Training asks for none.
     self._calls += 1
     if self._calls % 2:
-      return self._backend.run(specs, function)
+      return self._backend.run(jobs)
     if self._when == 'before':
       self._kill()
-      return self._backend.run(specs, function)
+      return self._backend.run(jobs)
     kills = self.kills
     return self._backend.run(
-        specs, function, lambda *_: self._kill() if self.kills == kills else None)
+        jobs, lambda *_: self._kill() if self.kills == kills else None)
 
   def close(self):
     self._backend.close()

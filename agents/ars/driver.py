@@ -17,10 +17,16 @@ import dm_env
 import numpy as np
 
 from agents.ars import policies
+from agents.backends import worker_cache
 from hexapod_suite import batched
 from hexapod_suite import rewards
+from hexapod_suite import tasks
+from hexapod_suite import wrappers
 
 _NONE = int(rewards.Termination.NONE)
+# Engines a worker keeps (each holds a model copy per simulation: ~105 MB on
+# the 641 x 641 terrains); a sweep over terrain families meets more.
+_ENGINES_KEPT = 4
 
 
 class Observer:
@@ -129,6 +135,43 @@ class ComposerEngine:
         np.array([time_step.reward]),
         {name: np.array([value]) for name, value in task.reward_terms.items()},
         self.termination.copy())
+
+
+def episode_length(steps: int) -> int:
+  """The task's step limit for a walk of `steps`: the suite's default
+  episode, or longer; a shorter walk ends by its step budget."""
+  return max(steps, tasks.EPISODE_STEPS)
+
+
+def walk_environment(policy: policies.LinearPolicy, seed: int,
+                     steps: int) -> dm_env.Environment:
+  """`policy`'s environment on terrain `seed`, for a walk of `steps`."""
+  return policy.make_environment(
+      random=seed,
+      time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
+
+
+def engine_key(policy: policies.LinearPolicy, episode_length: int) -> tuple:
+  """What a batched engine for `policy`'s episodes of `episode_length`
+  control steps is made of: episodes of one key can walk together."""
+  return (policy.task, policy.action_space, policy.gait, episode_length,
+          wrappers.PHASE_OBSERVATION in policy.observation_keys,
+          policy.task_kwargs)
+
+
+def batched_engine(policy: policies.LinearPolicy,
+                   episode_length: int) -> batched.BatchedWalk:
+  """This process's batched engine of `engine_key(policy, episode_length)`,
+  kept between calls (as a worker's environments are)."""
+  key = engine_key(policy, episode_length)
+  task, action_space, gait, length, phases, task_kwargs = key
+  return worker_cache.cached(
+      ('batched', key),
+      lambda: batched.BatchedWalk(task, {
+          **dict(task_kwargs), 'action_space': action_space, 'gait': gait,
+          'phase_observation': phases,
+          'time_limit': length * tasks.CONTROL_TIMESTEP}, nthread=1),
+      keep=_ENGINES_KEPT)
 
 
 def _one_row(observation) -> dict[str, np.ndarray]:

@@ -1,11 +1,12 @@
 """Rollouts of perturbed linear policies: what an ARS iteration measures.
 
 A rollout is described by a small `RolloutSpec` (base weights, a noise-table
-offset and sign, the frozen normaliser, a terrain seed) and computed by
-`run_rollout` in a worker that keeps its environment and noise table between
-calls (`backends.worker_cache`). Every backend runs the same function and
-returns results in the order of the specs, so the weights of a run do not
-depend on the backend or the number of workers.
+offset and sign, the frozen normaliser, a terrain seed): a backend's job
+(`protocol.Job`), computed by `run_rollout` in a worker that keeps its
+environment and noise table between calls (`backends.worker_cache`), or
+with the other rollouts of its engine by `run_rollouts` (`lanes.Walkable`).
+Every backend returns results in the order of the specs, so the weights of
+a run do not depend on the backend or the number of workers.
 """
 
 import dataclasses
@@ -44,6 +45,20 @@ class RolloutSpec:
   def describe(self) -> str:
     return (f'terrain seed {self.terrain_seed}, noise offset {self.offset}, '
             f'sign {self.sign}, difficulty {self.difficulty}')
+
+  def run(self) -> 'RolloutResult':
+    return run_rollout(self)
+
+  def lane_key(self) -> tuple:
+    return driver.engine_key(self.policy, self.episode_length)
+
+  @classmethod
+  def walk_together(cls, specs: Sequence['RolloutSpec']
+                    ) -> list['RolloutResult']:
+    """The results of `specs` of one engine, walked on it together."""
+    first = specs[0]
+    return run_rollouts(
+        driver.batched_engine(first.policy, first.episode_length), specs)
 
 
 @dataclasses.dataclass

@@ -228,7 +228,7 @@ def _run(config, logdir, backend, resume, report, policy):
         iteration) if config.terrain is not None else None)
     offsets, specs = iteration_rollouts(config, frozen, iteration, table.size,
                                         difficulties)
-    results = backend.run(specs, rollouts.run_rollout)
+    results = backend.run(specs)
     returns = np.array([r.total_reward for r in results]).reshape(-1, 2)
     directions = np.stack([table.get(int(o), state.weights.size)
                            for o in offsets]).reshape(
@@ -267,8 +267,7 @@ def _validate(config, policy, state, backend) -> None:
                   config.hyperparameters.normalize_observations)
   difficulty = config.difficulty if config.terrain is not None else None
   results = backend.run(
-      validation.specs(current, config.validation, difficulty),
-      rollouts.run_rollout)
+      validation.specs(current, config.validation, difficulty))
   row = validation.summary(state.next_iteration, results)
   row['env_steps'] = state.history[-1]['env_steps'] if state.history else 0
   row['time_s'] = time.perf_counter() - began

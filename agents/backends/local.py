@@ -7,60 +7,50 @@ import os
 import signal
 import threading
 import time
-from typing import Any, Callable, Iterator, Optional, Sequence
+from typing import Callable, Iterator, Optional, Sequence
 
 from agents.backends import protocol
 
 
 # How often a worker checks that the process that started it is alive, s.
 PARENT_CHECK_S = 0.5
-# A pool that returns no result for this long holds a worker that hangs: its
-# workers are stopped and the jobs not yet returned run again, s. The
-# longest job, a lane of 32 evaluation episodes of 5000 steps, takes ~15 s,
-# and a worker's first one adds ~20 s of compiling on a fresh install.
-JOB_TIMEOUT_S = 300.0
 
 
 class LocalBackend:
   """Worker processes on this machine (spawned, so no GL or MuJoCo state is
   forked)."""
 
-  def __init__(self, num_workers: int, job_timeout_s: float = JOB_TIMEOUT_S):
+  def __init__(self, num_workers: int,
+               job_timeout_s: float = protocol.JOB_TIMEOUT_S):
     self._num_workers = num_workers
     self._job_timeout_s = job_timeout_s
     self._pool = None
+    self._workers = []  # The pool's processes, in the order they started.
     self.restarts = 0  # Pools started again after a worker died or hung.
 
   def _start(self):
-    context = multiprocessing.get_context('spawn')
-    self._started = context.SimpleQueue()  # Each worker's pid, as it starts.
-    self._pids = []
+    self._workers = []
     self._pool = concurrent.futures.ProcessPoolExecutor(
-        self._num_workers, mp_context=context, initializer=_start_worker,
-        initargs=(self._started, os.getpid()))
+        self._num_workers, mp_context=multiprocessing.get_context('spawn'),
+        initializer=_start_worker, initargs=(os.getpid(),))
 
   def worker_pids(self) -> list[int]:
     """Process ids of the workers of the pool (empty before the first run)."""
-    if self._pool is None:
-      return []
-    while not self._started.empty():
-      self._pids.append(self._started.get())
-    return list(self._pids)
+    return [worker.pid for worker in self._workers]
 
-  def run(self, specs: Sequence[Any], function: Callable,
+  def run(self, jobs: Sequence[protocol.Job],
           progress: Optional[Callable[[int, int], None]] = None) -> list:
-    """`function(spec)` for every spec, in order (`protocol.Backend`)."""
-    results = [None] * len(specs)
-    attempts = [0] * len(specs)
-    pending = list(range(len(specs)))
+    """`job.run()` for every job, in order (`protocol.Backend`)."""
+    results = [None] * len(jobs)
+    attempts = [0] * len(jobs)
+    pending = list(range(len(jobs)))
     while pending:
       for i in pending:
-        protocol.count_attempt(attempts, i, specs[i])
+        protocol.count_attempt(attempts, i, jobs[i])
       if self._pool is None:
         self._start()
       try:
-        broken = self._run_pending(specs, function, pending, results,
-                                   progress)
+        broken = self._run_pending(jobs, pending, results, progress)
       except BaseException:
         # Ctrl-C, SIGTERM, an error in `progress`: the jobs still out are
         # not waited for (their results would be thrown away).
@@ -75,15 +65,11 @@ class LocalBackend:
         self.restarts += 1
     return results
 
-  def _run_pending(self, specs, function, pending, results, progress) -> bool:
+  def _run_pending(self, jobs, pending, results, progress) -> bool:
     """Runs the `pending` jobs on the pool; whether a worker died or hung."""
     broken = False
     try:
-      # Submitting spawns the workers; a Ctrl-C or SIGTERM raised halfway
-      # through a spawn would leave a child reading its half-written start
-      # (a traceback on stderr) that no list of the pool's names yet.
-      with _interrupts_deferred():
-        futures = {self._pool.submit(function, specs[i]): i for i in pending}
+      futures = self._submit(jobs, pending)
       waiting = set(futures)
       while waiting:
         done, waiting = concurrent.futures.wait(
@@ -96,26 +82,33 @@ class LocalBackend:
           try:
             results[futures[future]] = future.result()
             protocol.report(progress, sum(r is not None for r in results),
-                            len(specs))
+                            len(jobs))
           except concurrent.futures.process.BrokenProcessPool:
             broken = True
     except concurrent.futures.process.BrokenProcessPool:
       broken = True  # A worker died while the pool was idle.
     return broken
 
+  def _submit(self, jobs, pending) -> dict:
+    """The future of each `pending` job, by its index.
+
+    Submitting spawns the pool's workers (one per job submitted, up to
+    `num_workers`), in this thread: those that appear among this process's
+    children meanwhile are the pool's, which `_stop_workers` can end even
+    before they have started (and would print a traceback once their parent
+    has gone). A Ctrl-C or SIGTERM is deferred to the end: raised halfway
+    through a spawn, it would leave a child reading its half-written start.
+    """
+    with _interrupts_deferred():
+      before = set(multiprocessing.active_children())
+      futures = {self._pool.submit(jobs[i].run): i for i in pending}
+      self._workers += [child for child in multiprocessing.active_children()
+                        if child not in before]
+    return futures
+
   def _stop_workers(self) -> None:
-    # The pool's own processes too: one still starting has not said its pid,
-    # and would print a traceback once its parent has gone.
-    pids = set(self.worker_pids())
-    try:
-      pids |= set(getattr(self._pool, '_processes', None) or ())
-    except RuntimeError:
-      pass  # The pool's thread changed them meanwhile; the pids said suffice.
-    for pid in pids:
-      try:
-        os.kill(pid, signal.SIGKILL)
-      except ProcessLookupError:
-        pass  # Already gone.
+    for worker in self._workers:
+      worker.kill()  # SIGKILL; nothing where it has gone already.
 
   def close(self):
     if self._pool is not None:
@@ -144,10 +137,9 @@ def _interrupts_deferred() -> Iterator[None]:
       signal.raise_signal(number)
 
 
-def _start_worker(started, parent: int) -> None:
-  """A worker's first act: say which process it is, and leave with its
-  parent, however that ends (SIGKILL included, which no handler sees)."""
-  started.put(os.getpid())
+def _start_worker(parent: int) -> None:
+  """A worker's first act: leave with its parent, however that ends
+  (SIGKILL included, which no handler sees)."""
   threading.Thread(target=_exit_with_parent, args=(parent,),
                    daemon=True).start()
 

@@ -1,24 +1,37 @@
-"""Where jobs run: the `Backend` protocol, and the backend a name chooses.
+"""Where jobs run: the `Job` and `Backend` protocols.
 
-A job list (ARS's `rollouts.RolloutSpec`s, an evaluation's
-`episodes.EpisodeJob`s) goes to `backend.run(jobs, function)`, which returns
-`function(job)` for each, in order, whatever ran them: worker processes on
-this machine (`local`), Ray actors on a cluster (`ray_actors`), or worker
-processes that walk many episodes together on the batched engine (`lanes`).
-A worker that dies is replaced and its jobs redone, at most `MAX_ATTEMPTS`
-times each.
+A job knows how to compute its result (`job.run()`, in whatever process runs
+it) and how to name itself in an error. A job list (ARS's
+`rollouts.RolloutSpec`s, an evaluation's `episodes.EpisodeJob`s) goes to
+`backend.run(jobs)`, which returns `job.run()` of each, in order, whatever
+ran them: worker processes on this machine (`local`), Ray actors on a
+cluster (`ray_actors`), or worker processes that walk many jobs together on
+the batched engine (`lanes`). A worker that dies is replaced and its jobs
+redone, at most `MAX_ATTEMPTS` times each.
 """
 
-import math
-import numbers
 from typing import Any, Callable, Optional, Protocol, Sequence
 
 # A job whose worker dies this many times stops the run: it is not the
 # worker but the job (or the machine) that is broken.
 MAX_ATTEMPTS = 3
-BACKENDS = ('local', 'ray', 'batched')
+# A backend that returns no result for this long holds a worker that hangs:
+# it is replaced and the jobs not yet returned run again, s. The longest
+# job, a lane of 32 evaluation episodes of 5000 steps, takes ~15 s, and a
+# worker's first one adds ~20 s of compiling on a fresh install.
+JOB_TIMEOUT_S = 300.0
 _ERR_GIVE_UP = ('A job killed its worker {attempts} times ({job}); '
                 'giving up.')
+
+
+class Job(Protocol):
+  """A unit of work a backend sends to a worker (picklable)."""
+
+  def run(self) -> Any:
+    """The job's result, computed in this process."""
+
+  def describe(self) -> str:
+    """The job in a few words, for an error message."""
 
 
 class Backend(Protocol):
@@ -26,9 +39,9 @@ class Backend(Protocol):
 
   restarts: int  # Workers started again after one died.
 
-  def run(self, jobs: Sequence[Any], function: Callable,
+  def run(self, jobs: Sequence[Job],
           progress: Optional[Callable[[int, int], None]] = None) -> list:
-    """`function(job)` for every job, in order; `progress(done, total)` as
+    """`job.run()` for every job, in order; `progress(done, total)` as
     results arrive."""
 
   def worker_pids(self) -> list[int]:
@@ -38,7 +51,7 @@ class Backend(Protocol):
     """Stops the workers."""
 
 
-def count_attempt(attempts: list[int], index: int, job) -> None:
+def count_attempt(attempts: list[int], index: int, job: Job) -> None:
   """Counts one more try of job `index`; gives up after MAX_ATTEMPTS."""
   attempts[index] += 1
   if attempts[index] > MAX_ATTEMPTS:
@@ -51,30 +64,3 @@ def report(progress: Optional[Callable[[int, int], None]], done: int,
   if progress is not None:
     progress(done, total)
 
-
-def make_backend(name: str, num_workers: int,
-                 ray_address: Optional[str] = None,
-                 job_timeout_s: Optional[float] = None) -> Backend:
-  """'local' processes, 'ray' actors, or 'batched': the episodes of a job
-  list walked together, one `mujoco.batch.Batch` per worker process.
-
-  job_timeout_s: how long the workers may return nothing before they count
-  as hung and are replaced (None: `local.JOB_TIMEOUT_S`).
-  """
-  # Imported here: each backend module builds on this one.
-  # pylint: disable=g-import-not-at-top
-  from agents.backends import local
-  timeout = local.JOB_TIMEOUT_S if job_timeout_s is None else job_timeout_s
-  if not (isinstance(timeout, numbers.Real) and math.isfinite(timeout)
-          and timeout > 0):
-    raise ValueError('job_timeout_s must be a finite number of seconds '
-                     f'above 0, got {job_timeout_s!r}.')
-  if name == 'local':
-    return local.LocalBackend(num_workers, timeout)
-  if name == 'ray':
-    from agents.backends import ray_actors
-    return ray_actors.RayBackend(num_workers, ray_address, timeout)
-  if name == 'batched':
-    from agents.backends import lanes
-    return lanes.BatchedBackend(num_workers, timeout)
-  raise ValueError(f'Unknown backend {name!r}; valid: {list(BACKENDS)}.')

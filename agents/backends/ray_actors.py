@@ -1,9 +1,8 @@
 """Ray actors: the workers of a cluster (`--backend=ray`)."""
 
 import os
-from typing import Any, Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence
 
-from agents.backends import local
 from agents.backends import protocol
 
 
@@ -11,7 +10,7 @@ class RayBackend:
   """The same workers as Ray actors, for a cluster (`address`) or locally."""
 
   def __init__(self, num_workers: int, address: Optional[str] = None,
-               job_timeout_s: float = local.JOB_TIMEOUT_S):
+               job_timeout_s: float = protocol.JOB_TIMEOUT_S):
     import ray  # pylint: disable=g-import-not-at-top
     self._ray = ray
     if not ray.is_initialized():
@@ -31,21 +30,20 @@ class RayBackend:
     """Process ids of the actors (on this machine or the cluster's)."""
     return self._ray.get(self._pids)
 
-  def run(self, specs: Sequence[Any], function: Callable,
+  def run(self, jobs: Sequence[protocol.Job],
           progress: Optional[Callable[[int, int], None]] = None) -> list:
     """As `LocalBackend.run`."""
     ray = self._ray
-    results = [None] * len(specs)
-    attempts = [0] * len(specs)
-    queue = list(range(len(specs)))
-    running = {}  # Object ref -> (spec index, actor slot).
+    results = [None] * len(jobs)
+    attempts = [0] * len(jobs)
+    queue = list(range(len(jobs)))
+    running = {}  # Object ref -> (job index, actor slot).
     idle = list(range(len(self._actors)))
     while queue or running:
       while queue and idle:
         slot, index = idle.pop(), queue.pop(0)
-        protocol.count_attempt(attempts, index, specs[index])
-        running[self._actors[slot].run.remote(function, specs[index])] = (
-            index, slot)
+        protocol.count_attempt(attempts, index, jobs[index])
+        running[self._actors[slot].run.remote(jobs[index])] = (index, slot)
       done, _ = ray.wait(list(running), num_returns=1,
                          timeout=self._job_timeout_s)
       if not done:  # No result for the whole timeout: an actor hangs.
@@ -58,7 +56,8 @@ class RayBackend:
       index, slot = running.pop(done[0])
       try:
         results[index] = ray.get(done[0])
-        protocol.report(progress, sum(r is not None for r in results), len(specs))
+        protocol.report(progress, sum(r is not None for r in results),
+                        len(jobs))
       except ray.exceptions.RayActorError:
         self._replace(slot)  # Gone or unreachable.
         queue.insert(0, index)
@@ -82,5 +81,5 @@ class _RolloutActor:
   def pid(self) -> int:
     return os.getpid()
 
-  def run(self, function: Callable, spec):
-    return function(spec)
+  def run(self, job: protocol.Job):
+    return job.run()

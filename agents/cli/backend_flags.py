@@ -8,14 +8,14 @@ import os
 
 from absl import flags
 
-from agents.backends import protocol
+from agents.backends import factory
 from agents.cli import finite_flags
 
 NUM_WORKERS = flags.DEFINE_integer('num_workers', os.cpu_count(),
                                    'Worker processes, or Ray actors.',
                                    lower_bound=1)
 BACKEND = flags.DEFINE_enum(
-    'backend', 'batched', list(protocol.BACKENDS),
+    'backend', 'batched', list(factory.BACKENDS),
     'batched: the episodes walked together, one mujoco.batch.Batch per '
     'worker process (the fastest here); local: one Composer environment per '
     'worker process; ray: Ray actors, for a cluster. All give the same '
@@ -30,5 +30,5 @@ JOB_TIMEOUT = finite_flags.define(
 
 def make_backend():
   """The backend the flags choose."""
-  return protocol.make_backend(BACKEND.value, NUM_WORKERS.value,
+  return factory.make_backend(BACKEND.value, NUM_WORKERS.value,
                                RAY_ADDRESS.value, JOB_TIMEOUT.value)

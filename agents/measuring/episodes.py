@@ -11,7 +11,6 @@ import dataclasses
 import time
 from typing import Callable, Mapping, Optional, Sequence
 
-import dm_env
 import numpy as np
 
 from agents.ars import driver
@@ -19,7 +18,6 @@ from agents.ars import policies
 from agents.measuring import metrics
 from hexapod_suite import rewards
 from hexapod_suite import suite
-from hexapod_suite import tasks
 
 _SETTLE_STEPS = 100  # Contacts of the first second are left out of the duty.
 _NONE = int(rewards.Termination.NONE)
@@ -89,20 +87,6 @@ class Trajectory:
     return len(self.power)
 
 
-def episode_length(steps: int) -> int:
-  """The task's step limit for a measured walk of `steps`: the suite's
-  default episode, or longer; a shorter walk ends by its step budget."""
-  return max(steps, tasks.EPISODE_STEPS)
-
-
-def walk_environment(policy: policies.LinearPolicy, seed: int,
-                     steps: int) -> dm_env.Environment:
-  """`policy`'s environment on terrain `seed`, for a walk of `steps`."""
-  return policy.make_environment(
-      random=seed,
-      time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
-
-
 def record_episodes(engine, policy: policies.LinearPolicy,
                     seeds: Sequence[int], steps: int,
                     difficulties: Optional[Sequence[Optional[float]]] = None,
@@ -115,8 +99,8 @@ def record_episodes(engine, policy: policies.LinearPolicy,
   The terrain and the start pose depend on the seed (and the difficulty)
   only, so every controller given the same seed walks the same ground from
   the same place. `engine` runs `policy`'s task, action space and gait with
-  an episode length of `episode_length(steps)`. `observer` sees the steps
-  too, after they are recorded.
+  an episode length of `driver.episode_length(steps)`. `observer` sees the
+  steps too, after they are recorded.
   """
   start = time.perf_counter()
   n = len(seeds)
@@ -171,7 +155,7 @@ def record_episodes(engine, policy: policies.LinearPolicy,
 def record_episode(policy: policies.LinearPolicy, seed: int, steps: int,
                    difficulty: Optional[float] = None) -> Trajectory:
   """`record_episodes` of one seed, in a Composer environment."""
-  env = walk_environment(policy, seed, steps)
+  env = driver.walk_environment(policy, seed, steps)
   (trajectory,) = record_episodes(driver.ComposerEngine(env), policy, [seed],
                                   steps, [difficulty])
   env.close()
@@ -187,7 +171,8 @@ EPISODE_COLUMNS = ('controller', 'terrain', 'seed', 'steps', 'termination',
 
 @dataclasses.dataclass(frozen=True)
 class EpisodeJob:
-  """One controller on one terrain, for a rollout backend (`run_episode`)."""
+  """One controller on one terrain, for a backend (`protocol.Job`, and
+  `lanes.Walkable` with the others of its controller)."""
   controller: str
   policy: policies.LinearPolicy
   terrain: int  # Index among the evaluation's terrains.
@@ -198,6 +183,27 @@ class EpisodeJob:
   def describe(self) -> str:
     return (f'{self.controller} on terrain {self.terrain} (seed {self.seed}, '
             f'difficulty {self.difficulty})')
+
+  def run(self) -> 'EpisodeResult':
+    return run_episode(self)
+
+  def lane_key(self) -> tuple:
+    return (driver.engine_key(self.policy, driver.episode_length(self.steps)),
+            self.controller, self.steps)
+
+  @classmethod
+  def walk_together(cls, jobs: Sequence['EpisodeJob']
+                    ) -> list['EpisodeResult']:
+    """The results of `jobs` of one controller and step budget, walked on
+    one batched engine."""
+    first = jobs[0]
+    engine = driver.batched_engine(first.policy,
+                                   driver.episode_length(first.steps))
+    trajectories = record_episodes(engine, first.policy,
+                                   [job.seed for job in jobs], first.steps,
+                                   [job.difficulty for job in jobs])
+    return [measure(job, trajectory)
+            for job, trajectory in zip(jobs, trajectories)]
 
 
 @dataclasses.dataclass

@@ -133,7 +133,7 @@ def evaluate(controllers: Mapping[str, policies.LinearPolicy],
                               difficulty)
           for name, policy in controllers.items()
           for terrain, seed in enumerate(seeds)]
-  return backend.run(jobs, function=episodes.run_episode, progress=progress)
+  return backend.run(jobs, progress=progress)
 
 
 def succeeded(row: Mapping) -> bool:

@@ -200,7 +200,7 @@ def _walk(task, gait, seeds, steps, nthread, task_kwargs, difficulty=None,
   policy = episodes.pure_cpg(task, gait, task_kwargs)
   engine = batched.BatchedWalk(task, {
       **task_kwargs, 'gait': gait,
-      'time_limit': episodes.episode_length(steps) * tasks.CONTROL_TIMESTEP},
+      'time_limit': driver.episode_length(steps) * tasks.CONTROL_TIMESTEP},
       nthread=nthread)
   selector = observer = None
   if selector_config is not None:

@@ -17,7 +17,7 @@ from agents.ars import policies
 from agents.ars import rollouts
 from agents.ars import training
 from agents.ars import update
-from agents.backends import protocol
+from agents.backends import factory
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.recording import recorder
@@ -439,7 +439,7 @@ def training_rate(num_workers: int, iterations: int = 3,
           update.ARSConfig(), num_directions=num_directions,
           top_directions=num_directions))
   figures = []
-  runner = protocol.make_backend(backend, num_workers)
+  runner = factory.make_backend(backend, num_workers)
   try:
     with tempfile.TemporaryDirectory() as logdir:
       training.train(config, logdir, runner, report=figures.append)
@@ -468,7 +468,7 @@ def evaluation_rate(num_workers: int, episodes: int, steps: int,
   controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod',
                                             {})
   name = backend
-  backend = protocol.make_backend(name, num_workers)
+  backend = factory.make_backend(name, num_workers)
   try:
     evaluation.evaluate(controllers, evaluation.terrain_seeds(1, num_workers),
                         1, backend)

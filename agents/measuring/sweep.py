@@ -61,8 +61,7 @@ def run(controller_names: Sequence[str], families: Sequence[str],
           jobs.append(episodes.EpisodeJob(name, policy, index, int(seed),
                                           steps, float(difficulty)))
           cells.append((family, float(difficulty)))
-  results = backend.run(jobs, function=episodes.run_episode,
-                        progress=progress)
+  results = backend.run(jobs, progress=progress)
   return [dict(result.row, family=family, difficulty=difficulty,
                success=evaluation.succeeded(result.row))
           for result, (family, difficulty) in zip(results, cells)]

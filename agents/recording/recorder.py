@@ -29,7 +29,6 @@ import rerun.blueprint as rrb
 
 from agents.ars import driver
 from agents.ars import policies
-from agents.measuring import episodes
 from agents.recording import rerun_log
 from hexapod_suite import kinematics
 from hexapod_suite import rewards
@@ -141,7 +140,7 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   Returns the episode's length, why it ended, its return and each step's
   foot contacts ((steps, 6) bool).
   """
-  env = episodes.walk_environment(policy, seed, steps)
+  env = driver.walk_environment(policy, seed, steps)
   engine = driver.ComposerEngine(env)
   observation = engine.reset([seed], [difficulty])
   physics, task = env.physics, env.task

@@ -20,7 +20,6 @@ import json
 import os
 from typing import Callable, Optional, Sequence
 
-from agents.ars import rollouts
 from agents.ars import training
 from agents.ars import validation
 from agents.measuring import episodes
@@ -147,8 +146,7 @@ def _validate_pure_cpg(config: configs.StudyConfig, setting_name: str,
   policy = episodes.controller('cpg', setting.task, config.gait,
                                setting.task_kwargs)
   results = backend.run(
-      validation.specs(policy, plan.cpg_validation, setting.difficulty),
-      rollouts.run_rollout)
+      validation.specs(policy, plan.cpg_validation, setting.difficulty))
   row = dict(validation.summary(0, results), env_steps=0, wall_time_s=0.0)
   atomic_files.write_json(path, row)
 
