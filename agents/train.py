@@ -28,6 +28,7 @@ from agents.ars import validation
 from agents.cli import backend_flags
 from agents.cli import environment_flags
 from agents.cli import interrupts
+from agents.recording import training_curves
 from hexapod_suite import suite
 
 _DEFAULTS = training.TrainConfig()
@@ -142,7 +143,7 @@ def main(argv):
       'without one, start again).'):
     try:
       training.train(config, _LOGDIR.value, backend, resume=_RESUME.value,
-                     report=_print_progress)
+                     report=_print_progress, curves=training_curves.write)
     except ValueError as error:
       sys.exit(f'agents.train: {error}')
     finally:

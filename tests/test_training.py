@@ -17,11 +17,13 @@ from agents.ars import curriculum
 from agents.ars import policies
 from agents.ars import training
 from agents.ars import update
+from agents.ars import validation
 from agents.backends import lanes
 from agents.backends import local
 from agents.backends import factory
 from agents.backends import ray_actors
 from agents.recording import rerun_log
+from agents.recording import training_curves
 from hexapod_suite import atomic_files
 
 _TINY = training.TrainConfig(
@@ -32,7 +34,7 @@ _TINY = training.TrainConfig(
 def _train(tmp_path, name, backend, config=_TINY, resume=False):
   try:
     return training.train(config, str(tmp_path / name), backend,
-                          resume=resume)
+                          resume=resume, curves=training_curves.write)
   finally:
     backend.close()
 
@@ -431,7 +433,7 @@ def _history_with(row_change) -> str:
 
 _LEVELS = curriculum.LEVELS
 _BAD_CHECKPOINT_FIELDS = [
-    ('version', lambda f: 2), ('version', lambda f: 1.0),
+    ('version', lambda f: 3), ('version', lambda f: 1.0),
     ('config', lambda f: '[1, 2]'), ('config', lambda f: '{'),
     ('config', lambda f: np.array([1, 2])),
     ('weights', lambda f: f['weights'].astype(complex)),
@@ -457,6 +459,13 @@ _BAD_CHECKPOINT_FIELDS = [
     ('levels', lambda f: np.full(3, -1)),
     ('levels', lambda f: np.zeros(2, int)),
     ('stats_m2', lambda f: None), ('history', lambda f: None),
+    # Version 2 holds every field that version 1 could lack.
+    ('levels', lambda f: None), ('validations', lambda f: None),
+    ('best_weights', lambda f: None),
+    ('config', lambda f: json.dumps({
+        k: v for k, v in json.loads(str(f['config'])).items()
+        if k != 'schedule'})),
+    ('history', _history_with(lambda h: h[0].pop('diverged'))),
 ]
 
 
@@ -481,6 +490,61 @@ def test_a_checkpoint_with_a_bad_field_is_refused_naming_file_and_field(
   assert str(run / training.CHECKPOINT) in message
   assert repr(field) in message, message
   assert backend.worker_pids() == []  # No rollout ran.
+
+
+def _as_version_1(fields: dict) -> dict:
+  """A version-1 file of the same run from before curricula, validation
+  and counting diverged rollouts apart."""
+  config = json.loads(str(fields['config']))
+  history = json.loads(str(fields['history']))
+  for row in history:
+    assert row.pop('diverged') == 0
+  dropped = ('levels', 'validations', 'best_weights', 'best_stats_count',
+             'best_stats_mean', 'best_stats_m2')
+  return dict({k: v for k, v in fields.items() if k not in dropped},
+              version=1, history=json.dumps(history), config=json.dumps({
+                  k: v for k, v in config.items()
+                  if k not in ('schedule', 'terrain', 'difficulty')
+                  and not k.startswith('validation_')}))
+
+
+def test_a_version_1_checkpoint_resumes_to_the_same_weights(
+    tmp_path, one_iteration, reference):
+  run = tmp_path / 'run'
+  shutil.copytree(one_iteration, run)
+  _write_fields(run, _as_version_1(_checkpoint_fields(run)))
+  resumed = _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
+  np.testing.assert_array_equal(resumed.weights, reference.weights)
+  np.testing.assert_array_equal(resumed.obs_mean, reference.obs_mean)
+  fields = _checkpoint_fields(run)  # Written again, as version 2.
+  assert int(fields['version']) == 2
+  assert [row['diverged'] for row in json.loads(str(fields['history']))] == [
+      0, 0]
+  assert {'levels', 'validations', 'best_weights'} <= set(fields)
+
+
+def test_a_version_1_checkpoint_of_another_run_is_refused(tmp_path,
+                                                           one_iteration):
+  run = tmp_path / 'run'
+  shutil.copytree(one_iteration, run)
+  _write_fields(run, _as_version_1(_checkpoint_fields(run)))
+  # A version-1 file without validation settings ran without validation.
+  validated = training.TrainConfig(**{
+      **_TINY.__dict__, 'validation': validation.ValidationConfig(every=1)})
+  with pytest.raises(ValueError, match='validation_every=0.*every=1'):
+    _train(tmp_path, 'run', local.LocalBackend(1), config=validated,
+           resume=True)
+
+
+def test_a_run_without_a_curves_writer_writes_no_curves(tmp_path):
+  first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  backend = local.LocalBackend(1)
+  try:
+    training.train(first, str(tmp_path / 'run'), backend)
+  finally:
+    backend.close()
+  assert (tmp_path / 'run' / training.POLICY).exists()
+  assert not (tmp_path / 'run' / training.CURVES).exists()
 
 
 def test_resuming_with_fewer_iterations_than_done_is_refused(tmp_path,

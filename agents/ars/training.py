@@ -1,35 +1,33 @@
-"""The ARS training loop: iterations, checkpoints, resume, run logs.
+"""The ARS training loop: a run's configuration, its iterations and resume.
 
 `train` is what `python -m agents.train` runs. A run directory holds
-`config.json`, `checkpoint.npz` (rewritten atomically after every iteration,
-so a crash loses at most the iteration in flight), `policy.npz` (the run's
-policy: the last iterate, or with `validation.select` the one that walked
-farthest on the validation terrains, the last then in `final_policy.npz`)
-and `training.rrd` (the curves, for the Rerun viewer); one process at a time
-holds it, from the first check to the last write.
+`config.json`, `checkpoint.npz` (`checkpoints`: rewritten atomically after
+every iteration, so a crash loses at most the iteration in flight),
+`policy.npz` (the run's policy: the last iterate, or with
+`validation.select` the one that walked farthest on the validation
+terrains, the last then in `final_policy.npz`) and, where `train` is given
+a writer of them, `training.rrd` (the curves, for the Rerun viewer:
+`recording.training_curves`); one process at a time holds it, from the
+first check to the last write.
 """
 
 import dataclasses
-import json
 import os
 import time
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
-import rerun.blueprint as rrb
 
+from agents.ars import checkpoints
 from agents.ars import curriculum
 from agents.ars import noise
-from agents.ars import normalizer
 from agents.ars import policies
 from agents.ars import rollouts
 from agents.ars import update
 from agents.ars import validation
-from agents.recording import rerun_log
 from hexapod_suite import arguments
 from hexapod_suite import atomic_files
 from hexapod_suite import cpg
-from hexapod_suite import rewards
 from hexapod_suite import suite
 from hexapod_suite import tasks
 from hexapod_suite import terrain
@@ -41,17 +39,14 @@ FINAL_POLICY = 'final_policy.npz'  # The last iterate, where it is not POLICY.
 load_policy = policies.load  # What reads POLICY and FINAL_POLICY.
 CONFIG = 'config.json'
 CURVES = 'training.rrd'
-_CURVES_EVERY = 10  # Iterations between rewrites of the Rerun file.
-_CHECKPOINT_VERSION = 1
+_CURVES_EVERY = 10  # Iterations between rewrites of the curves.
+# What writes a run's curves: (path, history, validation rows), the file
+# rewritten whole from all the rows so far.
+CurvesWriter = Callable[[str, Sequence[dict], Sequence[dict]], None]
 
 _ERR_EXISTS = ('{logdir!r} already holds a run ({checkpoint}); pass --resume '
                'to continue it or choose another --logdir.')
 _ERR_NO_CHECKPOINT = 'Nothing to resume: {path!r} does not exist.'
-_ERR_CORRUPT = 'The checkpoint {path!r} is unreadable or incomplete: {error}'
-_ERR_MISMATCH = ('The checkpoint {path!r} was made with {field}={saved!r}, '
-                 'but this run asks for {field}={wanted!r}.')
-_ERR_FEWER = ('The checkpoint {path!r} holds {done} iterations, but this run '
-              'asks for iterations={iterations}: pass at least {done}.')
 _ERR_HYPERPARAMETERS = 'hyperparameters must be an update.ARSConfig, got {!r}.'
 
 
@@ -119,32 +114,20 @@ class TrainConfig:
   def to_json(self) -> dict:
     return dataclasses.asdict(self)
 
-
-# Fields of the checkpoint that must equal the resuming run's.
-_MUST_MATCH = ('task', 'gait', 'action_space', 'episode_length', 'seed',
-               'num_directions', 'top_directions', 'step_size', 'noise',
-               'normalize_observations', 'terrain', 'difficulty', 'schedule',
-               'validation_every', 'validation_terrains', 'validation_steps',
-               'validation_select')
-
-
-def _flat_config(config: TrainConfig) -> dict:
-  flat = {k: v for k, v in config.to_json().items()
-          if k not in ('hyperparameters', 'validation')}
-  flat.update(dataclasses.asdict(config.hyperparameters))
-  flat.update({f'validation_{k}': v for k, v in
-               dataclasses.asdict(config.validation).items()})
-  return flat
-
-
-# What a checkpoint from before a field existed ran with.
-_LEGACY = _flat_config(dataclasses.replace(
-    TrainConfig(), validation=validation.ValidationConfig()))
+  def flat(self) -> dict:
+    """The fields in one level (hyperparameters' by their names,
+    validation's prefixed), as the checkpoint holds them."""
+    flat = {k: v for k, v in self.to_json().items()
+            if k not in ('hyperparameters', 'validation')}
+    flat.update(dataclasses.asdict(self.hyperparameters))
+    flat.update({f'validation_{k}': v for k, v in
+                 dataclasses.asdict(self.validation).items()})
+    return flat
 
 
 def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
-          report: Optional[Callable[[dict], None]] = None
-          ) -> policies.LinearPolicy:
+          report: Optional[Callable[[dict], None]] = None,
+          curves: Optional[CurvesWriter] = None) -> policies.LinearPolicy:
   """Runs (or continues) ARS; returns the final policy.
 
   The run holds `logdir` throughout (`atomic_files.exclusive_directory`):
@@ -156,9 +139,11 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
   Args:
     config: the run.
     logdir: the run directory.
-    backend: a `rollouts` backend; it does not change the result.
+    backend: a `protocol.Backend`; it does not change the result.
     resume: continue from `logdir`'s checkpoint instead of starting.
     report: called with each iteration's figures (e.g. to print them).
+    curves: writes the run's curves (`CURVES`) every `_CURVES_EVERY`
+      iterations and at the end; none are written without it.
   """
   checkpoint_path = os.path.join(logdir, CHECKPOINT)
   if resume and not os.path.exists(checkpoint_path):
@@ -171,51 +156,34 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
                                config.gait, config.task_kwargs)
   env.close()
   with atomic_files.exclusive_directory(logdir):
-    return _run(config, logdir, backend, resume, report, policy)
+    return _run(config, logdir, backend, resume, report, curves, policy)
 
 
-@dataclasses.dataclass
-class _State:
-  """Where a run is: what its checkpoint holds."""
-  next_iteration: int
-  weights: np.ndarray
-  stats: normalizer.RunningStats
-  history: list
-  levels: np.ndarray
-  validations: list  # `validation.summary` rows, in order.
-  # The weights and normaliser of the validation that walked farthest.
-  best_weights: np.ndarray
-  best_stats: normalizer.RunningStats
-
-  @classmethod
-  def start(cls, policy, num_directions: int) -> '_State':
-    stats = normalizer.RunningStats.empty(policy.observation_size)
-    return cls(0, policy.weights, stats, [],
-               curriculum.initial_levels(num_directions), [], policy.weights,
-               stats)
-
-
-def _run(config, logdir, backend, resume, report, policy):
+def _run(config, logdir, backend, resume, report, curves, policy):
   """`train` in the held run directory."""
   checkpoint_path = os.path.join(logdir, CHECKPOINT)
   hyper = config.hyperparameters
   if resume:
     if not os.path.exists(checkpoint_path):
       raise ValueError(_ERR_NO_CHECKPOINT.format(path=checkpoint_path))
-    state = _read_checkpoint(checkpoint_path, config, policy)
+    state = checkpoints.read(checkpoint_path, config.flat(), policy)
   else:
     if os.path.exists(checkpoint_path):
       raise ValueError(_ERR_EXISTS.format(logdir=logdir,
                                           checkpoint=CHECKPOINT))
-    state = _State.start(policy, hyper.num_directions)
+    state = checkpoints.State.start(policy, hyper.num_directions)
   # Before the first rollout: a run directory that cannot take the config
   # and a checkpoint (read-only, full) stops here.
   atomic_files.write_json(os.path.join(logdir, CONFIG), config.to_json())
-  _write_checkpoint(checkpoint_path, state, config)
+  checkpoints.write(checkpoint_path, state, config.flat())
   if not state.validations and validation.due(config.validation, 0,
                                               config.iterations):
     _validate(config, policy, state, backend)
-    _write_checkpoint(checkpoint_path, state, config)
+    checkpoints.write(checkpoint_path, state, config.flat())
+
+  def write_curves():
+    if curves is not None:
+      curves(os.path.join(logdir, CURVES), state.history, state.validations)
 
   table = noise.NoiseTable(config.seed)
   episode_seconds = config.episode_length * tasks.CONTROL_TIMESTEP
@@ -249,13 +217,12 @@ def _run(config, logdir, backend, resume, report, policy):
     state.next_iteration = iteration + 1
     if validation.due(config.validation, iteration + 1, config.iterations):
       _validate(config, policy, state, backend)
-    _write_checkpoint(checkpoint_path, state, config)
+    checkpoints.write(checkpoint_path, state, config.flat())
     if report:
       report(dict(state.history[-1], iterations=config.iterations))
     if (iteration + 1) % _CURVES_EVERY == 0:
-      write_curves(state.history, os.path.join(logdir, CURVES),
-                   state.validations)
-  write_curves(state.history, os.path.join(logdir, CURVES), state.validations)
+      write_curves()
+  write_curves()
   return _save_policies(config, logdir, policy, state)
 
 
@@ -308,13 +275,11 @@ def _save_policies(config, logdir, policy, state) -> policies.LinearPolicy:
 
 def validations(logdir: str) -> list[dict]:
   """The run's validation rows so far, from its checkpoint (none before
-  its first, or from a checkpoint older than validation)."""
+  its first)."""
   path = os.path.join(logdir, CHECKPOINT)
   if not os.path.exists(path):
     return []
-  with policies.open_npz(path) as fields:
-    return (fields.json('validations', list) if 'validations' in fields
-            else [])
+  return checkpoints.validations(path)
 
 
 def iteration_rollouts(config: TrainConfig, policy: policies.LinearPolicy,
@@ -375,209 +340,3 @@ def _figures(iteration, results, returns, history, wall_time,
   for name, value in rollouts.mean_terms(results).items():
     figures[f'reward_{name}'] = value
   return figures
-
-
-def curves_blueprint() -> rrb.Blueprint:
-  """The run log's layout: a panel per meaning, on the iteration axis."""
-  return rrb.Blueprint(rrb.Grid(
-      rrb.TimeSeriesView(
-          origin='return',
-          name='Return: mean, max, min; mean best of the top directions'),
-      rrb.TimeSeriesView(origin='episode',
-                         name='Forward distance per rollout, m',
-                         contents=['$origin/forward_distance']),
-      rrb.TimeSeriesView(origin='episode', name='Falls and diverged rollouts',
-                         contents=['$origin/falls', '$origin/diverged']),
-      rrb.TimeSeriesView(origin='episode', name='Power of the 18 joints, W',
-                         contents=['$origin/power']),
-      rrb.TimeSeriesView(origin='reward_terms',
-                         name='Reward terms, unweighted, mean per step'),
-      rrb.TimeSeriesView(origin='terrain',
-                         name='Terrain level (difficulty, with a curriculum)'),
-      rrb.TimeSeriesView(origin='env', name='Env steps and steps per second'),
-      rrb.TimeSeriesView(
-          origin='validation',
-          name='Validation: mean distance of the policy, m (after k '
-               'iterations)'),
-  ), collapse_panels=True)
-
-
-def write_curves(history, path: str, validations=()) -> None:
-  """The training curves as a Rerun recording (rewritten whole, atomically;
-  `atomic_files.WriteFailed` naming `path` where it cannot be written)."""
-  with atomic_files.atomic_path(path) as temporary, rerun_log.RunLog(
-      'hexapod_suite_training', temporary,
-      blueprint=curves_blueprint()) as log:
-    for row in history:
-      log.log_scalars(row['iteration'], {
-          'return/mean': row['return_mean'], 'return/max': row['return_max'],
-          'return/min': row['return_min'],
-          **({'return/top_directions': row['return_top_mean']}
-             if 'return_top_mean' in row else {}),
-          'episode/length': row['episode_length_mean'],
-          'episode/falls': row['falls'],
-          'episode/diverged': row.get('diverged', 0),
-          'episode/forward_distance': row['forward_distance_mean'],
-          'episode/power': -row['reward_energy'],  # Eq. 10's penalty is -W.
-          'env/steps': row['env_steps'],
-          'env/steps_per_second': row['env_steps_per_second'],
-          'time/iteration_s': row['wall_time_s'],
-          **({'terrain/difficulty': row['difficulty_mean']}
-             if 'difficulty_mean' in row else {}),
-          **{f'reward_terms/{name}': row[f'reward_{name}']
-             for name in rewards.TERM_NAMES}})
-    for row in validations:
-      log.log_scalars(row['iteration'], {
-          'validation/distance': row['distance_mean'],
-          'validation/falls': row['falls']})
-
-
-def _write_checkpoint(path, state: _State, config):
-  best = state.best_stats
-  policies.write_npz_atomically(
-      path, version=_CHECKPOINT_VERSION, next_iteration=state.next_iteration,
-      levels=state.levels, weights=state.weights,
-      stats_count=state.stats.count, stats_mean=state.stats.mean,
-      stats_m2=state.stats.m2, history=json.dumps(state.history),
-      config=json.dumps(_flat_config(config)),
-      validations=json.dumps(state.validations),
-      best_weights=state.best_weights, best_stats_count=best.count,
-      best_stats_mean=best.mean, best_stats_m2=best.m2)
-
-
-def _read_checkpoint(path, config, policy) -> _State:
-  """The checkpoint's contents, each field checked (dtype, shape, range,
-  finite) against this run; ValueError naming the file and the field."""
-  num_directions = config.hyperparameters.num_directions
-  try:
-    with policies.open_npz(path) as fields:
-      version = fields.integer('version')
-      if version != _CHECKPOINT_VERSION:
-        raise policies.FieldError('version', f'{version}, but this package '
-                                  f'reads version {_CHECKPOINT_VERSION}')
-      saved = fields.json('config', dict)
-      _check_same_run(path, saved, config)
-      # Shapes known before reading: a forged header allocates nothing.
-      weights = fields.reals('weights', policy.weights.shape)
-      stats = _read_stats(fields, 'stats', policy.observation_size)
-      history = fields.json('history', list)
-      start = fields.integer('next_iteration', low=0)
-      if start != len(history):
-        raise policies.FieldError('next_iteration', f'{start}, but the '
-                                  f'history holds {len(history)} iterations')
-      _check_history(history)
-      # Checkpoints from before curricula hold no levels.
-      levels = (fields.integers('levels', (num_directions,), 0,
-                                curriculum.LEVELS - 1) if 'levels' in fields
-                else curriculum.initial_levels(num_directions))
-      # Nor those from before validation its rows and best iterate.
-      if 'validations' in fields:
-        validations = fields.json('validations', list)
-        _check_validations(validations, start, config)
-        best_weights = fields.reals('best_weights', policy.weights.shape)
-        best_stats = _read_stats(fields, 'best_stats',
-                                 policy.observation_size)
-      else:
-        validations, best_weights, best_stats = [], weights, stats
-  except policies.NPZ_READ_ERRORS as error:
-    if isinstance(error, _Mismatch):
-      raise
-    raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
-  if config.iterations < start:
-    # Going on would label `start` iterations' weights as fewer.
-    raise ValueError(_ERR_FEWER.format(path=path, done=start,
-                                       iterations=config.iterations))
-  return _State(start, weights, stats, history, levels, validations,
-                best_weights, best_stats)
-
-
-def _read_stats(fields, prefix: str, size: int) -> normalizer.RunningStats:
-  """The normaliser statistics stored under `prefix`_count, _mean, _m2."""
-  stats = normalizer.RunningStats(
-      _stats_count(fields, f'{prefix}_count'),
-      fields.reals(f'{prefix}_mean', (size,)),
-      fields.reals(f'{prefix}_m2', (size,), at_least=0))
-  if stats.count == 0 and (stats.mean.any() or stats.m2.any()):
-    raise policies.FieldError(f'{prefix}_count', '0 samples, but their '
-                              f'{prefix}_mean or {prefix}_m2 is not zero')
-  return stats
-
-
-def _check_validations(rows, next_iteration: int, config: TrainConfig
-                       ) -> None:
-  """Rows of `validation.summary` (plus time and steps), one per due
-  iteration up to `next_iteration`, each distance a finite number."""
-  for i, row in enumerate(rows):
-    if not isinstance(row, dict):
-      raise policies.FieldError('validations', f'row {i} is not an object')
-    distances = row.get('distances')
-    terrains = config.validation.terrains
-    if (not isinstance(distances, list) or len(distances) != terrains
-        or not all(isinstance(d, (int, float)) and not isinstance(d, bool)
-                   and np.isfinite(d) for d in distances)):
-      raise policies.FieldError('validations', f'row {i} does not hold '
-                                f'{terrains} finite distances')
-    for name in ('iteration', 'distance_mean', 'falls', 'env_steps',
-                 'time_s', 'wall_time_s'):
-      value = row.get(name)
-      if (not isinstance(value, (int, float)) or isinstance(value, bool)
-          or not np.isfinite(value)):
-        raise policies.FieldError('validations',
-                                  f'row {i}: {name} is {value!r}')
-  done = [row['iteration'] for row in rows]
-  every = config.validation.every
-  # Each multiple of `every` so far (none before the first validation);
-  # a run extended with more iterations also holds its old last one.
-  wanted = set(range(0, next_iteration + 1, every)) if every and done else set()
-  if (done != sorted(set(done)) or not wanted <= set(done)
-      or any(not 0 <= k <= next_iteration for k in done)):
-    raise policies.FieldError('validations', f'rows after iterations {done}, '
-                              f'but the run validates every {every} of '
-                              f'{next_iteration}')
-
-
-class _Mismatch(ValueError):
-  """A sound checkpoint of another run."""
-
-
-def _check_same_run(path, saved, config):
-  wanted = _flat_config(config)
-  for field in _MUST_MATCH:
-    if saved.get(field, _LEGACY[field]) != wanted[field]:
-      raise _Mismatch(_ERR_MISMATCH.format(path=path, field=field,
-                                           saved=saved.get(field),
-                                           wanted=wanted[field]))
-
-
-def _stats_count(fields, field: str):
-  """The normaliser's sample count: a whole number >= 0."""
-  count = fields.real(field, at_least=0)
-  if count != int(count):
-    raise policies.FieldError(field, f'{count}, not a whole number')
-  return count
-
-
-# What every row of a checkpoint's history holds (`_figures`; the curves and
-# the progress line read them), a real number each; NaN is kept.
-_HISTORY_FIELDS = (('iteration', 'return_mean', 'return_max', 'return_min',
-                    'episode_length_mean', 'falls', 'forward_distance_mean',
-                    'env_steps', 'wall_time_s', 'env_steps_per_second')
-                   + tuple(f'reward_{name}' for name in rewards.TERM_NAMES))
-# Rows of older checkpoints may lack these.
-_HISTORY_OPTIONAL = ('return_top_mean', 'diverged', 'difficulty_mean')
-
-
-def _check_history(history):
-  for i, row in enumerate(history):
-    if not isinstance(row, dict):
-      raise policies.FieldError('history', f'row {i} is not an object')
-    for name in _HISTORY_FIELDS + _HISTORY_OPTIONAL:
-      if name not in row and name in _HISTORY_FIELDS:
-        raise policies.FieldError('history', f'row {i} has no {name}')
-      value = row.get(name, 0.0)
-      if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise policies.FieldError(
-            'history', f'row {i}: {name} is {value!r}, not a number')
-    if row['iteration'] != i:
-      raise policies.FieldError(
-          'history', f"row {i} is iteration {row['iteration']!r}")

@@ -25,6 +25,7 @@ from agents.ars import validation
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.ppo import config as ppo_config
+from agents.recording import training_curves
 from agents.studies import configs
 from hexapod_suite import atomic_files
 
@@ -114,8 +115,10 @@ def _train(train_config, directory: str, backend, report,
     return
   resume = os.path.exists(os.path.join(directory, module.CHECKPOINT))
   _say(report, f"{directory}: {'resuming' if resume else 'training'}")
+  # ARS writes its curves for the Rerun viewer; PPO's learner has none.
+  options = {'curves': training_curves.write} if module is training else {}
   module.train(train_config, directory, backend, resume=resume,
-               report=train_report)
+               report=train_report, **options)
 
 
 def validation_setting(config: training.TrainConfig) -> str:
