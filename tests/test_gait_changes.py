@@ -4,7 +4,7 @@
 import numpy as np
 
 from agents.measuring import gait_changes
-from hexapod_suite import gait_selector
+from agents.measuring import gait_selector
 
 
 def test_the_switching_schedule_passes_every_ordered_pair():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hexapod_suite import gait_selector
+from agents.measuring import gait_selector
 
 _DT = 0.01
 

@@ -27,10 +27,10 @@ import numpy as np
 from agents.ars import driver
 from agents.measuring import episodes
 from agents.measuring import evaluation
+from agents.measuring import gait_selector
 from agents.measuring import metrics
 from hexapod_suite import batched
 from hexapod_suite import cpg
-from hexapod_suite import gait_selector
 from hexapod_suite import kinematics
 from hexapod_suite import rhythm
 from hexapod_suite import tasks
