@@ -20,7 +20,7 @@ more than the episode. Entity paths:
 `blueprint` is the layout saved into the file, which `rerun file.rrd` opens.
 """
 
-from typing import Optional
+from typing import Callable, Optional
 
 import mujoco
 import numpy as np
@@ -143,123 +143,185 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   env = driver.walk_environment(policy, seed, steps)
   engine = driver.ComposerEngine(env)
   observation = engine.reset([seed], [difficulty])
-  physics, task = env.physics, env.task
-  model, data = physics.model.ptr, physics.data.ptr
-  robot = _Robot(physics, task.walker)
-  is_ground = np.zeros(model.ngeom, bool)
-  is_ground[[physics.bind(g).element_id for g in task.arena.ground_geoms]] = True
-  robot.log_shapes(log, model)
-
-  is_cpg = policy.action_space == 'cpg'
-  # Indexing by id arrays copies, so each step's rows stay as they were.
-  poses = [(data.xpos[robot.bodies], data.xquat[robot.bodies])]
-  camera = physics.model.name2id(RENDER_CAMERA, 'camera')
-  cameras = [(data.cam_xpos[camera].copy(), data.cam_xmat[camera].copy())]
-  feet = [data.xpos[robot.feet]]
-  contacts, contact_counts = [], []
-  foot_contacts = []  # (6,) per step: each foot down or not.
-  rows = []  # One row of every scalar series per step.
-  if render:
-    _log_frame(log, physics, 0, env.control_timestep())
-  if video is not None:
-    video(physics.render(*video_size, camera_id=RENDER_CAMERA))
-
-  class Log(driver.Observer):
-
-    def before_step(self, ids, observations):
-      self.cpg = env.cpg_outputs if is_cpg else ()
-
-    def after_step(self, ids, actions, result):
-      if not len(ids):
-        return
-      action = actions[0]
-      poses.append((data.xpos[robot.bodies], data.xquat[robot.bodies]))
-      cameras.append((data.cam_xpos[camera].copy(),
-                      data.cam_xmat[camera].copy()))
-      feet.append(data.xpos[robot.feet])
-      contact = data.contact
-      touching = contact.pos[is_ground[contact.geom1]
-                             | is_ground[contact.geom2]]
-      contacts.append(touching)
-      contact_counts.append(len(touching))
-      seen = result.observation
-      foot_contacts.append(seen['walker/foot_contacts'][0] > 0)
-      rows.append(np.concatenate([
-          *self.cpg, action, env.joint_targets if is_cpg else action,
-          data.qpos[robot.qpos],
-          [result.terms[name][0] for name in rewards.TERM_NAMES],
-          result.reward, seen['walker/attitude'][0],
-          seen['walker/linear_velocity'][0]]))
-      if render and (len(feet) - 1) % render_every == 0:
-        _log_frame(log, physics, len(feet) - 1, env.control_timestep())
-      if video is not None and (len(feet) - 1) % video_every == 0:
-        video(physics.render(*video_size, camera_id=RENDER_CAMERA))
-
+  robot = _Robot(env.physics, env.task.walker)
+  robot.log_shapes(log, env.physics.model.ptr)
+  episode = _Episode(env, robot, policy.action_space == 'cpg', _frames(
+      log, env, render_every if render else None, video, video_every,
+      video_size))
   total, _ = driver.walk(engine, policy, [policy.weights], observation,
-                         max_steps=steps, observer=Log())
-  termination = task.termination_reason or 'step budget'
-  feet = np.array(feet)
+                         max_steps=steps, observer=episode)
+  termination = env.task.termination_reason or 'step budget'
+  _log_terrain(log, env.task.arena, np.array(episode.feet))
+  env.close()
+  episode.send(log, policy.control_timestep)
+  return {'steps': len(episode.feet) - 1, 'termination': termination,
+          'return': float(total[0]),
+          'foot_contacts': np.array(episode.stance).reshape(
+              -1, len(robot.feet))}
+
+
+def _frames(log: rerun_log.RunLog, env, render_every: Optional[int], video,
+            video_every: int, video_size: tuple[int, int]
+            ) -> Callable[[int], None]:
+  """What `record` calls after each step (and with 0 before the first):
+  logs the camera's frame every `render_every` steps (None: none) and
+  hands `video` its frame every `video_every` steps."""
+  physics = env.physics
+
+  def at(step: int) -> None:
+    if render_every is not None and step % render_every == 0:
+      log.log_at(step, step * env.control_timestep(), 'camera', rr.Image(
+          physics.render(*RENDER_SIZE, camera_id=RENDER_CAMERA)))
+    if video is not None and step % video_every == 0:
+      video(physics.render(*video_size, camera_id=RENDER_CAMERA))
+
+  return at
+
+
+class _Episode(driver.Observer):
+  """What `record` keeps of each step: every body's pose, the tracking
+  camera's, the feet, the ground contacts, each foot's stance and the
+  scalar series (by `_series_paths`' groups); sent at the end (`send`)."""
+
+  def __init__(self, env, robot: _Robot, is_cpg: bool,
+               frames: Callable[[int], None]):
+    physics = env.physics
+    self._env, self._robot, self._is_cpg = env, robot, is_cpg
+    self._model, self._data = physics.model.ptr, physics.data.ptr
+    self._camera = physics.model.name2id(RENDER_CAMERA, 'camera')
+    self._is_ground = np.zeros(self._model.ngeom, bool)
+    self._is_ground[[physics.bind(geom).element_id
+                     for geom in env.task.arena.ground_geoms]] = True
+    self._frames = frames
+    self._cpg = None
+    self.poses, self.cameras, self.feet = [], [], []
+    self.contacts = []  # The ground contacts' points (k, 3) of each step.
+    self.stance = []  # (6,) per step: each foot down or not.
+    self.series = {group: [] for group in _series_paths(robot, is_cpg)}
+    self._keep_poses()
+    frames(0)
+
+  def _keep_poses(self) -> None:
+    data, robot, camera = self._data, self._robot, self._camera
+    # Indexing by id arrays copies, so each step's rows stay as they were.
+    self.poses.append((data.xpos[robot.bodies], data.xquat[robot.bodies]))
+    self.cameras.append((data.cam_xpos[camera].copy(),
+                         data.cam_xmat[camera].copy()))
+    self.feet.append(data.xpos[robot.feet])
+
+  def before_step(self, ids, observations):
+    self._cpg = self._env.cpg_outputs if self._is_cpg else None
+
+  def after_step(self, ids, actions, result):
+    if not len(ids):
+      return
+    self._keep_poses()
+    contact = self._data.contact
+    self.contacts.append(contact.pos[self._is_ground[contact.geom1]
+                                     | self._is_ground[contact.geom2]])
+    self.stance.append(result.observation['walker/foot_contacts'][0] > 0)
+    for group, values in self._step_series(actions[0], result).items():
+      self.series[group].append(values)
+    self._frames(len(self.feet) - 1)
+
+  def _step_series(self, action: np.ndarray, result) -> dict:
+    """This step's values of each group of `_series_paths`."""
+    seen = result.observation
+    series = {}
+    if self._is_cpg:
+      series['cpg/x'], series['cpg/y'] = self._cpg
+    series['action'] = action
+    series['joints/target'] = (self._env.joint_targets if self._is_cpg
+                               else action)
+    series['joints/angle'] = self._data.qpos[self._robot.qpos]
+    series['reward'] = [result.terms[name][0] for name in rewards.TERM_NAMES]
+    series['reward/total'] = result.reward
+    series['attitude'] = seen['walker/attitude'][0]
+    series['velocity'] = seen['walker/linear_velocity'][0]
+    return series
+
+  def send(self, log: rerun_log.RunLog, timestep: float) -> None:
+    """Sends every step kept, as columns on the step and time timelines."""
+    steps = np.arange(len(self.feet))
+    seconds = steps * timestep
+    self._send_bodies(log, steps, seconds)
+    self._send_camera(log, steps, seconds)
+    self._send_feet(log, steps, seconds)
+    self._send_contacts(log, steps[1:], seconds[1:])
+    self._send_gait(log, steps[1:], seconds[1:])
+    self._send_series(log, steps[1:], seconds[1:])
+
+  def _send_bodies(self, log, steps, seconds) -> None:
+    translations = np.array([p for p, _ in self.poses])
+    quaternions = _xyzw(np.array([q for _, q in self.poses]))
+    for index, name in enumerate(self._robot.body_names):
+      log.send_columns(f'{ROBOT}/{name}', steps, rr.Transform3D.columns(
+          translation=translations[:, index],
+          quaternion=quaternions[:, index]), seconds)
+
+  def _send_camera(self, log, steps, seconds) -> None:
+    """The video's camera, which the 3D view's eye rides (MuJoCo's cameras
+    look along -z with +y up: RUB)."""
+    log.log_static(TRACKING_CAMERA, rr.Pinhole(
+        fov_y=np.radians(self._model.cam_fovy[self._camera]),
+        aspect_ratio=VIDEO_SIZE[1] / VIDEO_SIZE[0],
+        camera_xyz=rr.ViewCoordinates.RUB, image_plane_distance=0.05,
+        color=(0, 0, 0, 0), line_width=0.0))  # An eye, not a drawn frustum.
+    log.send_columns(TRACKING_CAMERA, steps, rr.Transform3D.columns(
+        translation=np.array([p for p, _ in self.cameras]),
+        mat3x3=np.array([m.reshape(3, 3) for _, m in self.cameras])),
+                     seconds)
+
+  def _send_feet(self, log, steps, seconds) -> None:
+    feet = np.array(self.feet)
+    for leg, name in enumerate(kinematics.LEG_NAMES):
+      log.send_columns(f'world/feet/{name}', steps, rr.Points3D.columns(
+          positions=feet[:, leg], radii=np.full(len(feet), FOOT_RADIUS)),
+                       seconds)
+      # The same points, which the blueprint shows from the start up to the
+      # time cursor: paths that grow as the episode plays.
+      log.send_columns(f'{FOOT_TRAILS}/{name}', steps, rr.Points3D.columns(
+          positions=feet[:, leg], radii=np.full(len(feet), TRAIL_RADIUS)),
+                       seconds)
+
+  def _send_contacts(self, log, steps, seconds) -> None:
+    counts = [len(points) for points in self.contacts]
+    log.send_columns('world/contacts', steps, rr.Points3D.columns(
+        positions=np.concatenate(self.contacts),
+        radii=np.full(sum(counts), CONTACT_RADIUS),
+        colors=np.tile(CONTACT_COLOUR, (sum(counts), 1))).partition(counts),
+                     seconds)
+
+  def _send_gait(self, log, steps, seconds) -> None:
+    """Each leg's changes between stance and swing."""
+    stance = np.array(self.stance)
+    for leg, name in enumerate(kinematics.LEG_NAMES):
+      changes = np.flatnonzero(np.diff(np.concatenate(
+          [[-1], stance[:, leg].astype(int)])))
+      log.send_columns(f'gait/{name}', steps[changes],
+                       rr.StateChange.columns(state=np.where(
+                           stance[changes, leg], 'stance', 'swing')),
+                       seconds[changes])
+
+  def _send_series(self, log, steps, seconds) -> None:
+    columns = {}
+    for group, paths in _series_paths(self._robot, self._is_cpg).items():
+      values = np.array(self.series[group], dtype=float).reshape(
+          len(steps), len(paths))
+      columns.update(zip(paths, values.T, strict=True))
+    log.send_scalar_columns(steps, columns, seconds)
+
+
+def _log_terrain(log: rerun_log.RunLog, arena, feet: np.ndarray) -> None:
+  """The ground around the feet's paths (`TERRAIN_MARGIN`), as a mesh."""
   path = feet.reshape(-1, 3)
-  vertices, triangles = task.arena.surface_mesh(bounds=(
+  vertices, triangles = arena.surface_mesh(bounds=(
       path[:, 0].min() - TERRAIN_MARGIN, path[:, 0].max() + TERRAIN_MARGIN,
       path[:, 1].min() - TERRAIN_MARGIN, path[:, 1].max() + TERRAIN_MARGIN))
   log.log_static('world/terrain', rr.Mesh3D(
       vertex_positions=vertices, triangle_indices=triangles,
       vertex_normals=vertex_normals(vertices, triangles),
       vertex_colors=height_colours(vertices[:, 2])))
-  env.close()
-
-  dt = policy.control_timestep
-  all_steps = np.arange(len(feet))
-  seconds = all_steps * dt
-  translations = np.array([p for p, _ in poses])
-  quaternions = _xyzw(np.array([q for _, q in poses]))
-  for index, name in enumerate(robot.body_names):
-    log.send_columns(f'{ROBOT}/{name}', all_steps, rr.Transform3D.columns(
-        translation=translations[:, index],
-        quaternion=quaternions[:, index]), seconds)
-  # The video's camera, which the 3D view's eye rides (MuJoCo's cameras
-  # look along -z with +y up: RUB).
-  log.log_static(TRACKING_CAMERA, rr.Pinhole(
-      fov_y=np.radians(model.cam_fovy[camera]),
-      aspect_ratio=VIDEO_SIZE[1] / VIDEO_SIZE[0],
-      camera_xyz=rr.ViewCoordinates.RUB, image_plane_distance=0.05,
-      color=(0, 0, 0, 0), line_width=0.0))  # An eye, not a drawn frustum.
-  log.send_columns(TRACKING_CAMERA, all_steps, rr.Transform3D.columns(
-      translation=np.array([p for p, _ in cameras]),
-      mat3x3=np.array([m.reshape(3, 3) for _, m in cameras])), seconds)
-  for leg, name in enumerate(kinematics.LEG_NAMES):
-    log.send_columns(f'world/feet/{name}', all_steps, rr.Points3D.columns(
-        positions=feet[:, leg], radii=np.full(len(feet), FOOT_RADIUS)),
-                     seconds)
-    # The same points, which the blueprint shows from the start up to the
-    # time cursor: paths that grow as the episode plays.
-    log.send_columns(f'{FOOT_TRAILS}/{name}', all_steps, rr.Points3D.columns(
-        positions=feet[:, leg], radii=np.full(len(feet), TRAIL_RADIUS)),
-                     seconds)
-  log.send_columns(
-      'world/contacts', all_steps[1:],
-      rr.Points3D.columns(
-          positions=np.concatenate(contacts),
-          radii=np.full(sum(contact_counts), CONTACT_RADIUS),
-          colors=np.tile(CONTACT_COLOUR, (sum(contact_counts), 1))).partition(
-              contact_counts), seconds[1:])
-  stance = np.array(foot_contacts)
-  for leg, name in enumerate(kinematics.LEG_NAMES):
-    changes = np.flatnonzero(np.diff(np.concatenate(
-        [[-1], stance[:, leg].astype(int)])))
-    log.send_columns(f'gait/{name}', all_steps[1:][changes],
-                     rr.StateChange.columns(state=np.where(
-                         stance[changes, leg], 'stance', 'swing')),
-                     seconds[1:][changes])
-  rows = np.array(rows)
-  log.send_scalar_columns(all_steps[1:], {
-      name: rows[:, column]
-      for column, name in enumerate(_series_names(robot, is_cpg))},
-                          seconds[1:])
-  return {'steps': len(feet) - 1, 'termination': termination,
-          'return': float(total[0]),
-          'foot_contacts': np.array(foot_contacts).reshape(-1, len(robot.feet))}
 
 
 def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -330,24 +392,24 @@ def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
       collapse_panels=True)
 
 
-def _log_frame(log: rerun_log.RunLog, physics, step: int,
-               timestep: float) -> None:
-  log.log_at(step, step * timestep, 'camera', rr.Image(
-      physics.render(*RENDER_SIZE, camera_id=RENDER_CAMERA)))
-
-
-def _series_names(robot: _Robot, is_cpg: bool) -> list[str]:
-  """The scalar series, in the order `record` fills them each step."""
+def _series_paths(robot: _Robot, is_cpg: bool) -> dict[str, list[str]]:
+  """The entity path of every scalar series, by the group of them that
+  `_Episode` keeps each step (a group's values in the order of its
+  paths)."""
   legs = kinematics.LEG_NAMES
-  names = []
+  joints = robot.joint_names
+  paths = {}
   if is_cpg:
-    names += [f'cpg/x/{leg}' for leg in legs] + [f'cpg/y/{leg}' for leg in legs]
-    names += ['action/turn'] + [f'action/height/{leg}' for leg in legs]
+    paths['cpg/x'] = [f'cpg/x/{leg}' for leg in legs]
+    paths['cpg/y'] = [f'cpg/y/{leg}' for leg in legs]
+    paths['action'] = (['action/turn']
+                       + [f'action/height/{leg}' for leg in legs])
   else:
-    names += [f'action/{joint}' for joint in robot.joint_names]
-  names += [f'joints/{joint}/target' for joint in robot.joint_names]
-  names += [f'joints/{joint}/angle' for joint in robot.joint_names]
-  names += [f'reward/{term}' for term in rewards.TERM_NAMES] + ['reward/total']
-  names += [f'attitude/{axis}' for axis in _ATTITUDE]
-  names += [f'velocity/{axis}' for axis in _AXES]
-  return names
+    paths['action'] = [f'action/{joint}' for joint in joints]
+  paths['joints/target'] = [f'joints/{joint}/target' for joint in joints]
+  paths['joints/angle'] = [f'joints/{joint}/angle' for joint in joints]
+  paths['reward'] = [f'reward/{term}' for term in rewards.TERM_NAMES]
+  paths['reward/total'] = ['reward/total']
+  paths['attitude'] = [f'attitude/{axis}' for axis in _ATTITUDE]
+  paths['velocity'] = [f'velocity/{axis}' for axis in _AXES]
+  return paths
