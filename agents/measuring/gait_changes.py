@@ -27,12 +27,12 @@ import numpy as np
 from agents.ars import driver
 from agents.measuring import episodes
 from agents.measuring import evaluation
+from agents.measuring import gait_selector
 from agents.measuring import metrics
 from agents.measuring import rhythm_analysis
 from hexapod_suite import batched
 from hexapod_suite import cpg
 from hexapod_suite import gait_schedules
-from hexapod_suite import gait_selector
 from hexapod_suite import kinematics
 from hexapod_suite import rhythm
 from hexapod_suite import tasks
@@ -203,7 +203,7 @@ def _walk(task, gait, seeds, steps, nthread, task_kwargs, difficulty=None,
   policy = episodes.pure_cpg(task, gait, task_kwargs)
   engine = batched.BatchedWalk(task, {
       **task_kwargs, 'gait': gait,
-      'time_limit': episodes.episode_length(steps) * tasks.CONTROL_TIMESTEP},
+      'time_limit': driver.episode_length(steps) * tasks.CONTROL_TIMESTEP},
       nthread=nthread)
   selector = observer = None
   if selector_config is not None:

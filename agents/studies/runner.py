@@ -20,12 +20,12 @@ import json
 import os
 from typing import Callable, Optional, Sequence
 
-from agents.ars import rollouts
 from agents.ars import training
 from agents.ars import validation
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.ppo import config as ppo_config
+from agents.recording import training_curves
 from agents.studies import configs
 from hexapod_suite import atomic_files
 
@@ -115,8 +115,10 @@ def _train(train_config, directory: str, backend, report,
     return
   resume = os.path.exists(os.path.join(directory, module.CHECKPOINT))
   _say(report, f"{directory}: {'resuming' if resume else 'training'}")
+  # ARS writes its curves for the Rerun viewer; PPO's learner has none.
+  options = {'curves': training_curves.write} if module is training else {}
   module.train(train_config, directory, backend, resume=resume,
-               report=train_report)
+               report=train_report, **options)
 
 
 def validation_setting(config: training.TrainConfig) -> str:
@@ -147,8 +149,7 @@ def _validate_pure_cpg(config: configs.StudyConfig, setting_name: str,
   policy = episodes.controller('cpg', setting.task, config.gait,
                                setting.task_kwargs)
   results = backend.run(
-      validation.specs(policy, plan.cpg_validation, setting.difficulty),
-      rollouts.run_rollout)
+      validation.specs(policy, plan.cpg_validation, setting.difficulty))
   row = dict(validation.summary(0, results), env_steps=0, wall_time_s=0.0)
   atomic_files.write_json(path, row)
 
