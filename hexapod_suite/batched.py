@@ -35,6 +35,7 @@ from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import heightfield
 from hexapod_suite import rewards
+from hexapod_suite import rhythm
 from hexapod_suite import suite
 from hexapod_suite import terrain
 from hexapod_suite import transition
@@ -44,6 +45,8 @@ _NONE = int(rewards.Termination.NONE)
 _DIVERGED = int(rewards.Termination.DIVERGED)
 # Whether each termination code is a failure, indexed by the code.
 _IS_FAILURE = np.array([code.is_failure for code in rewards.Termination])
+_ERR_NO_BATCH = ('The batch is made by the first reset(seeds) without ids; '
+                 'call it first.')
 
 
 class Step(NamedTuple):
@@ -129,16 +132,19 @@ class BatchedWalk:
       self._episode_rhythm = wrapper.rhythm
       self._rhythm = self._episode_rhythm.states(self.step_limit)
     # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
-    self._switched = {}
+    self._switched: dict[
+        int, tuple[rhythm.Rhythm, tuple[np.ndarray, np.ndarray]]] = {}
     # The batch and each episode's state, made for n episodes by the first
     # full `reset` (`_make_batch`).
-    self._batch = None
-    self._models = None  # Each simulation's own, on a heightfield.
+    self._batch_or_none: Optional[mujoco_batch.Batch] = None
+    # Each simulation's own, on a heightfield (none on flat ground).
+    self._models: list[mujoco.MjModel] = []
     self._heights = np.zeros((0, 2, 2))  # Each episode's ground, m.
     self._tops = np.zeros(0)  # The highest point of each one's, m.
     self._top = 0.0  # The highest of the batch, m.
     self._start = np.zeros((0, 2))  # Each episode's start (x, y), m.
-    self._state = {}  # MjData fields, bound to the batch: (n, ...) each.
+    # MjData fields, bound to the batch: (n, ...) each.
+    self._state: dict[str, np.ndarray] = {}
     self.termination = np.full(0, _NONE)
     self.steps = np.zeros(0, int)
     self.diverged = np.zeros(0, bool)
@@ -149,7 +155,14 @@ class BatchedWalk:
   @property
   def n(self) -> int:
     """How many episodes the batch holds (the last full `reset`'s)."""
-    return 0 if self._batch is None else self._batch.nsim
+    return 0 if self._batch_or_none is None else self._batch_or_none.nsim
+
+  @property
+  def _batch(self) -> mujoco_batch.Batch:
+    """The simulations of the last full `reset`."""
+    if self._batch_or_none is None:
+      raise RuntimeError(_ERR_NO_BATCH)
+    return self._batch_or_none
 
   @property
   def control_timestep(self) -> float:
@@ -174,13 +187,13 @@ class BatchedWalk:
     return self._env.action_spec()
 
   def _make_batch(self, n: int) -> None:
-    if self._batch is None or self._batch.nsim != n:
-      self._batch = mujoco_batch.Batch(self._model, n, nthread=self._nthread,
-                                       persistent=True)
+    if self._batch_or_none is None or self._batch_or_none.nsim != n:
+      self._batch_or_none = mujoco_batch.Batch(
+          self._model, n, nthread=self._nthread, persistent=True)
       # The heightfield is asset data, shared unless each simulation has a
       # model of its own.
       self._models = ([copy.copy(self._model) for _ in range(n)]
-                      if self._heightfield else None)
+                      if self._heightfield else [])
       # Flat ground is a heightfield of zeros as far as heights go.
       self._heights = np.zeros((n,) + (self._task.arena.heights.shape
                                        if self._heightfield else (2, 2)))
@@ -196,7 +209,8 @@ class BatchedWalk:
 
   def reset(self, seeds: Sequence[int | np.random.RandomState],
             difficulties: Optional[Sequence[Optional[float]]] = None,
-            ids: Optional[Sequence[int]] = None) -> dict[str, np.ndarray]:
+            ids: Optional[Sequence[int] | np.ndarray] = None
+            ) -> dict[str, np.ndarray]:
     """Starts episodes; returns their first observations, (len(seeds), ...).
 
     Args:
@@ -217,32 +231,32 @@ class BatchedWalk:
       ids = np.arange(len(seeds))
     else:
       ids = np.asarray(ids, int)
-      if self._batch is None or len(ids) != len(seeds):
+      if self._batch_or_none is None or len(ids) != len(seeds):
         raise ValueError('reset(seeds, ids=...) restarts episodes of a batch '
                          'already reset, one per seed.')
     if difficulties is None:
       difficulties = [None] * len(seeds)
     walk, first = self._task, []
     # (seed, difficulty): the episode that reset from it, its observation.
-    first_of = {}
+    first_of: dict[tuple[int | np.integer, Optional[float]],
+                   tuple[int, Mapping[str, np.ndarray]]] = {}
     for i, seed, difficulty in zip(ids, seeds, difficulties):
-      reused = isinstance(seed, (int, np.integer))
-      if reused and (seed, difficulty) in first_of:
+      if not isinstance(seed, (int, np.integer)):  # A RandomState.
+        walk.arena.difficulty = difficulty
+        self._env.random_state.set_state(seed.get_state())
+        first.append(self._env.reset().observation)
+        seed.set_state(self._env.random_state.get_state())
+        self._copy_composer_episode(i)
+      elif (seed, difficulty) in first_of:
         source, observation = first_of[seed, difficulty]
         first.append(observation)
         self._copy_episode(source, i)
-        continue
-      walk.arena.difficulty = difficulty
-      if reused:
+      else:
+        walk.arena.difficulty = difficulty
         self._env.random_state.seed(seed)
-      else:
-        self._env.random_state.set_state(seed.get_state())
-      first.append(self._env.reset().observation)
-      if reused:
+        first.append(self._env.reset().observation)
         first_of[seed, difficulty] = i, first[-1]
-      else:
-        seed.set_state(self._env.random_state.get_state())
-      self._copy_composer_episode(i)
+        self._copy_composer_episode(i)
     if self._heightfield:
       self._batch.set_models(self._models)  # Again after every edit.
     # No ground of the batch is higher.
@@ -401,7 +415,7 @@ class BatchedWalk:
 
   def close(self) -> None:
     self._env.close()
-    self._batch = None
+    self._batch_or_none = None
 
 
 @compiled.formula

@@ -28,7 +28,7 @@ reset must start every row: SyncVectorEnv's would leave the others without
 an episode, to fail at their first step.
 """
 
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence, TypeGuard
 
 import gymnasium
 from gymnasium.vector import utils as vector_utils
@@ -60,7 +60,7 @@ _ERR_FIRST_MASK = ("options['reset_mask'] of the first reset must be all "
                    "{mask!r}.")
 
 
-def _is_int(value) -> bool:
+def _is_int(value) -> TypeGuard[int | np.integer]:
   return (isinstance(value, (int, np.integer))
           and not isinstance(value, (bool, np.bool_)))
 
@@ -115,8 +115,9 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     self._mode = mode
     self._engine = batched.BatchedWalk(task, task_kwargs, nthread=num_threads)
     self._keys = gym_envs.observation_keys(self._engine.observation_spec())
-    self.single_observation_space = gym_envs.observation_space(
+    observation_space = gym_envs.observation_space(
         self._engine.observation_spec())
+    self.single_observation_space = observation_space
     action_spec = self._engine.action_spec()
     self._actions = gym_envs.LearnerActions(
         action_spec, self._engine.standing_joint_angles,
@@ -129,8 +130,10 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     self.action_space = vector_utils.batch_space(self.single_action_space,
                                                  num_envs)
     self.render_mode = None
-    self._random_states = None
-    self._observations = np.zeros(self.observation_space.shape, np.float32)
+    # One per sub-environment from the first reset on.
+    self._random_states: Optional[list[np.random.RandomState]] = None
+    self._observations = np.zeros((num_envs, *observation_space.shape),
+                                  np.float32)
     self._ended = np.zeros(num_envs, bool)  # Awaiting a NEXT_STEP reset.
 
   @property
@@ -217,7 +220,9 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
   def step(self, actions_: np.ndarray):
     if self._random_states is None:
       raise RuntimeError('Call reset() before step().')
-    actions_ = actions.checked_action(actions_, self.action_space.shape)
+    action_shape = self.action_space.shape
+    assert action_shape is not None  # A batch of `gym_envs` Boxes.
+    actions_ = actions.checked_action(actions_, action_shape)
     engine, n = self._engine, self.num_envs
     rewards_ = np.zeros(n)
     terminated = np.zeros(n, bool)
@@ -278,6 +283,7 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
 
   def _restart(self, ids: np.ndarray) -> None:
     """Resets sub-environments `ids` from their own random streams."""
+    assert self._random_states is not None  # `step` checked.
     observation = self._engine.reset([self._random_states[i] for i in ids],
                                      ids=ids)
     self._observations[ids] = gym_envs.flatten(observation, self._keys, 1)
