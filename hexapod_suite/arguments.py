@@ -57,4 +57,4 @@ def real_or_none(value) -> Optional[float]:
   try:
     return float(value)
   except OverflowError:  # An int beyond 1.8e308.
-    return math.inf if value > 0 else -math.inf
+    return -math.inf if value < 0 else math.inf

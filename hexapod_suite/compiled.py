@@ -83,14 +83,22 @@ def _prune(parent: str, current: str) -> None:
 
 class _SourceKeyedLocator:
   """Puts a numba locator's cache in a folder named by `_sources_hash`, and
-  stamps its index with the whole hash."""
+  stamps its index with the whole hash.
+
+  A mixin, put before one of numba's locators in a class's bases: that
+  locator sets `_py_file` and has the `get_cache_path` extended here.
+  """
+
+  _py_file: str  # The formula's source file.
 
   def get_source_stamp(self) -> str:
     return _sources_hash(os.path.dirname(os.path.abspath(self._py_file)))
 
   def get_cache_path(self) -> str:
+    # Numba's locator after this mixin has it; mypy cannot see past a mixin.
+    numba_path = super().get_cache_path()  # type: ignore[misc]
     return os.path.join(
-        super().get_cache_path(),
+        numba_path,
         _FOLDER_PREFIX + self.get_source_stamp()[:_FOLDER_HASH_DIGITS])
 
   @classmethod
@@ -144,6 +152,7 @@ def formula(function: Callable) -> Callable:
   compiled = numba.njit(error_model='numpy')(function)
   if isinstance(compiled, dispatcher.Dispatcher):  # Not NUMBA_DISABLE_JIT.
     # What `cache=True` does (`Dispatcher.enable_caching`), in keyed folders.
+    # Numba's stubs leave out the private `_cache`.
     # pylint: disable-next=protected-access
-    compiled._cache = _SourceKeyedCache(function)
+    compiled._cache = _SourceKeyedCache(function)  # type: ignore[attr-defined]
   return compiled

@@ -173,8 +173,10 @@ def hopf_vector_field(x: np.ndarray, y: np.ndarray, duty_factor: float,
 
 
 def relax_amplitude(x: np.ndarray, y: np.ndarray, rate: float, mu: float,
-                    dt: float) -> tuple[np.ndarray, np.ndarray]:
-  """The radial part of Eq. 1 solved exactly over dt.
+                    dt: float | np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+  """The radial part of Eq. 1 solved exactly over dt (a number, or one per
+  oscillator, (..., 6)).
 
   With alpha = beta = rate, r' = rate (mu - r^2) r is a logistic equation in
   r^2: r^2(t) = mu r0^2 / (r0^2 + (mu - r0^2) e^(-2 rate mu t)). Any r0 > 0

@@ -104,8 +104,8 @@ class LearnerActions:
                     if action_time_constant > 0 else None)
     if normalized_actions:
       ones = np.ones(action_spec.shape)
-      self.space = spaces.Box(-ones.astype(np.float32),
-                              ones.astype(np.float32), dtype=np.float32)
+      self.space: spaces.Box = spaces.Box(
+          -ones.astype(np.float32), ones.astype(np.float32), dtype=np.float32)
     else:
       self.space = box(action_spec, np.float32)
     # The environment's own action range (the environment clips to it).

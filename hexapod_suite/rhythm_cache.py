@@ -43,7 +43,9 @@ class Table(NamedTuple):
   stage: np.ndarray
 
 
-_WIDTHS = Table(x=cpg.NUM_LEGS, y=cpg.NUM_LEGS, delays=cpg.NUM_LEGS, stage=2)
+# The columns of each of `Table`'s fields, in its order.
+_WIDTHS: dict[str, int] = {
+    'x': cpg.NUM_LEGS, 'y': cpg.NUM_LEGS, 'delays': cpg.NUM_LEGS, 'stage': 2}
 
 
 def table_key(sources: Sequence[str], schedule_: gait_schedules.Schedule,
@@ -154,7 +156,7 @@ def _read_columns(path: str, key: str) -> Optional[dict[str, np.ndarray]]:
   finally:
     os.close(handle)
   length = columns['x'].shape[:1]
-  for name, width in _WIDTHS._asdict().items():
+  for name, width in _WIDTHS.items():
     rows = columns[name]
     if (not length or not length[0] or rows.dtype != np.float64
         or rows.shape != length + (width,) or not np.isfinite(rows).all()):

@@ -8,7 +8,7 @@ dm_control has no registry for outside domains, so the suite ships its own:
 
 import inspect
 import numbers
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 from dm_control import composer
 from dm_control.composer import variation
@@ -194,8 +194,9 @@ def terrain_walk(terrain='rugged',
                       environment_kwargs)
 
 
-_TASKS = {'rough_walk': rough_walk, 'flat_walk': flat_walk,
-          'terrain_walk': terrain_walk}
+_TASKS: dict[str, Callable[..., dm_env.Environment]] = {
+    'rough_walk': rough_walk, 'flat_walk': flat_walk,
+    'terrain_walk': terrain_walk}
 ALL_TASKS = tuple((DOMAIN, name) for name in _TASKS)
 
 
@@ -248,7 +249,7 @@ def check_seed(seed, name: str = 'random', states: bool = True):
     raise TypeError(_ERR_SEED_TYPE.format(
         name=name, value=seed,
         state=' or a np.random.RandomState' if states else ''))
-  if not 0 <= seed < _SEED_LIMIT:
+  if not 0 <= int(seed) < _SEED_LIMIT:
     raise ValueError(_ERR_SEED.format(name=name, value=seed))
   return seed
 

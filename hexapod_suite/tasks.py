@@ -96,7 +96,7 @@ class Walk(composer.Task):
     self._step_limit = step_count(self._time_limit, self.control_timestep)
     self._steps = 0
     self._start = np.zeros(2)
-    self._reward_terms = {}
+    self._reward_terms: dict[str, float] = {}
     self._reward = 0.0
     self._termination = rewards.Termination.NONE
 

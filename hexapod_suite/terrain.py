@@ -191,9 +191,13 @@ class Heightfield(_Ground):
   recompilation) and re-uploaded to any render context.
   """
 
-  def _build(self, draw: Callable[[np.random.RandomState, float], np.ndarray],
-             shape: tuple[int, int], spacing: float, elevation: float,
-             difficulty=0.0, name='heightfield'):
+  # A Composer entity's `_build` is its constructor (`Entity.__init__` passes
+  # its arguments on), so each arena takes its own, as `__init__` may; mypy,
+  # not knowing dm_control, holds it to the base's.
+  def _build(  # type: ignore[override]
+      self, draw: Callable[[np.random.RandomState, float], np.ndarray],
+      shape: tuple[int, int], spacing: float, elevation: float,
+      difficulty=0.0, name='heightfield'):
     """Builds the arena.
 
     Args:

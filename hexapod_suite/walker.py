@@ -278,11 +278,12 @@ def data_layout(walker: Hexapod, physics) -> DataLayout:
       torso=int(physics.bind(walker.root_body).element_id))
 
 
-def _columns(index: Sequence[int]) -> slice | np.ndarray:
-  index = np.asarray(index, int)
-  if np.array_equal(index, np.arange(index[0], index[0] + len(index))):
-    return slice(int(index[0]), int(index[0]) + len(index))
-  return index
+def _columns(index: Sequence[int] | np.ndarray) -> slice | np.ndarray:
+  columns = np.asarray(index, int)
+  start, stop = int(columns[0]), int(columns[0]) + len(columns)
+  if np.array_equal(columns, np.arange(start, stop)):
+    return slice(start, stop)
+  return columns
 
 
 class HexapodObservables(legacy_base.WalkerObservables):
