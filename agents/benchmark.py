@@ -39,64 +39,94 @@ from agents.cli import output_flags
 from agents.measuring import speed_report
 
 _DEFAULTS = speed_report.Settings()
-_TASKS = flags.DEFINE_list('tasks', list(_DEFAULTS.tasks),
-                           'Tasks to measure; the first is the limit.')
-_STEPS = flags.DEFINE_integer('steps', _DEFAULTS.steps,
-                              'Control steps per repeat.', lower_bound=1)
-_REPEATS = flags.DEFINE_integer('repeats', _DEFAULTS.repeats,
-                                'Repeats; the median is kept.', lower_bound=1)
+_TASKS = flags.DEFINE_list(
+    'tasks', list(_DEFAULTS.tasks), 'Tasks to measure; the first is the limit.'
+)
+_STEPS = flags.DEFINE_integer(
+    'steps', _DEFAULTS.steps, 'Control steps per repeat.', lower_bound=1
+)
+_REPEATS = flags.DEFINE_integer(
+    'repeats', _DEFAULTS.repeats, 'Repeats; the median is kept.', lower_bound=1
+)
 _TRAINING_ITERATIONS = flags.DEFINE_integer(
-    'training_iterations', _DEFAULTS.training_iterations,
+    'training_iterations',
+    _DEFAULTS.training_iterations,
     'ARS iterations of the default run timed with 1 worker and with every '
     'core (the first is start-up and not counted); 0 skips training.',
-    lower_bound=0)
+    lower_bound=0,
+)
 _TRAINING_EPISODE_LENGTH = flags.DEFINE_integer(
-    'training_episode_length', _DEFAULTS.training_episode_length,
+    'training_episode_length',
+    _DEFAULTS.training_episode_length,
     "Episode length of those training iterations (the default run's).",
-    lower_bound=1)
-_BACKENDS = flags.DEFINE_list('backends', list(_DEFAULTS.backends),
-                              'Training backends to time.')
+    lower_bound=1,
+)
+_BACKENDS = flags.DEFINE_list(
+    'backends', list(_DEFAULTS.backends), 'Training backends to time.'
+)
 _EVALUATION_EPISODES = flags.DEFINE_integer(
-    'evaluation_episodes', _DEFAULTS.evaluation_episodes,
+    'evaluation_episodes',
+    _DEFAULTS.evaluation_episodes,
     'Pure-CPG evaluation episodes timed on every core; 0 skips them.',
-    lower_bound=0)
+    lower_bound=0,
+)
 _EVALUATION_STEPS = flags.DEFINE_integer(
-    'evaluation_steps', _DEFAULTS.evaluation_steps,
-    'Control steps per evaluation episode.', lower_bound=1)
+    'evaluation_steps',
+    _DEFAULTS.evaluation_steps,
+    'Control steps per evaluation episode.',
+    lower_bound=1,
+)
 _DIRECTIONS = flags.DEFINE_list(
-    'directions', [str(d) for d in _DEFAULTS.directions],
-    'Directions per iteration of the scaling sweep; empty skips it.')
+    'directions',
+    [str(d) for d in _DEFAULTS.directions],
+    'Directions per iteration of the scaling sweep; empty skips it.',
+)
 _EPISODE_LENGTHS = flags.DEFINE_list(
-    'episode_lengths', [str(n) for n in _DEFAULTS.episode_lengths],
-    'Episode lengths of the scaling sweep.')
+    'episode_lengths',
+    [str(n) for n in _DEFAULTS.episode_lengths],
+    'Episode lengths of the scaling sweep.',
+)
 _SWEEP_EPISODE_LENGTH = flags.DEFINE_integer(
-    'sweep_episode_length', _DEFAULTS.sweep_episode_length,
-    'Episode length of the directions sweep.', lower_bound=1)
+    'sweep_episode_length',
+    _DEFAULTS.sweep_episode_length,
+    'Episode length of the directions sweep.',
+    lower_bound=1,
+)
 _RECORDING_STEPS = flags.DEFINE_list(
-    'recording_steps', [str(n) for n in _DEFAULTS.recording_steps],
+    'recording_steps',
+    [str(n) for n in _DEFAULTS.recording_steps],
     'Episode lengths at which a recorded rl_cpg episode (agents.record) is '
-    'timed against the same episode unrecorded; empty skips it.')
+    'timed against the same episode unrecorded; empty skips it.',
+)
 _LANE_ROLLOUTS = flags.DEFINE_integer(
-    'lane_rollouts', _DEFAULTS.lane_rollouts,
+    'lane_rollouts',
+    _DEFAULTS.lane_rollouts,
     "Rollouts of the training lane timed part by part (the default run's "
-    'share of one of 2 workers); 0 skips it.', lower_bound=0)
+    'share of one of 2 workers); 0 skips it.',
+    lower_bound=0,
+)
 
 
 def main(argv):
   del argv  # Unused.
   output_flags.check('agents.benchmark')
-  report = speed_report.run(speed_report.Settings(
-      tasks=_TASKS.value, steps=_STEPS.value, repeats=_REPEATS.value,
-      training_iterations=_TRAINING_ITERATIONS.value,
-      training_episode_length=_TRAINING_EPISODE_LENGTH.value,
-      backends=_BACKENDS.value,
-      evaluation_episodes=_EVALUATION_EPISODES.value,
-      evaluation_steps=_EVALUATION_STEPS.value,
-      directions=[int(n) for n in _DIRECTIONS.value],
-      episode_lengths=[int(n) for n in _EPISODE_LENGTHS.value],
-      sweep_episode_length=_SWEEP_EPISODE_LENGTH.value,
-      recording_steps=[int(n) for n in _RECORDING_STEPS.value],
-      lane_rollouts=_LANE_ROLLOUTS.value))
+  report = speed_report.run(
+      speed_report.Settings(
+          tasks=_TASKS.value,
+          steps=_STEPS.value,
+          repeats=_REPEATS.value,
+          training_iterations=_TRAINING_ITERATIONS.value,
+          training_episode_length=_TRAINING_EPISODE_LENGTH.value,
+          backends=_BACKENDS.value,
+          evaluation_episodes=_EVALUATION_EPISODES.value,
+          evaluation_steps=_EVALUATION_STEPS.value,
+          directions=[int(n) for n in _DIRECTIONS.value],
+          episode_lengths=[int(n) for n in _EPISODE_LENGTHS.value],
+          sweep_episode_length=_SWEEP_EPISODE_LENGTH.value,
+          recording_steps=[int(n) for n in _RECORDING_STEPS.value],
+          lane_rollouts=_LANE_ROLLOUTS.value,
+      )
+  )
   output_flags.write('agents.benchmark', report)
 
 

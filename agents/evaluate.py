@@ -36,51 +36,74 @@ from hexapod_suite import atomic_files
 from hexapod_suite import tasks
 from hexapod_suite import terrain
 
-_CONTROLLERS = flags.DEFINE_list('controllers', list(evaluation.CONTROLLERS),
-                                 'Controllers to compare.')
+_CONTROLLERS = flags.DEFINE_list(
+    'controllers', list(evaluation.CONTROLLERS), 'Controllers to compare.'
+)
 _POLICY = flags.DEFINE_multi_string(
-    'policy', [], 'NAME=PATH: the learned controller NAME walks the policy '
-    'PATH (a file or a shipped name) instead of the shipped NAME.')
+    'policy',
+    [],
+    'NAME=PATH: the learned controller NAME walks the policy '
+    'PATH (a file or a shipped name) instead of the shipped NAME.',
+)
 # Table 2's two learned controllers, by the flags the documented commands
 # use: --rl_cpg_policy=PATH is --policy=rl_cpg=PATH.
 _POLICY_ALIASES = {
-    name: flags.DEFINE_string(f'{name}_policy', None,
-                              f'The same as --policy={name}=PATH.')
-    for name in ('rl_cpg', 'rl')}
-_SWEEP = flags.DEFINE_bool('sweep', False, 'Every family x difficulty x '
-                           'controller.')
+    name: flags.DEFINE_string(
+        f'{name}_policy', None, f'The same as --policy={name}=PATH.'
+    )
+    for name in ('rl_cpg', 'rl')
+}
+_SWEEP = flags.DEFINE_bool(
+    'sweep', False, 'Every family x difficulty x ' 'controller.'
+)
 _SWEEP_DIFFICULTIES = flags.DEFINE_list(
-    'sweep_difficulties', [str(d) for d in sweep.DIFFICULTIES],
-    'Difficulties of --sweep.')
-_FAMILIES = flags.DEFINE_list('families', list(sweep.FAMILIES),
-                              'Terrain families of --sweep.')
-_NUM_TERRAINS = flags.DEFINE_integer('num_terrains', 100, 'Random terrains.',
-                                     lower_bound=1)
-_STEPS = flags.DEFINE_integer('steps', 5000, 'Control steps per episode.',
-                              lower_bound=1)
-_SEED = flags.DEFINE_integer('seed', 0, 'Seed of the terrain seeds and the '
-                             'bootstrap.', lower_bound=0)
-_OUTPUT_DIR = flags.DEFINE_string('output_dir', 'evaluation',
-                                  'Where the results go.')
+    'sweep_difficulties',
+    [str(d) for d in sweep.DIFFICULTIES],
+    'Difficulties of --sweep.',
+)
+_FAMILIES = flags.DEFINE_list(
+    'families', list(sweep.FAMILIES), 'Terrain families of --sweep.'
+)
+_NUM_TERRAINS = flags.DEFINE_integer(
+    'num_terrains', 100, 'Random terrains.', lower_bound=1
+)
+_STEPS = flags.DEFINE_integer(
+    'steps', 5000, 'Control steps per episode.', lower_bound=1
+)
+_SEED = flags.DEFINE_integer(
+    'seed', 0, 'Seed of the terrain seeds and the ' 'bootstrap.', lower_bound=0
+)
+_OUTPUT_DIR = flags.DEFINE_string(
+    'output_dir', 'evaluation', 'Where the results go.'
+)
 _SCENES = flags.DEFINE_bool(
-    'scenes', True, "Walk each controller again on Figure 8's terrain (0) "
-    'and record it in 3D into evaluation.rrd.')
+    'scenes',
+    True,
+    "Walk each controller again on Figure 8's terrain (0) "
+    'and record it in 3D into evaluation.rrd.',
+)
 
-_ERR_POLICY = ('agents.evaluate: --policy={override}: expected NAME=PATH, '
-               'NAME one of the learned controllers {valid}.')
-_ERR_POLICY_TWICE = ('agents.evaluate: --policy: the {name!r} controller\'s '
-                     'policy is given twice.')
+_ERR_POLICY = (
+    'agents.evaluate: --policy={override}: expected NAME=PATH, '
+    'NAME one of the learned controllers {valid}.'
+)
+_ERR_POLICY_TWICE = (
+    "agents.evaluate: --policy: the {name!r} controller's "
+    'policy is given twice.'
+)
 
 flags.register_validator(
     'controllers',
-    lambda names: bool(names) and set(names) <= set(
-        evaluation.ALL_CONTROLLERS),
+    lambda names: bool(names) and set(names) <= set(evaluation.ALL_CONTROLLERS),
     message=f'--controllers must name controllers among '
-    f'{list(evaluation.ALL_CONTROLLERS)}.')
+    f'{list(evaluation.ALL_CONTROLLERS)}.',
+)
 
 flags.register_validator(
-    'families', lambda names: set(names) <= set(sweep.FAMILIES),
-    message=f'--families must name families among {list(sweep.FAMILIES)}.')
+    'families',
+    lambda names: set(names) <= set(sweep.FAMILIES),
+    message=f'--families must name families among {list(sweep.FAMILIES)}.',
+)
 
 
 class _Progress:
@@ -96,21 +119,30 @@ class _Progress:
       return
     self._last = now
     rate = done / (now - self._start)
-    print(f'episodes {done}/{total}, {60 * rate:.1f}/min, '
-          f'ETA {(total - done) / rate / 60:.1f} min', flush=True)
+    print(
+        f'episodes {done}/{total}, {60 * rate:.1f}/min, '
+        f'ETA {(total - done) / rate / 60:.1f} min',
+        flush=True,
+    )
 
 
 def _policy_paths() -> dict[str, str]:
   """The policy of each controller --policy (or an alias) names; exits
   where one is not NAME=PATH of a learned controller, or names it twice."""
   overrides = [override.partition('=') for override in _POLICY.value] + [
-      (name, '=', alias.value) for name, alias in _POLICY_ALIASES.items()
-      if alias.value is not None]
+      (name, '=', alias.value)
+      for name, alias in _POLICY_ALIASES.items()
+      if alias.value is not None
+  ]
   paths = {}
   for name, equals, path in overrides:
     if not equals or not path or name not in evaluation.ACTION_SPACES:
-      sys.exit(_ERR_POLICY.format(override=f'{name}{equals}{path}',
-                                  valid=list(evaluation.ACTION_SPACES)))
+      sys.exit(
+          _ERR_POLICY.format(
+              override=f'{name}{equals}{path}',
+              valid=list(evaluation.ACTION_SPACES),
+          )
+      )
     if name in paths:
       sys.exit(_ERR_POLICY_TWICE.format(name=name))
     paths[name] = path
@@ -127,11 +159,13 @@ def _hold_output_dir(stack: contextlib.ExitStack) -> None:
 
 
 def _run_sweep(seeds, stack: contextlib.ExitStack) -> None:
-  names = (_CONTROLLERS.value if _CONTROLLERS.present
-           else list(sweep.CALIBRATION))
+  names = (
+      _CONTROLLERS.value if _CONTROLLERS.present else list(sweep.CALIBRATION)
+  )
   try:
-    difficulties = [terrain.check_difficulty(float(d))
-                    for d in _SWEEP_DIFFICULTIES.value]
+    difficulties = [
+        terrain.check_difficulty(float(d)) for d in _SWEEP_DIFFICULTIES.value
+    ]
   except ValueError as error:
     sys.exit(f'agents.evaluate: --sweep_difficulties: {error}')
   policy_paths = _policy_paths()
@@ -139,39 +173,58 @@ def _run_sweep(seeds, stack: contextlib.ExitStack) -> None:
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:
-    rows = sweep.run(names, _FAMILIES.value, difficulties, seeds,
-                     _STEPS.value, backend, policy_paths,
-                     progress=_Progress())
+    rows = sweep.run(
+        names,
+        _FAMILIES.value,
+        difficulties,
+        seeds,
+        _STEPS.value,
+        backend,
+        policy_paths,
+        progress=_Progress(),
+    )
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
   finally:
     backend.close()
   minutes = (time.perf_counter() - start) / 60
   summary = sweep.summarise(rows, np.random.RandomState(_SEED.value))
-  config = {'controllers': names, 'families': _FAMILIES.value,
-            'difficulties': difficulties, 'num_terrains': len(seeds),
-            'steps': _STEPS.value, 'seed': _SEED.value,
-            'terrain_seeds': [int(s) for s in seeds],
-            'wall_minutes': minutes}
+  config = {
+      'controllers': names,
+      'families': _FAMILIES.value,
+      'difficulties': difficulties,
+      'num_terrains': len(seeds),
+      'steps': _STEPS.value,
+      'seed': _SEED.value,
+      'terrain_seeds': [int(s) for s in seeds],
+      'wall_minutes': minutes,
+  }
   sweep.write_outputs(_OUTPUT_DIR.value, rows, summary, config)
   print(sweep.markdown(summary, names))
-  print(f'{len(rows)} episodes in {minutes:.1f} min; results in '
-        f'{_OUTPUT_DIR.value}')
+  print(
+      f'{len(rows)} episodes in {minutes:.1f} min; results in '
+      f'{_OUTPUT_DIR.value}'
+  )
 
 
 def main(argv):
   del argv  # Unused.
   # The outputs are written all at once at the end (all or none).
-  with interrupts.stopped_cleanly(
-      'agents.evaluate', f'nothing was written to {_OUTPUT_DIR.value}.'), (
-          contextlib.ExitStack()) as stack:
+  with (
+      interrupts.stopped_cleanly(
+          'agents.evaluate', f'nothing was written to {_OUTPUT_DIR.value}.'
+      ),
+      contextlib.ExitStack() as stack,
+  ):
     _evaluate(stack)
 
 
 def _evaluate(stack: contextlib.ExitStack) -> None:
   if environment_flags.GAIT_SCHEDULE.value:
-    sys.exit('agents.evaluate: --gait_schedule is not evaluated; '
-             'python -m agents.gait_report measures gait changes.')
+    sys.exit(
+        'agents.evaluate: --gait_schedule is not evaluated; '
+        'python -m agents.gait_report measures gait changes.'
+    )
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
   if _SWEEP.value:
     _run_sweep(seeds, stack)
@@ -179,43 +232,68 @@ def _evaluate(stack: contextlib.ExitStack) -> None:
   task = environment_flags.task()
   # The difficulty goes with each episode, not the environment, so that
   # one engine per family serves every difficulty.
-  task_kwargs = {'terrain': environment_flags.TERRAIN.value} if (
-      environment_flags.TERRAIN.value) else {}
+  task_kwargs = (
+      {'terrain': environment_flags.TERRAIN.value}
+      if (environment_flags.TERRAIN.value)
+      else {}
+  )
   difficulty = environment_flags.difficulty()
   try:
     controllers = evaluation.make_controllers(
-        _CONTROLLERS.value, task, environment_flags.GAIT.value,
-        _policy_paths(), task_kwargs)
+        _CONTROLLERS.value,
+        task,
+        environment_flags.GAIT.value,
+        _policy_paths(),
+        task_kwargs,
+    )
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
   _hold_output_dir(stack)
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:
-    results = evaluation.evaluate(controllers, seeds, _STEPS.value, backend,
-                                  progress=_Progress(), difficulty=difficulty)
+    results = evaluation.evaluate(
+        controllers,
+        seeds,
+        _STEPS.value,
+        backend,
+        progress=_Progress(),
+        difficulty=difficulty,
+    )
   finally:
     backend.close()
   minutes = (time.perf_counter() - start) / 60
   summary = evaluation.summarise(results, np.random.RandomState(_SEED.value))
   config = {
-      'controllers': list(controllers), 'task': task,
-      'terrain': environment_flags.TERRAIN.value, 'difficulty': difficulty,
-      'gait': environment_flags.GAIT.value, 'num_terrains': _NUM_TERRAINS.value,
-      'steps': _STEPS.value, 'seed': _SEED.value,
+      'controllers': list(controllers),
+      'task': task,
+      'terrain': environment_flags.TERRAIN.value,
+      'difficulty': difficulty,
+      'gait': environment_flags.GAIT.value,
+      'num_terrains': _NUM_TERRAINS.value,
+      'steps': _STEPS.value,
+      'seed': _SEED.value,
       'terrain_seeds': [int(s) for s in seeds],
-      'policies': {name: policy.metadata for name, policy in
-                   controllers.items()},
+      'policies': {
+          name: policy.metadata for name, policy in controllers.items()
+      },
       'backend': backend_flags.BACKEND.value,
       'num_workers': backend_flags.NUM_WORKERS.value,
       'wall_minutes': minutes,
   }
-  evaluation.write_outputs(_OUTPUT_DIR.value, results, summary, config,
-                           tasks.CONTROL_TIMESTEP,
-                           scenes=controllers if _SCENES.value else None)
+  evaluation.write_outputs(
+      _OUTPUT_DIR.value,
+      results,
+      summary,
+      config,
+      tasks.CONTROL_TIMESTEP,
+      scenes=controllers if _SCENES.value else None,
+  )
   print(evaluation.table_markdown(summary, _NUM_TERRAINS.value, _STEPS.value))
-  print(f'{len(results)} episodes in {minutes:.1f} min; results in '
-        f'{_OUTPUT_DIR.value}')
+  print(
+      f'{len(results)} episodes in {minutes:.1f} min; results in '
+      f'{_OUTPUT_DIR.value}'
+  )
 
 
 if __name__ == '__main__':

@@ -17,8 +17,12 @@ from absl import flags
 from agents.cli import controller_flags
 from agents.recording import viewer
 
-_SEED = flags.DEFINE_integer('seed', None, 'Terrain seed; a new terrain on '
-                             'every restart if unset.', lower_bound=0)
+_SEED = flags.DEFINE_integer(
+    'seed',
+    None,
+    'Terrain seed; a new terrain on ' 'every restart if unset.',
+    lower_bound=0,
+)
 
 
 def main(argv):

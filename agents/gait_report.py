@@ -6,7 +6,8 @@ lags are within 10 deg and until every leg is placed, how far two
 neighbours are lifted together, and the fastest foot target against steady
 walking.
 
-Transitions in the simulator: pure-CPG episodes that switch gait every --every seconds,
+Transitions in the simulator: pure-CPG episodes that switch gait every
+--every seconds,
 through every ordered pair of gaits, on flat and rugged ground. Prints, per
 task, the episodes that ended early and, per ordered pair, how long the
 oscillators took to come within 10 deg of the new gait and to be placed,
@@ -34,40 +35,68 @@ from hexapod_suite import suite
 from hexapod_suite import terrain_families
 
 _SWITCH_POINTS = flags.DEFINE_integer(
-    'switch_points', 20, 'Switch points per ordered pair for the rhythm '
-    'table (0: none).', lower_bound=0)
-_TASKS = flags.DEFINE_list('tasks', ['flat_walk', 'rough_walk'],
-                           'Tasks to measure.')
-_EPISODES = flags.DEFINE_integer('episodes', 50, 'Episodes per task.',
-                                 lower_bound=1)
-_FIRST_SEED = flags.DEFINE_integer('first_seed', 70_000,
-                                   'Terrain seed of the first episode.')
-_SECONDS = finite_flags.define('seconds', 50.0, 'Episode length, s.',
-                               lower_bound=1.0)
-_EVERY = finite_flags.define('every', gait_changes.SWITCH_EVERY_S,
-                             'Seconds between gait switches.',
-                             lower_bound=0.5)
-_THREADS = flags.DEFINE_integer('threads', 0, 'MuJoCo threads (0: every '
-                                'core).', lower_bound=0)
+    'switch_points',
+    20,
+    'Switch points per ordered pair for the rhythm ' 'table (0: none).',
+    lower_bound=0,
+)
+_TASKS = flags.DEFINE_list(
+    'tasks', ['flat_walk', 'rough_walk'], 'Tasks to measure.'
+)
+_EPISODES = flags.DEFINE_integer(
+    'episodes', 50, 'Episodes per task.', lower_bound=1
+)
+_FIRST_SEED = flags.DEFINE_integer(
+    'first_seed', 70_000, 'Terrain seed of the first episode.'
+)
+_SECONDS = finite_flags.define(
+    'seconds', 50.0, 'Episode length, s.', lower_bound=1.0
+)
+_EVERY = finite_flags.define(
+    'every',
+    gait_changes.SWITCH_EVERY_S,
+    'Seconds between gait switches.',
+    lower_bound=0.5,
+)
+_THREADS = flags.DEFINE_integer(
+    'threads', 0, 'MuJoCo threads (0: every ' 'core).', lower_bound=0
+)
 _SELECTOR_DIFFICULTIES = flags.DEFINE_list(
-    'selector_difficulties', [], 'Difficulties at which to compare the gait '
-    'selector with each fixed gait (none: no comparison).')
+    'selector_difficulties',
+    [],
+    'Difficulties at which to compare the gait '
+    'selector with each fixed gait (none: no comparison).',
+)
 _SELECTOR_TERRAIN = flags.DEFINE_enum(
-    'selector_terrain', 'rugged', sorted(terrain_families.FAMILIES),
-    'Ladder family of the selector comparison.')
-_SELECTOR_SEEDS = flags.DEFINE_integer('selector_seeds', 20, 'Episodes per '
-                                       'difficulty and controller.',
-                                       lower_bound=1)
+    'selector_terrain',
+    'rugged',
+    sorted(terrain_families.FAMILIES),
+    'Ladder family of the selector comparison.',
+)
+_SELECTOR_SEEDS = flags.DEFINE_integer(
+    'selector_seeds',
+    20,
+    'Episodes per ' 'difficulty and controller.',
+    lower_bound=1,
+)
 _SELECTOR_FIRST_SEED = flags.DEFINE_integer(
-    'selector_first_seed', 90_000, 'Terrain seed of the first selector '
-    'episode.')
-_STEPS = flags.DEFINE_integer('selector_steps', 5000, 'Control steps per '
-                              'selector episode.', lower_bound=1)
+    'selector_first_seed',
+    90_000,
+    'Terrain seed of the first selector ' 'episode.',
+)
+_STEPS = flags.DEFINE_integer(
+    'selector_steps',
+    5000,
+    'Control steps per ' 'selector episode.',
+    lower_bound=1,
+)
 
 flags.register_validator(
-    'tasks', lambda names: set(names) <= {t for _, t in suite.ALL_TASKS},
+    'tasks',
+    lambda names: set(names) <= {t for _, t in suite.ALL_TASKS},
     message=f'--tasks must name tasks among '
-    f'{sorted(t for _, t in suite.ALL_TASKS)}.')
+    f'{sorted(t for _, t in suite.ALL_TASKS)}.',
+)
 
 _TABLE = (
     ('from', 'before', ''),
@@ -117,20 +146,33 @@ def main(argv):
     report['rhythm'] = rows
   for task in _TASKS.value:
     trajectories, segments = gait_changes.measure(
-        task, seeds, _SECONDS.value, _EVERY.value, _THREADS.value)
+        task, seeds, _SECONDS.value, _EVERY.value, _THREADS.value
+    )
     summary = gait_changes.summarise(trajectories, segments)
-    print(f'{task}: {summary["ended_early"]} of {summary["episodes"]} '
-          f'episodes ended early ({", ".join(summary["terminations"])})')
+    print(
+        f'{task}: {summary["ended_early"]} of {summary["episodes"]} '
+        f'episodes ended early ({", ".join(summary["terminations"])})'
+    )
     print(tables.format_table(summary['pairs'], _TABLE))
-    report[task] = {'summary': summary,
-                    'segments': [dataclasses.asdict(s) for s in segments]}
+    report[task] = {
+        'summary': summary,
+        'segments': [dataclasses.asdict(s) for s in segments],
+    }
   if _SELECTOR_DIFFICULTIES.value:
-    seeds = list(range(_SELECTOR_FIRST_SEED.value,
-                       _SELECTOR_FIRST_SEED.value + _SELECTOR_SEEDS.value))
+    seeds = list(
+        range(
+            _SELECTOR_FIRST_SEED.value,
+            _SELECTOR_FIRST_SEED.value + _SELECTOR_SEEDS.value,
+        )
+    )
     rows = gait_changes.compare_selector(
-        'terrain_walk', {'terrain': _SELECTOR_TERRAIN.value},
-        [float(d) for d in _SELECTOR_DIFFICULTIES.value], seeds, _STEPS.value,
-        _THREADS.value)
+        'terrain_walk',
+        {'terrain': _SELECTOR_TERRAIN.value},
+        [float(d) for d in _SELECTOR_DIFFICULTIES.value],
+        seeds,
+        _STEPS.value,
+        _THREADS.value,
+    )
     summary = gait_changes.summarise_selector(rows)
     print(f'selector against fixed gaits, {_SELECTOR_TERRAIN.value}:')
     print(tables.format_table(summary, _SELECTOR_TABLE))

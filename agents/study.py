@@ -22,7 +22,7 @@ import sys
 # (agents/ppo/training.py); without a renderer it cannot.
 os.environ['MUJOCO_GL'] = 'disabled'
 
-from absl import app  # pylint: disable=g-import-not-at-top
+from absl import app
 from absl import flags
 from absl import logging
 
@@ -32,26 +32,42 @@ from agents.studies import configs
 from agents.studies import report
 from agents.studies import runner
 
-_CONFIG = flags.DEFINE_enum('config', 'rl_cpg', list(configs.CONFIGS),
-                            'The configuration to train over seeds.')
-_SEEDS = flags.DEFINE_string('seeds', '0-4',
-                             "Training seeds: 'A-B' (both included) or "
-                             "'A,B,...'.")
-_STUDY_DIR = flags.DEFINE_string('study_dir', 'studies',
-                                 'Where the runs and their tables go.')
-_SETTINGS = flags.DEFINE_list('settings', list(configs.SETTINGS),
-                              'Where each seed is measured.')
+_CONFIG = flags.DEFINE_enum(
+    'config',
+    'rl_cpg',
+    list(configs.CONFIGS),
+    'The configuration to train over seeds.',
+)
+_SEEDS = flags.DEFINE_string(
+    'seeds', '0-4', "Training seeds: 'A-B' (both included) or " "'A,B,...'."
+)
+_STUDY_DIR = flags.DEFINE_string(
+    'study_dir', 'studies', 'Where the runs and their tables go.'
+)
+_SETTINGS = flags.DEFINE_list(
+    'settings', list(configs.SETTINGS), 'Where each seed is measured.'
+)
 _NUM_TERRAINS = flags.DEFINE_integer(
-    'num_terrains', runner.NUM_TERRAINS, 'Evaluation terrains per setting.',
-    lower_bound=1)
+    'num_terrains',
+    runner.NUM_TERRAINS,
+    'Evaluation terrains per setting.',
+    lower_bound=1,
+)
 _REPORT = flags.DEFINE_bool(
-    'report', False, 'Write the cross-seed statistics of every configuration '
-    'the study holds to --output_dir, and train nothing.')
-_OUTPUT_DIR = flags.DEFINE_string('output_dir', 'docs',
-                                  'Where --report writes.')
-_STEPS = flags.DEFINE_integer('steps', runner.EPISODE_STEPS,
-                              'Control steps per evaluation episode.',
-                              lower_bound=1)
+    'report',
+    False,
+    'Write the cross-seed statistics of every configuration '
+    'the study holds to --output_dir, and train nothing.',
+)
+_OUTPUT_DIR = flags.DEFINE_string(
+    'output_dir', 'docs', 'Where --report writes.'
+)
+_STEPS = flags.DEFINE_integer(
+    'steps',
+    runner.EPISODE_STEPS,
+    'Control steps per evaluation episode.',
+    lower_bound=1,
+)
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -63,8 +79,9 @@ def parse_seeds(text: str) -> list[int]:
       first = int(low)
       last = int(high) if dash else first
     except ValueError:
-      raise ValueError(f'--seeds: {part!r} is not a seed or a range '
-                       'A-B.') from None
+      raise ValueError(
+          f'--seeds: {part!r} is not a seed or a range ' 'A-B.'
+      ) from None
     if first < 0 or last < first:
       raise ValueError(f'--seeds: {part!r} is not a range of seeds >= 0.')
     seeds += range(first, last + 1)
@@ -77,10 +94,16 @@ def _print_iteration(figures: dict) -> None:
   done = figures['iteration'] + 1
   if done % 10 and done != figures['iterations']:
     return
-  validated = ('' if 'validation_distance' not in figures else
-               f", validation {figures['validation_distance']:.3f} m")
-  print(f"  iteration {done}/{figures['iterations']}: return "
-        f"{figures['return_mean']:.1f}{validated}", flush=True)
+  validated = (
+      ''
+      if 'validation_distance' not in figures
+      else f", validation {figures['validation_distance']:.3f} m"
+  )
+  print(
+      f"  iteration {done}/{figures['iterations']}: return "
+      f"{figures['return_mean']:.1f}{validated}",
+      flush=True,
+  )
 
 
 def _report() -> None:
@@ -97,25 +120,35 @@ def _report() -> None:
 def main(argv):
   del argv  # Unused.
   if _REPORT.value:
-    with interrupts.stopped_cleanly('agents.study',
-                                    'nothing was written.'):
+    with interrupts.stopped_cleanly('agents.study', 'nothing was written.'):
       _report()
     return
   try:
     seeds = parse_seeds(_SEEDS.value)
-    plan = runner.Plan(settings=tuple(_SETTINGS.value),
-                       num_terrains=_NUM_TERRAINS.value, steps=_STEPS.value)
+    plan = runner.Plan(
+        settings=tuple(_SETTINGS.value),
+        num_terrains=_NUM_TERRAINS.value,
+        steps=_STEPS.value,
+    )
   except ValueError as error:
     sys.exit(f'agents.study: {error}')
   config = configs.config(_CONFIG.value)
   backend = backend_flags.make_backend()
   with interrupts.stopped_cleanly(
-      'agents.study', 'run the same command again to go on (each seed '
-      'resumes from its last complete iteration or evaluation).'):
+      'agents.study',
+      'run the same command again to go on (each seed '
+      'resumes from its last complete iteration or evaluation).',
+  ):
     try:
-      runner.run(_STUDY_DIR.value, config, seeds, backend, plan,
-                 report=lambda line: print(line, flush=True),
-                 train_report=_print_iteration)
+      runner.run(
+          _STUDY_DIR.value,
+          config,
+          seeds,
+          backend,
+          plan,
+          report=lambda line: print(line, flush=True),
+          train_report=_print_iteration,
+      )
     except ValueError as error:
       sys.exit(f'agents.study: {error}')
     finally:

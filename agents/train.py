@@ -32,118 +32,190 @@ from agents.recording import training_curves
 from hexapod_suite import suite
 
 _DEFAULTS = training.TrainConfig()
-_ACTION_SPACE = flags.DEFINE_enum('action_space', _DEFAULTS.action_space,
-                                  list(suite.ACTION_SPACES),
-                                  'RL-CPG (cpg) or joint targets (joints).')
-_ITERATIONS = flags.DEFINE_integer('iterations', _DEFAULTS.iterations,
-                                   'ARS iterations.', lower_bound=0)
+_ACTION_SPACE = flags.DEFINE_enum(
+    'action_space',
+    _DEFAULTS.action_space,
+    list(suite.ACTION_SPACES),
+    'RL-CPG (cpg) or joint targets (joints).',
+)
+_ITERATIONS = flags.DEFINE_integer(
+    'iterations', _DEFAULTS.iterations, 'ARS iterations.', lower_bound=0
+)
 _NUM_DIRECTIONS = flags.DEFINE_integer(
-    'num_directions', _DEFAULTS.hyperparameters.num_directions,
-    'Directions per iteration.', lower_bound=1)
+    'num_directions',
+    _DEFAULTS.hyperparameters.num_directions,
+    'Directions per iteration.',
+    lower_bound=1,
+)
 _TOP_DIRECTIONS = flags.DEFINE_integer(
-    'top_directions', _DEFAULTS.hyperparameters.top_directions,
-    'Best directions used in the update (<= num_directions).', lower_bound=1)
-_STEP_SIZE = flags.DEFINE_float('step_size', _DEFAULTS.hyperparameters.step_size,
-                                'ARS step size.', lower_bound=0)
-_NOISE = flags.DEFINE_float('noise', _DEFAULTS.hyperparameters.noise,
-                            'Exploration noise std.', lower_bound=0)
+    'top_directions',
+    _DEFAULTS.hyperparameters.top_directions,
+    'Best directions used in the update (<= num_directions).',
+    lower_bound=1,
+)
+_STEP_SIZE = flags.DEFINE_float(
+    'step_size',
+    _DEFAULTS.hyperparameters.step_size,
+    'ARS step size.',
+    lower_bound=0,
+)
+_NOISE = flags.DEFINE_float(
+    'noise',
+    _DEFAULTS.hyperparameters.noise,
+    'Exploration noise std.',
+    lower_bound=0,
+)
 _EPISODE_LENGTH = flags.DEFINE_integer(
-    'episode_length', _DEFAULTS.episode_length,
-    'Control steps per training episode.', lower_bound=1)
-_SEED = flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the run.',
-                             lower_bound=0)
+    'episode_length',
+    _DEFAULTS.episode_length,
+    'Control steps per training episode.',
+    lower_bound=1,
+)
+_SEED = flags.DEFINE_integer(
+    'seed', _DEFAULTS.seed, 'Seed of the run.', lower_bound=0
+)
 _CURRICULUM = flags.DEFINE_bool(
-    'curriculum', False, 'Difficulty by curriculum (with --terrain).')
+    'curriculum', False, 'Difficulty by curriculum (with --terrain).'
+)
 _UNIFORM = flags.DEFINE_bool(
-    'uniform_difficulty', False,
-    'Difficulty drawn uniformly per direction (with --terrain).')
+    'uniform_difficulty',
+    False,
+    'Difficulty drawn uniformly per direction (with --terrain).',
+)
 _VALIDATE_EVERY = flags.DEFINE_integer(
-    'validate_every', validation.DEFAULT_RUN.every,
+    'validate_every',
+    validation.DEFAULT_RUN.every,
     'Iterations between walks of the policy on the validation terrains '
-    '(0: none).', lower_bound=0)
+    '(0: none).',
+    lower_bound=0,
+)
 _VALIDATION_TERRAINS = flags.DEFINE_integer(
-    'validation_terrains', _DEFAULTS.validation.terrains,
+    'validation_terrains',
+    _DEFAULTS.validation.terrains,
     'Validation terrains (their own seeds, apart from training and '
-    'evaluation).', lower_bound=1)
+    'evaluation).',
+    lower_bound=1,
+)
 _VALIDATION_STEPS = flags.DEFINE_integer(
-    'validation_steps', _DEFAULTS.validation.steps,
-    'Control steps per validation episode.', lower_bound=1)
+    'validation_steps',
+    _DEFAULTS.validation.steps,
+    'Control steps per validation episode.',
+    lower_bound=1,
+)
 _SELECT = flags.DEFINE_bool(
-    'select_by_validation', validation.DEFAULT_RUN.select,
+    'select_by_validation',
+    validation.DEFAULT_RUN.select,
     'policy.npz is the iterate that walked farthest on the validation '
-    'terrains (the last one goes to final_policy.npz).')
+    'terrains (the last one goes to final_policy.npz).',
+)
 _LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
-_RESUME = flags.DEFINE_bool('resume', False,
-                            'Continue the run in --logdir from its checkpoint.')
+_RESUME = flags.DEFINE_bool(
+    'resume', False, 'Continue the run in --logdir from its checkpoint.'
+)
 
 flags.register_multi_flags_validator(
     ['curriculum', 'uniform_difficulty', 'terrain'],
-    lambda values: (not (values['curriculum'] and values['uniform_difficulty'])
-                    and (values['terrain'] is not None or not (
-                        values['curriculum'] or values['uniform_difficulty']))),
+    lambda values: (
+        not (values['curriculum'] and values['uniform_difficulty'])
+        and (
+            values['terrain'] is not None
+            or not (values['curriculum'] or values['uniform_difficulty'])
+        )
+    ),
     message='--curriculum and --uniform_difficulty exclude each other and '
-            'need --terrain.')
+    'need --terrain.',
+)
 flags.register_validator(
     'top_directions',
     lambda _: _TOP_DIRECTIONS.value <= _NUM_DIRECTIONS.value,
-    message='--top_directions must not exceed --num_directions.')
+    message='--top_directions must not exceed --num_directions.',
+)
 
 
 def _print_progress(figures: dict) -> None:
   done = figures['iteration'] + 1
   remaining = (figures['iterations'] - done) * figures['wall_time_s']
-  level = (f", difficulty {figures['difficulty_mean']:.2f}"
-           if 'difficulty_mean' in figures else '')
+  level = (
+      f", difficulty {figures['difficulty_mean']:.2f}"
+      if 'difficulty_mean' in figures
+      else ''
+  )
   if figures['diverged']:
     level += f", {figures['diverged']} diverged"
   if 'validation_distance' in figures:
     level += f", validation {figures['validation_distance']:.3f} m"
-  print(f"iteration {done}/{figures['iterations']}: return "
-        f"{figures['return_mean']:.1f} (max {figures['return_max']:.1f}), "
-        f"forward {figures['forward_distance_mean']:.2f} m, falls "
-        f"{figures['falls']}{level}, {figures['env_steps_per_second']:.0f} "
-        f'env steps/s, ETA {remaining / 60:.1f} min', flush=True)
+  print(
+      f"iteration {done}/{figures['iterations']}: return "
+      f"{figures['return_mean']:.1f} (max {figures['return_max']:.1f}), "
+      f"forward {figures['forward_distance_mean']:.2f} m, falls "
+      f"{figures['falls']}{level}, {figures['env_steps_per_second']:.0f} "
+      f'env steps/s, ETA {remaining / 60:.1f} min',
+      flush=True,
+  )
 
 
 def main(argv):
   del argv  # Unused.
   if environment_flags.GAIT_SCHEDULE.value:
-    sys.exit('agents.train: --gait_schedule is for walking (record, explore, '
-             'demo); a policy trains on one --gait.')
+    sys.exit(
+        'agents.train: --gait_schedule is for walking (record, explore, '
+        'demo); a policy trains on one --gait.'
+    )
   try:
-    schedule = ('curriculum' if _CURRICULUM.value else
-                'uniform' if _UNIFORM.value else 'fixed')
+    schedule = (
+        'curriculum'
+        if _CURRICULUM.value
+        else 'uniform'
+        if _UNIFORM.value
+        else 'fixed'
+    )
     config = training.TrainConfig(
         task=environment_flags.task(),
         terrain=environment_flags.TERRAIN.value,
         difficulty=environment_flags.DIFFICULTY.value,
         schedule=schedule,
-        gait=environment_flags.GAIT.value, action_space=_ACTION_SPACE.value,
-        iterations=_ITERATIONS.value, episode_length=_EPISODE_LENGTH.value,
+        gait=environment_flags.GAIT.value,
+        action_space=_ACTION_SPACE.value,
+        iterations=_ITERATIONS.value,
+        episode_length=_EPISODE_LENGTH.value,
         seed=_SEED.value,
         hyperparameters=dataclasses.replace(
-            _DEFAULTS.hyperparameters, num_directions=_NUM_DIRECTIONS.value,
-            top_directions=_TOP_DIRECTIONS.value, step_size=_STEP_SIZE.value,
-            noise=_NOISE.value),
+            _DEFAULTS.hyperparameters,
+            num_directions=_NUM_DIRECTIONS.value,
+            top_directions=_TOP_DIRECTIONS.value,
+            step_size=_STEP_SIZE.value,
+            noise=_NOISE.value,
+        ),
         validation=validation.ValidationConfig(
-            every=_VALIDATE_EVERY.value, terrains=_VALIDATION_TERRAINS.value,
+            every=_VALIDATE_EVERY.value,
+            terrains=_VALIDATION_TERRAINS.value,
             steps=_VALIDATION_STEPS.value,
             # Selection is on by default, but not without validations
             # unless asked for (ValidationConfig then refuses it).
-            select=_SELECT.value and (_VALIDATE_EVERY.value > 0
-                                      or _SELECT.present)))
+            select=_SELECT.value
+            and (_VALIDATE_EVERY.value > 0 or _SELECT.present),
+        ),
+    )
   except ValueError as error:
     sys.exit(f'agents.train: {error}')
   backend = backend_flags.make_backend()
   # The checkpoint is replaced whole after each iteration: a resume goes on
   # from the last complete one, after Ctrl-C or a write that failed.
   with interrupts.stopped_cleanly(
-      'agents.train', 'resume with the same flags and --resume (the '
+      'agents.train',
+      'resume with the same flags and --resume (the '
       f'checkpoint in {_LOGDIR.value} is the last complete iteration; '
-      'without one, start again).'):
+      'without one, start again).',
+  ):
     try:
-      training.train(config, _LOGDIR.value, backend, resume=_RESUME.value,
-                     report=_print_progress, curves=training_curves.write)
+      training.train(
+          config,
+          _LOGDIR.value,
+          backend,
+          resume=_RESUME.value,
+          report=_print_progress,
+          curves=training_curves.write,
+      )
     except ValueError as error:
       sys.exit(f'agents.train: {error}')
     finally:

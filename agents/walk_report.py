@@ -35,25 +35,41 @@ from hexapod_suite import suite
 _PROGRAM = 'agents.walk_report'
 
 _GAITS = flags.DEFINE_list('gaits', sorted(cpg.GAITS), 'Gaits to measure.')
-_TASKS = flags.DEFINE_list('tasks', ['flat_walk', 'rough_walk'],
-                           'Tasks to measure.')
-_SEEDS = flags.DEFINE_integer('seeds', 20, 'Episodes per gait and task.',
-                              lower_bound=1)
-_FIRST_SEED = flags.DEFINE_integer('first_seed', 50_000,
-                                   'Seed of the first episode.')
-_STEPS = flags.DEFINE_integer('steps', 5000, 'Control steps per episode.',
-                              lower_bound=1)
-_POLICIES = flags.DEFINE_list('policies', [],
-                              'Trained policies to measure too (names or '
-                              'files); each on its own task and gait.')
-_PURE_CPG = flags.DEFINE_bool('pure_cpg', True,
-                              'Measure the pure CPG gaits.')
+_TASKS = flags.DEFINE_list(
+    'tasks', ['flat_walk', 'rough_walk'], 'Tasks to measure.'
+)
+_SEEDS = flags.DEFINE_integer(
+    'seeds', 20, 'Episodes per gait and task.', lower_bound=1
+)
+_FIRST_SEED = flags.DEFINE_integer(
+    'first_seed', 50_000, 'Seed of the first episode.'
+)
+_STEPS = flags.DEFINE_integer(
+    'steps', 5000, 'Control steps per episode.', lower_bound=1
+)
+_POLICIES = flags.DEFINE_list(
+    'policies',
+    [],
+    'Trained policies to measure too (names or '
+    'files); each on its own task and gait.',
+)
+_PURE_CPG = flags.DEFINE_bool('pure_cpg', True, 'Measure the pure CPG gaits.')
 _GAIT_DIAGRAMS = flags.DEFINE_string(
-    'gait_diagrams', None, 'A folder for each controller\'s gait diagram '
-    '(three cycles of its first seed\'s episode, from the foot contacts).')
+    'gait_diagrams',
+    None,
+    "A folder for each controller's gait diagram "
+    "(three cycles of its first seed's episode, from the foot contacts).",
+)
 # The figures of `episodes.measure`, summarised per controller.
-_COLUMNS = ('d_y', 'speed', 'duty_factor', 'abs_d_x', 'max_abs_heading',
-            'mean_abs_roll', 'mean_abs_pitch')
+_COLUMNS = (
+    'd_y',
+    'speed',
+    'duty_factor',
+    'abs_d_x',
+    'max_abs_heading',
+    'mean_abs_roll',
+    'mean_abs_pitch',
+)
 
 
 def _mean(column: str):
@@ -76,19 +92,25 @@ _TABLE = (
 
 
 flags.register_validator(
-    'gaits', lambda gaits: set(gaits) <= set(cpg.GAITS),
-    message=f'--gaits must name gaits among {sorted(cpg.GAITS)}.')
+    'gaits',
+    lambda gaits: set(gaits) <= set(cpg.GAITS),
+    message=f'--gaits must name gaits among {sorted(cpg.GAITS)}.',
+)
 flags.register_validator(
-    'tasks', lambda names: set(names) <= {t for _, t in suite.ALL_TASKS},
+    'tasks',
+    lambda names: set(names) <= {t for _, t in suite.ALL_TASKS},
     message=f'--tasks must name tasks among '
-    f'{sorted(t for _, t in suite.ALL_TASKS)}.')
+    f'{sorted(t for _, t in suite.ALL_TASKS)}.',
+)
 
 
 def _diagram_path(label: str) -> str:
   """gait_<label>.png in --gait_diagrams, the label's spaces and path
   characters (a policy given as a file) made underscores."""
-  return os.path.join(_GAIT_DIAGRAMS.value,
-                      'gait_' + re.sub(r'[^A-Za-z0-9_.-]', '_', label) + '.png')
+  return os.path.join(
+      _GAIT_DIAGRAMS.value,
+      'gait_' + re.sub(r'[^A-Za-z0-9_.-]', '_', label) + '.png',
+  )
 
 
 def _write_gait_diagrams(controllers) -> None:
@@ -96,15 +118,19 @@ def _write_gait_diagrams(controllers) -> None:
   same ground and start), three cycles after the first second."""
   for label, policy in controllers.items():
     seconds = figures.gait_diagram_seconds(policy.gait)
-    steps = min(_STEPS.value,
-                int(round((1.0 + seconds) / policy.control_timestep)) + 1)
+    steps = min(
+        _STEPS.value, int(round((1.0 + seconds) / policy.control_timestep)) + 1
+    )
     trajectory = episodes.record_episode(policy, _FIRST_SEED.value, steps)
     path = _diagram_path(label)
     with atomic_files.atomic_path(path) as temporary:
-      figures.gait_diagram(temporary, trajectory.contacts,
-                           policy.control_timestep,
-                           f'{label}, seed {_FIRST_SEED.value}',
-                           seconds=seconds)
+      figures.gait_diagram(
+          temporary,
+          trajectory.contacts,
+          policy.control_timestep,
+          f'{label}, seed {_FIRST_SEED.value}',
+          seconds=seconds,
+      )
     print(f'gait diagram: {path}')
 
 
@@ -128,24 +154,39 @@ def main(argv):
     except ValueError as error:
       sys.exit(f'{_PROGRAM}: {error}')
     controllers[f'{name} {policy.task} {policy.gait}'] = policy
-  jobs = [episodes.EpisodeJob(label, policy, terrain=i,
-                              seed=_FIRST_SEED.value + i, steps=_STEPS.value)
-          for label, policy in controllers.items()
-          for i in range(_SEEDS.value)]
+  jobs = [
+      episodes.EpisodeJob(
+          label,
+          policy,
+          terrain=i,
+          seed=_FIRST_SEED.value + i,
+          steps=_STEPS.value,
+      )
+      for label, policy in controllers.items()
+      for i in range(_SEEDS.value)
+  ]
   backend = backend_flags.make_backend()
   try:
     results = backend.run(jobs)
   finally:
     backend.close()
-  summary = evaluation.summarise(results, np.random.RandomState(0),
-                                 columns=_COLUMNS)['controllers']
-  rows = [{'controller': label, 'expected_duty_factor': cpg.GAITS[
-      policy.gait].duty_factor, **summary[label]}
-          for label, policy in controllers.items()]
+  summary = evaluation.summarise(
+      results, np.random.RandomState(0), columns=_COLUMNS
+  )['controllers']
+  rows = [
+      {
+          'controller': label,
+          'expected_duty_factor': cpg.GAITS[policy.gait].duty_factor,
+          **summary[label],
+      }
+      for label, policy in controllers.items()
+  ]
   print(tables.format_table(rows, _TABLE))
   # The JSON first: it holds the measurement, the diagrams only show it.
-  output_flags.write(_PROGRAM, {
-      'summary': rows, 'episodes': [result.row for result in results]})
+  output_flags.write(
+      _PROGRAM,
+      {'summary': rows, 'episodes': [result.row for result in results]},
+  )
   if _GAIT_DIAGRAMS.value:
     _write_gait_diagrams(controllers)
 

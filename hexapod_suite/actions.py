@@ -24,31 +24,39 @@ _ERR_FINITE = '{what} must be finite, got {action}.'
 _ERR_NOT_REAL = '{what} must be real numbers, got dtype {dtype}.'
 
 
-def checked_action(action, shape: tuple[int, ...],
-                   what: str = 'an action') -> np.ndarray:
+def checked_action(
+    action, shape: tuple[int, ...], what: str = 'an action'
+) -> np.ndarray:
   """`action` as floats; ValueError unless it has `shape` and is finite,
   TypeError unless it is real numbers (a complex action would lose its
   imaginary part without a word)."""
   action = np.asarray(action)
   if action.dtype.kind not in 'biuf':
-    raise TypeError(_ERR_NOT_REAL.format(what=what[0].upper() + what[1:],
-                                         dtype=action.dtype))
+    raise TypeError(
+        _ERR_NOT_REAL.format(
+            what=what[0].upper() + what[1:], dtype=action.dtype
+        )
+    )
   action = action.astype(float, copy=False)
   if action.shape != tuple(shape):
-    raise ValueError(_ERR_SHAPE.format(what=what, expected=tuple(shape),
-                                       got=action.shape))
+    raise ValueError(
+        _ERR_SHAPE.format(what=what, expected=tuple(shape), got=action.shape)
+    )
   if not np.isfinite(action).all():
-    raise ValueError(_ERR_FINITE.format(what=what[0].upper() + what[1:],
-                                        action=action))
+    raise ValueError(
+        _ERR_FINITE.format(what=what[0].upper() + what[1:], action=action)
+    )
   return action
 
 
-def normalized_joint_targets(action: np.ndarray,
-                             standing: np.ndarray) -> np.ndarray:
+def normalized_joint_targets(
+    action: np.ndarray, standing: np.ndarray
+) -> np.ndarray:
   """Joint targets of normalised actions in [-1, 1]^18: the standing pose
   at 0, `JOINT_ACTION_SCALE` from it at +-1 (clipped)."""
-  return standing + JOINT_ACTION_SCALE * np.minimum(np.maximum(action, -1.0),
-                                                    1.0)
+  return standing + JOINT_ACTION_SCALE * np.minimum(
+      np.maximum(action, -1.0), 1.0
+  )
 
 
 class ActionFilter:
@@ -67,13 +75,15 @@ class ActionFilter:
     """The filtered actions last returned (or the initial value)."""
     return self._value.copy()
 
-  def reset(self, initial: np.ndarray,
-            rows: np.ndarray | slice = slice(None)) -> None:
+  def reset(
+      self, initial: np.ndarray, rows: np.ndarray | slice = slice(None)
+  ) -> None:
     """Starts `rows` again from `initial`."""
     self._value[rows] = initial
 
-  def __call__(self, action: np.ndarray,
-               rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+  def __call__(
+      self, action: np.ndarray, rows: np.ndarray | slice = slice(None)
+  ) -> np.ndarray:
     value = self._value[rows]
     self._value[rows] = value = value + self._blend * (action - value)
     return value

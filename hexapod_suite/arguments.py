@@ -18,8 +18,9 @@ _ERR_NOT_REAL = '{name} must be a real number, {bound}; got {value!r}.'
 _ERR_INTEGER = '{name} must be an integer >= {low}, got {value!r}.'
 
 
-def checked_real(value, name: str, bound: str,
-                 within: Callable[[float], bool]) -> float:
+def checked_real(
+    value, name: str, bound: str, within: Callable[[float], bool]
+) -> float:
   """`value` as a float: TypeError unless it is a real number (a bool or a
   string is not), ValueError unless it is finite and `within(value)`.
 
@@ -37,8 +38,11 @@ def checked_real(value, name: str, bound: str,
 def checked_integer(value, name: str, low: int) -> int:
   """`value` as a Python int: ValueError naming `name` unless it is an
   integer (not a bool) of at least `low`."""
-  if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
-      or value < low):
+  if (
+      not isinstance(value, numbers.Integral)
+      or isinstance(value, bool)
+      or value < low
+  ):
     raise ValueError(_ERR_INTEGER.format(name=name, low=low, value=value))
   return int(value)
 
@@ -51,8 +55,7 @@ def real_or_none(value) -> Optional[float]:
     if value.dtype.kind not in 'iuf':
       return None
     value = value[()]
-  if isinstance(value, (bool, np.bool_)) or not isinstance(value,
-                                                           numbers.Real):
+  if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
     return None
   try:
     return float(value)

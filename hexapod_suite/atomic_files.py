@@ -22,12 +22,16 @@ from typing import Any, Iterator, Sequence
 
 LOCK_FILE = '.lock'
 
-_ERR_IN_USE = ('{directory!r} is in use by process {pid} ({command}); wait '
-               'for it to end or choose another folder.')
+_ERR_IN_USE = (
+    '{directory!r} is in use by process {pid} ({command}); wait '
+    'for it to end or choose another folder.'
+)
 _ERR_LOCK = 'Cannot lock the folder {directory!r}: {error}.'
-_ERR_NOT_PRIVATE = ('{path!r} is {why}: what is loaded from it (a pickle '
-                    'runs code) could be anyone\'s; move it to a folder of '
-                    'your own.')
+_ERR_NOT_PRIVATE = (
+    '{path!r} is {why}: what is loaded from it (a pickle '
+    "runs code) could be anyone's; move it to a folder of "
+    'your own.'
+)
 
 
 class DirectoryInUse(ValueError):
@@ -59,10 +63,10 @@ def _new_temporary(path: str) -> str:
   extension = os.path.splitext(name)[1]
   while True:
     temporary = os.path.join(
-        directory, f'.{name}.{secrets.token_hex(4)}.partial{extension}')
+        directory, f'.{name}.{secrets.token_hex(4)}.partial{extension}'
+    )
     try:
-      os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL,
-                       0o666))
+      os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
       return temporary
     except FileExistsError:
       continue
@@ -142,11 +146,15 @@ def check_private(path: str) -> None:
   have put or changed (a world-writable /tmp folder) is refused."""
   info = os.stat(path)
   if info.st_uid != os.getuid():
-    raise ValueError(_ERR_NOT_PRIVATE.format(
-        path=path, why=f'owned by user {info.st_uid}, not you'))
+    raise ValueError(
+        _ERR_NOT_PRIVATE.format(
+            path=path, why=f'owned by user {info.st_uid}, not you'
+        )
+    )
   if info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-    raise ValueError(_ERR_NOT_PRIVATE.format(
-        path=path, why='writable by other users'))
+    raise ValueError(
+        _ERR_NOT_PRIVATE.format(path=path, why='writable by other users')
+    )
 
 
 def _holder(lock_path: str) -> dict:
@@ -178,9 +186,13 @@ def exclusive_directory(directory: str) -> Iterator[None]:
         if error.errno not in (errno.EAGAIN, errno.EACCES):
           raise
         holder = _holder(lock_path)
-        raise DirectoryInUse(_ERR_IN_USE.format(
-            directory=directory, pid=holder.get('pid', '?'),
-            command=holder.get('command', 'unknown'))) from None
+        raise DirectoryInUse(
+            _ERR_IN_USE.format(
+                directory=directory,
+                pid=holder.get('pid', '?'),
+                command=holder.get('command', 'unknown'),
+            )
+        ) from None
       # A holder that was leaving may have removed the file we locked:
       # then the lock guards nothing, and we take the new file's.
       try:
@@ -193,13 +205,18 @@ def exclusive_directory(directory: str) -> Iterator[None]:
   except DirectoryInUse:
     raise
   except OSError as error:
-    raise ValueError(_ERR_LOCK.format(
-        directory=directory, error=error.strerror or error)) from error
+    raise ValueError(
+        _ERR_LOCK.format(directory=directory, error=error.strerror or error)
+    ) from error
   try:
     with contextlib.suppress(OSError):  # The hold needs no name to work.
       os.ftruncate(handle, 0)
-      os.write(handle, json.dumps({'pid': os.getpid(),
-                                   'command': ' '.join(sys.argv)}).encode())
+      os.write(
+          handle,
+          json.dumps(
+              {'pid': os.getpid(), 'command': ' '.join(sys.argv)}
+          ).encode(),
+      )
     yield
   finally:
     with contextlib.suppress(OSError):

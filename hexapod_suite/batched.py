@@ -45,8 +45,9 @@ _NONE = int(rewards.Termination.NONE)
 _DIVERGED = int(rewards.Termination.DIVERGED)
 # Whether each termination code is a failure, indexed by the code.
 _IS_FAILURE = np.array([code.is_failure for code in rewards.Termination])
-_ERR_NO_BATCH = ('The batch is made by the first reset(seeds) without ids; '
-                 'call it first.')
+_ERR_NO_BATCH = (
+    'The batch is made by the first reset(seeds) without ids; ' 'call it first.'
+)
 
 
 class Step(NamedTuple):
@@ -59,6 +60,7 @@ class Step(NamedTuple):
     terms: {term name: (len(ids),)}, the unweighted reward terms.
     termination: (len(ids),) `rewards.Termination` codes, NONE while running.
   """
+
   ids: np.ndarray
   observation: dict[str, np.ndarray]
   reward: np.ndarray
@@ -83,9 +85,12 @@ class BatchedWalk:
     mass: the robot's mass, kg.
   """
 
-  def __init__(self, task: str = 'rough_walk',
-               task_kwargs: Mapping[str, Any] | Sequence[tuple[str, Any]] = (),
-               nthread: int = 0):
+  def __init__(
+      self,
+      task: str = 'rough_walk',
+      task_kwargs: Mapping[str, Any] | Sequence[tuple[str, Any]] = (),
+      nthread: int = 0,
+  ):
     """Builds the engine.
 
     Args:
@@ -112,7 +117,8 @@ class BatchedWalk:
     # model, and the batch steps copies.
     self._rules = dataclasses.replace(
         walk.step_rules(physics),
-        servo=tuple(np.array(p) for p in walker.servo_parameters(physics)))
+        servo=tuple(np.array(p) for p in walker.servo_parameters(physics)),
+    )
     self._layout = self._rules.layout
     self._standing_feet = walker.standing_feet  # A copy per call otherwise.
     self.mass = float(physics.bind(walker.root_body).subtreemass)
@@ -133,7 +139,8 @@ class BatchedWalk:
       self._rhythm = self._episode_rhythm.states(self.step_limit)
     # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
     self._switched: dict[
-        int, tuple[rhythm.Rhythm, tuple[np.ndarray, np.ndarray]]] = {}
+        int, tuple[rhythm.Rhythm, tuple[np.ndarray, np.ndarray]]
+    ] = {}
     # The batch and each episode's state, made for n episodes by the first
     # full `reset` (`_make_batch`).
     self._batch_or_none: Optional[mujoco_batch.Batch] = None
@@ -189,28 +196,38 @@ class BatchedWalk:
   def _make_batch(self, n: int) -> None:
     if self._batch_or_none is None or self._batch_or_none.nsim != n:
       self._batch_or_none = mujoco_batch.Batch(
-          self._model, n, nthread=self._nthread, persistent=True)
+          self._model, n, nthread=self._nthread, persistent=True
+      )
       # The heightfield is asset data, shared unless each simulation has a
       # model of its own.
-      self._models = ([copy.copy(self._model) for _ in range(n)]
-                      if self._heightfield else [])
+      self._models = (
+          [copy.copy(self._model) for _ in range(n)]
+          if self._heightfield
+          else []
+      )
       # Flat ground is a heightfield of zeros as far as heights go.
-      self._heights = np.zeros((n,) + (self._task.arena.heights.shape
-                                       if self._heightfield else (2, 2)))
+      self._heights = np.zeros(
+          (n,)
+          + (self._task.arena.heights.shape if self._heightfield else (2, 2))
+      )
       self._tops = np.zeros(n)
       self._top = 0.0
-      self._state = {name: self._batch.bind(name) for name in (
-          'qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')}
+      self._state = {
+          name: self._batch.bind(name)
+          for name in ('qpos', 'qvel', 'act', 'ctrl', 'qacc_warmstart', 'time')
+      }
       self._start = np.zeros((n, 2))
       self.termination = np.full(n, _NONE)
       self.steps = np.zeros(n, int)
       self.diverged = np.zeros(n, bool)
       self._running = np.arange(0)
 
-  def reset(self, seeds: Sequence[int | np.random.RandomState],
-            difficulties: Optional[Sequence[Optional[float]]] = None,
-            ids: Optional[Sequence[int] | np.ndarray] = None
-            ) -> dict[str, np.ndarray]:
+  def reset(
+      self,
+      seeds: Sequence[int | np.random.RandomState],
+      difficulties: Optional[Sequence[Optional[float]]] = None,
+      ids: Optional[Sequence[int] | np.ndarray] = None,
+  ) -> dict[str, np.ndarray]:
     """Starts episodes; returns their first observations, (len(seeds), ...).
 
     Args:
@@ -232,14 +249,18 @@ class BatchedWalk:
     else:
       ids = np.asarray(ids, int)
       if self._batch_or_none is None or len(ids) != len(seeds):
-        raise ValueError('reset(seeds, ids=...) restarts episodes of a batch '
-                         'already reset, one per seed.')
+        raise ValueError(
+            'reset(seeds, ids=...) restarts episodes of a batch '
+            'already reset, one per seed.'
+        )
     if difficulties is None:
       difficulties = [None] * len(seeds)
     walk, first = self._task, []
     # (seed, difficulty): the episode that reset from it, its observation.
-    first_of: dict[tuple[int | np.integer, Optional[float]],
-                   tuple[int, Mapping[str, np.ndarray]]] = {}
+    first_of: dict[
+        tuple[int | np.integer, Optional[float]],
+        tuple[int, Mapping[str, np.ndarray]],
+    ] = {}
     for i, seed, difficulty in zip(ids, seeds, difficulties):
       if not isinstance(seed, (int, np.integer)):  # A RandomState.
         walk.arena.difficulty = difficulty
@@ -279,8 +300,9 @@ class BatchedWalk:
     for name, rows in self._state.items():
       rows[i] = getattr(physics.data, name)
     if self._heightfield:
-      self._models[i].hfield_data[self._hfield] = (
-          physics.model.hfield_data[self._hfield])
+      self._models[i].hfield_data[self._hfield] = physics.model.hfield_data[
+          self._hfield
+      ]
       self._heights[i] = walk.arena.heights
     self._tops[i] = self._heights[i].max()
     self._start[i] = walk.start_position
@@ -289,8 +311,9 @@ class BatchedWalk:
     for rows in self._state.values():
       rows[i] = rows[source]
     if self._heightfield:
-      self._models[i].hfield_data[self._hfield] = (
-          self._models[source].hfield_data[self._hfield])
+      self._models[i].hfield_data[self._hfield] = self._models[
+          source
+      ].hfield_data[self._hfield]
       self._heights[i] = self._heights[source]
     self._tops[i] = self._tops[source]
     self._start[i] = self._start[source]
@@ -315,18 +338,27 @@ class BatchedWalk:
     """(n, 3) torso positions in the world, m."""
     return self._batch.bind('xpos')[:, self._layout.torso]
 
-  def joint_targets(self, actions: np.ndarray,
-                    rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+  def joint_targets(
+      self, actions: np.ndarray, rows: np.ndarray | slice = slice(None)
+  ) -> np.ndarray:
     """The 18 joint targets of episodes `rows` for their actions, within
     the joints' ranges (as the Composer task clips them)."""
     low, high = self._joint_limits
     if not self._cpg:
       return np.minimum(np.maximum(np.asarray(actions, float), low), high)
     x, y = self._rhythm_at(rows)
-    return _cpg_joint_targets(actions, x, y, self._hopf.offset_x,
-                              self._hopf.offset_y, self._standing_feet,
-                              self._walker.leg_geometry, self._mapping, low,
-                              high)
+    return _cpg_joint_targets(
+        actions,
+        x,
+        y,
+        self._hopf.offset_x,
+        self._hopf.offset_y,
+        self._standing_feet,
+        self._walker.leg_geometry,
+        self._mapping,
+        low,
+        high,
+    )
 
   def _rhythm_at(self, rows) -> tuple[np.ndarray, np.ndarray]:
     """The oscillator states of episodes `rows`, at their step counts."""
@@ -352,8 +384,7 @@ class BatchedWalk:
     for i in self.running if ids is None else np.asarray(ids, int):
       own, _ = self._switched.get(int(i), (self._episode_rhythm, None))
       switched = own.switched(int(self.steps[i]), gait_)
-      self._switched[int(i)] = (switched,
-                                switched.states(self.step_limit))
+      self._switched[int(i)] = (switched, switched.states(self.step_limit))
 
   def step(self, actions: np.ndarray) -> Step:
     """Advances the running episodes by one control step.
@@ -380,14 +411,20 @@ class BatchedWalk:
         self._rules,
         # A copy: the batch rewrites its outputs at its next call.
         np.array(self._batch.bind('sensordata')[rows]),
-        self._state['qpos'][_cells(rows, layout.servo_angles)], targets,
-        positions[rows], self._start[rows], self.steps[rows],
+        self._state['qpos'][_cells(rows, layout.servo_angles)],
+        targets,
+        positions[rows],
+        self._start[rows],
+        self.steps[rows],
         self._top,
-        lambda: heightfield.surface_height(self._heights, self._half_size,
-                                           positions[:, :2])[rows],
+        lambda: heightfield.surface_height(
+            self._heights, self._half_size, positions[:, :2]
+        )[rows],
         # MuJoCo answers an invalid state (its warnings, which a batch does
         # not expose) by resetting it, clock included.
-        invalidated=refused[rows] | (clock[rows] < began_at + self._shortest_step))
+        invalidated=refused[rows]
+        | (clock[rows] < began_at + self._shortest_step),
+    )
     code, reward, terms = result.termination, result.reward, result.terms
     self.termination[rows] = code
     self.diverged[rows] = code == _DIVERGED
@@ -396,19 +433,23 @@ class BatchedWalk:
     if self._phase_observation:
       phases = cpg.phase_observation(*self._rhythm_at(rows))
       observation[wrappers.PHASE_OBSERVATION] = np.broadcast_to(
-          phases, (len(ids), phases.shape[-1])).copy()
+          phases, (len(ids), phases.shape[-1])
+      ).copy()
     return Step(ids, observation, reward, terms, code)
 
-  def _step_physics(self, ids: np.ndarray,
-                    rows: np.ndarray | slice) -> np.ndarray:
+  def _step_physics(
+      self, ids: np.ndarray, rows: np.ndarray | slice
+  ) -> np.ndarray:
     """MuJoCo's substeps of episodes `ids` (`rows`, their index), a method
     of its own so that a benchmark can time MuJoCo's share of a step;
     (n,) whether MuJoCo refused to advance each."""
     refused = np.zeros(self.n, bool)
     try:
-      self._batch.step(None if isinstance(rows, slice) else ids,
-                       nstep=self._substeps,
-                       stage=mujoco.mjtStage.mjSTAGE_VEL)
+      self._batch.step(
+          None if isinstance(rows, slice) else ids,
+          nstep=self._substeps,
+          stage=mujoco.mjtStage.mjSTAGE_VEL,
+      )
     except mujoco_batch.SimulationError as error:
       refused[np.asarray(error.ids)] = True
     return refused
@@ -419,8 +460,9 @@ class BatchedWalk:
 
 
 @compiled.formula
-def _cpg_joint_targets(actions, x, y, offset_x, offset_y, feet, geometry,
-                       mapping, low, high):
+def _cpg_joint_targets(
+    actions, x, y, offset_x, offset_y, feet, geometry, mapping, low, high
+):
   """`wrappers.joint_targets` at the network's outputs, clipped to the
   joint ranges: one compiled call after MuJoCo's step has filled the
   caches (`transition._step_arrays`)."""

@@ -50,12 +50,14 @@ def _sources_hash(directory: str) -> str:
   Names are relative to the package, so that a tree moved elsewhere with its
   `__pycache__` keeps its cache.
   """
-  paths = set(glob.glob(os.path.join(_PACKAGE_DIRECTORY, '**', '*.py'),
-                        recursive=True))
+  paths = set(
+      glob.glob(os.path.join(_PACKAGE_DIRECTORY, '**', '*.py'), recursive=True)
+  )
   paths.update(glob.glob(os.path.join(directory, '*.py')))
   digest = hashlib.sha256()
-  for name in sorted(os.path.relpath(path, _PACKAGE_DIRECTORY)
-                     for path in paths):
+  for name in sorted(
+      os.path.relpath(path, _PACKAGE_DIRECTORY) for path in paths
+  ):
     with open(os.path.join(_PACKAGE_DIRECTORY, name), 'rb') as f:
       content = f.read()
     for part in (name.encode(), content):
@@ -70,13 +72,16 @@ def _prune(parent: str, current: str) -> None:
   recently used others (`_KEPT_FOLDERS` in all), once per process."""
   try:
     os.utime(os.path.join(parent, current))  # Used now.
-    others = [(entry.stat().st_mtime, entry.path)
-              for entry in os.scandir(parent) if entry.is_dir()
-              and entry.name.startswith(_FOLDER_PREFIX)
-              and entry.name != current]
+    others = [
+        (entry.stat().st_mtime, entry.path)
+        for entry in os.scandir(parent)
+        if entry.is_dir()
+        and entry.name.startswith(_FOLDER_PREFIX)
+        and entry.name != current
+    ]
   except OSError:  # Another process pruned at once: it keeps the recent.
     return
-  for _, path in sorted(others, reverse=True)[_KEPT_FOLDERS - 1:]:
+  for _, path in sorted(others, reverse=True)[_KEPT_FOLDERS - 1 :]:
     # A process reading it finds no cache and compiles.
     shutil.rmtree(path, ignore_errors=True)
 
@@ -99,7 +104,8 @@ class _SourceKeyedLocator:
     numba_path = super().get_cache_path()  # type: ignore[misc]
     return os.path.join(
         numba_path,
-        _FOLDER_PREFIX + self.get_source_stamp()[:_FOLDER_HASH_DIGITS])
+        _FOLDER_PREFIX + self.get_source_stamp()[:_FOLDER_HASH_DIGITS],
+    )
 
   @classmethod
   def from_function(cls, py_func, py_file):
@@ -112,8 +118,9 @@ class _SourceKeyedLocator:
 # Numba's chain for files on disk, in its order: NUMBA_CACHE_DIR if the user
 # set it, else `__pycache__` beside the source if writable, else the user-wide
 # cache folder.
-class _UserProvidedLocator(_SourceKeyedLocator,
-                           caching.UserProvidedCacheLocator):
+class _UserProvidedLocator(
+    _SourceKeyedLocator, caching.UserProvidedCacheLocator
+):
   pass
 
 
@@ -131,6 +138,7 @@ class _SourceKeyedCacheImpl(caching.CompileResultCacheImpl):
 
 class _SourceKeyedCache(caching.FunctionCache):
   """Numba's cache of compile results, in the source-keyed folders."""
+
   _impl_class = _SourceKeyedCacheImpl
 
   def save_overload(self, sig, data):
@@ -152,7 +160,6 @@ def formula(function: Callable) -> Callable:
   compiled = numba.njit(error_model='numpy')(function)
   if isinstance(compiled, dispatcher.Dispatcher):  # Not NUMBA_DISABLE_JIT.
     # What `cache=True` does (`Dispatcher.enable_caching`), in keyed folders.
-    # Numba's stubs leave out the private `_cache`.
-    # pylint: disable-next=protected-access
-    compiled._cache = _SourceKeyedCache(function)  # type: ignore[attr-defined]
+    # Numba keeps `_cache` private, and its stubs leave it out.
+    compiled._cache = _SourceKeyedCache(function)  # type: ignore[attr-defined]  # noqa: SLF001
   return compiled

@@ -31,6 +31,7 @@ class Gait:
     swing_onsets: (6,) when each leg starts its swing, as a fraction of the
       cycle after leg 0's, legs in ring order.
   """
+
   name: str
   duty_factor: float
   swing_onsets: tuple[float, ...]
@@ -55,8 +56,11 @@ class Gait:
     """
     onset = np.asarray(self.swing_onsets) % 1.0
     swing = 1 - self.duty_factor
-    return np.where(onset <= swing, -np.pi * onset / swing,
-                    -np.pi - np.pi * (onset - swing) / self.duty_factor)
+    return np.where(
+        onset <= swing,
+        -np.pi * onset / swing,
+        -np.pi - np.pi * (onset - swing) / self.duty_factor,
+    )
 
 
 # Ring order: right front, left front, left middle, left rear, right rear,
@@ -101,6 +105,7 @@ class HopfParameters:
       gait's pattern runs at 1 - kappa of its speed until it has fallen back
       into place (`rhythm.transition_step`).
   """
+
   mu: float = 1.0
   convergence: float = 10.0
   swing_frequency: float = np.pi / 0.4
@@ -112,9 +117,9 @@ class HopfParameters:
   transition_slowdown: float = 0.5
 
 
-def oscillator_frequency(y: np.ndarray, duty_factor: float,
-                         swing_frequency: float,
-                         sharpness: float) -> np.ndarray:
+def oscillator_frequency(
+    y: np.ndarray, duty_factor: float, swing_frequency: float, sharpness: float
+) -> np.ndarray:
   """Eq. 2: omega switches from omega_st (y > 0) to omega_sw (y < 0).
 
   omega_st = (1 - eps) / eps * omega_sw, so stance takes the fraction eps of
@@ -141,12 +146,15 @@ def ring_coupling(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
   neighbours = np.zeros((NUM_LEGS, NUM_LEGS), bool)
   neighbours[legs, (legs + 1) % NUM_LEGS] = True
   neighbours[legs, (legs - 1) % NUM_LEGS] = True
-  return (np.where(neighbours, np.cos(theta), 0.0),
-          np.where(neighbours, np.sin(theta), 0.0))
+  return (
+      np.where(neighbours, np.cos(theta), 0.0),
+      np.where(neighbours, np.sin(theta), 0.0),
+  )
 
 
-def coupling_term(x: np.ndarray, y: np.ndarray,
-                  ring: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+def coupling_term(
+    x: np.ndarray, y: np.ndarray, ring: tuple[np.ndarray, np.ndarray]
+) -> np.ndarray:
   """Eq. 4 summed over j: sum_j Delta_ji for each oscillator i, (..., 6).
 
   Delta_ji = y_j cos(theta_ji) - x_j sin(theta_ji): the y of oscillator j
@@ -156,25 +164,30 @@ def coupling_term(x: np.ndarray, y: np.ndarray,
   return y @ cos.T - x @ sin.T
 
 
-def hopf_vector_field(x: np.ndarray, y: np.ndarray, duty_factor: float,
-                      ring: tuple[np.ndarray, np.ndarray],
-                      params: HopfParameters) -> tuple[np.ndarray, np.ndarray]:
+def hopf_vector_field(
+    x: np.ndarray,
+    y: np.ndarray,
+    duty_factor: float,
+    ring: tuple[np.ndarray, np.ndarray],
+    params: HopfParameters,
+) -> tuple[np.ndarray, np.ndarray]:
   """Eq. 3 (Eq. 1 plus coupling): (dx/dt, dy/dt) of the offset-free state.
 
   `step` integrates exactly this field; the function is kept for reference
   and for checking the integrator.
   """
   radial = params.convergence * (params.mu - x**2 - y**2)
-  omega = oscillator_frequency(y, duty_factor, params.swing_frequency,
-                               params.sharpness)
+  omega = oscillator_frequency(
+      y, duty_factor, params.swing_frequency, params.sharpness
+  )
   dx = radial * x - omega * y
   dy = radial * y + omega * x + params.coupling * coupling_term(x, y, ring)
   return dx, dy
 
 
-def relax_amplitude(x: np.ndarray, y: np.ndarray, rate: float, mu: float,
-                    dt: float | np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def relax_amplitude(
+    x: np.ndarray, y: np.ndarray, rate: float, mu: float, dt: float | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
   """The radial part of Eq. 1 solved exactly over dt (a number, or one per
   oscillator, (..., 6)).
 
@@ -189,9 +202,14 @@ def relax_amplitude(x: np.ndarray, y: np.ndarray, rate: float, mu: float,
   return x * scale, y * scale
 
 
-def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
-         ring: tuple[np.ndarray, np.ndarray], params: HopfParameters,
-         dt: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def step(
+    x: np.ndarray,
+    y: np.ndarray,
+    duty_factor: float,
+    ring: tuple[np.ndarray, np.ndarray],
+    params: HopfParameters,
+    dt: float | np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
   """Advances offset-free states (..., 6) by dt under Eq. 3 (dt may differ
   per oscillator, (..., 6): a gait transition slows some down).
 
@@ -206,11 +224,17 @@ def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
   rate, mu = params.convergence, params.mu
   for _ in range(substeps):
     x, y = relax_amplitude(x, y, rate, mu, h / 2)
-    half_turn = 0.5 * h * oscillator_frequency(
-        y, duty_factor, params.swing_frequency, params.sharpness)
+    half_turn = (
+        0.5
+        * h
+        * oscillator_frequency(
+            y, duty_factor, params.swing_frequency, params.sharpness
+        )
+    )
     y_mid = y * np.cos(half_turn) + x * np.sin(half_turn)
-    angle = h * oscillator_frequency(y_mid, duty_factor,
-                                     params.swing_frequency, params.sharpness)
+    angle = h * oscillator_frequency(
+        y_mid, duty_factor, params.swing_frequency, params.sharpness
+    )
     cos, sin = np.cos(angle), np.sin(angle)
     x, y = x * cos - y * sin, x * sin + y * cos
     y = y + h * params.coupling * coupling_term(x, y, ring)
@@ -218,22 +242,24 @@ def step(x: np.ndarray, y: np.ndarray, duty_factor: float,
   return x, y
 
 
-def outputs(x: np.ndarray, y: np.ndarray,
-            params: HopfParameters) -> tuple[np.ndarray, np.ndarray]:
+def outputs(
+    x: np.ndarray, y: np.ndarray, params: HopfParameters
+) -> tuple[np.ndarray, np.ndarray]:
   """The network's output signals (x_i, y_i) of Eq. 3, offsets added."""
   return output_signals(x, y, params.offset_x, params.offset_y)
 
 
 @compiled.formula
-def output_signals(x: np.ndarray, y: np.ndarray, offset_x: float,
-                   offset_y: float) -> tuple[np.ndarray, np.ndarray]:
+def output_signals(
+    x: np.ndarray, y: np.ndarray, offset_x: float, offset_y: float
+) -> tuple[np.ndarray, np.ndarray]:
   """`outputs` of offset-free states (..., 6), for compiled callers."""
   return x + offset_x, y + offset_y
 
 
-def initial_state(gait_: Gait, params: HopfParameters,
-                  batch_shape: tuple[int, ...] = ()) -> tuple[np.ndarray,
-                                                              np.ndarray]:
+def initial_state(
+    gait_: Gait, params: HopfParameters, batch_shape: tuple[int, ...] = ()
+) -> tuple[np.ndarray, np.ndarray]:
   """States (..., 6) on the limit cycle at the gait's phases.
 
   With lambda = 0.1 the coupling needs minutes to lock phases from an
@@ -248,4 +274,5 @@ def phase_observation(x: np.ndarray, y: np.ndarray) -> np.ndarray:
   """(sin, cos) of each oscillator's angle, (..., 12), legs interleaved."""
   angle = np.arctan2(y, x)
   return np.stack([np.sin(angle), np.cos(angle)], axis=-1).reshape(
-      np.shape(x)[:-1] + (2 * NUM_LEGS,))
+      np.shape(x)[:-1] + (2 * NUM_LEGS,)
+  )

@@ -28,13 +28,19 @@ from hexapod_suite import actions
 from hexapod_suite import arguments
 from hexapod_suite import suite
 
-ENVIRONMENTS = {'RoughWalk-v0': 'rough_walk', 'FlatWalk-v0': 'flat_walk',
-                'TerrainWalk-v0': 'terrain_walk'}
+ENVIRONMENTS = {
+    'RoughWalk-v0': 'rough_walk',
+    'FlatWalk-v0': 'flat_walk',
+    'TerrainWalk-v0': 'terrain_walk',
+}
 RENDER_SIZE = (240, 320)  # Height, width of rgb_array frames.
-_ERR_NEEDS_RESET = ('The episode has ended (or not begun): call reset() '
-                    'before step().')
-_ERR_NORMALIZED = ("normalized_actions applies to action_space='joints' (the "
-                   'CPG action is in [-1, 1] already).')
+_ERR_NEEDS_RESET = (
+    'The episode has ended (or not begun): call reset() ' 'before step().'
+)
+_ERR_NORMALIZED = (
+    "normalized_actions applies to action_space='joints' (the "
+    'CPG action is in [-1, 1] already).'
+)
 _ERR_NORMALIZED_TYPE = 'normalized_actions must be a bool, got {value!r}.'
 _TIME_CONSTANT_BOUND = 'non-negative, s (0: no filter)'
 
@@ -53,18 +59,20 @@ def observation_keys(observation_spec) -> tuple[str, ...]:
 
 def observation_space(observation_spec) -> spaces.Box:
   """One float32 Box of every entry of `observation_spec`."""
-  size = sum(int(np.prod(value.shape))
-             for value in observation_spec.values())
+  size = sum(int(np.prod(value.shape)) for value in observation_spec.values())
   return spaces.Box(-np.inf, np.inf, (size,), np.float32)
 
 
-def flatten(observation, keys: tuple[str, ...],
-            batch_dims: int = 0) -> np.ndarray:
+def flatten(
+    observation, keys: tuple[str, ...], batch_dims: int = 0
+) -> np.ndarray:
   """The entries `keys` of `observation` end to end, as float32; the first
   `batch_dims` axes of every entry are a batch."""
   values = [np.asarray(observation[key]) for key in keys]
-  return np.concatenate([value.reshape(value.shape[:batch_dims] + (-1,))
-                         for value in values], axis=-1).astype(np.float32)
+  return np.concatenate(
+      [value.reshape(value.shape[:batch_dims] + (-1,)) for value in values],
+      axis=-1,
+  ).astype(np.float32)
 
 
 class LearnerActions:
@@ -84,33 +92,49 @@ class LearnerActions:
   For n environments at once each call names the rows it concerns.
   """
 
-  def __init__(self, action_spec, standing: np.ndarray, joint_space: bool,
-               normalized_actions: bool, action_time_constant: float,
-               control_timestep: float, n: int = 1):
+  def __init__(
+      self,
+      action_spec,
+      standing: np.ndarray,
+      joint_space: bool,
+      normalized_actions: bool,
+      action_time_constant: float,
+      control_timestep: float,
+      n: int = 1,
+  ):
     if not isinstance(normalized_actions, (bool, np.bool_)):
       raise TypeError(_ERR_NORMALIZED_TYPE.format(value=normalized_actions))
     # NaN or inf would silently be no filter, or one that never moves.
     action_time_constant = arguments.checked_real(
-        action_time_constant, 'action_time_constant', _TIME_CONSTANT_BOUND,
-        lambda value: value >= 0)
+        action_time_constant,
+        'action_time_constant',
+        _TIME_CONSTANT_BOUND,
+        lambda value: value >= 0,
+    )
     if normalized_actions and not joint_space:
       raise ValueError(_ERR_NORMALIZED)
     self._standing = standing
     self._normalized = normalized_actions
     self._rest = standing if joint_space else np.zeros(action_spec.shape)
-    self._filter = (actions.ActionFilter(action_time_constant,
-                                         control_timestep,
-                                         np.tile(self._rest, (n, 1)))
-                    if action_time_constant > 0 else None)
+    self._filter = (
+        actions.ActionFilter(
+            action_time_constant, control_timestep, np.tile(self._rest, (n, 1))
+        )
+        if action_time_constant > 0
+        else None
+    )
     if normalized_actions:
       ones = np.ones(action_spec.shape)
       self.space: spaces.Box = spaces.Box(
-          -ones.astype(np.float32), ones.astype(np.float32), dtype=np.float32)
+          -ones.astype(np.float32), ones.astype(np.float32), dtype=np.float32
+      )
     else:
       self.space = box(action_spec, np.float32)
     # The environment's own action range (the environment clips to it).
-    self._range = (np.broadcast_to(action_spec.minimum, action_spec.shape),
-                   np.broadcast_to(action_spec.maximum, action_spec.shape))
+    self._range = (
+        np.broadcast_to(action_spec.minimum, action_spec.shape),
+        np.broadcast_to(action_spec.maximum, action_spec.shape),
+    )
 
   def reset(self, rows=slice(None)) -> None:
     """Starts the filter of `rows` again from the gait's action."""
@@ -136,15 +160,21 @@ class HexapodEnv(gymnasium.Env):
 
   metadata = {'render_modes': ['rgb_array'], 'render_fps': 100}
 
-  def __init__(self, task: str = 'rough_walk',
-               render_mode: Optional[str] = None,
-               camera: str = 'walker/tracking',
-               normalized_actions: bool = False,
-               action_time_constant: float = 0.0, **task_kwargs):
-    if render_mode is not None and not (isinstance(render_mode, str)
-                                        and render_mode == 'rgb_array'):
-      raise ValueError(f"render_mode must be None or 'rgb_array', got "
-                       f'{render_mode!r}.')
+  def __init__(
+      self,
+      task: str = 'rough_walk',
+      render_mode: Optional[str] = None,
+      camera: str = 'walker/tracking',
+      normalized_actions: bool = False,
+      action_time_constant: float = 0.0,
+      **task_kwargs,
+  ):
+    if render_mode is not None and not (
+        isinstance(render_mode, str) and render_mode == 'rgb_array'
+    ):
+      raise ValueError(
+          f"render_mode must be None or 'rgb_array', got " f'{render_mode!r}.'
+      )
     self.render_mode = render_mode
     self._camera = camera
     self._task, self._task_kwargs = task, task_kwargs
@@ -155,13 +185,17 @@ class HexapodEnv(gymnasium.Env):
     self.observation_space = observation_space(spec)
     action_spec = self._env.action_spec()
     self._actions = LearnerActions(
-        action_spec, self._env.task.walker.standing_joint_angles,
+        action_spec,
+        self._env.task.walker.standing_joint_angles,
         task_kwargs.get('action_space', 'cpg') == 'joints',
-        normalized_actions, action_time_constant,
-        self._env.control_timestep())
+        normalized_actions,
+        action_time_constant,
+        self._env.control_timestep(),
+    )
     self.action_space = self._actions.space
-    self.metadata = dict(self.metadata,
-                         render_fps=round(1 / self._env.control_timestep()))
+    self.metadata = dict(
+        self.metadata, render_fps=round(1 / self._env.control_timestep())
+    )
 
   @property
   def dm_env(self):
@@ -173,15 +207,20 @@ class HexapodEnv(gymnasium.Env):
     """The task's observation entries, in the order they are flattened."""
     return self._keys
 
-  def reset(self, *, seed: Optional[int] = None,
-            options: Optional[dict[str, Any]] = None):
+  def reset(
+      self,
+      *,
+      seed: Optional[int] = None,
+      options: Optional[dict[str, Any]] = None,
+  ):
     """A new episode; `seed` fixes its terrain and start, as `random` does."""
     del options  # Unused.
     seed = suite.check_seed(seed, 'seed', states=False)
     super().reset(seed=None if seed is None else int(seed))
     if self._env is None:  # Closed: Gymnasium's checkers reset after close().
-      self._env = suite.load(suite.DOMAIN, self._task,
-                             task_kwargs=self._task_kwargs)
+      self._env = suite.load(
+          suite.DOMAIN, self._task, task_kwargs=self._task_kwargs
+      )
     if seed is not None:
       self._env.random_state.seed(seed)
     time_step = self._env.reset()
@@ -201,11 +240,18 @@ class HexapodEnv(gymnasium.Env):
     truncated = bool(time_step.last() and not terminated)
     physics = self._env.physics
     torso = physics.data.xpos[task.walker.layout(physics).torso]
-    info = {'reward_terms': task.reward_terms,
-            'termination': task.termination_reason,
-            'forward_distance': float(torso[1] - task.start_position[1])}
-    return (flatten(time_step.observation, self._keys),
-            float(time_step.reward), terminated, truncated, info)
+    info = {
+        'reward_terms': task.reward_terms,
+        'termination': task.termination_reason,
+        'forward_distance': float(torso[1] - task.start_position[1]),
+    }
+    return (
+        flatten(time_step.observation, self._keys),
+        float(time_step.reward),
+        terminated,
+        truncated,
+        info,
+    )
 
   def render(self):
     if self.render_mode != 'rgb_array':
@@ -224,6 +270,8 @@ class HexapodEnv(gymnasium.Env):
 for _name, _task in ENVIRONMENTS.items():
   if _name not in gymnasium.registry:
     gymnasium.register(
-        id=_name, entry_point=HexapodEnv,
+        id=_name,
+        entry_point=HexapodEnv,
         vector_entry_point='hexapod_suite.gym_vector:HexapodVectorEnv',
-        kwargs={'task': _task})
+        kwargs={'task': _task},
+    )

@@ -43,26 +43,37 @@ from hexapod_suite import rewards
 _NONE = int(rewards.Termination.NONE)
 _MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 _ERR_MODE = 'autoreset_mode must be one of {valid}, got {mode!r}.'
-_ERR_SEEDS = ('reset(seed=...) takes an int, None, or a list of one seed per '
-              'environment ({n}: ints or None); got {seed!r}.')
+_ERR_SEEDS = (
+    'reset(seed=...) takes an int, None, or a list of one seed per '
+    'environment ({n}: ints or None); got {seed!r}.'
+)
 # numpy's RandomState takes seeds in [0, 2**32 - 1].
 _MAX_SEED = 2**32 - 1
-_ERR_SEED_RANGE = ('reset(seed={seed!r}) must be in [0, {top}]: environment i '
-                   'takes seed + i, and numpy seeds are in [0, 2**32 - 1].')
-_ERR_SEED_ENTRY = ('reset(seed=...) gives environment {i} seed {seed!r}; '
-                   'seeds are in [0, 2**32 - 1].')
+_ERR_SEED_RANGE = (
+    'reset(seed={seed!r}) must be in [0, {top}]: environment i '
+    'takes seed + i, and numpy seeds are in [0, 2**32 - 1].'
+)
+_ERR_SEED_ENTRY = (
+    'reset(seed=...) gives environment {i} seed {seed!r}; '
+    'seeds are in [0, 2**32 - 1].'
+)
 _ERR_NUM_ENVS = 'num_envs must be a positive int; got {num_envs!r}.'
-_ERR_MASK = ("options['reset_mask'] must be {n} bools (a numpy bool array or "
-             "a list of bools, one per environment); got {mask!r}.")
+_ERR_MASK = (
+    "options['reset_mask'] must be {n} bools (a numpy bool array or "
+    'a list of bools, one per environment); got {mask!r}.'
+)
 _ERR_OPTIONS = 'reset(options=...) takes a dict or None; got {options!r}.'
-_ERR_FIRST_MASK = ("options['reset_mask'] of the first reset must be all "
-                   "True: the other environments have no episode yet; got "
-                   "{mask!r}.")
+_ERR_FIRST_MASK = (
+    "options['reset_mask'] of the first reset must be all "
+    'True: the other environments have no episode yet; got '
+    '{mask!r}.'
+)
 
 
 def _is_int(value) -> TypeGuard[int | np.integer]:
-  return (isinstance(value, (int, np.integer))
-          and not isinstance(value, (bool, np.bool_)))
+  return isinstance(value, (int, np.integer)) and not isinstance(
+      value, (bool, np.bool_)
+  )
 
 
 def _termination_names(codes: np.ndarray) -> np.ndarray:
@@ -78,12 +89,17 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
 
   metadata = {'render_modes': [], 'autoreset_mode': AutoresetMode.NEXT_STEP}
 
-  def __init__(self, num_envs: int, task: str = 'rough_walk',
-               num_threads: int = 1,
-               autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-               normalized_actions: bool = False,
-               action_time_constant: float = 0.0,
-               render_mode: Optional[str] = None, **task_kwargs):
+  def __init__(
+      self,
+      num_envs: int,
+      task: str = 'rough_walk',
+      num_threads: int = 1,
+      autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+      normalized_actions: bool = False,
+      action_time_constant: float = 0.0,
+      render_mode: Optional[str] = None,
+      **task_kwargs,
+  ):
     """Builds the batch.
 
     Args:
@@ -98,12 +114,15 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
       render_mode: only None.
     """
     if render_mode is not None:
-      raise ValueError('The vector environment does not render; render a '
-                       'gymnasium.make environment of the same seed.')
+      raise ValueError(
+          'The vector environment does not render; render a '
+          'gymnasium.make environment of the same seed.'
+      )
     mode = AutoresetMode(autoreset_mode)
     if mode not in _MODES:
-      raise ValueError(_ERR_MODE.format(valid=[m.value for m in _MODES],
-                                        mode=mode.value))
+      raise ValueError(
+          _ERR_MODE.format(valid=[m.value for m in _MODES], mode=mode.value)
+      )
     if not _is_int(num_envs):
       raise TypeError(_ERR_NUM_ENVS.format(num_envs=num_envs))
     if num_envs < 1:
@@ -116,24 +135,32 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     self._engine = batched.BatchedWalk(task, task_kwargs, nthread=num_threads)
     self._keys = gym_envs.observation_keys(self._engine.observation_spec())
     observation_space = gym_envs.observation_space(
-        self._engine.observation_spec())
+        self._engine.observation_spec()
+    )
     self.single_observation_space = observation_space
     action_spec = self._engine.action_spec()
     self._actions = gym_envs.LearnerActions(
-        action_spec, self._engine.standing_joint_angles,
+        action_spec,
+        self._engine.standing_joint_angles,
         task_kwargs.get('action_space', 'cpg') == 'joints',
-        normalized_actions, action_time_constant,
-        self._engine.control_timestep, n=num_envs)
+        normalized_actions,
+        action_time_constant,
+        self._engine.control_timestep,
+        n=num_envs,
+    )
     self.single_action_space = self._actions.space
     self.observation_space = vector_utils.batch_space(
-        self.single_observation_space, num_envs)
-    self.action_space = vector_utils.batch_space(self.single_action_space,
-                                                 num_envs)
+        self.single_observation_space, num_envs
+    )
+    self.action_space = vector_utils.batch_space(
+        self.single_action_space, num_envs
+    )
     self.render_mode = None
     # One per sub-environment from the first reset on.
     self._random_states: Optional[list[np.random.RandomState]] = None
-    self._observations = np.zeros((num_envs, *observation_space.shape),
-                                  np.float32)
+    self._observations = np.zeros(
+        (num_envs, *observation_space.shape), np.float32
+    )
     self._ended = np.zeros(num_envs, bool)  # Awaiting a NEXT_STEP reset.
 
   @property
@@ -141,8 +168,12 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     """The batched engine underneath (its numpy API)."""
     return self._engine
 
-  def reset(self, *, seed: Optional[int | Sequence[Optional[int]]] = None,
-            options: Optional[dict[str, Any]] = None):
+  def reset(
+      self,
+      *,
+      seed: Optional[int | Sequence[Optional[int]]] = None,
+      options: Optional[dict[str, Any]] = None,
+  ):
     """Starts every sub-environment, or those of `options['reset_mask']`
     (num_envs bools: a numpy bool array or a list of bools; all False
     changes nothing). The first reset starts them all, so its mask, if
@@ -167,8 +198,8 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
         if seeds[i] is not None:
           self._random_states[i] = np.random.RandomState(seeds[i])
       observation = self._engine.reset(
-          [self._random_states[i] for i in ids],
-          ids=None if mask.all() else ids)
+          [self._random_states[i] for i in ids], ids=None if mask.all() else ids
+      )
     self._observations[ids] = gym_envs.flatten(observation, self._keys, 1)
     self._ended[ids] = False
     self._actions.reset(ids)
@@ -185,7 +216,8 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
       is_bools = given.dtype == np.bool_
     else:
       is_bools = isinstance(given, (list, tuple)) and all(
-          isinstance(b, (bool, np.bool_)) for b in given)
+          isinstance(b, (bool, np.bool_)) for b in given
+      )
     mask = np.asarray(given) if is_bools else None
     if mask is None or mask.shape != (self.num_envs,):
       raise ValueError(_ERR_MASK.format(n=self.num_envs, mask=given))
@@ -201,8 +233,9 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
       return [None] * n
     if _is_int(seed):
       if not 0 <= seed <= _MAX_SEED + 1 - n:
-        raise ValueError(_ERR_SEED_RANGE.format(seed=seed,
-                                                top=_MAX_SEED + 1 - n))
+        raise ValueError(
+            _ERR_SEED_RANGE.format(seed=seed, top=_MAX_SEED + 1 - n)
+        )
       return [int(seed) + i for i in range(n)]
     if not isinstance(seed, (list, tuple, np.ndarray)):
       raise TypeError(_ERR_SEEDS.format(n=n, seed=seed))
@@ -232,8 +265,9 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     infos = {}
     if len(stepped):
       result = engine.step(self._actions(actions_[rows], rows))
-      self._observations[rows] = gym_envs.flatten(result.observation,
-                                                  self._keys, 1)
+      self._observations[rows] = gym_envs.flatten(
+          result.observation, self._keys, 1
+      )
       rewards_[rows] = result.reward
       ended = result.termination != _NONE
       if ended.any():
@@ -254,12 +288,12 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
           infos['final_obs'][i] = self._observations[i].copy()
         infos['final_info'] = dict(infos)
         infos['final_info'].pop('final_obs')
-        infos['_final_obs'] = infos['_final_info'] = np.isin(np.arange(n),
-                                                             restart)
+        infos['_final_obs'] = infos['_final_info'] = np.isin(
+            np.arange(n), restart
+        )
     if len(restart):
       self._restart(restart)
-    return (self._observations.copy(), rewards_, terminated, truncated,
-            infos)
+    return (self._observations.copy(), rewards_, terminated, truncated, infos)
 
   def _step_info(self, stepped, result, ended) -> dict:
     n = self.num_envs
@@ -275,17 +309,24 @@ class HexapodVectorEnv(gymnasium.vector.VectorEnv):
     termination = np.full(n, None, dtype=object)
     if ended.any():
       termination[stepped[ended]] = _termination_names(
-          result.termination[ended])
+          result.termination[ended]
+      )
     distance = self._engine.forward_distances
-    return {'reward_terms': terms, '_reward_terms': mask,
-            'termination': termination, '_termination': mask,
-            'forward_distance': distance, '_forward_distance': mask}
+    return {
+        'reward_terms': terms,
+        '_reward_terms': mask,
+        'termination': termination,
+        '_termination': mask,
+        'forward_distance': distance,
+        '_forward_distance': mask,
+    }
 
   def _restart(self, ids: np.ndarray) -> None:
     """Resets sub-environments `ids` from their own random streams."""
     assert self._random_states is not None  # `step` checked.
-    observation = self._engine.reset([self._random_states[i] for i in ids],
-                                     ids=ids)
+    observation = self._engine.reset(
+        [self._random_states[i] for i in ids], ids=ids
+    )
     self._observations[ids] = gym_envs.flatten(observation, self._keys, 1)
     self._actions.reset(ids)
 

@@ -17,8 +17,14 @@ import numpy as np
 
 from hexapod_suite import compiled
 
-LEG_NAMES = ('right_front', 'left_front', 'left_middle',
-             'left_rear', 'right_rear', 'right_middle')
+LEG_NAMES = (
+    'right_front',
+    'left_front',
+    'left_middle',
+    'left_rear',
+    'right_rear',
+    'right_middle',
+)
 JOINT_NAMES = ('hip', 'knee', 'ankle')
 
 
@@ -34,6 +40,7 @@ class LegGeometry(NamedTuple):
     foot_radius: radius of the foot sphere, m.
     joint_ranges: (6, 3, 2) lower and upper limits of every joint, rad.
   """
+
   hip_positions: np.ndarray
   hip_yaws: np.ndarray
   coxa: float
@@ -50,6 +57,7 @@ def leg_geometry(model: mujoco.MjModel, prefix: str = '') -> LegGeometry:
     model: the robot alone or inside an arena.
     prefix: prepended to element names, e.g. 'walker/' inside a Composer arena.
   """
+
   def body(name):
     return model.body(prefix + name)
 
@@ -57,33 +65,48 @@ def leg_geometry(model: mujoco.MjModel, prefix: str = '') -> LegGeometry:
   coxas = [body(f'{leg}_coxa') for leg in LEG_NAMES]
   return LegGeometry(
       hip_positions=np.array([coxa.pos for coxa in coxas]),
-      hip_yaws=np.array([2 * np.arctan2(coxa.quat[3], coxa.quat[0])
-                         for coxa in coxas]),
+      hip_yaws=np.array(
+          [2 * np.arctan2(coxa.quat[3], coxa.quat[0]) for coxa in coxas]
+      ),
       coxa=float(body(f'{first}_femur').pos[0]),
       femur=float(body(f'{first}_tibia').pos[0]),
       tibia=float(-body(f'{first}_foot').pos[2]),
       foot_radius=float(model.geom(prefix + f'{first}_foot').size[0]),
-      joint_ranges=np.array([[model.joint(prefix + f'{leg}_{joint}').range
-                              for joint in JOINT_NAMES] for leg in LEG_NAMES]),
+      joint_ranges=np.array(
+          [
+              [
+                  model.joint(prefix + f'{leg}_{joint}').range
+                  for joint in JOINT_NAMES
+              ]
+              for leg in LEG_NAMES
+          ]
+      ),
   )
 
 
-def forward_kinematics(geometry: LegGeometry,
-                       joint_angles: np.ndarray) -> np.ndarray:
-  """Foot centres (..., 6, 3) in the torso frame for joint angles (..., 6, 3)."""
+def forward_kinematics(
+    geometry: LegGeometry, joint_angles: np.ndarray
+) -> np.ndarray:
+  """Foot centres (..., 6, 3) in the torso frame at joint angles
+  (..., 6, 3)."""
   hip, knee, ankle = np.moveaxis(np.asarray(joint_angles, float), -1, 0)
-  reach = (geometry.coxa + geometry.femur * np.cos(knee)
-           + geometry.tibia * np.sin(knee + ankle))
+  reach = (
+      geometry.coxa
+      + geometry.femur * np.cos(knee)
+      + geometry.tibia * np.sin(knee + ankle)
+  )
   height = geometry.femur * np.sin(knee) - geometry.tibia * np.cos(knee + ankle)
   heading = geometry.hip_yaws + hip
-  offset = np.stack([reach * np.cos(heading), reach * np.sin(heading), height],
-                    axis=-1)
+  offset = np.stack(
+      [reach * np.cos(heading), reach * np.sin(heading), height], axis=-1
+  )
   return geometry.hip_positions + offset
 
 
 @compiled.formula
-def inverse_kinematics(geometry: LegGeometry,
-                       foot_positions: np.ndarray) -> np.ndarray:
+def inverse_kinematics(
+    geometry: LegGeometry, foot_positions: np.ndarray
+) -> np.ndarray:
   """Joint angles (..., 6, 3) that put the foot centres at (..., 6, 3).
 
   The knee-up branch is taken. A target out of reach gives the closest
@@ -102,15 +125,15 @@ def inverse_kinematics(geometry: LegGeometry,
     radial = np.where(behind, -radial, radial)
   reach = radial - geometry.coxa
   femur, tibia = geometry.femur, geometry.tibia
-  cos_bend = ((reach**2 + height**2 - femur**2 - tibia**2)
-              / (2 * femur * tibia))
+  cos_bend = (reach**2 + height**2 - femur**2 - tibia**2) / (2 * femur * tibia)
   # Tibia relative to femur.
   bend = -np.arccos(np.minimum(np.maximum(cos_bend, -1.0), 1.0))
   angles = np.empty(hip.shape + (3,))
   angles[..., 0] = hip
   angles[..., 1] = _wrap(
       np.arctan2(height, reach)
-      - np.arctan2(tibia * np.sin(bend), femur + tibia * np.cos(bend)))
+      - np.arctan2(tibia * np.sin(bend), femur + tibia * np.cos(bend))
+  )
   angles[..., 2] = bend + np.pi / 2
   ranges = geometry.joint_ranges
   return np.minimum(np.maximum(angles, ranges[..., 0]), ranges[..., 1])
@@ -122,10 +145,16 @@ def _wrap(angle):
 
 
 @compiled.formula
-def map_to_feet(x: np.ndarray, y: np.ndarray, nominal_feet: np.ndarray,
-                stride: np.ndarray, lift: float, stance_depth: float,
-                compensation: np.ndarray,
-                stride_direction: float = 0.0) -> np.ndarray:
+def map_to_feet(
+    x: np.ndarray,
+    y: np.ndarray,
+    nominal_feet: np.ndarray,
+    stride: np.ndarray,
+    lift: float,
+    stance_depth: float,
+    compensation: np.ndarray,
+    stride_direction: float = 0.0,
+) -> np.ndarray:
   """Eq. 5: oscillator outputs (..., 6) to foot targets (..., 6, 3).
 
   f_x = f_x0 + k0 x sin(phi), f_y = f_y0 + k0 x cos(phi), and

@@ -1,4 +1,5 @@
-"""The paper's observation o_t = {phi, omega, v, S, tau, theta_dot} (Section 3.1).
+"""The paper's observation o_t = {phi, omega, v, S, tau, theta_dot}, Section
+3.1.
 
 Pure functions of raw sensor arrays (compiled, `compiled.formula`), so that
 the Composer walker and any batched engine compute the observation the same
@@ -23,20 +24,30 @@ def attitude_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
   roll and phi_y pitch (Table 2); phi_z is the heading, 0 when the robot faces
   world +y.
   """
-  w, x, y, z = (quaternion[..., 0], quaternion[..., 1], quaternion[..., 2],
-                quaternion[..., 3])
+  w, x, y, z = (
+      quaternion[..., 0],
+      quaternion[..., 1],
+      quaternion[..., 2],
+      quaternion[..., 3],
+  )
   attitude = np.empty(quaternion.shape[:-1] + (3,))
   attitude[..., 0] = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
   attitude[..., 1] = np.arcsin(
-      np.minimum(np.maximum(2 * (w * y - z * x), -1.0), 1.0))
+      np.minimum(np.maximum(2 * (w * y - z * x), -1.0), 1.0)
+  )
   attitude[..., 2] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
   return attitude
 
 
 @compiled.formula
-def servo_torques(targets: np.ndarray, angles: np.ndarray,
-                  velocities: np.ndarray, gain: np.ndarray, bias: np.ndarray,
-                  force_range: np.ndarray) -> np.ndarray:
+def servo_torques(
+    targets: np.ndarray,
+    angles: np.ndarray,
+    velocities: np.ndarray,
+    gain: np.ndarray,
+    bias: np.ndarray,
+    force_range: np.ndarray,
+) -> np.ndarray:
   """The torques tau (..., n) that position servos apply at this instant.
 
   MuJoCo's affine actuator on a joint (gear 1): gain * target + bias_0 +
@@ -46,10 +57,10 @@ def servo_torques(targets: np.ndarray, angles: np.ndarray,
   acceleration stage, which after `mj_step` describes the start of the last
   substep; the servo law gives them at the state the other sensors read.
   """
-  force = gain * targets + (bias[..., 0] + bias[..., 1] * angles
-                            + bias[..., 2] * velocities)
-  return np.minimum(np.maximum(force, force_range[..., 0]),
-                    force_range[..., 1])
+  force = gain * targets + (
+      bias[..., 0] + bias[..., 1] * angles + bias[..., 2] * velocities
+  )
+  return np.minimum(np.maximum(force, force_range[..., 0]), force_range[..., 1])
 
 
 @compiled.formula

@@ -2,7 +2,8 @@
 
 Pure functions of arrays with an optional leading batch shape `...`, compiled
 (`compiled.formula`), so that the Composer task, a batched trainer and the
-evaluation all compute the very same numbers, fast. Angles in rad, angular velocities in rad/s, distances in m.
+evaluation all compute the very same numbers, fast. Angles in rad, angular
+velocities in rad/s, distances in m.
 """
 
 import dataclasses
@@ -18,6 +19,7 @@ from hexapod_suite import compiled
 class RewardTerms(NamedTuple):
   """One value per term of Section 3.2, by name: the unweighted terms
   (arrays (...,)), or the weights of their sum (`total_reward`)."""
+
   balance: Any
   rotation: Any
   forward: Any
@@ -47,30 +49,42 @@ class RewardConfig:
     delta_attitude: delta_1 of Eq. 8, 1/rad.
     delta_rate: delta_2 of Eq. 8, s/rad.
   """
+
   weights: Mapping[str, float] = dataclasses.field(
-      default_factory=_default_weights)
+      default_factory=_default_weights
+  )
   delta_attitude: float = 1.0
   delta_rate: float = 0.1
 
   def __post_init__(self):
     if set(self.weights) != set(TERM_NAMES):
-      raise ValueError(f'Reward weights must name exactly {TERM_NAMES}, '
-                       f'got {tuple(self.weights)}.')
-    values = list(self.weights.values()) + [self.delta_attitude,
-                                            self.delta_rate]
-    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool)
-               for v in values):
+      raise ValueError(
+          f'Reward weights must name exactly {TERM_NAMES}, '
+          f'got {tuple(self.weights)}.'
+      )
+    values = list(self.weights.values()) + [
+        self.delta_attitude,
+        self.delta_rate,
+    ]
+    if not all(
+        isinstance(v, numbers.Real) and not isinstance(v, bool) for v in values
+    ):
       raise TypeError(f'Reward weights must be real numbers, got {self}.')
-    if not (np.all(np.isfinite(values))
-            and np.all(np.abs(values) <= MAX_REWARD_PARAMETER)):
-      raise ValueError('Reward weights and deltas must be finite and within '
-                       f'+-{MAX_REWARD_PARAMETER:g}, got {self}.')
+    if not (
+        np.all(np.isfinite(values))
+        and np.all(np.abs(values) <= MAX_REWARD_PARAMETER)
+    ):
+      raise ValueError(
+          'Reward weights and deltas must be finite and within '
+          f'+-{MAX_REWARD_PARAMETER:g}, got {self}.'
+      )
 
   @property
   def term_weights(self) -> RewardTerms:
     """The weights by term, as `total_reward` takes them."""
-    return RewardTerms(**{name: float(weight)
-                          for name, weight in self.weights.items()})
+    return RewardTerms(
+        **{name: float(weight) for name, weight in self.weights.items()}
+    )
 
 
 @compiled.formula
@@ -97,8 +111,9 @@ def _max_last(values: np.ndarray) -> np.ndarray:
 
 
 @compiled.formula
-def balance_reward(attitude: np.ndarray,
-                   angular_velocity: np.ndarray) -> np.ndarray:
+def balance_reward(
+    attitude: np.ndarray, angular_velocity: np.ndarray
+) -> np.ndarray:
   """Eq. 7: r_balance = |min(phi o omega, 0)|, summed over the three axes.
 
   Positive exactly when the body rotates back towards level (and towards the
@@ -108,19 +123,26 @@ def balance_reward(attitude: np.ndarray,
 
 
 @compiled.formula
-def rotation_penalty(attitude: np.ndarray, angular_velocity: np.ndarray,
-                     delta_attitude: float, delta_rate: float) -> np.ndarray:
+def rotation_penalty(
+    attitude: np.ndarray,
+    angular_velocity: np.ndarray,
+    delta_attitude: float,
+    delta_rate: float,
+) -> np.ndarray:
   """Eq. 8: r_rotation = -(delta_1 sum|phi| + delta_2 sum|omega|).
 
   Keeps Eq. 7 from being farmed by rocking the body back and forth.
   """
-  return -(delta_attitude * _sum_last(np.abs(attitude))
-           + delta_rate * _sum_last(np.abs(angular_velocity)))
+  return -(
+      delta_attitude * _sum_last(np.abs(attitude))
+      + delta_rate * _sum_last(np.abs(angular_velocity))
+  )
 
 
 @compiled.formula
-def forward_reward(forward_velocity: np.ndarray,
-                   forward_distance: np.ndarray) -> np.ndarray:
+def forward_reward(
+    forward_velocity: np.ndarray, forward_distance: np.ndarray
+) -> np.ndarray:
   """Eq. 9: r_forward = v + d, both along world +y.
 
   `forward_distance` is measured from the episode's start, so the return
@@ -130,8 +152,9 @@ def forward_reward(forward_velocity: np.ndarray,
 
 
 @compiled.formula
-def energy_penalty(joint_torques: np.ndarray,
-                   joint_velocities: np.ndarray) -> np.ndarray:
+def energy_penalty(
+    joint_torques: np.ndarray, joint_velocities: np.ndarray
+) -> np.ndarray:
   """Eq. 10: the mechanical power of the 18 joints, as a penalty (W).
 
   The paper writes sum(tau_i * theta_dot_i); a servo cannot bank the negative
@@ -140,26 +163,48 @@ def energy_penalty(joint_torques: np.ndarray,
   return -_sum_last(np.abs(joint_torques * joint_velocities))
 
 
-def reward_terms(config: RewardConfig, attitude, angular_velocity,
-                 forward_velocity, forward_distance, joint_torques,
-                 joint_velocities) -> dict[str, np.ndarray]:
+def reward_terms(
+    config: RewardConfig,
+    attitude,
+    angular_velocity,
+    forward_velocity,
+    forward_distance,
+    joint_torques,
+    joint_velocities,
+) -> dict[str, np.ndarray]:
   """The four unweighted terms of Section 3.2, keyed by `TERM_NAMES`."""
-  return paper_terms(attitude, angular_velocity, forward_velocity,
-                     forward_distance, joint_torques, joint_velocities,
-                     config.delta_attitude, config.delta_rate)._asdict()
+  return paper_terms(
+      attitude,
+      angular_velocity,
+      forward_velocity,
+      forward_distance,
+      joint_torques,
+      joint_velocities,
+      config.delta_attitude,
+      config.delta_rate,
+  )._asdict()
 
 
 @compiled.formula
-def paper_terms(attitude, angular_velocity, forward_velocity,
-                forward_distance, joint_torques, joint_velocities,
-                delta_attitude, delta_rate) -> RewardTerms:
+def paper_terms(
+    attitude,
+    angular_velocity,
+    forward_velocity,
+    forward_distance,
+    joint_torques,
+    joint_velocities,
+    delta_attitude,
+    delta_rate,
+) -> RewardTerms:
   """`reward_terms`, in one compiled call."""
   return RewardTerms(
       balance=balance_reward(attitude, angular_velocity),
-      rotation=rotation_penalty(attitude, angular_velocity, delta_attitude,
-                                delta_rate),
+      rotation=rotation_penalty(
+          attitude, angular_velocity, delta_attitude, delta_rate
+      ),
       forward=forward_reward(forward_velocity, forward_distance),
-      energy=energy_penalty(joint_torques, joint_velocities))
+      energy=energy_penalty(joint_torques, joint_velocities),
+  )
 
 
 @compiled.formula
@@ -168,14 +213,19 @@ def total_reward(terms: RewardTerms, weights: RewardTerms) -> np.ndarray:
 
   Added in `TERM_NAMES` order, which fixes its rounding.
   """
-  return (0.0 + weights.balance * terms.balance
-          + weights.rotation * terms.rotation
-          + weights.forward * terms.forward + weights.energy * terms.energy)
+  return (
+      0.0
+      + weights.balance * terms.balance
+      + weights.rotation * terms.rotation
+      + weights.forward * terms.forward
+      + weights.energy * terms.energy
+  )
 
 
 class Termination(enum.IntEnum):
   """Why an episode ended; NONE while it runs. Ordered by precedence, but
   DIVERGED, which overrides every other."""
+
   NONE = 0
   SELF_COLLISION = 1
   ROLL = 2
@@ -192,8 +242,11 @@ class Termination(enum.IntEnum):
   @property
   def is_failure(self) -> bool:
     """Failures end with discount 0; reaching the distance or time does not."""
-    return self not in (Termination.NONE, Termination.DISTANCE,
-                        Termination.TIME_LIMIT)
+    return self not in (
+        Termination.NONE,
+        Termination.DISTANCE,
+        Termination.TIME_LIMIT,
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -207,6 +260,7 @@ class TerminationLimits:
     min_height: torso height above the ground under it below this ends it, m.
     max_distance: horizontal distance from the start above this ends it, m.
   """
+
   max_roll: float = 0.35
   max_pitch: float = 0.35
   max_yaw: float = np.pi / 4
@@ -217,8 +271,9 @@ class TerminationLimits:
     for field in dataclasses.fields(self):
       value = getattr(self, field.name)
       if not value > 0:
-        raise ValueError(f'Termination limit {field.name} must be positive, '
-                         f'got {value}.')
+        raise ValueError(
+            f'Termination limit {field.name} must be positive, ' f'got {value}.'
+        )
 
 
 # Speeds no walking robot reaches, m/s and rad/s: 13 (body) and 14 (joints)
@@ -230,12 +285,16 @@ MAX_JOINT_SPEED = 500.0
 
 
 @compiled.formula
-def beyond_physical_bounds(world_velocity: np.ndarray,
-                           joint_velocities: np.ndarray) -> np.ndarray:
+def beyond_physical_bounds(
+    world_velocity: np.ndarray, joint_velocities: np.ndarray
+) -> np.ndarray:
   """Whether a state is no walking robot's, (...,): the torso faster than
   MAX_BODY_SPEED, a joint faster than MAX_JOINT_SPEED, or either not finite."""
-  speed = np.sqrt(world_velocity[..., 0]**2 + world_velocity[..., 1]**2
-                  + world_velocity[..., 2]**2)
+  speed = np.sqrt(
+      world_velocity[..., 0] ** 2
+      + world_velocity[..., 1] ** 2
+      + world_velocity[..., 2] ** 2
+  )
   fastest_joint = _max_last(np.abs(joint_velocities))
   return ~((speed <= MAX_BODY_SPEED) & (fastest_joint <= MAX_JOINT_SPEED))
 
@@ -255,13 +314,15 @@ def self_collision(self_contacts: np.ndarray) -> np.ndarray:
 def travelled_distance(xy: np.ndarray, start: np.ndarray) -> np.ndarray:
   """Horizontal distance (...,) of positions (..., 2) from the start (2,)."""
   offset = xy - start
-  return np.sqrt(offset[..., 0]**2 + offset[..., 1]**2)
+  return np.sqrt(offset[..., 0] ** 2 + offset[..., 1] ** 2)
 
 
-def height_above_ground(limits: TerminationLimits, torso_height: np.ndarray,
-                        highest_ground: float,
-                        ground_height: Callable[[], np.ndarray]
-                        ) -> np.ndarray:
+def height_above_ground(
+    limits: TerminationLimits,
+    torso_height: np.ndarray,
+    highest_ground: float,
+    ground_height: Callable[[], np.ndarray],
+) -> np.ndarray:
   """The torso heights (...,) above the ground that `termination` needs.
 
   Exact (`torso_height - ground_height()`) when some torso is within
@@ -276,10 +337,13 @@ def height_above_ground(limits: TerminationLimits, torso_height: np.ndarray,
   return above_highest
 
 
-def termination(limits: TerminationLimits, attitude: np.ndarray,
-                height_above_ground: np.ndarray,
-                travelled_distance: np.ndarray,
-                self_collision: np.ndarray) -> np.ndarray:
+def termination(
+    limits: TerminationLimits,
+    attitude: np.ndarray,
+    height_above_ground: np.ndarray,
+    travelled_distance: np.ndarray,
+    self_collision: np.ndarray,
+) -> np.ndarray:
   """The `Termination` code (...,) of Section 3.3's four conditions.
 
   Args:
@@ -289,24 +353,46 @@ def termination(limits: TerminationLimits, attitude: np.ndarray,
     travelled_distance: (...,) horizontal distance from the start.
     self_collision: (...,) whether two of the robot's own geoms touch.
   """
-  return first_condition(np.asarray(attitude),
-                          np.asarray(height_above_ground),
-                          np.asarray(travelled_distance),
-                          np.asarray(self_collision), limits.max_roll,
-                          limits.max_pitch, limits.max_yaw, limits.min_height,
-                          limits.max_distance)
+  return first_condition(
+      np.asarray(attitude),
+      np.asarray(height_above_ground),
+      np.asarray(travelled_distance),
+      np.asarray(self_collision),
+      limits.max_roll,
+      limits.max_pitch,
+      limits.max_yaw,
+      limits.min_height,
+      limits.max_distance,
+  )
 
 
 # The codes as plain ints: compiled formulas read them as constants.
-(_NONE, _SELF_COLLISION, _ROLL, _PITCH, _YAW, _LOW_BODY,
- _DISTANCE) = (int(Termination[name]) for name in (
-     'NONE', 'SELF_COLLISION', 'ROLL', 'PITCH', 'YAW', 'LOW_BODY', 'DISTANCE'))
+_NONE, _SELF_COLLISION, _ROLL, _PITCH, _YAW, _LOW_BODY, _DISTANCE = (
+    int(Termination[name])
+    for name in (
+        'NONE',
+        'SELF_COLLISION',
+        'ROLL',
+        'PITCH',
+        'YAW',
+        'LOW_BODY',
+        'DISTANCE',
+    )
+)
 
 
 @compiled.formula
-def first_condition(attitude, height_above_ground, travelled_distance,
-                     self_collision, max_roll, max_pitch, max_yaw, min_height,
-                     max_distance):
+def first_condition(
+    attitude,
+    height_above_ground,
+    travelled_distance,
+    self_collision,
+    max_roll,
+    max_pitch,
+    max_yaw,
+    min_height,
+    max_distance,
+):
   """The code of the first of `termination`'s conditions that holds."""
   # From the last condition to the first, each overriding those after it.
   code = np.where(travelled_distance > max_distance, _DISTANCE, _NONE)

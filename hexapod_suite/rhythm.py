@@ -46,8 +46,9 @@ def cycle_period(gait_: cpg.Gait, params: cpg.HopfParameters) -> float:
   return np.pi / params.swing_frequency / (1 - gait_.duty_factor)
 
 
-def timeline_positions(x: np.ndarray, y: np.ndarray, gait_: cpg.Gait,
-                       params: cpg.HopfParameters) -> np.ndarray:
+def timeline_positions(
+    x: np.ndarray, y: np.ndarray, gait_: cpg.Gait, params: cpg.HopfParameters
+) -> np.ndarray:
   """(6,) where each leg is on the gait's cycle: s since its touchdown.
 
   An oscillator at angle 0 has just ended a swing; it turns through the
@@ -57,12 +58,16 @@ def timeline_positions(x: np.ndarray, y: np.ndarray, gait_: cpg.Gait,
   period = cycle_period(gait_, params)
   angle = np.arctan2(y, x) % (2 * np.pi)
   stance = gait_.duty_factor * period
-  return np.where(angle < np.pi, angle / np.pi * stance,
-                  stance + (angle - np.pi) / np.pi * (period - stance))
+  return np.where(
+      angle < np.pi,
+      angle / np.pi * stance,
+      stance + (angle - np.pi) / np.pi * (period - stance),
+  )
 
 
-def transition_delays(x: np.ndarray, y: np.ndarray, gait_: cpg.Gait,
-                      params: cpg.HopfParameters) -> np.ndarray:
+def transition_delays(
+    x: np.ndarray, y: np.ndarray, gait_: cpg.Gait, params: cpg.HopfParameters
+) -> np.ndarray:
   """(6,) s each leg must fall back to walk the gait's pattern.
 
   On the pattern every leg's position plus its swing onset (in s) is the
@@ -70,8 +75,10 @@ def transition_delays(x: np.ndarray, y: np.ndarray, gait_: cpg.Gait,
   chosen so that the longest delay is shortest.
   """
   period = cycle_period(gait_, params)
-  lead = (timeline_positions(x, y, gait_, params)
-          + np.asarray(gait_.swing_onsets) * period) % period
+  lead = (
+      timeline_positions(x, y, gait_, params)
+      + np.asarray(gait_.swing_onsets) * period
+  ) % period
   candidates = (lead[None, :] - lead[:, None]) % period  # Row: who is last.
   return candidates[np.argmin(candidates.max(axis=1))]
 
@@ -83,25 +90,31 @@ def _at_duty(gait_: cpg.Gait, duty_factor: float) -> cpg.Gait:
   return dataclasses.replace(gait_, duty_factor=duty_factor)
 
 
-def transition_step(x: np.ndarray, y: np.ndarray, delays: np.ndarray,
-                    gait_: cpg.Gait, params: cpg.HopfParameters, dt: float
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def transition_step(
+    x: np.ndarray,
+    y: np.ndarray,
+    delays: np.ndarray,
+    gait_: cpg.Gait,
+    params: cpg.HopfParameters,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
   """One control step of a transition. Legs in stance with delay left run
   at 1 - kappa of their speed (their own time passes slower; a slowed swing
   would stay in the air longer). A leg about to lift off while a ring
   neighbour is in the air waits on the ground. The others step as in
   `cpg.step`, uncoupled. Returns the new states and the delays left."""
   stance = y > 0
-  held_back = np.where(stance, np.minimum(params.transition_slowdown * dt,
-                                          delays), 0.0)
+  held_back = np.where(
+      stance, np.minimum(params.transition_slowdown * dt, delays), 0.0
+  )
   # Within a swing's turn of a step of lifting off: Eq. 2's logistic turns
   # the oscillator faster than in stance as y nears 0.
-  lifting_off = stance & (np.arctan2(y, x) % (2 * np.pi)
-                          > np.pi - params.swing_frequency * dt)
+  lifting_off = stance & (
+      np.arctan2(y, x) % (2 * np.pi) > np.pi - params.swing_frequency * dt
+  )
   neighbour_in_air = np.roll(~stance, 1) | np.roll(~stance, -1)
   held_back = np.where(lifting_off & neighbour_in_air, dt, held_back)
-  x, y = cpg.step(x, y, gait_.duty_factor, _UNCOUPLED, params,
-                  dt - held_back)
+  x, y = cpg.step(x, y, gait_.duty_factor, _UNCOUPLED, params, dt - held_back)
   return x, y, np.maximum(delays - held_back, 0.0)
 
 
@@ -115,22 +128,36 @@ class Rhythm:
 
   _FIRST_CHUNK = 256
 
-  def __init__(self, schedule_: gait_schedules.Schedule | cpg.Gait,
-               params: cpg.HopfParameters, dt: float):
+  def __init__(
+      self,
+      schedule_: gait_schedules.Schedule | cpg.Gait,
+      params: cpg.HopfParameters,
+      dt: float,
+  ):
     self._schedule = gait_schedules.as_schedule(schedule_)
     self._params, self._dt = params, dt
     self._rings = {
         gait_.name: cpg.ring_coupling(
-            cpg.coupling_phase_differences(gait_.phases))
-        for _, gait_ in self._schedule}
+            cpg.coupling_phase_differences(gait_.phases)
+        )
+        for _, gait_ in self._schedule
+    }
     first = self._schedule[0][1]
     x, y = cpg.initial_state(first, params)
-    self._set(rhythm_cache.Table(
-        x=x[None], y=y[None], delays=np.zeros((1, cpg.NUM_LEGS)),
-        stage=np.array([[first.duty_factor, False]])))
+    self._set(
+        rhythm_cache.Table(
+            x=x[None],
+            y=y[None],
+            delays=np.zeros((1, cpg.NUM_LEGS)),
+            stage=np.array([[first.duty_factor, False]]),
+        )
+    )
     # Keyed by the source of the modules that integrate the rows.
-    self._file = rhythm_cache.TableFile(rhythm_cache.table_key(
-        (__file__, cpg.__file__), self._schedule, params, dt))
+    self._file = rhythm_cache.TableFile(
+        rhythm_cache.table_key(
+            (__file__, cpg.__file__), self._schedule, params, dt
+        )
+    )
 
   @property
   def schedule(self) -> gait_schedules.Schedule:
@@ -143,7 +170,7 @@ class Rhythm:
   def table(self, steps: int) -> rhythm_cache.Table:
     """The rows after 0..steps steps, steps + 1 of each column."""
     self._reach(steps)
-    return rhythm_cache.Table(*(rows[:steps + 1] for rows in self._table))
+    return rhythm_cache.Table(*(rows[: steps + 1] for rows in self._table))
 
   def states(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(x, y), each (steps + 1, 6): the states after 0..steps steps."""
@@ -177,9 +204,11 @@ class Rhythm:
     """Takes `table`'s rows as this rhythm's first ones where it has fewer
     and they start where it does: the rows of a rhythm whose schedule is
     this one's as far as they go (`switched`, the disk cache)."""
-    if (len(table.x) > len(self._table.x)
+    if (
+        len(table.x) > len(self._table.x)
         and np.array_equal(table.x[0], self._table.x[0])
-        and np.array_equal(table.y[0], self._table.y[0])):
+        and np.array_equal(table.y[0], self._table.y[0])
+    ):
       self._set(table)
 
   def _reach(self, steps: int) -> None:
@@ -213,18 +242,30 @@ class Rhythm:
         if delays.max() < PLACED_S:
           delays, moving = np.zeros(cpg.NUM_LEGS), False
       if moving:
-        x, y, delays = transition_step(x, y, delays, _at_duty(gait_, duty),
-                                       self._params, self._dt)
+        x, y, delays = transition_step(
+            x, y, delays, _at_duty(gait_, duty), self._params, self._dt
+        )
       else:
-        x, y = cpg.step(x, y, gait_.duty_factor, self._rings[gait_.name],
-                        self._params, self._dt)
+        x, y = cpg.step(
+            x,
+            y,
+            gait_.duty_factor,
+            self._rings[gait_.name],
+            self._params,
+            self._dt,
+        )
       xs.append(x[None])
       ys.append(y[None])
       ds.append(delays[None])
       stages.append(np.array([[duty, moving]], float))
-    self._set(rhythm_cache.Table(
-        x=np.concatenate(xs), y=np.concatenate(ys), delays=np.concatenate(ds),
-        stage=np.concatenate(stages)))
+    self._set(
+        rhythm_cache.Table(
+            x=np.concatenate(xs),
+            y=np.concatenate(ys),
+            delays=np.concatenate(ds),
+            stage=np.concatenate(stages),
+        )
+    )
     self._file.write(self._table)
 
   def _set(self, table: rhythm_cache.Table) -> None:
@@ -233,13 +274,17 @@ class Rhythm:
       rows.flags.writeable = False
 
 
-def rhythm(schedule_: gait_schedules.Schedule | cpg.Gait,
-           params: cpg.HopfParameters, dt: float) -> Rhythm:
+def rhythm(
+    schedule_: gait_schedules.Schedule | cpg.Gait,
+    params: cpg.HopfParameters,
+    dt: float,
+) -> Rhythm:
   """The `Rhythm` of a schedule (or a gait), shared in this process."""
   return _shared_rhythm(gait_schedules.as_schedule(schedule_), params, dt)
 
 
 @functools.lru_cache(maxsize=64)
-def _shared_rhythm(schedule_: gait_schedules.Schedule,
-                   params: cpg.HopfParameters, dt: float) -> Rhythm:
+def _shared_rhythm(
+    schedule_: gait_schedules.Schedule, params: cpg.HopfParameters, dt: float
+) -> Rhythm:
   return Rhythm(schedule_, params, dt)

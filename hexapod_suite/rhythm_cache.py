@@ -37,6 +37,7 @@ class Table(NamedTuple):
     stage: (rows, 2) the duty factor in use, and whether a transition is
       under way (1.0) or not (0.0).
   """
+
   x: np.ndarray
   y: np.ndarray
   delays: np.ndarray
@@ -45,11 +46,19 @@ class Table(NamedTuple):
 
 # The columns of each of `Table`'s fields, in its order.
 _WIDTHS: dict[str, int] = {
-    'x': cpg.NUM_LEGS, 'y': cpg.NUM_LEGS, 'delays': cpg.NUM_LEGS, 'stage': 2}
+    'x': cpg.NUM_LEGS,
+    'y': cpg.NUM_LEGS,
+    'delays': cpg.NUM_LEGS,
+    'stage': 2,
+}
 
 
-def table_key(sources: Sequence[str], schedule_: gait_schedules.Schedule,
-              params: cpg.HopfParameters, dt: float) -> str:
+def table_key(
+    sources: Sequence[str],
+    schedule_: gait_schedules.Schedule,
+    params: cpg.HopfParameters,
+    dt: float,
+) -> str:
   """sha256 of what a rhythm's rows depend on: the `sources` (paths of the
   modules that integrate them), the schedule, the constants, dt and the
   machine (`_numpy_machine`)."""
@@ -58,8 +67,7 @@ def table_key(sources: Sequence[str], schedule_: gait_schedules.Schedule,
     with open(module, 'rb') as f:
       key.update(f.read())
   for start, gait_ in schedule_:
-    for part in (repr(start), gait_.phases.tobytes(),
-                 repr(gait_.duty_factor)):
+    for part in (repr(start), gait_.phases.tobytes(), repr(gait_.duty_factor)):
       key.update(part if isinstance(part, bytes) else part.encode())
   for part in (repr(params), repr(dt), _numpy_machine()):
     key.update(part.encode())
@@ -89,9 +97,12 @@ class TableFile:
       os.makedirs(os.path.dirname(self._path), exist_ok=True)
       with atomic_files.atomic_path(self._path) as temporary:
         with open(temporary, 'wb') as f:
-          np.savez(f, key=np.array(self._key),
-                   checksum=np.array(_checksum(self._key, columns)),
-                   **columns)
+          np.savez(
+              f,
+              key=np.array(self._key),
+              checksum=np.array(_checksum(self._key, columns)),
+              **columns,
+          )
     except OSError:
       pass
 
@@ -100,7 +111,8 @@ def cache_directory() -> str:
   """The folder of the rhythm cache: $HEXAPOD_SUITE_CACHE, or
   ~/.cache/hexapod_suite."""
   return os.environ.get(CACHE_VARIABLE) or os.path.join(
-      os.path.expanduser('~'), '.cache', 'hexapod_suite')
+      os.path.expanduser('~'), '.cache', 'hexapod_suite'
+  )
 
 
 @functools.lru_cache(maxsize=1)
@@ -109,17 +121,20 @@ def _numpy_machine() -> str:
   machine, and the CPU features it dispatches its SIMD loops on (tanh and
   exp differ in the last bit between them)."""
   features = None
-  for name in ('numpy._core._multiarray_umath',
-               'numpy.core._multiarray_umath'):
+  for name in ('numpy._core._multiarray_umath', 'numpy.core._multiarray_umath'):
     try:
       features = importlib.import_module(name).__cpu_features__
       break
     except (ImportError, AttributeError):
       continue
-  enabled = (sorted(k for k, v in features.items() if v)
-             if isinstance(features, dict) else ['unknown'])
-  return ' '.join([np.__version__, platform.system(), platform.machine()]
-                  + enabled)
+  enabled = (
+      sorted(k for k, v in features.items() if v)
+      if isinstance(features, dict)
+      else ['unknown']
+  )
+  return ' '.join(
+      [np.__version__, platform.system(), platform.machine()] + enabled
+  )
 
 
 def _checksum(key: str, columns: Mapping[str, np.ndarray]) -> str:
@@ -149,7 +164,7 @@ def _read_columns(path: str, key: str) -> Optional[dict[str, np.ndarray]]:
           return None
         columns = {name: stored[name] for name in Table._fields}
         checksum = str(stored['checksum'][()])
-  except Exception:  # pylint: disable=broad-except
+  except Exception:  # noqa: BLE001
     # Any file at all may be at the path (another program's, half of one,
     # a zip of other things): it is only a cache, computed again.
     return None
@@ -158,8 +173,13 @@ def _read_columns(path: str, key: str) -> Optional[dict[str, np.ndarray]]:
   length = columns['x'].shape[:1]
   for name, width in _WIDTHS.items():
     rows = columns[name]
-    if (not length or not length[0] or rows.dtype != np.float64
-        or rows.shape != length + (width,) or not np.isfinite(rows).all()):
+    if (
+        not length
+        or not length[0]
+        or rows.dtype != np.float64
+        or rows.shape != length + (width,)
+        or not np.isfinite(rows).all()
+    ):
       return None
   if checksum != _checksum(key, columns):
     return None

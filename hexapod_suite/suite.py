@@ -30,25 +30,36 @@ _ERR_DOMAIN = 'Unknown domain {name!r}; the only domain is {valid!r}.'
 _ERR_TASK = 'Unknown task {name!r} of domain {domain!r}; valid tasks: {valid}.'
 _ERR_KWARGS = 'Unknown {what} {names} for {task!r}; valid: {valid}.'
 _ERR_ACTION_SPACE = 'Unknown action_space {name!r}; valid: {valid}.'
-_ERR_PHASES = ("phase_observation needs action_space='cpg': only the CPG "
-               'action space has oscillators.')
-_ERR_SCHEDULE = ("gait_schedule needs action_space='cpg': only the CPG "
-                 'action space has gaits.')
+_ERR_PHASES = (
+    "phase_observation needs action_space='cpg': only the CPG "
+    'action space has oscillators.'
+)
+_ERR_SCHEDULE = (
+    "gait_schedule needs action_space='cpg': only the CPG "
+    'action space has gaits.'
+)
 _ERR_STRING = '{name} must be a string, got {value!r}.'
 _ERR_BOOL = '{name} must be a bool, got {value!r}.'
 _ERR_POSITIVE_INT = '{name} must be a positive int, got {value!r}.'
-_ERR_PADDING = ('delayed_observation_padding must be a '
-                'composer.ObservationPadding, got {value!r}.')
-_ERR_SCHEDULE_TYPE = ('gait_schedule must be a list or tuple of (time s, '
-                      'gait name) pairs, got {value!r}.')
+_ERR_PADDING = (
+    'delayed_observation_padding must be a '
+    'composer.ObservationPadding, got {value!r}.'
+)
+_ERR_SCHEDULE_TYPE = (
+    'gait_schedule must be a list or tuple of (time s, '
+    'gait name) pairs, got {value!r}.'
+)
 _ERR_CONFIG = '{name} must be a rewards.{kind}, got {value!r}.'
-_ERR_MAPPING = ('{name} must be a mapping of keyword arguments (names to '
-                'values), got {value!r}.')
-_ERR_SEED_TYPE = ('{name} must be None, an int seed{state}, got '
-                  '{value!r}.')
+_ERR_MAPPING = (
+    '{name} must be a mapping of keyword arguments (names to '
+    'values), got {value!r}.'
+)
+_ERR_SEED_TYPE = '{name} must be None, an int seed{state}, got ' '{value!r}.'
 _ERR_SEED = '{name} must be a seed in [0, 2**32), got {value!r}.'
-_ERR_TERRAIN_FUNCTION = ('The terrain function {function!r} raised {error!r} '
-                         'at difficulty {difficulty!r}.')
+_ERR_TERRAIN_FUNCTION = (
+    'The terrain function {function!r} raised {error!r} '
+    'at difficulty {difficulty!r}.'
+)
 _SEED_LIMIT = 2**32  # numpy's RandomState takes seeds below it.
 ACTION_SPACES = ('cpg', 'joints')
 # What every environment of the suite asks of `composer.Environment`: the
@@ -56,34 +67,44 @@ ACTION_SPACES = ('cpg', 'joints')
 # without Composer's buffer axis of length 1.
 # A simulation that diverges ends its episode (the task's termination is
 # `diverged`, the discount 0) instead of raising out of step().
-COMPOSER_OPTIONS = {'recompile_mjcf_every_episode': False,
-                    'strip_singleton_obs_buffer_dim': True,
-                    'raise_exception_on_physics_error': False}
+COMPOSER_OPTIONS = {
+    'recompile_mjcf_every_episode': False,
+    'strip_singleton_obs_buffer_dim': True,
+    'raise_exception_on_physics_error': False,
+}
 # Set by `load` itself, so not accepted in environment_kwargs; n_sub_steps
 # too: the task counts its time limit in its own control steps.
-_RESERVED_ENVIRONMENT_KWARGS = ('task', 'time_limit', 'random_state',
-                                'n_sub_steps')
+_RESERVED_ENVIRONMENT_KWARGS = (
+    'task',
+    'time_limit',
+    'random_state',
+    'n_sub_steps',
+)
 # environment_kwargs that are switches, and those that count.
-_BOOL_ENVIRONMENT_KWARGS = ('raise_exception_on_physics_error',
-                            'strip_singleton_obs_buffer_dim',
-                            'recompile_mjcf_every_episode',
-                            'fixed_initial_state', 'legacy_step')
+_BOOL_ENVIRONMENT_KWARGS = (
+    'raise_exception_on_physics_error',
+    'strip_singleton_obs_buffer_dim',
+    'recompile_mjcf_every_episode',
+    'fixed_initial_state',
+    'legacy_step',
+)
 _COUNT_ENVIRONMENT_KWARGS = ('max_reset_attempts',)
 
 
-def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
-               random=None,
-               action_space: str = 'cpg',
-               gait: str = 'tripod',
-               phase_observation: bool = False,
-               gait_schedule: Sequence[tuple[float, str]] = (),
-               max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
-               bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
-               terrain_size: float = terrain_module.DEFAULT_SIZE,
-               reward_config: rewards.RewardConfig = rewards.RewardConfig(),
-               limits: rewards.TerminationLimits = rewards.TerminationLimits(),
-               environment_kwargs: Optional[Mapping[str, Any]] = None
-               ) -> dm_env.Environment:
+def rough_walk(
+    time_limit: float = tasks.DEFAULT_TIME_LIMIT,
+    random=None,
+    action_space: str = 'cpg',
+    gait: str = 'tripod',
+    phase_observation: bool = False,
+    gait_schedule: Sequence[tuple[float, str]] = (),
+    max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
+    bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
+    terrain_size: float = terrain_module.DEFAULT_SIZE,
+    reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+    limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+    environment_kwargs: Optional[Mapping[str, Any]] = None,
+) -> dm_env.Environment:
   """Walk along +y on rugged ground that is new every episode.
 
   Args:
@@ -104,50 +125,89 @@ def rough_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
     limits: termination limits.
     environment_kwargs: more keyword arguments of `composer.Environment`.
   """
-  _check_common('rough_walk', time_limit, random, action_space, gait,
-                phase_observation, gait_schedule, reward_config, limits,
-                environment_kwargs)
+  _check_common(
+      'rough_walk',
+      time_limit,
+      random,
+      action_space,
+      gait,
+      phase_observation,
+      gait_schedule,
+      reward_config,
+      limits,
+      environment_kwargs,
+  )
   terrain_module.grid_shape(terrain_size, terrain_module.SAMPLE_SPACING)
-  arena = terrain_module.Rough(max_height=max_height, bump_size=bump_size,
-                               size=terrain_size)
-  return _environment(arena, time_limit, random, action_space, gait,
-                      phase_observation, gait_schedule, reward_config, limits,
-                      environment_kwargs)
+  arena = terrain_module.Rough(
+      max_height=max_height, bump_size=bump_size, size=terrain_size
+  )
+  return _environment(
+      arena,
+      time_limit,
+      random,
+      action_space,
+      gait,
+      phase_observation,
+      gait_schedule,
+      reward_config,
+      limits,
+      environment_kwargs,
+  )
 
 
-def flat_walk(time_limit: float = tasks.DEFAULT_TIME_LIMIT,
-              random=None,
-              action_space: str = 'cpg',
-              gait: str = 'tripod',
-              phase_observation: bool = False,
-              gait_schedule: Sequence[tuple[float, str]] = (),
-              reward_config: rewards.RewardConfig = rewards.RewardConfig(),
-              limits: rewards.TerminationLimits = rewards.TerminationLimits(),
-              environment_kwargs: Optional[Mapping[str, Any]] = None
-              ) -> dm_env.Environment:
+def flat_walk(
+    time_limit: float = tasks.DEFAULT_TIME_LIMIT,
+    random=None,
+    action_space: str = 'cpg',
+    gait: str = 'tripod',
+    phase_observation: bool = False,
+    gait_schedule: Sequence[tuple[float, str]] = (),
+    reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+    limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+    environment_kwargs: Optional[Mapping[str, Any]] = None,
+) -> dm_env.Environment:
   """Walk along +y on a flat plane; arguments as for `rough_walk`."""
-  _check_common('flat_walk', time_limit, random, action_space, gait,
-                phase_observation, gait_schedule, reward_config, limits,
-                environment_kwargs)
-  return _environment(terrain_module.Flat(), time_limit, random,
-                      action_space, gait, phase_observation, gait_schedule,
-                      reward_config, limits, environment_kwargs)
+  _check_common(
+      'flat_walk',
+      time_limit,
+      random,
+      action_space,
+      gait,
+      phase_observation,
+      gait_schedule,
+      reward_config,
+      limits,
+      environment_kwargs,
+  )
+  return _environment(
+      terrain_module.Flat(),
+      time_limit,
+      random,
+      action_space,
+      gait,
+      phase_observation,
+      gait_schedule,
+      reward_config,
+      limits,
+      environment_kwargs,
+  )
 
 
-def terrain_walk(terrain='rugged',
-                 difficulty=0.5,
-                 terrain_spacing: float = terrain_families.SPACING,
-                 terrain_size: float = terrain_module.DEFAULT_SIZE,
-                 time_limit: float = tasks.DEFAULT_TIME_LIMIT,
-                 random=None,
-                 action_space: str = 'cpg',
-                 gait: str = 'tripod',
-                 phase_observation: bool = False,
-                 gait_schedule: Sequence[tuple[float, str]] = (),
-                 reward_config: rewards.RewardConfig = rewards.RewardConfig(),
-                 limits: rewards.TerminationLimits = rewards.TerminationLimits(),
-                 environment_kwargs: Optional[Mapping[str, Any]] = None
-                 ) -> dm_env.Environment:
+def terrain_walk(
+    terrain='rugged',
+    difficulty=0.5,
+    terrain_spacing: float = terrain_families.SPACING,
+    terrain_size: float = terrain_module.DEFAULT_SIZE,
+    time_limit: float = tasks.DEFAULT_TIME_LIMIT,
+    random=None,
+    action_space: str = 'cpg',
+    gait: str = 'tripod',
+    phase_observation: bool = False,
+    gait_schedule: Sequence[tuple[float, str]] = (),
+    reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+    limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+    environment_kwargs: Optional[Mapping[str, Any]] = None,
+) -> dm_env.Environment:
   """Walk along +y on a terrain family of the difficulty ladder, or your own.
 
   Args:
@@ -166,9 +226,18 @@ def terrain_walk(terrain='rugged',
     terrain_size: side of a family's square terrain, m.
     Others: as for `rough_walk`.
   """
-  _check_common('terrain_walk', time_limit, random, action_space, gait,
-                phase_observation, gait_schedule, reward_config, limits,
-                environment_kwargs)
+  _check_common(
+      'terrain_walk',
+      time_limit,
+      random,
+      action_space,
+      gait,
+      phase_observation,
+      gait_schedule,
+      reward_config,
+      limits,
+      environment_kwargs,
+  )
   if not isinstance(difficulty, variation.Variation):
     terrain_module.check_difficulty(difficulty)
   terrain_spacing = terrain_module.check_spacing(terrain_spacing)
@@ -178,8 +247,9 @@ def terrain_walk(terrain='rugged',
     elevation = terrain_families.ELEVATION
   elif callable(terrain):
     draw = _TerrainFunction(terrain)
-    probe = terrain_module.check_heights(draw(np.random.RandomState(0), 1.0),
-                                         terrain_spacing)
+    probe = terrain_module.check_heights(
+        draw(np.random.RandomState(0), 1.0), terrain_spacing
+    )
     shape = probe.shape
     elevation = 2 * float(probe.max() - probe.min())
   else:
@@ -187,24 +257,42 @@ def terrain_walk(terrain='rugged',
     fixed = np.array(terrain_module.check_heights(terrain, terrain_spacing))
     draw, shape = (lambda random_state, difficulty: fixed), fixed.shape
     elevation = float(fixed.max() - fixed.min())
-  arena = terrain_module.Heightfield(draw, shape, terrain_spacing, elevation,
-                                     difficulty=difficulty, name='terrain')
-  return _environment(arena, time_limit, random, action_space, gait,
-                      phase_observation, gait_schedule, reward_config, limits,
-                      environment_kwargs)
+  arena = terrain_module.Heightfield(
+      draw,
+      shape,
+      terrain_spacing,
+      elevation,
+      difficulty=difficulty,
+      name='terrain',
+  )
+  return _environment(
+      arena,
+      time_limit,
+      random,
+      action_space,
+      gait,
+      phase_observation,
+      gait_schedule,
+      reward_config,
+      limits,
+      environment_kwargs,
+  )
 
 
 _TASKS: dict[str, Callable[..., dm_env.Environment]] = {
-    'rough_walk': rough_walk, 'flat_walk': flat_walk,
-    'terrain_walk': terrain_walk}
+    'rough_walk': rough_walk,
+    'flat_walk': flat_walk,
+    'terrain_walk': terrain_walk,
+}
 ALL_TASKS = tuple((DOMAIN, name) for name in _TASKS)
 
 
-def load(domain_name: str,
-         task_name: str,
-         task_kwargs: Optional[Mapping[str, Any]] = None,
-         environment_kwargs: Optional[Mapping[str, Any]] = None
-         ) -> dm_env.Environment:
+def load(
+    domain_name: str,
+    task_name: str,
+    task_kwargs: Optional[Mapping[str, Any]] = None,
+    environment_kwargs: Optional[Mapping[str, Any]] = None,
+) -> dm_env.Environment:
   """Returns the environment of `task_name` in `domain_name`.
 
   Args:
@@ -226,13 +314,19 @@ def load(domain_name: str,
   if domain_name != DOMAIN:
     raise ValueError(_ERR_DOMAIN.format(name=domain_name, valid=DOMAIN))
   if task_name not in _TASKS:
-    raise ValueError(_ERR_TASK.format(name=task_name, domain=domain_name,
-                                      valid=sorted(_TASKS)))
+    raise ValueError(
+        _ERR_TASK.format(
+            name=task_name, domain=domain_name, valid=sorted(_TASKS)
+        )
+    )
   task_function = _TASKS[task_name]
   _check_mapping(task_kwargs, 'task_kwargs')
   task_kwargs = dict(task_kwargs or {})
-  valid = [name for name in inspect.signature(task_function).parameters
-           if name != 'environment_kwargs']
+  valid = [
+      name
+      for name in inspect.signature(task_function).parameters
+      if name != 'environment_kwargs'
+  ]
   _check_names(task_kwargs, valid, 'task_kwargs', task_name)
   return task_function(environment_kwargs=environment_kwargs, **task_kwargs)
 
@@ -244,27 +338,42 @@ def check_seed(seed, name: str = 'random', states: bool = True):
   (numpy's own words would not)."""
   if seed is None or (states and isinstance(seed, np.random.RandomState)):
     return seed
-  if isinstance(seed, (bool, np.bool_)) or not isinstance(seed,
-                                                          numbers.Integral):
-    raise TypeError(_ERR_SEED_TYPE.format(
-        name=name, value=seed,
-        state=' or a np.random.RandomState' if states else ''))
+  if isinstance(seed, (bool, np.bool_)) or not isinstance(
+      seed, numbers.Integral
+  ):
+    raise TypeError(
+        _ERR_SEED_TYPE.format(
+            name=name,
+            value=seed,
+            state=' or a np.random.RandomState' if states else '',
+        )
+    )
   if not 0 <= int(seed) < _SEED_LIMIT:
     raise ValueError(_ERR_SEED.format(name=name, value=seed))
   return seed
 
 
-def _check_common(task_name, time_limit, random, action_space, gait,
-                  phase_observation, gait_schedule, reward_config, limits,
-                  environment_kwargs):
+def _check_common(
+    task_name,
+    time_limit,
+    random,
+    action_space,
+    gait,
+    phase_observation,
+    gait_schedule,
+    reward_config,
+    limits,
+    environment_kwargs,
+):
   """ValueError or TypeError naming the first bad argument of those every
   task takes, before anything is built."""
   tasks.check_time_limit(time_limit)
   check_seed(random)
   _check_string(action_space, 'action_space')
   if action_space not in ACTION_SPACES:
-    raise ValueError(_ERR_ACTION_SPACE.format(name=action_space,
-                                              valid=list(ACTION_SPACES)))
+    raise ValueError(
+        _ERR_ACTION_SPACE.format(name=action_space, valid=list(ACTION_SPACES))
+    )
   _check_string(gait, 'gait')
   cpg.gait(gait)  # Refuses an unknown gait whatever the action space.
   _check_bool(phase_observation, 'phase_observation')
@@ -275,8 +384,10 @@ def _check_common(task_name, time_limit, random, action_space, gait,
   if gait_schedule and action_space != 'cpg':
     raise ValueError(_ERR_SCHEDULE)
   gait_schedules.parse(gait, gait_schedule, tasks.CONTROL_TIMESTEP)
-  for value, name, kind in ((reward_config, 'reward_config', 'RewardConfig'),
-                            (limits, 'limits', 'TerminationLimits')):
+  for value, name, kind in (
+      (reward_config, 'reward_config', 'RewardConfig'),
+      (limits, 'limits', 'TerminationLimits'),
+  ):
     if not isinstance(value, getattr(rewards, kind)):
       raise TypeError(_ERR_CONFIG.format(name=name, kind=kind, value=value))
   _check_environment_kwargs(environment_kwargs, task_name)
@@ -286,27 +397,33 @@ def _check_environment_kwargs(environment_kwargs, task_name) -> None:
   _check_mapping(environment_kwargs, 'environment_kwargs')
   if environment_kwargs is None:
     return
-  valid = [name for name in
-           inspect.signature(composer.Environment.__init__).parameters
-           if name not in _RESERVED_ENVIRONMENT_KWARGS + ('self',)]
+  valid = [
+      name
+      for name in inspect.signature(composer.Environment.__init__).parameters
+      if name not in _RESERVED_ENVIRONMENT_KWARGS + ('self',)
+  ]
   _check_names(environment_kwargs, valid, 'environment_kwargs', task_name)
   for name, value in environment_kwargs.items():
     if name in _BOOL_ENVIRONMENT_KWARGS:
       _check_bool(value, name)
     elif name in _COUNT_ENVIRONMENT_KWARGS and (
         isinstance(value, (bool, np.bool_))
-        or not isinstance(value, numbers.Integral) or value < 1):
+        or not isinstance(value, numbers.Integral)
+        or value < 1
+    ):
       raise ValueError(_ERR_POSITIVE_INT.format(name=name, value=value))
     elif name == 'delayed_observation_padding' and not isinstance(
-        value, composer.ObservationPadding):
+        value, composer.ObservationPadding
+    ):
       raise TypeError(_ERR_PADDING.format(value=value))
 
 
 def _check_mapping(kwargs, name):
   """TypeError unless `kwargs` is None or a mapping of names (strings)."""
   if kwargs is not None and not (
-      isinstance(kwargs, Mapping) and all(isinstance(key, str)
-                                          for key in kwargs)):
+      isinstance(kwargs, Mapping)
+      and all(isinstance(key, str) for key in kwargs)
+  ):
     raise TypeError(_ERR_MAPPING.format(name=name, value=kwargs))
 
 
@@ -330,31 +447,53 @@ class _TerrainFunction:
   def __call__(self, random_state, difficulty):
     try:
       return self._function(random_state, difficulty)
-    except Exception as error:  # pylint: disable=broad-except
-      raise ValueError(_ERR_TERRAIN_FUNCTION.format(
-          function=self._function, error=error,
-          difficulty=difficulty)) from error
+    except Exception as error:
+      raise ValueError(
+          _ERR_TERRAIN_FUNCTION.format(
+              function=self._function, error=error, difficulty=difficulty
+          )
+      ) from error
 
 
-def _environment(arena, time_limit, random, action_space, gait,
-                 phase_observation, gait_schedule, reward_config, limits,
-                 environment_kwargs) -> dm_env.Environment:
+def _environment(
+    arena,
+    time_limit,
+    random,
+    action_space,
+    gait,
+    phase_observation,
+    gait_schedule,
+    reward_config,
+    limits,
+    environment_kwargs,
+) -> dm_env.Environment:
   """The task's environment; the arguments are checked (`_check_common`)."""
   environment_kwargs = dict(environment_kwargs or {})
-  task = tasks.Walk(walker.Hexapod(), arena, reward_config=reward_config,
-                    limits=limits, time_limit=time_limit)
+  task = tasks.Walk(
+      walker.Hexapod(),
+      arena,
+      reward_config=reward_config,
+      limits=limits,
+      time_limit=time_limit,
+  )
   options = dict(COMPOSER_OPTIONS, **environment_kwargs)
   # The task ends episodes at its time limit itself (counting steps).
   env = composer.Environment(task, random_state=random, **options)
   if action_space == 'joints':
     return env
-  return wrappers.CPGAction(env, gait=gait,
-                            phase_observation=phase_observation,
-                            gait_schedule=gait_schedule)
+  return wrappers.CPGAction(
+      env,
+      gait=gait,
+      phase_observation=phase_observation,
+      gait_schedule=gait_schedule,
+  )
 
 
 def _check_names(kwargs, valid, what, task_name):
   unknown = sorted(set(kwargs) - set(valid))
   if unknown:
-    raise ValueError(_ERR_KWARGS.format(what=what, names=unknown,
-                                        task=task_name, valid=sorted(valid)))
+    raise ValueError(
+        _ERR_KWARGS.format(
+            what=what, names=unknown, task=task_name, valid=sorted(valid)
+        )
+    )

@@ -41,12 +41,16 @@ _MAX_PLACEMENT_LIFTS = 5
 # disk); unbounded, inf was an OverflowError and 1e9 s would fill the memory.
 MAX_TIME_LIMIT = 3600.0
 
-_ERR_PLACEMENT = ('Could not place the walker on the terrain without '
-                  'penetration: after {lifts} lifts a part of it is still '
-                  '{depth:.3g} m inside the ground (the ground around the '
-                  'start is too steep for it to stand on).')
-_TIME_LIMIT_BOUND = (f'positive, at most {MAX_TIME_LIMIT:g} s '
-                     '(tasks.MAX_TIME_LIMIT), and at least one control step')
+_ERR_PLACEMENT = (
+    'Could not place the walker on the terrain without '
+    'penetration: after {lifts} lifts a part of it is still '
+    '{depth:.3g} m inside the ground (the ground around the '
+    'start is too steep for it to stand on).'
+)
+_TIME_LIMIT_BOUND = (
+    f'positive, at most {MAX_TIME_LIMIT:g} s '
+    '(tasks.MAX_TIME_LIMIT), and at least one control step'
+)
 
 
 class PlacementError(composer.EpisodeInitializationError, ValueError):
@@ -61,14 +65,16 @@ class PlacementError(composer.EpisodeInitializationError, ValueError):
 class Walk(composer.Task):
   """Walk forward (world +y) without falling, as in Sections 3.1-3.3."""
 
-  def __init__(self,
-               walker: walker_module.Hexapod,
-               arena: terrain.Flat | terrain.Heightfield,
-               reward_config: rewards.RewardConfig = rewards.RewardConfig(),
-               limits: rewards.TerminationLimits = rewards.TerminationLimits(),
-               time_limit: float = DEFAULT_TIME_LIMIT,
-               physics_timestep: float = PHYSICS_TIMESTEP,
-               control_timestep: float = CONTROL_TIMESTEP):
+  def __init__(
+      self,
+      walker: walker_module.Hexapod,
+      arena: terrain.Flat | terrain.Heightfield,
+      reward_config: rewards.RewardConfig = rewards.RewardConfig(),
+      limits: rewards.TerminationLimits = rewards.TerminationLimits(),
+      time_limit: float = DEFAULT_TIME_LIMIT,
+      physics_timestep: float = PHYSICS_TIMESTEP,
+      control_timestep: float = CONTROL_TIMESTEP,
+  ):
     """Builds the task.
 
     Args:
@@ -89,8 +95,9 @@ class Walk(composer.Task):
     self._time_limit = float(time_limit)
     for obs in self._walker.observables.paper_observation:
       obs.enabled = True
-    self.set_timesteps(physics_timestep=physics_timestep,
-                       control_timestep=control_timestep)
+    self.set_timesteps(
+        physics_timestep=physics_timestep, control_timestep=control_timestep
+    )
     # Counted in steps, not read off the accumulated physics time, so that a
     # limit of N control steps gives exactly N steps.
     self._step_limit = step_count(self._time_limit, self.control_timestep)
@@ -163,20 +170,24 @@ class Walk(composer.Task):
     return transition.StepRules(
         layout=self._walker.layout(physics),
         servo=self._walker.servo_parameters(physics),
-        reward_config=self._reward_config, limits=self._limits,
-        step_limit=self._step_limit)
+        reward_config=self._reward_config,
+        limits=self._limits,
+        step_limit=self._step_limit,
+    )
 
   def initialize_episode(self, physics, random_state):
     self._arena.new_terrain(physics, random_state)
     self._walker.reinitialize_pose(physics, random_state)
     lift = _foot_lift_clearing_ground(
-        self._arena, self._walker.standing_feet[:, :2],
-        self._walker.leg_geometry.foot_radius)
-    self._walker.shift_pose(physics,
-                            position=(0, 0, lift + _START_CLEARANCE))
+        self._arena,
+        self._walker.standing_feet[:, :2],
+        self._walker.leg_geometry.foot_radius,
+    )
+    self._walker.shift_pose(physics, position=(0, 0, lift + _START_CLEARANCE))
     self._lift_out_of_the_ground(physics)
     physics.bind(self._walker.actuators).ctrl = (
-        self._walker.standing_joint_angles)
+        self._walker.standing_joint_angles
+    )
     self._start = np.array(physics.bind(self._walker.root_body).xpos[:2])
     self._reward_terms = {name: 0.0 for name in rewards.TERM_NAMES}
     self._reward = 0.0
@@ -193,15 +204,19 @@ class Walk(composer.Task):
     for _ in range(_MAX_PLACEMENT_LIFTS):
       physics.forward()
       contact = physics.data.contact
-      walker_touches = (self._walker_geom_mask[contact.geom[:, 0]]
-                        | self._walker_geom_mask[contact.geom[:, 1]])
+      walker_touches = (
+          self._walker_geom_mask[contact.geom[:, 0]]
+          | self._walker_geom_mask[contact.geom[:, 1]]
+      )
       depth = -contact.dist[walker_touches].min(initial=0.0)
       if depth <= 0:
         return
-      self._walker.shift_pose(physics,
-                              position=(0, 0, depth + _START_CLEARANCE))
-    raise PlacementError(_ERR_PLACEMENT.format(lifts=_MAX_PLACEMENT_LIFTS,
-                                               depth=depth))
+      self._walker.shift_pose(
+          physics, position=(0, 0, depth + _START_CLEARANCE)
+      )
+    raise PlacementError(
+        _ERR_PLACEMENT.format(lifts=_MAX_PLACEMENT_LIFTS, depth=depth)
+    )
 
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec
@@ -209,8 +224,10 @@ class Walk(composer.Task):
     # MuJoCo's warning counts, to tell a step that made the state invalid.
     self._warnings = np.array(physics.data.warning.number)
     self._walker.apply_action(
-        physics, np.minimum(np.maximum(action, spec.minimum), spec.maximum),
-        random_state)
+        physics,
+        np.minimum(np.maximum(action, spec.minimum), spec.maximum),
+        random_state,
+    )
 
   def after_step(self, physics, random_state):
     del random_state  # Unused.
@@ -218,13 +235,20 @@ class Walk(composer.Task):
     position = data.xpos[layout.torso]
     self._steps += 1
     result = transition.step_result(
-        self._rules, data.sensordata, data.qpos[layout.servo_angles],
-        data.ctrl[layout.actuators], position, self._start, self._steps,
+        self._rules,
+        data.sensordata,
+        data.qpos[layout.servo_angles],
+        data.ctrl[layout.actuators],
+        position,
+        self._start,
+        self._steps,
         self._arena.highest_ground,
         lambda: self._arena.ground_height(position[:2]),
-        invalidated=(data.warning.number > self._warnings).any())
-    self._reward_terms = {name: float(value)
-                          for name, value in result.terms.items()}
+        invalidated=(data.warning.number > self._warnings).any(),
+    )
+    self._reward_terms = {
+        name: float(value) for name, value in result.terms.items()
+    }
     self._reward = float(result.reward)
     self._termination = rewards.Termination(int(result.termination))
 
@@ -247,20 +271,28 @@ def step_count(time_limit: float, control_timestep: float) -> int:
   return int(np.ceil(time_limit / control_timestep - _STEP_COUNT_TOLERANCE))
 
 
-def check_time_limit(time_limit,
-                     control_timestep: float = CONTROL_TIMESTEP) -> float:
+def check_time_limit(
+    time_limit, control_timestep: float = CONTROL_TIMESTEP
+) -> float:
   """`time_limit` as a float; ValueError (TypeError for a non-number)
   unless it is positive, at most `MAX_TIME_LIMIT` s and at least one
   control step long once rounded (`step_count`)."""
   return arguments.checked_real(
-      time_limit, 'time_limit', _TIME_LIMIT_BOUND,
-      lambda value: (0 < value <= MAX_TIME_LIMIT
-                     and step_count(value, control_timestep) >= 1))
+      time_limit,
+      'time_limit',
+      _TIME_LIMIT_BOUND,
+      lambda value: (
+          0 < value <= MAX_TIME_LIMIT
+          and step_count(value, control_timestep) >= 1
+      ),
+  )
 
 
-def _foot_lift_clearing_ground(arena, feet_xy: np.ndarray,
-                               foot_radius: float) -> float:
-  """Lowest lift (m) of foot spheres with bottoms at z = 0 that clears the ground.
+def _foot_lift_clearing_ground(
+    arena, feet_xy: np.ndarray, foot_radius: float
+) -> float:
+  """Lowest lift (m) of foot spheres with bottoms at z = 0 that clears the
+  ground.
 
   At horizontal offset rho from its centre a sphere's lower surface is
   r - sqrt(r^2 - rho^2) above its bottom; probing rings of offsets finds the

@@ -62,33 +62,55 @@ MAX_ELEVATION = 4 * MAX_ABS_HEIGHT
 MAX_SAMPLES = 2049**2
 
 _ERR_BOUND = '{name} must be {bound}, got {value!r}.'
-_ERR_DIFFICULTY = ('difficulty must be a finite number in [0, 1] (or a '
-                   'composer.variation of one), got {value!r}.')
+_ERR_DIFFICULTY = (
+    'difficulty must be a finite number in [0, 1] (or a '
+    'composer.variation of one), got {value!r}.'
+)
 _ERR_NO_DIFFICULTY = 'The {arena} arena has no difficulty to set.'
-_ERR_NDIM = ('Terrain heights must be a 2-D array (rows along +y, columns '
-             'along +x), got shape {shape}.')
+_ERR_NDIM = (
+    'Terrain heights must be a 2-D array (rows along +y, columns '
+    'along +x), got shape {shape}.'
+)
 _ERR_FINITE = 'Terrain heights must be finite; got {count} non-finite values.'
-_ERR_HEIGHTS_TYPE = ('Terrain heights must be an array (nrow, ncol) of real '
-                     'numbers, m; numpy makes no array of this {kind}.')
-_ERR_HEIGHTS_DTYPE = ('Terrain heights must be real numbers (an integer or '
-                      'float array), m; got dtype {dtype}.')
-_ERR_HIGH = ('Terrain heights must be within +-{maximum} m '
-             '(terrain.MAX_ABS_HEIGHT); got {value!r} m.')
-_ERR_SAMPLES = ('A terrain of {shape} samples is {count} samples; a '
-                'heightfield holds at most {maximum} (terrain.MAX_SAMPLES).')
-_ERR_SIDE_SAMPLES = ('terrain_size {size!r} m at terrain_spacing {spacing!r} '
-                     'm is {per_side:.3g} samples a side; a heightfield holds '
-                     'at most {maximum} in all (terrain.MAX_SAMPLES): make '
-                     'terrain_size smaller or terrain_spacing larger.')
-_ERR_LARGE = ('A terrain of {shape} samples {spacing} m apart is {size} m; '
-              'its sides are at most {maximum} m (terrain.MAX_TERRAIN_SIDE).')
-_ERR_SMALL = ('A terrain of {shape} samples {spacing} m apart is {size} m; the '
-              'robot needs at least {minimum} m on each side.')
+_ERR_HEIGHTS_TYPE = (
+    'Terrain heights must be an array (nrow, ncol) of real '
+    'numbers, m; numpy makes no array of this {kind}.'
+)
+_ERR_HEIGHTS_DTYPE = (
+    'Terrain heights must be real numbers (an integer or '
+    'float array), m; got dtype {dtype}.'
+)
+_ERR_HIGH = (
+    'Terrain heights must be within +-{maximum} m '
+    '(terrain.MAX_ABS_HEIGHT); got {value!r} m.'
+)
+_ERR_SAMPLES = (
+    'A terrain of {shape} samples is {count} samples; a '
+    'heightfield holds at most {maximum} (terrain.MAX_SAMPLES).'
+)
+_ERR_SIDE_SAMPLES = (
+    'terrain_size {size!r} m at terrain_spacing {spacing!r} '
+    'm is {per_side:.3g} samples a side; a heightfield holds '
+    'at most {maximum} in all (terrain.MAX_SAMPLES): make '
+    'terrain_size smaller or terrain_spacing larger.'
+)
+_ERR_LARGE = (
+    'A terrain of {shape} samples {spacing} m apart is {size} m; '
+    'its sides are at most {maximum} m (terrain.MAX_TERRAIN_SIDE).'
+)
+_ERR_SMALL = (
+    'A terrain of {shape} samples {spacing} m apart is {size} m; the '
+    'robot needs at least {minimum} m on each side.'
+)
 _SPACING_BOUND = 'a positive number of metres'
-_ERR_SHAPE = ('This episode drew terrain heights of shape {got}; the '
-              'heightfield was built for {expected}.')
-_ERR_ELEVATION = ('This episode drew a terrain {got:.3f} m from lowest to '
-                  'highest; the heightfield holds at most {elevation:.3f} m.')
+_ERR_SHAPE = (
+    'This episode drew terrain heights of shape {got}; the '
+    'heightfield was built for {expected}.'
+)
+_ERR_ELEVATION = (
+    'This episode drew a terrain {got:.3f} m from lowest to '
+    'highest; the heightfield holds at most {elevation:.3f} m.'
+)
 
 
 class _Ground(composer.Arena):
@@ -101,21 +123,48 @@ class _Ground(composer.Arena):
     option.noslip_iterations = 0
     option.integrator = 'implicitfast'
     self._mjcf_root.visual.headlight.set_attributes(
-        ambient=(0.4, 0.4, 0.4), diffuse=(0.6, 0.6, 0.6), specular=(0, 0, 0))
+        ambient=(0.4, 0.4, 0.4), diffuse=(0.6, 0.6, 0.6), specular=(0, 0, 0)
+    )
     self._mjcf_root.visual.map.znear = 0.005
     self._mjcf_root.asset.add(
-        'texture', name='skybox', type='skybox', builtin='gradient',
-        rgb1=(0.4, 0.6, 0.8), rgb2=(0, 0, 0), width=64, height=64)
+        'texture',
+        name='skybox',
+        type='skybox',
+        builtin='gradient',
+        rgb1=(0.4, 0.6, 0.8),
+        rgb2=(0, 0, 0),
+        width=64,
+        height=64,
+    )
     self._grid = self._mjcf_root.asset.add(
-        'texture', name='grid', type='2d', builtin='checker', width=256,
-        height=256, rgb1=(0.32, 0.36, 0.40), rgb2=(0.26, 0.30, 0.34),
-        mark='edge', markrgb=(0.5, 0.5, 0.5))
+        'texture',
+        name='grid',
+        type='2d',
+        builtin='checker',
+        width=256,
+        height=256,
+        rgb1=(0.32, 0.36, 0.40),
+        rgb2=(0.26, 0.30, 0.34),
+        mark='edge',
+        markrgb=(0.5, 0.5, 0.5),
+    )
     self._ground_material = self._mjcf_root.asset.add(
-        'material', name='ground', texture=self._grid, texrepeat=(1, 1),
-        texuniform=True, reflectance=0.1)
+        'material',
+        name='ground',
+        texture=self._grid,
+        texrepeat=(1, 1),
+        texuniform=True,
+        reflectance=0.1,
+    )
     self._mjcf_root.worldbody.add(
-        'light', name='sun', directional=True, pos=(0, 0, 4),
-        dir=(0.3, 0.3, -1), diffuse=(0.6, 0.6, 0.6), castshadow=False)
+        'light',
+        name='sun',
+        directional=True,
+        pos=(0, 0, 4),
+        dir=(0.3, 0.3, -1),
+        diffuse=(0.6, 0.6, 0.6),
+        castshadow=False,
+    )
 
   def new_terrain(self, physics, random_state):
     """Puts this episode's ground into `physics`; a no-op on fixed ground."""
@@ -134,7 +183,8 @@ class _Ground(composer.Arena):
 
   @abc.abstractmethod
   def ground_height(self, xy: np.ndarray) -> np.ndarray:
-    """Height (...,) of the ground surface under horizontal positions (..., 2)."""
+    """Height (...,) of the ground surface under horizontal positions
+    (..., 2)."""
 
   @property
   @abc.abstractmethod
@@ -148,8 +198,9 @@ class _Ground(composer.Arena):
     """The geoms the walker stands on."""
 
   @abc.abstractmethod
-  def surface_mesh(self, bounds: Optional[Sequence[float]] = None
-                   ) -> tuple[np.ndarray, np.ndarray]:
+  def surface_mesh(
+      self, bounds: Optional[Sequence[float]] = None
+  ) -> tuple[np.ndarray, np.ndarray]:
     """This episode's ground as vertices (V, 3) and triangles (F, 3), for
     viewers; the triangles are the collider's. `bounds` (x_min, x_max,
     y_min, y_max) crops it to a rectangle."""
@@ -161,8 +212,12 @@ class Flat(_Ground):
   def _build(self, name='flat'):
     super()._build(name=name)
     self._ground_geom = self._mjcf_root.worldbody.add(
-        'geom', name='ground', type='plane', size=(0, 0, 0.05),
-        material=self._ground_material)
+        'geom',
+        name='ground',
+        type='plane',
+        size=(0, 0, 0.05),
+        material=self._ground_material,
+    )
 
   def ground_height(self, xy):
     return np.zeros(np.shape(xy)[:-1])
@@ -195,9 +250,14 @@ class Heightfield(_Ground):
   # its arguments on), so each arena takes its own, as `__init__` may; mypy,
   # not knowing dm_control, holds it to the base's.
   def _build(  # type: ignore[override]
-      self, draw: Callable[[np.random.RandomState, float], np.ndarray],
-      shape: tuple[int, int], spacing: float, elevation: float,
-      difficulty=0.0, name='heightfield'):
+      self,
+      draw: Callable[[np.random.RandomState, float], np.ndarray],
+      shape: tuple[int, int],
+      spacing: float,
+      elevation: float,
+      difficulty=0.0,
+      name='heightfield',
+  ):
     """Builds the arena.
 
     Args:
@@ -214,9 +274,11 @@ class Heightfield(_Ground):
     if not isinstance(difficulty, variation.Variation):
       check_difficulty(difficulty)
     elevation = arguments.checked_real(
-        elevation, 'elevation',
+        elevation,
+        'elevation',
         f'non-negative, at most {MAX_ELEVATION} m (terrain.MAX_ELEVATION)',
-        lambda value: 0 <= value <= MAX_ELEVATION)
+        lambda value: 0 <= value <= MAX_ELEVATION,
+    )
     super()._build(name=name)
     self._draw = draw
     self._built_difficulty = difficulty
@@ -225,11 +287,19 @@ class Heightfield(_Ground):
     self._elevation = max(elevation, _MIN_ELEVATION)
     self._half_extents = (np.array(shape[::-1], float) - 1) * spacing / 2
     self._hfield = self._mjcf_root.asset.add(
-        'hfield', name='terrain', nrow=shape[0], ncol=shape[1],
-        size=(*self._half_extents, self._elevation, _TERRAIN_DEPTH))
+        'hfield',
+        name='terrain',
+        nrow=shape[0],
+        ncol=shape[1],
+        size=(*self._half_extents, self._elevation, _TERRAIN_DEPTH),
+    )
     self._ground_geom = self._mjcf_root.worldbody.add(
-        'geom', name='terrain', type='hfield', hfield=self._hfield,
-        rgba=(0.45, 0.42, 0.36, 1))
+        'geom',
+        name='terrain',
+        type='hfield',
+        hfield=self._hfield,
+        rgba=(0.45, 0.42, 0.36, 1),
+    )
     self._heights = np.zeros(shape)
     self._highest = 0.0
     self._episode_difficulty = 0.0
@@ -274,30 +344,37 @@ class Heightfield(_Ground):
     A task that needs the terrain while placing the walker calls this from
     its own `initialize_episode`; otherwise the arena calls it itself.
     """
-    difficulty = check_difficulty(variation.evaluate(
-        self._difficulty, random_state=random_state))
-    heights = check_heights(self._draw(random_state, difficulty),
-                            self._spacing)
+    difficulty = check_difficulty(
+        variation.evaluate(self._difficulty, random_state=random_state)
+    )
+    heights = check_heights(self._draw(random_state, difficulty), self._spacing)
     if heights.shape != self._heights.shape:
-      raise ValueError(_ERR_SHAPE.format(got=heights.shape,
-                                         expected=self._heights.shape))
+      raise ValueError(
+          _ERR_SHAPE.format(got=heights.shape, expected=self._heights.shape)
+      )
     heights = heights - heights.min()
     self._highest = float(heights.max())
     if self._highest > self._elevation:
-      raise ValueError(_ERR_ELEVATION.format(got=self._highest,
-                                             elevation=self._elevation))
+      raise ValueError(
+          _ERR_ELEVATION.format(got=self._highest, elevation=self._elevation)
+      )
     self._heights = heights
     self._episode_difficulty = difficulty
     hfield = physics.bind(self._hfield)
-    physics.model.hfield_data[hfield.adr:hfield.adr + heights.size] = (
-        heights.ravel() / hfield.size[2])
+    physics.model.hfield_data[hfield.adr : hfield.adr + heights.size] = (
+        heights.ravel() / hfield.size[2]
+    )
     # Only an existing render context is refreshed. dm_control has no public
     # way to ask whether there is one: `physics.contexts` makes one (and
     # needs a GL backend), so `if physics.contexts` would always upload.
-    if physics._contexts:  # pylint: disable=protected-access
+    if physics._contexts:  # noqa: SLF001
       with physics.contexts.gl.make_current() as ctx:
-        ctx.call(mjbindings.mjlib.mjr_uploadHField, physics.model.ptr,
-                 physics.contexts.mujoco.ptr, hfield.element_id)
+        ctx.call(
+            mjbindings.mjlib.mjr_uploadHField,
+            physics.model.ptr,
+            physics.contexts.mujoco.ptr,
+            hfield.element_id,
+        )
     self._drawn_this_episode = True
 
   def initialize_episode(self, physics, random_state):
@@ -313,8 +390,7 @@ class Heightfield(_Ground):
     return self._highest
 
   def surface_mesh(self, bounds=None):
-    return heightfield.surface_mesh(self._heights, self._half_extents,
-                                    bounds)
+    return heightfield.surface_mesh(self._heights, self._half_extents, bounds)
 
   @property
   def ground_geoms(self):
@@ -328,8 +404,13 @@ class Rough(Heightfield):
   a seed fixes the terrain.
   """
 
-  def _build(self, name='rough', max_height=DEFAULT_MAX_HEIGHT,
-             bump_size=DEFAULT_BUMP_SIZE, size=DEFAULT_SIZE):
+  def _build(
+      self,
+      name='rough',
+      max_height=DEFAULT_MAX_HEIGHT,
+      bump_size=DEFAULT_BUMP_SIZE,
+      size=DEFAULT_SIZE,
+  ):
     """Builds the arena.
 
     Args:
@@ -340,28 +421,43 @@ class Rough(Heightfield):
       size: side of the square terrain, m (> bump_size).
     """
     max_height = arguments.checked_real(
-        max_height, 'max_height',
+        max_height,
+        'max_height',
         f'non-negative, at most {MAX_ABS_HEIGHT} m (terrain.MAX_ABS_HEIGHT)',
-        lambda value: 0 <= value <= MAX_ABS_HEIGHT)
-    bump_size = arguments.checked_real(bump_size, 'bump_size', 'positive, m',
-                             lambda value: value > 0)
+        lambda value: 0 <= value <= MAX_ABS_HEIGHT,
+    )
+    bump_size = arguments.checked_real(
+        bump_size, 'bump_size', 'positive, m', lambda value: value > 0
+    )
     samples, _ = grid_shape(size, SAMPLE_SPACING, 'size')
     _check(size > bump_size, 'size', 'larger than bump_size', size)
     # The independent heights are a grid too (`rough_heights`).
-    _check(size / bump_size <= _MAX_SIDE - 1, 'bump_size',
-           f'at least size / {_MAX_SIDE - 1} (terrain.MAX_SAMPLES)',
-           bump_size)
+    _check(
+        size / bump_size <= _MAX_SIDE - 1,
+        'bump_size',
+        f'at least size / {_MAX_SIDE - 1} (terrain.MAX_SAMPLES)',
+        bump_size,
+    )
     self._max_height = max_height
     self._bump_size = bump_size
 
     def draw(random_state, difficulty):
       del difficulty  # Unused: the paper's ground has one setting.
-      return rough_heights(random_state, (samples, samples), size,
-                           self._bump_size, self._max_height)
+      return rough_heights(
+          random_state,
+          (samples, samples),
+          size,
+          self._bump_size,
+          self._max_height,
+      )
 
-    super()._build(draw, (samples, samples),
-                   spacing=size / (samples - 1), elevation=max_height,
-                   name=name)
+    super()._build(
+        draw,
+        (samples, samples),
+        spacing=size / (samples - 1),
+        elevation=max_height,
+        name=name,
+    )
 
   @property
   def max_height(self) -> float:
@@ -373,9 +469,13 @@ class Rough(Heightfield):
     return float(self._half_extents[0])
 
 
-def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
-                  size: float, bump_size: float,
-                  max_height: float) -> np.ndarray:
+def rough_heights(
+    random_state: np.random.RandomState,
+    shape: tuple[int, int],
+    size: float,
+    bump_size: float,
+    max_height: float,
+) -> np.ndarray:
   """Smooth random heights (nrow, ncol) spanning exactly [0, max_height].
 
   Independent uniform heights every `bump_size` metres are interpolated by a
@@ -386,8 +486,13 @@ def rough_heights(random_state: np.random.RandomState, shape: tuple[int, int],
   knots = int(np.ceil(size / bump_size)) + 1
   fine = random_state.uniform(0.0, 1.0, size=(knots, knots))
   if fine.shape != tuple(shape):
-    fine = ndimage.zoom(fine, (shape[0] / knots, shape[1] / knots), order=3,
-                        mode='nearest', grid_mode=True)
+    fine = ndimage.zoom(
+        fine,
+        (shape[0] / knots, shape[1] / knots),
+        order=3,
+        mode='nearest',
+        grid_mode=True,
+    )
   low = fine.min()
   span = fine.max() - low
   fine -= low
@@ -408,7 +513,9 @@ def check_difficulty(difficulty) -> float:
 def check_spacing(spacing, name: str = 'terrain_spacing') -> float:
   """`spacing` as a float; TypeError or ValueError unless it is a finite
   positive number (m between samples)."""
-  return arguments.checked_real(spacing, name, _SPACING_BOUND, lambda value: value > 0)
+  return arguments.checked_real(
+      spacing, name, _SPACING_BOUND, lambda value: value > 0
+  )
 
 
 def grid_shape(size, spacing, name: str = 'terrain_size') -> tuple[int, int]:
@@ -418,14 +525,22 @@ def grid_shape(size, spacing, name: str = 'terrain_size') -> tuple[int, int]:
   `MAX_SAMPLES`."""
   spacing = check_spacing(spacing)
   size = arguments.checked_real(
-      size, name, f'a number of metres in [{MIN_TERRAIN_SIDE}, '
+      size,
+      name,
+      f'a number of metres in [{MIN_TERRAIN_SIDE}, '
       f'{MAX_TERRAIN_SIDE:g}] (terrain.MAX_TERRAIN_SIDE)',
-      lambda value: MIN_TERRAIN_SIDE <= value <= MAX_TERRAIN_SIDE)
+      lambda value: MIN_TERRAIN_SIDE <= value <= MAX_TERRAIN_SIDE,
+  )
   per_side = size / spacing  # May overflow to inf: compared before int().
   if not per_side <= _MAX_SIDE - 1:
-    raise ValueError(_ERR_SIDE_SAMPLES.format(
-        size=size, spacing=spacing, per_side=per_side + 1,
-        maximum=MAX_SAMPLES))
+    raise ValueError(
+        _ERR_SIDE_SAMPLES.format(
+            size=size,
+            spacing=spacing,
+            per_side=per_side + 1,
+            maximum=MAX_SAMPLES,
+        )
+    )
   samples = int(round(per_side)) + 1
   _check_grid((samples, samples), spacing)
   return samples, samples
@@ -443,8 +558,9 @@ def check_heights(heights, spacing) -> np.ndarray:
   try:
     array = np.asarray(heights)
   except (TypeError, ValueError):  # A ragged list, for one.
-    raise TypeError(_ERR_HEIGHTS_TYPE.format(
-        kind=type(heights).__name__)) from None
+    raise TypeError(
+        _ERR_HEIGHTS_TYPE.format(kind=type(heights).__name__)
+    ) from None
   if array.dtype.kind not in 'iuf':
     raise TypeError(_ERR_HEIGHTS_DTYPE.format(dtype=array.dtype))
   if array.ndim != 2:
@@ -456,8 +572,9 @@ def check_heights(heights, spacing) -> np.ndarray:
     raise ValueError(_ERR_FINITE.format(count=int(array.size - finite.sum())))
   highest = np.abs(array).max()
   if highest > MAX_ABS_HEIGHT:
-    raise ValueError(_ERR_HIGH.format(maximum=MAX_ABS_HEIGHT,
-                                      value=float(highest)))
+    raise ValueError(
+        _ERR_HIGH.format(maximum=MAX_ABS_HEIGHT, value=float(highest))
+    )
   return array
 
 
@@ -472,17 +589,30 @@ def _check_grid(shape, spacing: float) -> None:
   with np.errstate(over='ignore'):  # An infinite size is refused.
     size = (np.array(shape, float) - 1) * spacing
   if size.min() < MIN_TERRAIN_SIDE:
-    raise ValueError(_ERR_SMALL.format(shape=tuple(shape), spacing=spacing,
-                                       size=tuple(size.round(3).tolist()),
-                                       minimum=MIN_TERRAIN_SIDE))
+    raise ValueError(
+        _ERR_SMALL.format(
+            shape=tuple(shape),
+            spacing=spacing,
+            size=tuple(size.round(3).tolist()),
+            minimum=MIN_TERRAIN_SIDE,
+        )
+    )
   if size.max() > MAX_TERRAIN_SIDE:
-    raise ValueError(_ERR_LARGE.format(shape=tuple(shape), spacing=spacing,
-                                       size=tuple(size.tolist()),
-                                       maximum=MAX_TERRAIN_SIDE))
+    raise ValueError(
+        _ERR_LARGE.format(
+            shape=tuple(shape),
+            spacing=spacing,
+            size=tuple(size.tolist()),
+            maximum=MAX_TERRAIN_SIDE,
+        )
+    )
   count = math.prod(shape)
   if count > MAX_SAMPLES:
-    raise ValueError(_ERR_SAMPLES.format(shape=tuple(shape), count=count,
-                                         maximum=MAX_SAMPLES))
+    raise ValueError(
+        _ERR_SAMPLES.format(
+            shape=tuple(shape), count=count, maximum=MAX_SAMPLES
+        )
+    )
 
 
 def _check(condition, name, bound, value):

@@ -1,4 +1,5 @@
-"""Terrain families, each scaled by one difficulty in [0, 1] in the robot's units.
+"""Terrain families, each scaled by one difficulty in [0, 1] in the robot's
+units.
 
 A family is a function `heights(random_state, difficulty, shape, spacing)`
 returning ground heights (nrow, ncol), m, rows along +y and columns along +x,
@@ -74,58 +75,76 @@ def slope_noise(difficulty: float) -> float:
   return FOOT_LIFT * (0.1 + 0.4 * difficulty)
 
 
-def rugged(random_state: np.random.RandomState, difficulty: float,
-           shape: tuple[int, int], spacing: float) -> np.ndarray:
+def rugged(
+    random_state: np.random.RandomState,
+    difficulty: float,
+    shape: tuple[int, int],
+    spacing: float,
+) -> np.ndarray:
   """Independent uniform heights at every sample (the paper's ground)."""
   return _noise(random_state, shape, rugged_relief(difficulty))
 
 
-def steps(random_state: np.random.RandomState, difficulty: float,
-          shape: tuple[int, int], spacing: float) -> np.ndarray:
+def steps(
+    random_state: np.random.RandomState,
+    difficulty: float,
+    shape: tuple[int, int],
+    spacing: float,
+) -> np.ndarray:
   """Rectangular blocks and platforms, each at a uniform random height."""
   rows = _pieces(random_state, shape[0], _BLOCK_SIDES, spacing)
   cols = _pieces(random_state, shape[1], _BLOCK_SIDES, spacing)
-  levels = random_state.uniform(0.0, block_height(difficulty),
-                                size=(rows.max() + 1, cols.max() + 1))
+  levels = random_state.uniform(
+      0.0, block_height(difficulty), size=(rows.max() + 1, cols.max() + 1)
+  )
   return levels[rows[:, None], cols[None, :]]
 
 
-def stairs(random_state: np.random.RandomState, difficulty: float,
-           shape: tuple[int, int], spacing: float) -> np.ndarray:
+def stairs(
+    random_state: np.random.RandomState,
+    difficulty: float,
+    shape: tuple[int, int],
+    spacing: float,
+) -> np.ndarray:
   """Flights of stairs along +y, alternately up and down, with landings; the
   robot starts on a landing."""
   riser = stair_riser(difficulty)
   tread = max(1, int(round(_TREAD / spacing)))
   pad = int(round(_START_PAD / spacing))
   centre = shape[0] // 2
-  ahead = _stair_profile(random_state, shape[0] - centre, riser, tread, pad,
-                         spacing)
-  behind = _stair_profile(random_state, centre + 1, riser, tread, pad,
-                          spacing)
+  ahead = _stair_profile(
+      random_state, shape[0] - centre, riser, tread, pad, spacing
+  )
+  behind = _stair_profile(random_state, centre + 1, riser, tread, pad, spacing)
   column = np.concatenate([behind[:0:-1], ahead])
   return np.repeat(column[:, None], shape[1], axis=1)
 
 
-def _stair_profile(random_state, samples, riser, tread, pad,
-                   spacing) -> np.ndarray:
+def _stair_profile(
+    random_state, samples, riser, tread, pad, spacing
+) -> np.ndarray:
   """`samples` heights from a landing of `pad` samples outwards: flights of
   random length, alternately up and down (the first either way), separated
   by landings."""
   profile = [0.0] * pad
   level, direction = 0.0, random_state.choice((-1.0, 1.0))
   while len(profile) < samples:
-    for _ in range(random_state.randint(_STEPS_PER_FLIGHT[0],
-                                        _STEPS_PER_FLIGHT[1] + 1)):
+    for _ in range(
+        random_state.randint(_STEPS_PER_FLIGHT[0], _STEPS_PER_FLIGHT[1] + 1)
+    ):
       level += direction * riser
       profile += [level] * tread
     direction = -direction
-    profile += [level] * int(round(random_state.uniform(*_LANDING)
-                                   / spacing))
+    profile += [level] * int(round(random_state.uniform(*_LANDING) / spacing))
   return np.array(profile[:samples])
 
 
-def slopes(random_state: np.random.RandomState, difficulty: float,
-           shape: tuple[int, int], spacing: float) -> np.ndarray:
+def slopes(
+    random_state: np.random.RandomState,
+    difficulty: float,
+    shape: tuple[int, int],
+    spacing: float,
+) -> np.ndarray:
   """Inclines along +y, alternately up and down, with rugged noise on top;
   the robot starts on a level stretch."""
   grade = slope_grade(difficulty)
@@ -138,16 +157,22 @@ def slopes(random_state: np.random.RandomState, difficulty: float,
   return column[:, None] + noise
 
 
-def mixed(random_state: np.random.RandomState, difficulty: float,
-          shape: tuple[int, int], spacing: float) -> np.ndarray:
+def mixed(
+    random_state: np.random.RandomState,
+    difficulty: float,
+    shape: tuple[int, int],
+    spacing: float,
+) -> np.ndarray:
   """Tiles of the other families in sequence along +y, joined at the level
   where the previous tile ends; a tile that would climb further from the
   start's level is turned upside down (stairs up become stairs down)."""
   names = sorted(set(FAMILIES) - {'mixed'})
   tiles = _pieces(random_state, shape[0], _TILE_LENGTH, spacing)
   kinds = random_state.randint(len(names), size=tiles.max() + 1)
-  drawn = {name: FAMILIES[name](random_state, difficulty, shape, spacing)
-           for name in names}
+  drawn = {
+      name: FAMILIES[name](random_state, difficulty, shape, spacing)
+      for name in names
+  }
   heights = np.empty(shape)
   level = 0.0
   for tile, kind in enumerate(kinds):
@@ -171,8 +196,9 @@ def _noise(random_state, shape, relief) -> np.ndarray:
   return values
 
 
-def _pieces(random_state, samples: int, lengths: tuple[float, float],
-            spacing: float) -> np.ndarray:
+def _pieces(
+    random_state, samples: int, lengths: tuple[float, float], spacing: float
+) -> np.ndarray:
   """Which piece (0, 1, ...) each of `samples` belongs to, pieces of random
   lengths uniform in `lengths` (m) laid end to end."""
   bounds = []
@@ -184,8 +210,12 @@ def _pieces(random_state, samples: int, lengths: tuple[float, float],
 
 
 FAMILIES: dict[str, Callable] = {
-    'rugged': rugged, 'steps': steps, 'stairs': stairs, 'slopes': slopes,
-    'mixed': mixed}
+    'rugged': rugged,
+    'steps': steps,
+    'stairs': stairs,
+    'slopes': slopes,
+    'mixed': mixed,
+}
 
 
 def family(name: str) -> Callable:
@@ -195,8 +225,9 @@ def family(name: str) -> Callable:
   return FAMILIES[name]
 
 
-def draw_function(name: str, shape: Optional[tuple[int, int]] = None,
-                  spacing: float = SPACING):
+def draw_function(
+    name: str, shape: Optional[tuple[int, int]] = None, spacing: float = SPACING
+):
   """`f(random_state, difficulty) -> heights` of family `name` on a grid of
   `shape` (default: the suite's square of side `SIZE`)."""
   if shape is None:

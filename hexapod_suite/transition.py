@@ -20,9 +20,17 @@ from hexapod_suite import rewards
 from hexapod_suite import walker as walker_module
 
 # The paper's observation o_t as the walker's observables name it.
-OBSERVATION_KEYS = tuple(f'walker/{name}' for name in (
-    'angular_velocity', 'attitude', 'foot_contacts', 'joint_torques',
-    'joint_velocities', 'linear_velocity'))
+OBSERVATION_KEYS = tuple(
+    f'walker/{name}'
+    for name in (
+        'angular_velocity',
+        'attitude',
+        'foot_contacts',
+        'joint_torques',
+        'joint_velocities',
+        'linear_velocity',
+    )
+)
 _NONE = int(rewards.Termination.NONE)
 _DIVERGED = int(rewards.Termination.DIVERGED)
 _TIME_LIMIT = int(rewards.Termination.TIME_LIMIT)
@@ -34,11 +42,13 @@ class StepRules:
 
   Attributes:
     layout: where the walker's readings sit in MuJoCo's arrays.
-    servo: (gain, bias, force range) of the servos (`observations.servo_torques`).
+    servo: (gain, bias, force range) of the servos
+      (`observations.servo_torques`).
     reward_config: weights of the reward terms.
     limits: the termination limits.
     step_limit: control steps after which an episode ends by its time limit.
   """
+
   layout: walker_module.DataLayout
   servo: tuple[np.ndarray, np.ndarray, np.ndarray]
   reward_config: rewards.RewardConfig
@@ -51,11 +61,18 @@ class StepRules:
     gain, bias, force_range = self.servo
     config, limits = self.reward_config, self.limits
     return _Constants(
-        gain=gain, bias=bias, force_range=force_range,
-        weights=config.term_weights, delta_attitude=config.delta_attitude,
-        delta_rate=config.delta_rate, max_roll=limits.max_roll,
-        max_pitch=limits.max_pitch, max_yaw=limits.max_yaw,
-        min_height=limits.min_height, max_distance=limits.max_distance)
+        gain=gain,
+        bias=bias,
+        force_range=force_range,
+        weights=config.term_weights,
+        delta_attitude=config.delta_attitude,
+        delta_rate=config.delta_rate,
+        max_roll=limits.max_roll,
+        max_pitch=limits.max_pitch,
+        max_yaw=limits.max_yaw,
+        min_height=limits.min_height,
+        max_distance=limits.max_distance,
+    )
 
 
 class StepResult(NamedTuple):
@@ -69,18 +86,25 @@ class StepResult(NamedTuple):
       step count reaches the limit with no failure. A diverged step has
       reward and terms 0.
   """
+
   observation: dict[str, np.ndarray]
   terms: dict[str, np.ndarray]
   reward: np.ndarray
   termination: np.ndarray
 
 
-def step_result(rules: StepRules, sensordata: np.ndarray,
-                servo_angles: np.ndarray, targets: np.ndarray,
-                torso_position: np.ndarray, start: np.ndarray,
-                steps: int | np.ndarray, highest_ground: float,
-                ground_height: Callable[[], np.ndarray],
-                invalidated: np.ndarray) -> StepResult:
+def step_result(
+    rules: StepRules,
+    sensordata: np.ndarray,
+    servo_angles: np.ndarray,
+    targets: np.ndarray,
+    torso_position: np.ndarray,
+    start: np.ndarray,
+    steps: int | np.ndarray,
+    highest_ground: float,
+    ground_height: Callable[[], np.ndarray],
+    invalidated: np.ndarray,
+) -> StepResult:
   """The result of a step, from the state MuJoCo reached.
 
   Args:
@@ -106,32 +130,60 @@ def step_result(rules: StepRules, sensordata: np.ndarray,
   limits = rules.limits
   angular_velocity = read(layout.gyro)
   joint_velocities = read(layout.joint_velocities)
-  arrays = _step_arrays(_Readings(
-      angular_velocity=angular_velocity, quaternion=read(layout.quaternion),
-      world_velocity=read(layout.world_velocity),
-      foot_touch=read(layout.foot_touch), joint_velocities=joint_velocities,
-      self_contacts=read(layout.self_contact), targets=targets,
-      servo_angles=servo_angles, torso_position=torso_position, start=start,
-      highest_ground=highest_ground,
-      invalidated=np.asarray(invalidated)), rules.constants)
+  arrays = _step_arrays(
+      _Readings(
+          angular_velocity=angular_velocity,
+          quaternion=read(layout.quaternion),
+          world_velocity=read(layout.world_velocity),
+          foot_touch=read(layout.foot_touch),
+          joint_velocities=joint_velocities,
+          self_contacts=read(layout.self_contact),
+          targets=targets,
+          servo_angles=servo_angles,
+          torso_position=torso_position,
+          start=start,
+          highest_ground=highest_ground,
+          invalidated=np.asarray(invalidated),
+      ),
+      rules.constants,
+  )
   code = arrays.code
   if np.any(arrays.above_highest < limits.min_height):
     # The ground under a torso decides: look it up.
     code = rewards.termination(
-        limits, arrays.attitude, rewards.height_above_ground(
-            limits, torso_position[..., 2], highest_ground, ground_height),
-        arrays.travelled, arrays.collision)
+        limits,
+        arrays.attitude,
+        rewards.height_above_ground(
+            limits, torso_position[..., 2], highest_ground, ground_height
+        ),
+        arrays.travelled,
+        arrays.collision,
+    )
   code = np.where(arrays.diverged, _DIVERGED, code)
-  code = np.where((code == _NONE) & (np.asarray(steps) >= rules.step_limit),
-                  _TIME_LIMIT, code)
-  observation = dict(zip(OBSERVATION_KEYS, (
-      angular_velocity, arrays.attitude, arrays.contacts, arrays.torques,
-      joint_velocities, read(layout.velocimeter))))
+  code = np.where(
+      (code == _NONE) & (np.asarray(steps) >= rules.step_limit),
+      _TIME_LIMIT,
+      code,
+  )
+  observation = dict(
+      zip(
+          OBSERVATION_KEYS,
+          (
+              angular_velocity,
+              arrays.attitude,
+              arrays.contacts,
+              arrays.torques,
+              joint_velocities,
+              read(layout.velocimeter),
+          ),
+      )
+  )
   return StepResult(observation, arrays.terms._asdict(), arrays.reward, code)
 
 
 class _Readings(NamedTuple):
   """What `step_result` reads off the simulation (see its arguments)."""
+
   angular_velocity: np.ndarray
   quaternion: np.ndarray
   world_velocity: np.ndarray
@@ -149,6 +201,7 @@ class _Readings(NamedTuple):
 class _Constants(NamedTuple):
   """A task's `StepRules` as compiled code takes them: the servos'
   parameters, the reward's weights and deltas, the termination limits."""
+
   gain: np.ndarray
   bias: np.ndarray
   force_range: np.ndarray
@@ -165,6 +218,7 @@ class _Constants(NamedTuple):
 class _Arrays(NamedTuple):
   """What `_step_arrays` computes; `code` from the torso's height above
   the highest ground, `above_highest`."""
+
   attitude: np.ndarray
   torques: np.ndarray
   contacts: np.ndarray
@@ -189,29 +243,56 @@ def _step_arrays(readings: _Readings, constants: _Constants) -> _Arrays:
   """
   r, c = readings, constants
   attitude = observations.attitude_from_quaternion(r.quaternion)
-  torques = observations.servo_torques(r.targets, r.servo_angles,
-                                       r.joint_velocities, c.gain, c.bias,
-                                       c.force_range)
+  torques = observations.servo_torques(
+      r.targets,
+      r.servo_angles,
+      r.joint_velocities,
+      c.gain,
+      c.bias,
+      c.force_range,
+  )
   terms = rewards.paper_terms(
-      attitude, r.angular_velocity, r.world_velocity[..., 1],
-      r.torso_position[..., 1] - r.start[..., 1], torques,
-      r.joint_velocities, c.delta_attitude, c.delta_rate)
+      attitude,
+      r.angular_velocity,
+      r.world_velocity[..., 1],
+      r.torso_position[..., 1] - r.start[..., 1],
+      torques,
+      r.joint_velocities,
+      c.delta_attitude,
+      c.delta_rate,
+  )
   travelled = rewards.travelled_distance(r.torso_position[..., :2], r.start)
   collision = rewards.self_collision(r.self_contacts[..., 0])
   above_highest = r.torso_position[..., 2] - r.highest_ground
-  code = rewards.first_condition(attitude, above_highest, travelled,
-                                 collision, c.max_roll, c.max_pitch,
-                                 c.max_yaw, c.min_height, c.max_distance)
+  code = rewards.first_condition(
+      attitude,
+      above_highest,
+      travelled,
+      collision,
+      c.max_roll,
+      c.max_pitch,
+      c.max_yaw,
+      c.min_height,
+      c.max_distance,
+  )
   diverged = r.invalidated | rewards.beyond_physical_bounds(
-      r.world_velocity, r.joint_velocities)
+      r.world_velocity, r.joint_velocities
+  )
   terms = rewards.RewardTerms(
       balance=np.where(diverged, 0.0, terms.balance),
       rotation=np.where(diverged, 0.0, terms.rotation),
       forward=np.where(diverged, 0.0, terms.forward),
-      energy=np.where(diverged, 0.0, terms.energy))
+      energy=np.where(diverged, 0.0, terms.energy),
+  )
   return _Arrays(
-      attitude=attitude, torques=torques,
-      contacts=observations.foot_contacts(r.foot_touch), terms=terms,
-      reward=rewards.total_reward(terms, c.weights), travelled=travelled,
-      collision=collision, code=code, above_highest=above_highest,
-      diverged=diverged)
+      attitude=attitude,
+      torques=torques,
+      contacts=observations.foot_contacts(r.foot_touch),
+      terms=terms,
+      reward=rewards.total_reward(terms, c.weights),
+      travelled=travelled,
+      collision=collision,
+      code=code,
+      above_highest=above_highest,
+      diverged=diverged,
+  )

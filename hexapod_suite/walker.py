@@ -36,7 +36,8 @@ class Hexapod(legacy_base.Walker):
     self._geometry = kinematics.leg_geometry(physics.model.ptr)
     self._standing_feet = standing_feet(self._geometry)
     self._standing_qpos = kinematics.inverse_kinematics(
-        self._geometry, self._standing_feet).ravel()
+        self._geometry, self._standing_feet
+    ).ravel()
     self._prev_action = self._standing_qpos.copy()
     self._layout_model = None
 
@@ -63,8 +64,9 @@ class Hexapod(legacy_base.Walker):
 
   @property
   def upright_pose(self):
-    return base.WalkerPose(qpos=self._standing_qpos,
-                           xpos=(0, 0, STANDING_HEIGHT))
+    return base.WalkerPose(
+        qpos=self._standing_qpos, xpos=(0, 0, STANDING_HEIGHT)
+    )
 
   @composer.cached_property
   def root_body(self):
@@ -84,8 +86,10 @@ class Hexapod(legacy_base.Walker):
 
   @composer.cached_property
   def feet(self):
-    return tuple(self._mjcf_root.find('body', f'{leg}_foot')
-                 for leg in kinematics.LEG_NAMES)
+    return tuple(
+        self._mjcf_root.find('body', f'{leg}_foot')
+        for leg in kinematics.LEG_NAMES
+    )
 
   @composer.cached_property
   def end_effectors(self):
@@ -93,8 +97,10 @@ class Hexapod(legacy_base.Walker):
 
   @composer.cached_property
   def ground_contact_geoms(self):
-    return tuple(self._mjcf_root.find('geom', f'{leg}_foot')
-                 for leg in kinematics.LEG_NAMES)
+    return tuple(
+        self._mjcf_root.find('geom', f'{leg}_foot')
+        for leg in kinematics.LEG_NAMES
+    )
 
   @composer.cached_property
   def egocentric_camera(self):
@@ -102,8 +108,10 @@ class Hexapod(legacy_base.Walker):
 
   @composer.cached_property
   def foot_touch_sensors(self):
-    return tuple(self._mjcf_root.find('sensor', f'{leg}_foot_touch')
-                 for leg in kinematics.LEG_NAMES)
+    return tuple(
+        self._mjcf_root.find('sensor', f'{leg}_foot_touch')
+        for leg in kinematics.LEG_NAMES
+    )
 
   @composer.cached_property
   def joint_velocity_sensors(self):
@@ -150,7 +158,8 @@ class Hexapod(legacy_base.Walker):
   def attitude(self, physics) -> np.ndarray:
     """Body Euler angles (phi_x, phi_y, phi_z), rad."""
     return observations.attitude_from_quaternion(
-        physics.data.sensordata[self.layout(physics).quaternion])
+        physics.data.sensordata[self.layout(physics).quaternion]
+    )
 
   def angular_velocity(self, physics) -> np.ndarray:
     """The torso gyro, torso frame, rad/s (a view into MjData)."""
@@ -180,26 +189,33 @@ class Hexapod(legacy_base.Walker):
     """(gain (18,), bias (18, 3), force range (18, 2)) of the servos, as
     `observations.servo_torques` takes them."""
     model, actuators = physics.model, self.layout(physics).actuators
-    return (model.actuator_gainprm[actuators, 0],
-            model.actuator_biasprm[actuators, :3],
-            model.actuator_forcerange[actuators])
+    return (
+        model.actuator_gainprm[actuators, 0],
+        model.actuator_biasprm[actuators, :3],
+        model.actuator_forcerange[actuators],
+    )
 
   def servo_torques(self, physics) -> np.ndarray:
     """tau: the 18 servo torques at this instant, N m (see
     `observations.servo_torques`)."""
     layout, data = self.layout(physics), physics.data
     return observations.servo_torques(
-        data.ctrl[layout.actuators], data.qpos[layout.servo_angles],
+        data.ctrl[layout.actuators],
+        data.qpos[layout.servo_angles],
         data.sensordata[layout.joint_velocities],
-        *self.servo_parameters(physics))
+        *self.servo_parameters(physics),
+    )
 
   @composer.cached_property
   def action_spec(self):
     ranges = self._geometry.joint_ranges.reshape(-1, 2)
     return specs.BoundedArray(
-        shape=(len(ranges),), dtype=float, minimum=ranges[:, 0],
+        shape=(len(ranges),),
+        dtype=float,
+        minimum=ranges[:, 0],
         maximum=ranges[:, 1],
-        name='\t'.join(actuator.name for actuator in self.actuators))
+        name='\t'.join(actuator.name for actuator in self.actuators),
+    )
 
   def initialize_episode(self, physics, random_state):
     del physics, random_state  # Unused.
@@ -228,8 +244,10 @@ class Hexapod(legacy_base.Walker):
 
 def standing_feet(geometry: kinematics.LegGeometry) -> np.ndarray:
   """(6, 3) foot centres of the standing stance, torso frame, m."""
-  radial = np.stack([np.cos(geometry.hip_yaws), np.sin(geometry.hip_yaws),
-                     np.zeros(6)], axis=-1)
+  radial = np.stack(
+      [np.cos(geometry.hip_yaws), np.sin(geometry.hip_yaws), np.zeros(6)],
+      axis=-1,
+  )
   feet = geometry.hip_positions + STANDING_REACH * radial
   feet[:, 2] = geometry.foot_radius - STANDING_HEIGHT
   return feet
@@ -247,6 +265,7 @@ class DataLayout:
     servo_angles: the `qpos` address of the joint each servo drives.
     torso: the torso's body id.
   """
+
   quaternion: slice | np.ndarray
   gyro: slice | np.ndarray
   velocimeter: slice | np.ndarray
@@ -261,10 +280,18 @@ class DataLayout:
 
 def data_layout(walker: Hexapod, physics) -> DataLayout:
   """`walker`'s `DataLayout` in `physics`."""
+
   def sensor_columns(sensors):
     bound = physics.bind(sensors)
-    return _columns(np.concatenate([np.arange(adr, adr + dim) for adr, dim
-                                    in zip(bound.adr, bound.dim)]))
+    return _columns(
+        np.concatenate(
+            [
+                np.arange(adr, adr + dim)
+                for adr, dim in zip(bound.adr, bound.dim)
+            ]
+        )
+    )
+
   return DataLayout(
       quaternion=sensor_columns([walker.orientation_sensor]),
       gyro=sensor_columns([walker.gyro_sensor]),
@@ -275,7 +302,8 @@ def data_layout(walker: Hexapod, physics) -> DataLayout:
       self_contact=sensor_columns([walker.self_contact_sensor]),
       actuators=_columns(physics.bind(walker.actuators).element_id),
       servo_angles=_columns(physics.bind(walker.servo_joints).qposadr),
-      torso=int(physics.bind(walker.root_body).element_id))
+      torso=int(physics.bind(walker.root_body).element_id),
+  )
 
 
 def _columns(index: Sequence[int] | np.ndarray) -> slice | np.ndarray:
@@ -307,8 +335,10 @@ class HexapodObservables(legacy_base.WalkerObservables):
   @composer.observable
   def foot_contacts(self):
     """S: 1 where a foot touches the ground, in ring order."""
+
     def contacts(physics):
       return observations.foot_contacts(self._entity.foot_touch(physics))
+
     return observable.Generic(contacts)
 
   @composer.observable
@@ -324,5 +354,11 @@ class HexapodObservables(legacy_base.WalkerObservables):
   @property
   def paper_observation(self):
     """The observables that make up o_t, in the paper's order."""
-    return [self.attitude, self.angular_velocity, self.linear_velocity,
-            self.foot_contacts, self.joint_torques, self.joint_velocities]
+    return [
+        self.attitude,
+        self.angular_velocity,
+        self.linear_velocity,
+        self.foot_contacts,
+        self.joint_torques,
+        self.joint_velocities,
+    ]

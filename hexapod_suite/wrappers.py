@@ -43,6 +43,7 @@ class MappingParameters(NamedTuple):
       and the other's shrink by it; vartheta > 0 lengthens the right side's
       strides and turns the robot left (counter-clockwise).
   """
+
   stride: float = 0.02
   lift: float = terrain.NOMINAL_FOOT_LIFT
   stance_depth: float = 0.0
@@ -52,10 +53,14 @@ class MappingParameters(NamedTuple):
 
 
 @compiled.formula
-def joint_targets(action: np.ndarray, x: np.ndarray, y: np.ndarray,
-                  nominal_feet: np.ndarray,
-                  geometry: kinematics.LegGeometry,
-                  mapping: MappingParameters) -> np.ndarray:
+def joint_targets(
+    action: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    nominal_feet: np.ndarray,
+    geometry: kinematics.LegGeometry,
+    mapping: MappingParameters,
+) -> np.ndarray:
   """RL-CPG actions (..., 7) at oscillator outputs (..., 6) to joint targets
   (..., 18): Eq. 5 with the action's stride difference and heights, then IK.
   Actions are clipped to the action spec's [-1, 1] first.
@@ -64,11 +69,15 @@ def joint_targets(action: np.ndarray, x: np.ndarray, y: np.ndarray,
   turn, heights = action[..., :1], action[..., 1:]
   side = np.sign(nominal_feet[:, 0])  # +1 right, -1 left.
   feet = kinematics.map_to_feet(
-      x, y, nominal_feet,
+      x,
+      y,
+      nominal_feet,
       stride=mapping.stride * (1 + mapping.turning_gain * turn * side),
-      lift=mapping.lift, stance_depth=mapping.stance_depth,
+      lift=mapping.lift,
+      stance_depth=mapping.stance_depth,
       compensation=mapping.max_compensation * heights,
-      stride_direction=mapping.stride_direction)
+      stride_direction=mapping.stride_direction,
+  )
   angles = kinematics.inverse_kinematics(geometry, feet)
   return angles.reshape(angles.shape[:-2] + (-1,))
 
@@ -76,11 +85,15 @@ def joint_targets(action: np.ndarray, x: np.ndarray, y: np.ndarray,
 class CPGAction(dm_env.Environment):
   """Drives a hexapod environment with the CPG; forwards `.physics`, `.task`."""
 
-  def __init__(self, env, gait: str = 'tripod',
-               hopf: cpg.HopfParameters = cpg.HopfParameters(),
-               mapping: MappingParameters = MappingParameters(),
-               phase_observation: bool = False,
-               gait_schedule: Sequence[tuple[float, str]] = ()):
+  def __init__(
+      self,
+      env,
+      gait: str = 'tripod',
+      hopf: cpg.HopfParameters = cpg.HopfParameters(),
+      mapping: MappingParameters = MappingParameters(),
+      phase_observation: bool = False,
+      gait_schedule: Sequence[tuple[float, str]] = (),
+  ):
     """Wraps `env`.
 
     Args:
@@ -99,15 +112,20 @@ class CPGAction(dm_env.Environment):
     dt = env.control_timestep()
     # The rhythm is open loop: its rows are read, not integrated per step.
     self._episode_rhythm = rhythm.rhythm(
-        gait_schedules.parse(gait, gait_schedule, dt), hopf, dt)
+        gait_schedules.parse(gait, gait_schedule, dt), hopf, dt
+    )
     self._rhythm = self._episode_rhythm
     walker = env.task.walker
     self._geometry = walker.leg_geometry
     self._nominal_feet = walker.standing_feet
     self._action_spec = specs.BoundedArray(
-        shape=(ACTION_SIZE,), dtype=float, minimum=-1.0, maximum=1.0,
-        name='turn\t' + '\t'.join(f'{leg}_height'
-                                  for leg in kinematics.LEG_NAMES))
+        shape=(ACTION_SIZE,),
+        dtype=float,
+        minimum=-1.0,
+        maximum=1.0,
+        name='turn\t'
+        + '\t'.join(f'{leg}_height' for leg in kinematics.LEG_NAMES),
+    )
     self._steps = 0
     self._joint_targets = walker.standing_joint_angles
     self._reset_next_step = True
@@ -177,8 +195,9 @@ class CPGAction(dm_env.Environment):
     Inverse kinematics keeps every target inside its joint range.
     """
     x, y = self.cpg_outputs
-    return joint_targets(action, x, y, self._nominal_feet, self._geometry,
-                         self._mapping)
+    return joint_targets(
+        action, x, y, self._nominal_feet, self._geometry, self._mapping
+    )
 
   def _observe(self, time_step: dm_env.TimeStep) -> dm_env.TimeStep:
     if not self._phase_observation:
@@ -196,8 +215,12 @@ class CPGAction(dm_env.Environment):
       return spec
     spec = collections.OrderedDict(spec)
     spec[PHASE_OBSERVATION] = specs.BoundedArray(
-        shape=(2 * cpg.NUM_LEGS,), dtype=float, minimum=-1.0, maximum=1.0,
-        name=PHASE_OBSERVATION)
+        shape=(2 * cpg.NUM_LEGS,),
+        dtype=float,
+        minimum=-1.0,
+        maximum=1.0,
+        name=PHASE_OBSERVATION,
+    )
     return spec
 
   def reward_spec(self):

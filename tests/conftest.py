@@ -11,6 +11,6 @@ if not os.environ.get('DISPLAY'):
 # it must load before dm_control's EGL, or its Triton crashes the process
 # (agents/ppo/training.py).
 try:
-  import torch._dynamo  # noqa: F401  pylint: disable=unused-import
+  import torch._dynamo  # noqa: F401
 except ImportError:
   pass

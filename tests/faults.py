@@ -20,7 +20,7 @@ def _first_time(marker: str) -> bool:
 def crash_once_then(marker, job):
   """Kills its worker the first time any worker calls it, then runs `job`."""
   if _first_time(marker):
-    os._exit(1)  # pylint: disable=protected-access
+    os._exit(1)
   return job.run()
 
 
@@ -35,12 +35,13 @@ def hang_once_then(marker, job):
 def always_crash(job):
   """Kills its worker every time."""
   del job  # Never run.
-  os._exit(1)  # pylint: disable=protected-access
+  os._exit(1)
 
 
 @dataclasses.dataclass(frozen=True)
 class FaultyJob:
   """`job`, run through `fault(job)`."""
+
   fault: Callable[[Any], Any]
   job: Any
 
@@ -66,8 +67,9 @@ class FaultyBackend:
     return self._backend.worker_pids()
 
   def run(self, jobs, progress=None):
-    return self._backend.run([FaultyJob(self._fault, job) for job in jobs],
-                             progress)
+    return self._backend.run(
+        [FaultyJob(self._fault, job) for job in jobs], progress
+    )
 
   def close(self) -> None:
     self._backend.close()

@@ -8,7 +8,8 @@ import time
 
 
 def _stat(pid) -> list[str]:
-  """The fields of /proc/pid/stat after the command name (state, parent, ...)."""
+  """The fields of /proc/pid/stat after the command name (state, parent,
+  ...)."""
   with open(f'/proc/{pid}/stat') as f:
     return f.read().rsplit(')', 1)[1].split()
 
@@ -68,10 +69,20 @@ def wait_until_gone(pids: list[int], timeout_s: float) -> list[int]:
 def start_trainer(logdir, backend: str, ready, stdout=subprocess.DEVNULL):
   """A long training run with two workers, once `ready(its pid)` is true."""
   trainer = subprocess.Popen(
-      [sys.executable, '-m', 'agents.train', f'--logdir={logdir}',
-       '--iterations=1000', '--episode_length=200', f'--backend={backend}',
-       '--num_workers=2', '--validate_every=0'], stdout=stdout,
-      stderr=subprocess.DEVNULL)
+      [
+          sys.executable,
+          '-m',
+          'agents.train',
+          f'--logdir={logdir}',
+          '--iterations=1000',
+          '--episode_length=200',
+          f'--backend={backend}',
+          '--num_workers=2',
+          '--validate_every=0',
+      ],
+      stdout=stdout,
+      stderr=subprocess.DEVNULL,
+  )
   deadline = time.time() + 120
   while time.time() < deadline:
     if ready(trainer.pid):
@@ -82,19 +93,21 @@ def start_trainer(logdir, backend: str, ready, stdout=subprocess.DEVNULL):
 
 
 # Holds the folder argv[1] (atomic_files.exclusive_directory) until killed.
-HOLD_DIRECTORY = '''
+HOLD_DIRECTORY = """
 import sys, time
 from hexapod_suite import atomic_files
 with atomic_files.exclusive_directory(sys.argv[1]):
   print('held', flush=True)
   time.sleep(600)
-'''
+"""
 
 
 def hold_directory(directory) -> subprocess.Popen:
   """A process that holds `directory` until killed, once it holds it."""
-  process = subprocess.Popen([sys.executable, '-c', HOLD_DIRECTORY,
-                              str(directory)], stdout=subprocess.PIPE,
-                             text=True)
+  process = subprocess.Popen(
+      [sys.executable, '-c', HOLD_DIRECTORY, str(directory)],
+      stdout=subprocess.PIPE,
+      text=True,
+  )
   assert process.stdout.readline() == 'held\n'
   return process

@@ -6,10 +6,10 @@ import stat
 import subprocess
 import sys
 
+import processes
 import pytest
 
 from hexapod_suite import atomic_files
-import processes
 
 
 def test_the_file_appears_whole_with_the_usual_permissions(tmp_path):
@@ -47,8 +47,10 @@ def test_an_unwritable_folder_fails_on_entry(tmp_path):
 def test_no_umask_is_read_so_no_thread_sees_it_changed(tmp_path, monkeypatch):
   """Reading the umask means setting it for a moment, which another thread's
   open() would then use; the kernel applies it instead."""
+
   def umask(mask):
     raise AssertionError(f'os.umask({mask:o}) called')
+
   monkeypatch.setattr(os, 'umask', umask)
   with atomic_files.atomic_path(str(tmp_path / 'a.json')) as temporary:
     with open(temporary, 'w') as f:
@@ -59,10 +61,16 @@ def test_no_umask_is_read_so_no_thread_sees_it_changed(tmp_path, monkeypatch):
 def test_the_rename_is_synced_in_its_folder(tmp_path, monkeypatch):
   synced = []
   fsync = os.fsync
+
   def recording_fsync(handle):
-    synced.append((stat.S_ISDIR(os.fstat(handle).st_mode),
-                   os.path.exists(tmp_path / 'b.csv')))
+    synced.append(
+        (
+            stat.S_ISDIR(os.fstat(handle).st_mode),
+            os.path.exists(tmp_path / 'b.csv'),
+        )
+    )
     fsync(handle)
+
   monkeypatch.setattr(os, 'fsync', recording_fsync)
   atomic_files.write_text(str(tmp_path / 'b.csv'), 'x')
   # The file before the rename, then its folder after it.
@@ -81,7 +89,10 @@ def test_a_second_process_is_refused_naming_the_holder(tmp_path):
   try:
     second = subprocess.run(
         [sys.executable, '-c', processes.HOLD_DIRECTORY, str(directory)],
-        capture_output=True, text=True, timeout=60)
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert second.returncode != 0
     last = second.stderr.strip().splitlines()[-1]
     assert last.startswith('hexapod_suite.atomic_files.DirectoryInUse:')
@@ -131,11 +142,14 @@ def test_a_file_another_user_owns_is_not_private(tmp_path):
     atomic_files.check_private(str(path))
 
 
-@pytest.mark.parametrize('start', [
-    atomic_files.check_writable,
-    lambda path: atomic_files.atomic_path(path).__enter__()])
-def test_a_folder_at_the_path_fails_before_anything_is_written(tmp_path,
-                                                               start):
+@pytest.mark.parametrize(
+    'start',
+    [
+        atomic_files.check_writable,
+        lambda path: atomic_files.atomic_path(path).__enter__(),
+    ],
+)
+def test_a_folder_at_the_path_fails_before_anything_is_written(tmp_path, start):
   (tmp_path / 'episode.rrd').mkdir()
   with pytest.raises(atomic_files.WriteFailed, match='Is a directory'):
     start(str(tmp_path / 'episode.rrd'))

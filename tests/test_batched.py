@@ -11,13 +11,21 @@ _SEEDS = (11, 12, 13)
 
 @pytest.mark.parametrize('task', ['rough_walk', 'flat_walk'])
 @pytest.mark.parametrize('action_space', ['cpg', 'joints'])
-def test_same_trajectory_reward_and_termination_as_composer(task,
-                                                            action_space):
+def test_same_trajectory_reward_and_termination_as_composer(task, action_space):
   steps = 150
   rng = np.random.default_rng(0)
-  envs = [suite.load('hexapod', task, task_kwargs={
-      'random': seed, 'action_space': action_space,
-      'time_limit': steps * 0.01}) for seed in _SEEDS]
+  envs = [
+      suite.load(
+          'hexapod',
+          task,
+          task_kwargs={
+              'random': seed,
+              'action_space': action_space,
+              'time_limit': steps * 0.01,
+          },
+      )
+      for seed in _SEEDS
+  ]
   first = [env.reset() for env in envs]
   if action_space == 'cpg':
     actions = rng.uniform(-0.5, 0.5, size=(len(_SEEDS), steps, 7))
@@ -25,8 +33,11 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
     stand = envs[0].task.walker.standing_joint_angles
     actions = stand + rng.uniform(-0.2, 0.2, size=(len(_SEEDS), steps, 18))
     actions[-1, 20:] = envs[0].task.walker.action_spec.maximum
-  engine = batched.BatchedWalk(task, {'action_space': action_space,
-                                      'time_limit': steps * 0.01}, nthread=2)
+  engine = batched.BatchedWalk(
+      task,
+      {'action_space': action_space, 'time_limit': steps * 0.01},
+      nthread=2,
+  )
   observation = engine.reset(_SEEDS)
   for i, time_step in enumerate(first):
     for key, value in time_step.observation.items():
@@ -48,7 +59,8 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
       assert result.termination[row] == int(envs[i].task.termination)
       np.testing.assert_array_equal(
           engine.torso_positions[i],
-          envs[i].physics.bind(envs[i].task.walker.root_body).xpos)
+          envs[i].physics.bind(envs[i].task.walker.root_body).xpos,
+      )
   np.testing.assert_array_equal(engine.steps, composer_steps)
   for i, env in enumerate(envs):
     assert env.task.termination_reason is not None  # Every episode ended.
@@ -59,16 +71,27 @@ def test_same_trajectory_reward_and_termination_as_composer(task,
 
 
 def test_terrain_families_at_per_episode_difficulties_as_composer():
-  from agents.ars import driver
-  from agents.measuring import episodes
-  from agents.measuring import evaluation
+  # The agents' controllers on the engine: imported here, as the suite's own
+  # tests need nothing above it.
+  from agents.ars import driver  # noqa: PLC0415
+  from agents.measuring import episodes  # noqa: PLC0415
+  from agents.measuring import evaluation  # noqa: PLC0415
+
   policy = evaluation.make_controllers(
-      ['rl_cpg'], 'terrain_walk', 'tripod', {},
-      {'terrain': 'mixed', 'terrain_size': 6.0})['rl_cpg']
+      ['rl_cpg'],
+      'terrain_walk',
+      'tripod',
+      {},
+      {'terrain': 'mixed', 'terrain_size': 6.0},
+  )['rl_cpg']
   seeds, difficulties = [11, 12, 11], [0.9, 0.2, 0.2]
-  engine = batched.BatchedWalk('terrain_walk', {
-      **dict(policy.task_kwargs),
-      'time_limit': driver.episode_length(120) * 0.01})
+  engine = batched.BatchedWalk(
+      'terrain_walk',
+      {
+          **dict(policy.task_kwargs),
+          'time_limit': driver.episode_length(120) * 0.01,
+      },
+  )
   walked = episodes.record_episodes(engine, policy, seeds, 120, difficulties)
   for seed, difficulty, trajectory in zip(seeds, difficulties, walked):
     alone = episodes.record_episode(policy, seed, 120, difficulty)
@@ -86,16 +109,20 @@ def test_a_seed_met_again_is_copied_and_a_random_state_drawn_again():
   random = np.random.RandomState(5)
   observation = engine.reset([3, 4, np.int64(3), random, 4, random])
   seeded = suite.load('hexapod', 'rough_walk', task_kwargs={'random': 3})
-  drawing = suite.load('hexapod', 'rough_walk',
-                       task_kwargs={'random': np.random.RandomState(5)})
-  expected = {0: seeded.reset().observation,
-              3: drawing.reset().observation, 5: drawing.reset().observation}
+  drawing = suite.load(
+      'hexapod', 'rough_walk', task_kwargs={'random': np.random.RandomState(5)}
+  )
+  expected = {
+      0: seeded.reset().observation,
+      3: drawing.reset().observation,
+      5: drawing.reset().observation,
+  }
   # The generator advanced as the environment's own resets advance it.
   assert random.randint(1 << 30) == drawing.random_state.randint(1 << 30)
   for row, first in expected.items():
     for key, value in first.items():
       np.testing.assert_array_equal(observation[key][row], value)
-  for key, value in observation.items():
+  for value in observation.values():
     np.testing.assert_array_equal(value[0], value[2])
     np.testing.assert_array_equal(value[1], value[4])
   while len(engine.running):

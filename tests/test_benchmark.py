@@ -12,14 +12,28 @@ import pytest
 def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   output = tmp_path / 'benchmark.json'
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.benchmark', '--tasks=rough_walk',
-       '--steps=20', '--repeats=1', '--training_iterations=2',
-       '--training_episode_length=20',
-       '--evaluation_episodes=2', '--evaluation_steps=20', '--directions=8',
-       '--episode_lengths=20', '--sweep_episode_length=20',
-       '--recording_steps=20', f'--output_json={output}'],
-      capture_output=True, text=True, timeout=600,
-      env=dict(os.environ, MUJOCO_GL='egl'))
+      [
+          sys.executable,
+          '-m',
+          'agents.benchmark',
+          '--tasks=rough_walk',
+          '--steps=20',
+          '--repeats=1',
+          '--training_iterations=2',
+          '--training_episode_length=20',
+          '--evaluation_episodes=2',
+          '--evaluation_steps=20',
+          '--directions=8',
+          '--episode_lengths=20',
+          '--sweep_episode_length=20',
+          '--recording_steps=20',
+          f'--output_json={output}',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=600,
+      env=dict(os.environ, MUJOCO_GL='egl'),
+  )
   assert result.returncode == 0, result.stderr
   assert 'fraction of the limit' in result.stdout
   assert 'where a Composer control step goes' in result.stdout
@@ -37,20 +51,24 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   assert len(figures['limit_samples']) == 8 + vector_on_cores
   assert limit == np.median(figures['limit_samples'])
   whats = [rate['what'] for rate in figures['rates']]
-  assert whats[:4] == ['rough_walk joint-space env', 'rough_walk CPG env',
-                       'rough_walk CPG, batched engine (16 episodes)',
-                       'rough_walk vector env (make_vec, 16 envs, '
-                       'num_threads=1)']
+  assert whats[:4] == [
+      'rough_walk joint-space env',
+      'rough_walk CPG env',
+      'rough_walk CPG, batched engine (16 episodes)',
+      'rough_walk vector env (make_vec, 16 envs, ' 'num_threads=1)',
+  ]
   vector = [rate for rate in figures['rates'] if 'vector env' in rate['what']]
   assert len(vector) == 1 + vector_on_cores
   assert all(rate['env_steps_per_second'] > 0 for rate in vector)
   anchors = figures['anchors']
-  assert [a['env'][:13] for a in anchors] == [
-      'dm_control su'] + ['rough_walk CP'] * 3
+  assert [a['env'][:13] for a in anchors] == ['dm_control su'] + [
+      'rough_walk CP'
+  ] * 3
   assert all(a['overhead_vs_raw_physics'] > 1 for a in anchors)
   assert "against dm_control's quadruped" in result.stdout
   assert 'training local, workers=1' in whats and (
-      'training batched, workers=1' in whats)
+      'training batched, workers=1' in whats
+  )
   together = figures['raw_on_all_cores_control_steps_per_second']
   if cores > 1:
     # MuJoCo on every core at once, sampled with each of the limit's
@@ -60,13 +78,16 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
     assert 'raw mj_step on' in result.stdout
   for rate in figures['rates']:
     assert rate['fraction_of_limit'] == pytest.approx(
-        rate['env_steps_per_second'] / (limit * rate['cores']))
+        rate['env_steps_per_second'] / (limit * rate['cores'])
+    )
     assert rate['fraction_of_raw_on_its_cores'] == pytest.approx(
         rate['env_steps_per_second']
-        / (limit if rate['cores'] == 1 else together))
+        / (limit if rate['cores'] == 1 else together)
+    )
   assert [e['backend'] for e in figures['evaluation']] == ['local', 'batched']
   assert all(e['episodes_per_minute'] > 0 for e in figures['evaluation'])
-  assert [(s['num_directions'], s['episode_length'])
-          for s in figures['scaling']] == [(8, 20), (8, 20)]
+  assert [
+      (s['num_directions'], s['episode_length']) for s in figures['scaling']
+  ] == [(8, 20), (8, 20)]
   assert all(s['worker_memory_mib'] > 50 for s in figures['scaling'])
   assert figures['recording'][0]['recording_overhead'] > 0

@@ -11,9 +11,10 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 import hexapod_suite
 from hexapod_suite import rhythm_cache
-import pytest
 
 _STEPS = 20
 # A Composer episode and a batched one from one seed and actions; their
@@ -21,7 +22,7 @@ _STEPS = 20
 # and compiled in the whole run (callees compiled within a caller count, but
 # the cache holds their code in the caller's). Joint actions: the CPG's
 # formulas would double the compile time.
-_EPISODES = f'''
+_EPISODES = f"""
 import json, sys
 import numba
 import numpy as np
@@ -46,7 +47,7 @@ print(json.dumps({{
     'composer': composer, 'batched': batch,
     'loaded': sum(sum(s.cache_hits.values()) for s in stats),
     'compiled': sum(sum(s.cache_misses.values()) for s in stats)}}))
-'''
+"""
 # `total_reward`, called by `transition._step_arrays` in another module.
 _SUM = '(0.0 + weights.balance * terms.balance'
 _SUM_PLUS_1000 = '(1000.0 + weights.balance * terms.balance'
@@ -59,22 +60,31 @@ def _copy_package(tmp_path, with_cache=False):
   test a compilation."""
   root = tmp_path / 'copy'
   package = os.path.dirname(hexapod_suite.__file__)
-  shutil.copytree(package, root / 'hexapod_suite',
-                  ignore=shutil.ignore_patterns('__pycache__'))
+  shutil.copytree(
+      package,
+      root / 'hexapod_suite',
+      ignore=shutil.ignore_patterns('__pycache__'),
+  )
   cache = os.path.join(package, '__pycache__')
-  folders = sorted(glob.glob(os.path.join(cache, 'formulas-*')),
-                   key=os.path.getmtime)
+  folders = sorted(
+      glob.glob(os.path.join(cache, 'formulas-*')), key=os.path.getmtime
+  )
   if with_cache and folders:
-    shutil.copytree(folders[-1], root / 'hexapod_suite' / '__pycache__' /
-                    os.path.basename(folders[-1]))
+    shutil.copytree(
+        folders[-1],
+        root / 'hexapod_suite' / '__pycache__' / os.path.basename(folders[-1]),
+    )
   return root
 
 
 def _environment(root):
   """The environment of a process importing the copy under `root`, with
   numba's settings (NUMBA_CACHE_DIR, say) at their defaults."""
-  env = {key: value for key, value in os.environ.items()
-         if not key.startswith('NUMBA_')}
+  env = {
+      key: value
+      for key, value in os.environ.items()
+      if not key.startswith('NUMBA_')
+  }
   env['PYTHONPATH'] = str(root)
   return env
 
@@ -83,8 +93,14 @@ def _run(root, rhythm_folder):
   """The episodes' results, in a new process importing the copy under
   `root`."""
   env = {**_environment(root), rhythm_cache.CACHE_VARIABLE: rhythm_folder}
-  done = subprocess.run([sys.executable, '-c', _EPISODES, str(root)], env=env,
-                        cwd=root, capture_output=True, text=True, timeout=600)
+  done = subprocess.run(
+      [sys.executable, '-c', _EPISODES, str(root)],
+      env=env,
+      cwd=root,
+      capture_output=True,
+      text=True,
+      timeout=600,
+  )
   assert done.returncode == 0, done.stderr
   return json.loads(done.stdout.splitlines()[-1])
 
@@ -108,7 +124,8 @@ def test_an_edited_formula_in_another_module_is_compiled_afresh(tmp_path):
   assert edited['compiled'] > 0
   assert edited['composer'] == edited['batched']
   assert edited['composer'] == pytest.approx(
-      [reward + 1000.0 for reward in first['composer']], rel=1e-12, abs=1e-9)
+      [reward + 1000.0 for reward in first['composer']], rel=1e-12, abs=1e-9
+  )
 
 
 def test_a_cache_folder_per_version_of_the_sources(tmp_path):
@@ -116,10 +133,18 @@ def test_a_cache_folder_per_version_of_the_sources(tmp_path):
   package, env = root / 'hexapod_suite', _environment(root)
 
   def folders():
-    subprocess.run([sys.executable, '-c', 'import hexapod_suite.transition'],
-                   env=env, cwd=root, check=True, timeout=120)
-    return sorted(entry.name for entry in os.scandir(package / '__pycache__')
-                  if entry.name.startswith('formulas-'))
+    subprocess.run(
+        [sys.executable, '-c', 'import hexapod_suite.transition'],
+        env=env,
+        cwd=root,
+        check=True,
+        timeout=120,
+    )
+    return sorted(
+        entry.name
+        for entry in os.scandir(package / '__pycache__')
+        if entry.name.startswith('formulas-')
+    )
 
   created = folders()
   for version in range(5):
@@ -132,21 +157,24 @@ def test_a_cache_folder_per_version_of_the_sources(tmp_path):
     assert after == set(created[-4:])
 
 
-_UNDER_A_FILE_SIZE_LIMIT = '''
+_UNDER_A_FILE_SIZE_LIMIT = """
 import resource, signal
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # Writes then fail: EFBIG.
 resource.setrlimit(resource.RLIMIT_FSIZE, (1, 1))
 from hexapod_suite import rewards
 print(rewards.total_reward(rewards.RewardTerms(1.0, 2.0, 3.0, 4.0),
                            rewards.RewardTerms(1.0, 1.0, 1.0, 1.0)))
-'''
+"""
 
 
 def test_a_cache_that_cannot_be_written_only_costs_time(tmp_path):
   """A full disk or a size limit must not stop a formula from running."""
   result = subprocess.run(
-      [sys.executable, '-c', _UNDER_A_FILE_SIZE_LIMIT], capture_output=True,
-      text=True, timeout=300,
-      env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / 'empty_cache')))
+      [sys.executable, '-c', _UNDER_A_FILE_SIZE_LIMIT],
+      capture_output=True,
+      text=True,
+      timeout=300,
+      env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / 'empty_cache')),
+  )
   assert result.returncode == 0, result.stderr
   assert float(result.stdout) == 10.0

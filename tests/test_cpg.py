@@ -28,8 +28,9 @@ def _swing_onsets(ys):
   for leg in range(cpg.NUM_LEGS):
     y = ys[:, leg]
     index = np.flatnonzero((y[:-1] > 0) & (y[1:] <= 0))
-    onsets.append((index + y[index] / (y[index] - y[index + 1]) + 1)
-                  * _CONTROL_STEP)
+    onsets.append(
+        (index + y[index] / (y[index] - y[index + 1]) + 1) * _CONTROL_STEP
+    )
   return onsets
 
 
@@ -85,8 +86,9 @@ def test_swing_lasts_pi_over_omega_sw_for_every_gait():
 
 def test_frequency_switches_between_stance_and_swing():
   omega_sw = 2.0
-  omega = cpg.oscillator_frequency(np.array([1.0, -1.0, 0.0, 1e6, -1e6]),
-                                   2 / 3, omega_sw, 100.0)
+  omega = cpg.oscillator_frequency(
+      np.array([1.0, -1.0, 0.0, 1e6, -1e6]), 2 / 3, omega_sw, 100.0
+  )
   np.testing.assert_allclose(omega, [1.0, 2.0, 1.5, 1.0, 2.0], rtol=1e-12)
 
 
@@ -113,8 +115,9 @@ def test_the_integrator_follows_equation_3():
   x0, y0 = 0.8 * rng.normal(size=6), 0.8 * rng.normal(size=6)
 
   def field(state):
-    dx, dy = cpg.hopf_vector_field(state[0], state[1], gait.duty_factor, ring,
-                                   _PARAMS)
+    dx, dy = cpg.hopf_vector_field(
+        state[0], state[1], gait.duty_factor, ring, _PARAMS
+    )
     return np.stack([dx, dy])
 
   state, h = np.stack([x0, y0]), 1e-4
@@ -137,15 +140,17 @@ def test_a_batch_steps_like_its_members():
   x, y = rng.normal(size=(4, 6)), rng.normal(size=(4, 6))
   bx, by = cpg.step(x, y, gait.duty_factor, ring, _PARAMS, _CONTROL_STEP)
   for i in range(4):
-    sx, sy = cpg.step(x[i], y[i], gait.duty_factor, ring, _PARAMS,
-                      _CONTROL_STEP)
+    sx, sy = cpg.step(
+        x[i], y[i], gait.duty_factor, ring, _PARAMS, _CONTROL_STEP
+    )
     np.testing.assert_allclose(bx[i], sx, atol=1e-15)
     np.testing.assert_allclose(by[i], sy, atol=1e-15)
 
 
 def test_the_ring_is_closed():
   cos, sin = cpg.ring_coupling(
-      cpg.coupling_phase_differences(cpg.GAITS['wave'].phases))
+      cpg.coupling_phase_differences(cpg.GAITS['wave'].phases)
+  )
   coupled = (cos != 0) | (sin != 0)
   assert coupled.sum(axis=1).tolist() == [2] * 6
   assert coupled[0, 5] and coupled[5, 0]

@@ -21,24 +21,27 @@ def test_in_between_progress_keeps_the_level():
   flat = curriculum.FLAT_SPEED * 10.0
   middle = 0.5 * (curriculum.PROMOTE + curriculum.DEMOTE) * flat
   np.testing.assert_array_equal(
-      curriculum.next_levels(np.array([5]), np.array([middle]), 10.0, 0, 0),
-      [5])
+      curriculum.next_levels(np.array([5]), np.array([middle]), 10.0, 0, 0), [5]
+  )
 
 
 def test_schedules_give_each_direction_a_difficulty():
   levels = np.array([0, 9, 3])
   np.testing.assert_array_equal(
-      curriculum.difficulties('fixed', 0.4, levels, 0, 0), [0.4] * 3)
+      curriculum.difficulties('fixed', 0.4, levels, 0, 0), [0.4] * 3
+  )
   np.testing.assert_allclose(
       curriculum.difficulties('curriculum', 0.4, levels, 0, 0),
-      [0.0, 1.0, 1 / 3])
+      [0.0, 1.0, 1 / 3],
+  )
   uniform = curriculum.difficulties('uniform', 0.4, np.zeros(200, int), 1, 2)
   assert 0 <= uniform.min() and uniform.max() <= 1
   assert abs(uniform.mean() - 0.5) < 0.1
   np.testing.assert_array_equal(
-      uniform, curriculum.difficulties('uniform', 0.9, np.zeros(200, int),
-                                       1, 2))
-  assert not np.array_equal(uniform, curriculum.difficulties(
-      'uniform', 0.4, np.zeros(200, int), 1, 3))
+      uniform, curriculum.difficulties('uniform', 0.9, np.zeros(200, int), 1, 2)
+  )
+  assert not np.array_equal(
+      uniform, curriculum.difficulties('uniform', 0.4, np.zeros(200, int), 1, 3)
+  )
   with pytest.raises(ValueError, match='valid'):
     curriculum.difficulties('sometimes', 0.4, levels, 0, 0)

@@ -15,9 +15,10 @@ _HEADING = re.compile(r'^#{1,6}\s+(.*)$', re.M)
 
 
 def _pages() -> list[str]:
-  return sorted(glob.glob(os.path.join(_ROOT, '*.md'))
-                + glob.glob(os.path.join(_ROOT, 'docs', '**', '*.md'),
-                            recursive=True))
+  return sorted(
+      glob.glob(os.path.join(_ROOT, '*.md'))
+      + glob.glob(os.path.join(_ROOT, 'docs', '**', '*.md'), recursive=True)
+  )
 
 
 def _text(path: str) -> str:
@@ -38,12 +39,16 @@ def broken_links(path: str) -> list[str]:
     if re.match(r'[a-z]+:', link):
       continue  # A URL or mailto: outside the repository.
     target, _, anchor = link.partition('#')
-    resolved = (os.path.normpath(os.path.join(os.path.dirname(path), target))
-                if target else path)
+    resolved = (
+        os.path.normpath(os.path.join(os.path.dirname(path), target))
+        if target
+        else path
+    )
     if not os.path.exists(resolved):
       broken.append(link)
     elif anchor and anchor not in {
-        slug(h) for h in _HEADING.findall(_text(resolved))}:
+        slug(h) for h in _HEADING.findall(_text(resolved))
+    }:
       broken.append(link)
   return broken
 
@@ -52,8 +57,9 @@ class DocsTest(absltest.TestCase):
 
   def test_the_readme_and_the_pages_are_found(self):
     names = {os.path.relpath(p, _ROOT) for p in _pages()}
-    self.assertContainsSubset({'README.md', 'WORKSPACE.md',
-                               'docs/decisions/README.md'}, names)
+    self.assertContainsSubset(
+        {'README.md', 'WORKSPACE.md', 'docs/decisions/README.md'}, names
+    )
 
   def test_every_link_resolves(self):
     broken = {os.path.relpath(p, _ROOT): broken_links(p) for p in _pages()}
@@ -63,8 +69,10 @@ class DocsTest(absltest.TestCase):
     with tempfile.TemporaryDirectory() as directory:
       path = os.path.join(directory, 'page.md')
       with open(path, 'w', encoding='utf-8') as f:
-        f.write('# A heading\n[a](page.md#a-heading) [b](gone.md) '
-                '[c](#no-such-heading) [d](https://example.com)\n')
+        f.write(
+            '# A heading\n[a](page.md#a-heading) [b](gone.md) '
+            '[c](#no-such-heading) [d](https://example.com)\n'
+        )
       self.assertEqual(broken_links(path), ['gone.md', '#no-such-heading'])
 
 

@@ -11,15 +11,20 @@ class EpisodeHashTest(absltest.TestCase):
 
   def test_both_engines_give_the_same_hash(self):
     task, kwargs = episode_hash.CONFIGURATIONS[1]
-    hashes = {episode_hash.episode_hash(task, kwargs, engine, steps=_STEPS)
-              for engine in episode_hash.ENGINES}
+    hashes = {
+        episode_hash.episode_hash(task, kwargs, engine, steps=_STEPS)
+        for engine in episode_hash.ENGINES
+    }
     self.assertLen(hashes, 1)
 
   def test_another_terrain_or_length_changes_the_hash(self):
     task, kwargs = episode_hash.CONFIGURATIONS[0]
-    hashes = {episode_hash.episode_hash(task, kwargs, 'composer', steps=steps,
-                                        seed=seed)
-              for steps, seed in ((_STEPS, 0), (_STEPS, 1), (_STEPS + 1, 0))}
+    hashes = {
+        episode_hash.episode_hash(
+            task, kwargs, 'composer', steps=steps, seed=seed
+        )
+        for steps, seed in ((_STEPS, 0), (_STEPS, 1), (_STEPS + 1, 0))
+    }
     self.assertLen(hashes, 3)
 
   def test_an_unknown_engine_is_refused(self):

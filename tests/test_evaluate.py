@@ -9,28 +9,35 @@ import subprocess
 import sys
 import time
 
+import file_size_limit
 import numpy as np
+import processes
 import pytest
 
 from agents.ars import policies
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.recording import rerun_log
-import file_size_limit
-import processes
 
 
 def _evaluate(*flags):
   return subprocess.run(
       [sys.executable, '-m', 'agents.evaluate', *flags],
-      capture_output=True, text=True, timeout=600,
-      env=dict(os.environ, MUJOCO_GL='egl'))
+      capture_output=True,
+      text=True,
+      timeout=600,
+      env=dict(os.environ, MUJOCO_GL='egl'),
+  )
 
 
 def test_a_tiny_evaluation_writes_every_output(tmp_path):
   output = tmp_path / 'evaluation'
-  result = _evaluate('--num_terrains=2', '--steps=100', '--num_workers=2',
-                     f'--output_dir={output}')
+  result = _evaluate(
+      '--num_terrains=2',
+      '--steps=100',
+      '--num_workers=2',
+      f'--output_dir={output}',
+  )
   assert result.returncode == 0, result.stderr
   assert 'ETA' in result.stdout
   assert sorted(os.listdir(output)) == sorted(evaluation.OUTPUT_FILES)
@@ -38,7 +45,8 @@ def test_a_tiny_evaluation_writes_every_output(tmp_path):
   with open(output / 'results.csv') as f:
     rows = list(csv.DictReader(f))
   assert [(r['controller'], r['terrain']) for r in rows] == [
-      (c, str(t)) for c in evaluation.CONTROLLERS for t in range(2)]
+      (c, str(t)) for c in evaluation.CONTROLLERS for t in range(2)
+  ]
   assert set(rows[0]) == set(episodes.EPISODE_COLUMNS)
   for row in rows:
     assert int(row['steps']) == 100 or row['died'] == 'True'
@@ -64,9 +72,17 @@ def test_a_tiny_evaluation_writes_every_output(tmp_path):
       assert (output / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
   rrd = str(output / 'evaluation.rrd')
-  verify = subprocess.run([os.path.join(os.path.dirname(sys.executable),
-                                        'rerun'), 'rrd', 'verify', rrd],
-                          capture_output=True, text=True, timeout=120)
+  verify = subprocess.run(
+      [
+          os.path.join(os.path.dirname(sys.executable), 'rerun'),
+          'rrd',
+          'verify',
+          rrd,
+      ],
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
   assert verify.returncode == 0, verify.stderr
   per_terrain = rerun_log.read_scalars(rrd, timeline='terrain')
   per_step = rerun_log.read_scalars(rrd, timeline='step')
@@ -74,61 +90,81 @@ def test_a_tiny_evaluation_writes_every_output(tmp_path):
     steps, distance = per_terrain[f'distance/{name}']
     np.testing.assert_array_equal(steps, [0, 1])
     np.testing.assert_allclose(
-        distance, [float(r['d_y']) for r in rows if r['controller'] == name])
+        distance, [float(r['d_y']) for r in rows if r['controller'] == name]
+    )
     assert len(per_step[f'figure8/{name}/roll'][1]) == 100
     assert len(per_step[f'figure8/{name}/pitch'][1]) == 100
   assert {f'figure9/{name}/abs_roll' for name in evaluation.CONTROLLERS} <= (
-      rerun_log.static_entity_paths(rrd))
+      rerun_log.static_entity_paths(rrd)
+  )
   views = {(kind, name) for kind, name, _ in rerun_log.read_views(rrd)}
   assert ('TimeSeries', 'Figure 8: roll and pitch on terrain 0') in views
   for name in evaluation.CONTROLLERS:
     assert ('BarChart', f'{name} |roll| (Figure 9)') in views
     assert ('BarChart', f'{name} d_y per terrain, m') in views
     (bars,) = rerun_log.read_static(
-        rrd, f'{evaluation.PER_TERRAIN}/{name}/d_y')['BarChart:values']
-    np.testing.assert_allclose(bars['buffer'], [
-        float(r['d_y']) for r in rows if r['controller'] == name])
+        rrd, f'{evaluation.PER_TERRAIN}/{name}/d_y'
+    )['BarChart:values']
+    np.testing.assert_allclose(
+        bars['buffer'],
+        [float(r['d_y']) for r in rows if r['controller'] == name],
+    )
     assert ('3D', f'{name} on terrain 0') in views
     # Terrain 0 walked again in 3D: the same episode as the evaluation's.
     scene = f'{evaluation.SCENES}/{name}/world'
     assert 'Mesh3D:vertex_normals' in rerun_log.read_static(
-        rrd, f'{scene}/terrain')
+        rrd, f'{scene}/terrain'
+    )
     torso = rerun_log.read_columns(rrd, f'{scene}/robot/torso')
     path = np.array([row[0] for row in torso['Transform3D:translation']])
     (row,) = [r for r in rows if (r['controller'], r['terrain']) == (name, '0')]
     assert len(path) == int(row['steps']) + 1
-    np.testing.assert_allclose(path[-1, 1] - path[0, 1], float(row['d_y']),
-                               rtol=0, atol=1e-6)  # Rerun keeps float32.
+    np.testing.assert_allclose(
+        path[-1, 1] - path[0, 1], float(row['d_y']), rtol=0, atol=1e-6
+    )  # Rerun keeps float32.
     assert rerun_log.read_columns(rrd, f'{scene}/foot_trails/left_front')
 
 
 def _joint_policy_with_wrong_observation(path):
   policy = policies.load('rl')
   policy = dataclasses.replace(
-      policy, weights=policy.weights[:, :-1], obs_mean=policy.obs_mean[:-1],
-      obs_std=policy.obs_std[:-1])
+      policy,
+      weights=policy.weights[:, :-1],
+      obs_mean=policy.obs_mean[:-1],
+      obs_std=policy.obs_std[:-1],
+  )
   policy.save(str(path))
 
 
-@pytest.mark.parametrize('case', ['unknown controller', 'missing file',
-                                  'wrong action space', 'wrong observation',
-                                  'no path', 'unknown policy name',
-                                  'a policy twice', 'no terrains'])
+@pytest.mark.parametrize(
+    'case',
+    [
+        'unknown controller',
+        'missing file',
+        'wrong action space',
+        'wrong observation',
+        'no path',
+        'unknown policy name',
+        'a policy twice',
+        'no terrains',
+    ],
+)
 def test_bad_input_fails_clearly_and_writes_nothing(tmp_path, case):
   output = tmp_path / 'evaluation'
   wrong = tmp_path / 'wrong.npz'
   _joint_policy_with_wrong_observation(wrong)
   flags, message = {
       'unknown controller': (['--controllers=rl_cpg,ppo'], '--controllers'),
-      'missing file': ([f'--policy=rl_cpg={tmp_path}/none.npz'],
-                       'none.npz'),
+      'missing file': ([f'--policy=rl_cpg={tmp_path}/none.npz'], 'none.npz'),
       # --rl_cpg_policy and --rl_policy: --policy=rl_cpg=, --policy=rl=.
       'wrong action space': (['--rl_cpg_policy=rl'], 'action space'),
       'wrong observation': ([f'--rl_policy={wrong}'], 'observation'),
       'no path': (['--policy=rl_cpg'], '--policy=rl_cpg: expected NAME=PATH'),
       'unknown policy name': (['--policy=ppo=rl'], '--policy=ppo=rl:'),
-      'a policy twice': (['--policy=rl=rl', '--rl_policy=rl'],
-                         "'rl' controller's policy is given twice"),
+      'a policy twice': (
+          ['--policy=rl=rl', '--rl_policy=rl'],
+          "'rl' controller's policy is given twice",
+      ),
       'no terrains': (['--num_terrains=0'], 'num_terrains'),
   }[case]
   result = _evaluate(*flags, '--steps=10', f'--output_dir={output}')
@@ -142,10 +178,20 @@ def test_bad_input_fails_clearly_and_writes_nothing(tmp_path, case):
 def test_an_interrupted_evaluation_says_so_and_writes_nothing(tmp_path, how):
   output = tmp_path / 'evaluation'
   evaluator = subprocess.Popen(
-      [sys.executable, '-m', 'agents.evaluate', '--num_terrains=50',
-       '--steps=2000', '--num_workers=2', f'--output_dir={output}'],
-      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-      env=dict(os.environ, MUJOCO_GL='egl'))
+      [
+          sys.executable,
+          '-m',
+          'agents.evaluate',
+          '--num_terrains=50',
+          '--steps=2000',
+          '--num_workers=2',
+          f'--output_dir={output}',
+      ],
+      stdout=subprocess.PIPE,
+      stderr=subprocess.PIPE,
+      text=True,
+      env=dict(os.environ, MUJOCO_GL='egl'),
+  )
   evaluator.stdout.readline()  # Its first progress line: episodes walking.
   sent = time.time()
   os.kill(evaluator.pid, getattr(signal, how))
@@ -160,8 +206,9 @@ def test_a_second_evaluation_into_a_held_folder_is_refused(tmp_path):
   output = tmp_path / 'evaluation'
   holder = processes.hold_directory(output)  # As a running evaluation does.
   try:
-    second = _evaluate('--num_terrains=1', '--steps=10',
-                       f'--output_dir={output}')
+    second = _evaluate(
+        '--num_terrains=1', '--steps=10', f'--output_dir={output}'
+    )
     assert second.returncode != 0
     assert 'Traceback' not in second.stderr
     assert f'in use by process {holder.pid}' in second.stderr
@@ -173,23 +220,35 @@ def test_a_second_evaluation_into_a_held_folder_is_refused(tmp_path):
 
 def test_an_output_dir_that_cannot_be_made_fails_before_any_episode(tmp_path):
   (tmp_path / 'file').write_text('')
-  result = _evaluate('--num_terrains=1', '--steps=10',
-                     f'--output_dir={tmp_path}/file/evaluation')
+  result = _evaluate(
+      '--num_terrains=1',
+      '--steps=10',
+      f'--output_dir={tmp_path}/file/evaluation',
+  )
   assert result.returncode != 0
   assert 'Traceback' not in result.stderr
-  assert result.stderr.strip().splitlines()[-1].startswith(
-      'agents.evaluate: --output_dir:')
+  assert (
+      result.stderr.strip()
+      .splitlines()[-1]
+      .startswith('agents.evaluate: --output_dir:')
+  )
   assert 'ETA' not in result.stdout
 
 
-def test_a_file_size_limit_is_one_line_and_leaves_no_partial_outputs(
-    tmp_path):
+def test_a_file_size_limit_is_one_line_and_leaves_no_partial_outputs(tmp_path):
   output = tmp_path / 'evaluation'
   output.mkdir()
   (output / 'results.csv').write_text('an earlier run')
   result = file_size_limit.run_module(
-      'agents.evaluate', ['--num_terrains=2', '--steps=50', '--num_workers=1',
-                          f'--output_dir={output}'], limit_bytes=20_000)
+      'agents.evaluate',
+      [
+          '--num_terrains=2',
+          '--steps=50',
+          '--num_workers=1',
+          f'--output_dir={output}',
+      ],
+      limit_bytes=20_000,
+  )
   assert result.returncode == 1, result.stderr
   assert 'Traceback' not in result.stderr
   last = result.stderr.strip().splitlines()[-1]

@@ -9,8 +9,9 @@ def test_the_pure_tripods_diagram_shows_two_alternating_triples(tmp_path):
   policy = episodes.pure_cpg('flat_walk', 'tripod')
   trajectory = episodes.record_episode(policy, 50_000, 400)
   path = tmp_path / 'tripod.png'
-  figures.gait_diagram(str(path), trajectory.contacts, 0.01, 'tripod',
-                       seconds=2.4)
+  figures.gait_diagram(
+      str(path), trajectory.contacts, 0.01, 'tripod', seconds=2.4
+  )
   assert path.stat().st_size > 10_000
   contacts = trajectory.contacts[100:] > 0
   # The swinging legs are one triple or the other, never a mix.
@@ -21,5 +22,5 @@ def test_the_pure_tripods_diagram_shows_two_alternating_triples(tmp_path):
   # And the triples take turns: each stance of a right-front foot (in the
   # first triple) holds the left front (second) in the air for a while.
   for start, length in metrics.stance_runs(contacts[:, :1])[0][1:-1]:
-    assert in_swing[start:start + length, 1].mean() > 0.6
+    assert in_swing[start : start + length, 1].mean() > 0.6
   assert len(metrics.stance_runs(contacts[:, :1])[0]) >= 4

@@ -10,20 +10,33 @@ import pytest
 from agents.backends import factory
 
 
-@pytest.mark.parametrize('program, flag', [
-    ('agents.evaluate', '--terrain=rugged --difficulty=nan'),
-    ('agents.evaluate', '--job_timeout=nan'),
-    ('agents.evaluate', '--job_timeout=inf'),
-    ('agents.gait_report', '--seconds=nan'),
-    ('agents.gait_report', '--every=inf'),
-])
-def test_a_non_finite_float_flag_is_refused_in_one_line(program, flag,
-                                                        tmp_path):
+@pytest.mark.parametrize(
+    'program, flag',
+    [
+        ('agents.evaluate', '--terrain=rugged --difficulty=nan'),
+        ('agents.evaluate', '--job_timeout=nan'),
+        ('agents.evaluate', '--job_timeout=inf'),
+        ('agents.gait_report', '--seconds=nan'),
+        ('agents.gait_report', '--every=inf'),
+    ],
+)
+def test_a_non_finite_float_flag_is_refused_in_one_line(
+    program, flag, tmp_path
+):
   result = subprocess.run(
-      [sys.executable, '-m', program, *flag.split(),
-       f'--output_dir={tmp_path}/out'] if program == 'agents.evaluate' else
-      [sys.executable, '-m', program, *flag.split()],
-      capture_output=True, text=True, timeout=120)
+      [
+          sys.executable,
+          '-m',
+          program,
+          *flag.split(),
+          f'--output_dir={tmp_path}/out',
+      ]
+      if program == 'agents.evaluate'
+      else [sys.executable, '-m', program, *flag.split()],
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
   assert result.returncode != 0
   assert 'Traceback' not in result.stderr
   name = flag.split()[-1].split('=')[0]

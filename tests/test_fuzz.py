@@ -24,10 +24,10 @@ import warnings
 from dm_control import composer
 from dm_control.composer.variation import distributions
 import gymnasium
+from hypothesis import HealthCheck
 from hypothesis import currently_in_test_context
 from hypothesis import event
 from hypothesis import given
-from hypothesis import HealthCheck
 from hypothesis import settings
 from hypothesis import strategies as st
 import numpy as np
@@ -44,10 +44,14 @@ _PACKAGE = os.path.dirname(os.path.abspath(hexapod_suite.__file__)) + os.sep
 def _fuzz(max_examples: int):
   """Hypothesis settings: bounded, deterministic, no deadline (a first
   environment compiles)."""
-  return settings(max_examples=max_examples, deadline=None, derandomize=True,
-                  database=None, print_blob=False,
-                  suppress_health_check=[HealthCheck.too_slow,
-                                         HealthCheck.data_too_large])
+  return settings(
+      max_examples=max_examples,
+      deadline=None,
+      derandomize=True,
+      database=None,
+      print_blob=False,
+      suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+  )
 
 
 def _assert_ours(error: BaseException) -> None:
@@ -55,10 +59,12 @@ def _assert_ours(error: BaseException) -> None:
   `raise` statement: one of its messages."""
   assert isinstance(error, (ValueError, TypeError)), repr(error)
   frame = traceback.extract_tb(error.__traceback__)[-1]
-  assert frame.filename.startswith(_PACKAGE), (
-      f'{error!r} came from {frame.filename}:{frame.lineno}')
-  assert frame.line.startswith('raise '), (
-      f'{error!r} came from {frame.filename}:{frame.lineno}: {frame.line}')
+  assert frame.filename.startswith(
+      _PACKAGE
+  ), f'{error!r} came from {frame.filename}:{frame.lineno}'
+  assert frame.line.startswith(
+      'raise '
+  ), f'{error!r} came from {frame.filename}:{frame.lineno}: {frame.line}'
 
 
 def _attempt(call):
@@ -68,7 +74,7 @@ def _attempt(call):
       # numpy's casts of the fuzzed values warn; the suite must still refuse.
       warnings.simplefilter('ignore', RuntimeWarning)
       result = call()
-  except Exception as error:  # pylint: disable=broad-except
+  except Exception as error:  # noqa: BLE001
     _assert_ours(error)
     _event(f'refused: {type(error).__name__}')
     return None
@@ -116,13 +122,47 @@ def _walk(env, episodes: int = 1, steps: int = 2) -> None:
 
 
 # Values that are wrong for most arguments, of every kind.
-_ODD = st.one_of(st.sampled_from([
-    0, -1, -0.0, 0.5, 1e-300, 1e308, -1e308, float('nan'), float('inf'),
-    -float('inf'), 10**400, -10**400, True, False, None, '', '1', 'nan', b'1',
-    1j, [], [1.0], (0.5, 'wave'), {}, {'a': 1}, np.array([1.0]),
-    np.array(0.5), np.float32(2.0), np.int64(3), np.bool_(True), np.nan,
-    np.random.RandomState, object,
-]), st.floats(allow_nan=True, allow_infinity=True), st.integers())
+_ODD = st.one_of(
+    st.sampled_from(
+        [
+            0,
+            -1,
+            -0.0,
+            0.5,
+            1e-300,
+            1e308,
+            -1e308,
+            float('nan'),
+            float('inf'),
+            -float('inf'),
+            10**400,
+            -(10**400),
+            True,
+            False,
+            None,
+            '',
+            '1',
+            'nan',
+            b'1',
+            1j,
+            [],
+            [1.0],
+            (0.5, 'wave'),
+            {},
+            {'a': 1},
+            np.array([1.0]),
+            np.array(0.5),
+            np.float32(2.0),
+            np.int64(3),
+            np.bool_(True),
+            np.nan,
+            np.random.RandomState,
+            object,
+        ]
+    ),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(),
+)
 
 
 def _mostly(valid, odd=_ODD):
@@ -135,13 +175,16 @@ def _mostly(valid, odd=_ODD):
 def _kwargs(valid: dict, edges: dict):
   """Valid keyword arguments, a few of them (often none) replaced by values
   on or past their bounds (`edges`) or by odd ones."""
+
   @st.composite
   def build(draw):
     kwargs = draw(st.fixed_dictionaries({}, optional=valid))
-    for name in draw(st.lists(st.sampled_from(sorted(valid)), max_size=2,
-                              unique=True)):
+    for name in draw(
+        st.lists(st.sampled_from(sorted(valid)), max_size=2, unique=True)
+    ):
       kwargs[name] = draw(st.one_of(edges.get(name, _ODD), _ODD))
     return kwargs
+
   return build()
 
 
@@ -149,30 +192,36 @@ _GAITS = st.sampled_from(['tripod', 'tetrapod', 'wave'])
 # Times of a gait schedule: of different control steps, when unique.
 _TIMES = st.integers(0, 5).map(lambda step: step * 0.01)
 _COMMON = {
-    'time_limit': st.one_of(st.floats(0.001, 0.05),
-                            st.sampled_from([np.float32(0.02), np.int64(1)])),
-    'random': st.one_of(st.none(), st.integers(0, 2**32 - 1),
-                        st.builds(np.random.RandomState, st.integers(0, 9)),
-                        st.builds(np.uint32, st.integers(0, 9))),
+    'time_limit': st.one_of(
+        st.floats(0.001, 0.05), st.sampled_from([np.float32(0.02), np.int64(1)])
+    ),
+    'random': st.one_of(
+        st.none(),
+        st.integers(0, 2**32 - 1),
+        st.builds(np.random.RandomState, st.integers(0, 9)),
+        st.builds(np.uint32, st.integers(0, 9)),
+    ),
     'action_space': st.sampled_from(['cpg', 'joints']),
     'gait': _GAITS,
     'phase_observation': st.booleans(),
-    'gait_schedule': st.lists(st.tuples(_TIMES, _GAITS), max_size=3,
-                              unique_by=lambda entry: entry[0]).map(
-                                  lambda entries: tuple(sorted(entries))),
+    'gait_schedule': st.lists(
+        st.tuples(_TIMES, _GAITS), max_size=3, unique_by=lambda entry: entry[0]
+    ).map(lambda entries: tuple(sorted(entries))),
     'reward_config': st.just(rewards.RewardConfig()),
-    'limits': st.builds(rewards.TerminationLimits,
-                        max_distance=st.floats(0.001, 10)),
+    'limits': st.builds(
+        rewards.TerminationLimits, max_distance=st.floats(0.001, 10)
+    ),
 }
 _COMMON_EDGES = {
-    'time_limit': st.sampled_from([0.0, -0.0, 1e-9, 3600.0, 3600.001, 1e9,
-                                   float('inf'), 10**400]),
+    'time_limit': st.sampled_from(
+        [0.0, -0.0, 1e-9, 3600.0, 3600.001, 1e9, float('inf'), 10**400]
+    ),
     'random': st.sampled_from([-1, 2**32, 2**64, 1.0, True]),
     'action_space': st.one_of(st.text(max_size=4), st.just(['cpg'])),
     'gait': st.one_of(st.text(max_size=4), st.just(['tripod'])),
-    'gait_schedule': st.lists(st.tuples(st.one_of(_TIMES, _ODD),
-                                        st.one_of(_GAITS, _ODD)),
-                              max_size=3),
+    'gait_schedule': st.lists(
+        st.tuples(st.one_of(_TIMES, _ODD), st.one_of(_GAITS, _ODD)), max_size=3
+    ),
 }
 _TERRAIN = {
     'terrain_size': st.one_of(st.floats(1.0, 3.0), st.just(np.float32(2.0))),
@@ -180,10 +229,14 @@ _TERRAIN = {
     'bump_size': st.floats(0.025, 1.0),
 }
 _FAMILY = {
-    'terrain': st.sampled_from(['rugged', 'steps', 'stairs', 'slopes',
-                                'mixed']),
-    'difficulty': st.one_of(st.floats(0, 1), st.just(np.array(0.5)),
-                            st.just(distributions.Uniform(0, 1))),
+    'terrain': st.sampled_from(
+        ['rugged', 'steps', 'stairs', 'slopes', 'mixed']
+    ),
+    'difficulty': st.one_of(
+        st.floats(0, 1),
+        st.just(np.array(0.5)),
+        st.just(distributions.Uniform(0, 1)),
+    ),
     'terrain_size': _TERRAIN['terrain_size'],
     'terrain_spacing': st.floats(0.02, 0.2),
 }
@@ -192,24 +245,38 @@ _TERRAIN_EDGES = {
     'terrain_spacing': st.sampled_from([0.0, -0.025, 1e-300, 0.3, 1e308]),
     'max_height': st.sampled_from([-0.01, 100.0, 100.1, 1e308]),
     'bump_size': st.sampled_from([0.0, 1e-3, 1e-300, 5.0, 1e308]),
-    'difficulty': st.sampled_from([-1e-9, 1.0000001, '0.5',
-                                   distributions.Uniform(1, 2)]),
+    'difficulty': st.sampled_from(
+        [-1e-9, 1.0000001, '0.5', distributions.Uniform(1, 2)]
+    ),
     'terrain': st.one_of(st.text(max_size=6), st.just(['rugged'])),
 }
-_ENVIRONMENT_KWARGS = _mostly(st.one_of(st.none(), _kwargs({
-    'strip_singleton_obs_buffer_dim': st.booleans(),
-    'fixed_initial_state': st.booleans(),
-    'legacy_step': st.booleans(),
-    'recompile_mjcf_every_episode': st.booleans(),
-    'max_reset_attempts': st.integers(1, 3),
-    'delayed_observation_padding': st.sampled_from(
-        list(composer.ObservationPadding)),
-}, {'max_reset_attempts': st.integers(-2, 0)})))
+_ENVIRONMENT_KWARGS = _mostly(
+    st.one_of(
+        st.none(),
+        _kwargs(
+            {
+                'strip_singleton_obs_buffer_dim': st.booleans(),
+                'fixed_initial_state': st.booleans(),
+                'legacy_step': st.booleans(),
+                'recompile_mjcf_every_episode': st.booleans(),
+                'max_reset_attempts': st.integers(1, 3),
+                'delayed_observation_padding': st.sampled_from(
+                    list(composer.ObservationPadding)
+                ),
+            },
+            {'max_reset_attempts': st.integers(-2, 0)},
+        ),
+    )
+)
 
 
 def _task_kwargs(task: str):
-  valid = dict(_COMMON, **{'rough_walk': _TERRAIN, 'flat_walk': {},
-                           'terrain_walk': _FAMILY}[task])
+  valid = dict(
+      _COMMON,
+      **{'rough_walk': _TERRAIN, 'flat_walk': {}, 'terrain_walk': _FAMILY}[
+          task
+      ],
+  )
   return _kwargs(valid, dict(_COMMON_EDGES, **_TERRAIN_EDGES))
 
 
@@ -217,27 +284,43 @@ _TASKS = st.sampled_from(['rough_walk', 'flat_walk', 'terrain_walk'])
 _LOADS = _mostly(
     _TASKS.flatmap(lambda task: st.tuples(st.just(task), _task_kwargs(task))),
     # Names the task does not take.
-    st.tuples(st.sampled_from(['flat_walk', 'rough_walk']),
-              st.sampled_from([{'roughness': 0.1}, {'terrain_size': 2.0}])))
+    st.tuples(
+        st.sampled_from(['flat_walk', 'rough_walk']),
+        st.sampled_from([{'roughness': 0.1}, {'terrain_size': 2.0}]),
+    ),
+)
 
 
 @_fuzz(max_examples=75)
 @given(load=_LOADS, environment_kwargs=_ENVIRONMENT_KWARGS)
 def test_load_works_or_refuses_in_our_words(load, environment_kwargs):
   task, task_kwargs = load
-  env = _attempt(lambda: suite.load(suite.DOMAIN, task,
-                                    task_kwargs=task_kwargs,
-                                    environment_kwargs=environment_kwargs))
+  env = _attempt(
+      lambda: suite.load(
+          suite.DOMAIN,
+          task,
+          task_kwargs=task_kwargs,
+          environment_kwargs=environment_kwargs,
+      )
+  )
   if env is not None:
     _walk(env, episodes=2)
 
 
 @_fuzz(max_examples=25)
-@given(arguments=st.one_of(
-    st.tuples(_ODD, st.just('flat_walk'), st.none()),
-    st.tuples(st.just('hexapod'), _ODD, st.none()),
-    st.tuples(st.just('hexapod'), st.just('flat_walk'), st.one_of(
-        _ODD, st.dictionaries(_ODD, st.just(0), min_size=1, max_size=1)))))
+@given(
+    arguments=st.one_of(
+        st.tuples(_ODD, st.just('flat_walk'), st.none()),
+        st.tuples(st.just('hexapod'), _ODD, st.none()),
+        st.tuples(
+            st.just('hexapod'),
+            st.just('flat_walk'),
+            st.one_of(
+                _ODD, st.dictionaries(_ODD, st.just(0), min_size=1, max_size=1)
+            ),
+        ),
+    )
+)
 def test_load_of_odd_names_refuses_in_our_words(arguments):
   domain, task, task_kwargs = arguments
   env = _attempt(lambda: suite.load(domain, task, task_kwargs=task_kwargs))
@@ -247,15 +330,23 @@ def test_load_of_odd_names_refuses_in_our_words(arguments):
 
 # Heights: a pattern of a magnitude, some samples replaced by special values,
 # as one of many dtypes, or as nested lists; mostly ground to walk on.
-_MAGNITUDES = _mostly(st.sampled_from([0.0, 0.01, 0.03]),
-                      st.sampled_from([1.0, 100.0, 100.5, 1e6, 1e308]))
-_SPECIAL = st.sampled_from([np.nan, np.inf, -np.inf, 1e308, -1e308, 5e-324,
-                            100.0, -100.0])
-_DTYPES = _mostly(st.sampled_from([np.float64, np.float32, np.int16]),
-                  st.sampled_from([np.float16, np.uint8, np.bool_,
-                                   np.complex128, object, 'U8']))
-_SHAPES = _mostly(st.tuples(st.integers(21, 45), st.integers(21, 45)),
-                  st.lists(st.integers(0, 25), max_size=3).map(tuple))
+_MAGNITUDES = _mostly(
+    st.sampled_from([0.0, 0.01, 0.03]),
+    st.sampled_from([1.0, 100.0, 100.5, 1e6, 1e308]),
+)
+_SPECIAL = st.sampled_from(
+    [np.nan, np.inf, -np.inf, 1e308, -1e308, 5e-324, 100.0, -100.0]
+)
+_DTYPES = _mostly(
+    st.sampled_from([np.float64, np.float32, np.int16]),
+    st.sampled_from(
+        [np.float16, np.uint8, np.bool_, np.complex128, object, 'U8']
+    ),
+)
+_SHAPES = _mostly(
+    st.tuples(st.integers(21, 45), st.integers(21, 45)),
+    st.lists(st.integers(0, 25), max_size=3).map(tuple),
+)
 
 
 @st.composite
@@ -268,11 +359,16 @@ def _heights(draw, shape=None):
     if pattern == 'uniform':
       heights = rng.uniform(-1, 1, shape) * magnitude
     elif pattern == 'alternating':
-      heights = np.where(np.indices(shape).sum(axis=0) % 2 == 0, 1.0, -1.0
-                         ) * magnitude if shape else np.array(magnitude)
+      heights = (
+          np.where(np.indices(shape).sum(axis=0) % 2 == 0, 1.0, -1.0)
+          * magnitude
+          if shape
+          else np.array(magnitude)
+      )
     elif pattern == 'ramp':
-      heights = np.linspace(-magnitude, magnitude, int(np.prod(shape))
-                            ).reshape(shape)
+      heights = np.linspace(-magnitude, magnitude, int(np.prod(shape))).reshape(
+          shape
+      )
     else:
       heights = np.full(shape, magnitude)
     if heights.size and draw(st.integers(0, 3)) == 3:
@@ -290,8 +386,17 @@ _SPACINGS = _mostly(st.sampled_from([0.05, 0.07]))
 @_fuzz(max_examples=50)
 @given(heights=_heights(), spacing=_SPACINGS)
 def test_terrain_arrays_work_or_are_refused_in_our_words(heights, spacing):
-  env = _attempt(lambda: suite.load(suite.DOMAIN, 'terrain_walk', task_kwargs={
-      'terrain': heights, 'terrain_spacing': spacing, 'random': 0}))
+  env = _attempt(
+      lambda: suite.load(
+          suite.DOMAIN,
+          'terrain_walk',
+          task_kwargs={
+              'terrain': heights,
+              'terrain_spacing': spacing,
+              'random': 0,
+          },
+      )
+  )
   if env is not None:
     _walk(env)
 
@@ -307,15 +412,24 @@ def _terrain_functions(draw):
   shape = draw(st.sampled_from([(41, 41), (30, 45)]))
 
   def outcome():
-    kind = draw(st.sampled_from(['heights', 'heights', 'heights', 'odd',
-                                 'raise']))
+    kind = draw(
+        st.sampled_from(['heights', 'heights', 'heights', 'odd', 'raise'])
+    )
     if kind == 'heights':
       return draw(_mostly(_heights(shape=shape), _heights()))
     if kind == 'odd':
       return draw(_ODD)
-    return draw(st.sampled_from([_Failure('boom'), ZeroDivisionError(),
-                                 KeyError('k'), MemoryError(),
-                                 RecursionError()]))
+    return draw(
+        st.sampled_from(
+            [
+                _Failure('boom'),
+                ZeroDivisionError(),
+                KeyError('k'),
+                MemoryError(),
+                RecursionError(),
+            ]
+        )
+    )
 
   first, later = outcome(), outcome()
   calls = itertools.count()
@@ -334,13 +448,24 @@ def _terrain_functions(draw):
 
 
 @_fuzz(max_examples=40)
-@given(terrain=_terrain_functions(),
-       difficulty=st.sampled_from([0.0, 0.5, 1.0]))
-def test_terrain_functions_work_or_are_refused_in_our_words(terrain,
-                                                            difficulty):
-  env = _attempt(lambda: suite.load(suite.DOMAIN, 'terrain_walk', task_kwargs={
-      'terrain': terrain, 'terrain_spacing': 0.05, 'difficulty': difficulty,
-      'random': 0}))
+@given(
+    terrain=_terrain_functions(), difficulty=st.sampled_from([0.0, 0.5, 1.0])
+)
+def test_terrain_functions_work_or_are_refused_in_our_words(
+    terrain, difficulty
+):
+  env = _attempt(
+      lambda: suite.load(
+          suite.DOMAIN,
+          'terrain_walk',
+          task_kwargs={
+              'terrain': terrain,
+              'terrain_spacing': 0.05,
+              'difficulty': difficulty,
+              'random': 0,
+          },
+      )
+  )
   if env is not None:
     _walk(env, episodes=2)
 
@@ -349,28 +474,47 @@ def test_terrain_functions_work_or_are_refused_in_our_words(terrain,
 # What an action's values are drawn from: mostly finite ones (huge ones
 # too), else any float (NaN, inf), complex numbers or strings.
 _ACTION_VALUES = _mostly(
-    st.just(st.one_of(st.floats(-2, 2),
-                      st.floats(allow_nan=False, allow_infinity=False),
-                      st.sampled_from([1.7e308, -1.7e308, 5e-324]))),
-    st.just(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
-                      st.complex_numbers(max_magnitude=2),
-                      st.text(max_size=2))))
+    st.just(
+        st.one_of(
+            st.floats(-2, 2),
+            st.floats(allow_nan=False, allow_infinity=False),
+            st.sampled_from([1.7e308, -1.7e308, 5e-324]),
+        )
+    ),
+    st.just(
+        st.one_of(
+            st.floats(allow_nan=True, allow_infinity=True),
+            st.complex_numbers(max_magnitude=2),
+            st.text(max_size=2),
+        )
+    ),
+)
 
 
 def _actions(shape):
   """Arrays of floats of `shape` mostly, else of another shape."""
   wrong = st.lists(st.integers(0, 8), max_size=3).map(tuple)
   return _mostly(st.just(shape), wrong).flatmap(
-      lambda s: _ACTION_VALUES.flatmap(lambda values: st.lists(
-          values, min_size=int(np.prod(s)), max_size=int(np.prod(s))).map(
-              lambda drawn: np.array(drawn).reshape(s))))
+      lambda s: _ACTION_VALUES.flatmap(
+          lambda values: st.lists(
+              values, min_size=int(np.prod(s)), max_size=int(np.prod(s))
+          ).map(lambda drawn: np.array(drawn).reshape(s))
+      )
+  )
 
 
 @functools.cache
 def _environment(action_space: str):
-  return suite.load(suite.DOMAIN, 'terrain_walk', task_kwargs={
-      'terrain': 'rugged', 'terrain_size': 2.0, 'random': 0,
-      'action_space': action_space})
+  return suite.load(
+      suite.DOMAIN,
+      'terrain_walk',
+      task_kwargs={
+          'terrain': 'rugged',
+          'terrain_size': 2.0,
+          'random': 0,
+          'action_space': action_space,
+      },
+  )
 
 
 @pytest.mark.parametrize('action_space, size', [('cpg', 7), ('joints', 18)])
@@ -388,19 +532,25 @@ def test_actions_are_taken_or_refused_in_our_words(action_space, size):
     # A refused action leaves the environment as it was: it steps on.
     _assert_finite_time_step(env.step(_hold(env)))
 
-  check()  # pylint: disable=no-value-for-parameter
+  check()
 
 
 # Gymnasium: options, seeds and actions of `gymnasium.make`'s environment.
-_GYM_OPTIONS = st.fixed_dictionaries({}, optional={
-    'action_space': st.sampled_from(['cpg', 'joints']),
-    'normalized_actions': _mostly(st.booleans()),
-    'action_time_constant': _mostly(st.floats(0, 0.2)),
-    'render_mode': _mostly(st.none()),
-})
-_SEEDS = _mostly(st.one_of(st.none(), st.integers(0, 2**32 - 1)),
-                 st.one_of(st.integers(-2**40, 2**40),
-                           st.integers(2**32 - 3, 2**32 + 3), _ODD))
+_GYM_OPTIONS = st.fixed_dictionaries(
+    {},
+    optional={
+        'action_space': st.sampled_from(['cpg', 'joints']),
+        'normalized_actions': _mostly(st.booleans()),
+        'action_time_constant': _mostly(st.floats(0, 0.2)),
+        'render_mode': _mostly(st.none()),
+    },
+)
+_SEEDS = _mostly(
+    st.one_of(st.none(), st.integers(0, 2**32 - 1)),
+    st.one_of(
+        st.integers(-(2**40), 2**40), st.integers(2**32 - 3, 2**32 + 3), _ODD
+    ),
+)
 
 
 @_fuzz(max_examples=30)
@@ -414,8 +564,9 @@ def test_gym_environment_works_or_refuses_in_our_words(options, seed, data):
     if reset is None:
       reset = env.reset(seed=0)
     assert np.isfinite(reset[0]).all()
-    for action in data.draw(st.lists(_actions(env.action_space.shape),
-                                     min_size=1, max_size=3)):
+    for action in data.draw(
+        st.lists(_actions(env.action_space.shape), min_size=1, max_size=3)
+    ):
       result = _attempt(lambda a=action: env.step(a))
       if result is not None:
         observation, reward = result[:2]
@@ -427,29 +578,50 @@ def test_gym_environment_works_or_refuses_in_our_words(options, seed, data):
     env.close()
 
 
-@pytest.mark.parametrize('kwargs, error, message', [
-    ({'action_time_constant': float('nan')}, ValueError,
-     'action_time_constant must be non-negative'),
-    ({'action_time_constant': float('inf')}, ValueError,
-     'action_time_constant must be non-negative'),
-    ({'action_time_constant': '0.05'}, TypeError,
-     'action_time_constant must be a real number'),
-    ({'normalized_actions': 'yes', 'action_space': 'joints'}, TypeError,
-     'normalized_actions must be a bool'),
-    ({'render_mode': np.array(['rgb_array'])}, ValueError,
-     'render_mode must be None'),
-])
+@pytest.mark.parametrize(
+    'kwargs, error, message',
+    [
+        (
+            {'action_time_constant': float('nan')},
+            ValueError,
+            'action_time_constant must be non-negative',
+        ),
+        (
+            {'action_time_constant': float('inf')},
+            ValueError,
+            'action_time_constant must be non-negative',
+        ),
+        (
+            {'action_time_constant': '0.05'},
+            TypeError,
+            'action_time_constant must be a real number',
+        ),
+        (
+            {'normalized_actions': 'yes', 'action_space': 'joints'},
+            TypeError,
+            'normalized_actions must be a bool',
+        ),
+        (
+            {'render_mode': np.array(['rgb_array'])},
+            ValueError,
+            'render_mode must be None',
+        ),
+    ],
+)
 def test_bad_gym_options_are_refused(kwargs, error, message):
   with pytest.raises(error, match=message):
     gym_envs.HexapodEnv('flat_walk', **kwargs)
 
 
-@pytest.mark.parametrize('seed, error, message', [
-    (-1, ValueError, 'seed must be a seed in \\[0, 2\\*\\*32\\)'),
-    (2**32, ValueError, 'seed must be a seed'),
-    (True, TypeError, 'seed must be None, an int seed, got True'),
-    (np.random.RandomState(0), TypeError, 'seed must be None, an int seed'),
-])
+@pytest.mark.parametrize(
+    'seed, error, message',
+    [
+        (-1, ValueError, 'seed must be a seed in \\[0, 2\\*\\*32\\)'),
+        (2**32, ValueError, 'seed must be a seed'),
+        (True, TypeError, 'seed must be None, an int seed, got True'),
+        (np.random.RandomState(0), TypeError, 'seed must be None, an int seed'),
+    ],
+)
 def test_bad_gym_seeds_are_refused_and_numpy_ints_taken(seed, error, message):
   env = gym_envs.HexapodEnv('flat_walk')
   with pytest.raises(error, match=message):
@@ -464,8 +636,9 @@ def test_bad_gym_seeds_are_refused_and_numpy_ints_taken(seed, error, message):
 def test_huge_finite_actions_do_not_overflow_the_action_filter(action_space):
   # 1.7e308 after -1.7e308 overflowed the low-pass to inf, and every later
   # action of the episode was NaN (refused: the environment was stuck).
-  env = gym_envs.HexapodEnv('flat_walk', action_space=action_space,
-                            action_time_constant=0.01)
+  env = gym_envs.HexapodEnv(
+      'flat_walk', action_space=action_space, action_time_constant=0.01
+  )
   env.reset(seed=0)
   huge = np.full(env.action_space.shape, 1.7e308)
   for action in (huge, -huge, np.zeros_like(huge)):
@@ -481,37 +654,59 @@ _NUM_ENVS = 3
 
 @functools.cache
 def _vector_environment():
-  return gymnasium.make_vec('hexapod_suite.gym_envs:FlatWalk-v0',
-                            num_envs=_NUM_ENVS,
-                            vectorization_mode='vector_entry_point',
-                            num_threads=1)
+  return gymnasium.make_vec(
+      'hexapod_suite.gym_envs:FlatWalk-v0',
+      num_envs=_NUM_ENVS,
+      vectorization_mode='vector_entry_point',
+      num_threads=1,
+  )
 
 
 def _is_mask(mask) -> bool:
   """Whether `mask` is what reset_mask must be: num_envs bools."""
   if isinstance(mask, np.ndarray):
     return mask.dtype == np.bool_ and mask.shape == (_NUM_ENVS,)
-  return (isinstance(mask, (list, tuple)) and len(mask) == _NUM_ENVS
-          and all(isinstance(b, (bool, np.bool_)) for b in mask))
+  return (
+      isinstance(mask, (list, tuple))
+      and len(mask) == _NUM_ENVS
+      and all(isinstance(b, (bool, np.bool_)) for b in mask)
+  )
 
 
 _BOOLS = st.lists(st.booleans(), min_size=_NUM_ENVS, max_size=_NUM_ENVS)
 _MASKS = _mostly(
     st.one_of(_BOOLS, _BOOLS.map(np.array)),
-    st.one_of(st.lists(st.booleans(), max_size=5),
-              st.lists(st.integers(-1, 3), max_size=4),
-              st.lists(st.integers(0, 1), min_size=_NUM_ENVS,
-                       max_size=_NUM_ENVS).map(np.array), _ODD))
+    st.one_of(
+        st.lists(st.booleans(), max_size=5),
+        st.lists(st.integers(-1, 3), max_size=4),
+        st.lists(st.integers(0, 1), min_size=_NUM_ENVS, max_size=_NUM_ENVS).map(
+            np.array
+        ),
+        _ODD,
+    ),
+)
 _VECTOR_SEEDS = st.one_of(
-    _SEEDS, st.lists(_mostly(st.one_of(st.none(), st.integers(0, 2**31)),
-                             st.integers(-3, 2**33)),
-                     min_size=_NUM_ENVS - 1, max_size=_NUM_ENVS + 1))
-_OPERATIONS = st.lists(st.one_of(
-    st.tuples(st.just('reset'), _VECTOR_SEEDS,
-              st.one_of(st.none(), _MASKS.map(
-                  lambda mask: {'reset_mask': mask}))),
-    st.tuples(st.just('step'), _actions((_NUM_ENVS, 7)))),
-    min_size=1, max_size=4)
+    _SEEDS,
+    st.lists(
+        _mostly(
+            st.one_of(st.none(), st.integers(0, 2**31)), st.integers(-3, 2**33)
+        ),
+        min_size=_NUM_ENVS - 1,
+        max_size=_NUM_ENVS + 1,
+    ),
+)
+_OPERATIONS = st.lists(
+    st.one_of(
+        st.tuples(
+            st.just('reset'),
+            _VECTOR_SEEDS,
+            st.one_of(st.none(), _MASKS.map(lambda mask: {'reset_mask': mask})),
+        ),
+        st.tuples(st.just('step'), _actions((_NUM_ENVS, 7))),
+    ),
+    min_size=1,
+    max_size=4,
+)
 
 
 @_fuzz(max_examples=30)
@@ -525,8 +720,7 @@ def test_vector_environment_works_or_refuses_in_our_words(operations):
     if operation[0] == 'reset':
       _, seed, options = operation
       mask = None if options is None else options['reset_mask']
-      result = _attempt(lambda s=seed, o=options: envs.reset(seed=s,
-                                                             options=o))
+      result = _attempt(lambda s=seed, o=options: envs.reset(seed=s, options=o))
       if mask is not None and not _is_mask(mask):
         assert result is None, f'reset_mask {mask!r} was taken'
       if result is None:
@@ -549,15 +743,18 @@ def test_vector_environment_works_or_refuses_in_our_words(operations):
 
 
 def test_a_first_reset_starts_every_vector_environment():
-  envs = gymnasium.make_vec('hexapod_suite.gym_envs:FlatWalk-v0',
-                            num_envs=_NUM_ENVS,
-                            vectorization_mode='vector_entry_point',
-                            num_threads=1)
+  envs = gymnasium.make_vec(
+      'hexapod_suite.gym_envs:FlatWalk-v0',
+      num_envs=_NUM_ENVS,
+      vectorization_mode='vector_entry_point',
+      num_threads=1,
+  )
   try:
     masks = [np.array([True, False, False]), [True, True, True]]
     for mask in masks:
-      result = _attempt(lambda m=mask: envs.reset(
-          seed=0, options={'reset_mask': m}))
+      result = _attempt(
+          lambda m=mask: envs.reset(seed=0, options={'reset_mask': m})
+      )
       if result is not None:
         break
     reward = envs.step(np.zeros((_NUM_ENVS, 7)))[1]

@@ -16,8 +16,9 @@ def test_the_switching_schedule_passes_every_ordered_pair():
 
 
 def test_switching_episodes_walk_on_and_settle_to_each_duty_factor():
-  trajectories, segments = gait_changes.measure('flat_walk', [3, 4], 31.0,
-                                                nthread=1)
+  trajectories, segments = gait_changes.measure(
+      'flat_walk', [3, 4], 31.0, nthread=1
+  )
   summary = gait_changes.summarise(trajectories, segments)
   assert summary['ended_early'] == 0
   assert len(segments) == 2 * 6
@@ -31,13 +32,19 @@ def test_switching_episodes_walk_on_and_settle_to_each_duty_factor():
 
 
 def test_the_selector_changes_the_engines_gait():
-  config = gait_selector.SelectorConfig(trouble_tilt=1e-4, calm_tilt=1e-5,
-                                        dwell_s=0.2)
-  rows = gait_changes.compare_selector('flat_walk', {}, [None], [5], 300,
-                                       nthread=1, config=config)
+  config = gait_selector.SelectorConfig(
+      trouble_tilt=1e-4, calm_tilt=1e-5, dwell_s=0.2
+  )
+  rows = gait_changes.compare_selector(
+      'flat_walk', {}, [None], [5], 300, nthread=1, config=config
+  )
   by_controller = {row['controller']: row for row in rows}
-  assert set(by_controller) == {'cpg_tripod', 'cpg_tetrapod', 'cpg_wave',
-                                'selector'}
+  assert set(by_controller) == {
+      'cpg_tripod',
+      'cpg_tetrapod',
+      'cpg_wave',
+      'selector',
+  }
   # Any tilt is trouble here: tripod, then tetrapod, then wave.
   assert by_controller['selector']['gait_changes'] == 2
   assert by_controller['selector']['d_y'] != by_controller['cpg_tripod']['d_y']

@@ -27,8 +27,7 @@ def test_trouble_slows_and_calm_speeds_up_one_gait_at_a_time():
   assert _tilts(selector, [0], 0.2, 200) == []  # No gait slower than wave.
   assert selector.gait_names(np.array([0, 1])) == ['wave', 'tripod']
   # Calm for calm_s: one gait faster each time.
-  assert [name for name, _ in _tilts(selector, [0], 0.0, 100)] == [
-      'tetrapod']
+  assert [name for name, _ in _tilts(selector, [0], 0.0, 100)] == ['tetrapod']
   assert [name for name, _ in _tilts(selector, [0], 0.0, 100)] == ['tripod']
   # A tilt between calm and trouble neither slows nor counts as calm.
   assert _tilts(selector, [0], 0.08, 300) == []

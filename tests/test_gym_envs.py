@@ -2,20 +2,23 @@
 
 import warnings
 
+import faults
 import gymnasium
 from gymnasium.utils import env_checker
 import numpy as np
 import pytest
 
-import faults
 from hexapod_suite import gym_envs
 
 
 @pytest.mark.parametrize('name', sorted(gym_envs.ENVIRONMENTS))
 @pytest.mark.parametrize('action_space', ['cpg', 'joints'])
 def test_gymnasiums_checker_passes(name, action_space):
-  env = gymnasium.make(f'hexapod_suite.gym_envs:{name}',
-                       action_space=action_space, render_mode='rgb_array')
+  env = gymnasium.make(
+      f'hexapod_suite.gym_envs:{name}',
+      action_space=action_space,
+      render_mode='rgb_array',
+  )
   with warnings.catch_warnings():
     # Unbounded observations (velocities, torques) are what they are.
     warnings.filterwarnings('ignore', message='.*infinity.*')
@@ -32,8 +35,9 @@ def _rollout(env, seed, steps=30):
   observation, _ = env.reset(seed=seed)
   observations, rewards = [observation], []
   for step in range(steps):
-    action = np.full(env.action_space.shape, 0.3 * np.sin(0.2 * step),
-                     np.float32)
+    action = np.full(
+        env.action_space.shape, 0.3 * np.sin(0.2 * step), np.float32
+    )
     observation, reward, terminated, truncated, _ = env.step(action)
     observations.append(observation)
     rewards.append(reward)
@@ -59,16 +63,22 @@ def test_the_time_limit_truncates_and_a_fall_terminates():
   assert ends[:-1] == [(False, False)] * 19
   assert ends[-1] == (False, True)
   # Joint targets at their limits fold the legs and drop the body.
-  env = gymnasium.make('hexapod_suite.gym_envs:FlatWalk-v0',
-                       action_space='joints')
+  env = gymnasium.make(
+      'hexapod_suite.gym_envs:FlatWalk-v0', action_space='joints'
+  )
   env.reset(seed=0)
   for _ in range(500):
     _, _, terminated, truncated, info = env.step(env.action_space.high)
     if terminated or truncated:
       break
   assert terminated and not truncated
-  assert info['termination'] in ('low_body', 'roll', 'pitch', 'yaw',
-                                 'self_collision')
+  assert info['termination'] in (
+      'low_body',
+      'roll',
+      'pitch',
+      'yaw',
+      'self_collision',
+  )
   env.close()
 
 

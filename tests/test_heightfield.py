@@ -24,7 +24,8 @@ def test_the_surface_mesh_has_the_colliders_triangles():
   assert vertices.shape == (20, 3) and triangles.shape == (2 * 4 * 3, 3)
   for point in rng.uniform(-0.99, 0.99, size=(40, 2)):
     assert _mesh_height(vertices, triangles, point) == pytest.approx(
-        heightfield.surface_height(heights, 1.0, point), abs=1e-6)
+        heightfield.surface_height(heights, 1.0, point), abs=1e-6
+    )
 
 
 def test_ground_height_of_a_batch_of_terrains():
@@ -32,8 +33,9 @@ def test_ground_height_of_a_batch_of_terrains():
   heights = rng.uniform(0, 0.03, size=(3, 9, 9))
   xy = rng.uniform(-1.2, 1.2, size=(3, 2))  # Some off the terrain.
   batched = heightfield.surface_height(heights, 1.0, xy)
-  one_by_one = [heightfield.surface_height(h, 1.0, p)
-                for h, p in zip(heights, xy)]
+  one_by_one = [
+      heightfield.surface_height(h, 1.0, p) for h, p in zip(heights, xy)
+  ]
   np.testing.assert_array_equal(batched, one_by_one)
 
 
@@ -41,7 +43,8 @@ def test_a_cropped_surface_mesh_covers_the_rectangle_only():
   heights = np.random.RandomState(2).uniform(0, 0.03, size=(41, 41))
   whole, _ = heightfield.surface_mesh(heights, half_size=1.0)
   vertices, triangles = heightfield.surface_mesh(
-      heights, half_size=1.0, bounds=(-0.22, 0.31, 0.5, 2.0))
+      heights, half_size=1.0, bounds=(-0.22, 0.31, 0.5, 2.0)
+  )
   assert vertices[:, 0].min() <= -0.22 and vertices[:, 0].max() >= 0.31
   assert vertices[:, 0].min() > -0.3 and vertices[:, 0].max() < 0.4
   assert vertices[:, 1].min() <= 0.5 and vertices[:, 1].max() == 1.0

@@ -69,8 +69,9 @@ def layer(module: str) -> int:
   best, length = None, -1
   for index, prefixes in enumerate(_LAYERS):
     for prefix in prefixes:
-      if ((module == prefix or module.startswith(prefix + '.'))
-          and len(prefix) > length):
+      if (module == prefix or module.startswith(prefix + '.')) and len(
+          prefix
+      ) > length:
         best, length = index, len(prefix)
   return best
 
@@ -139,40 +140,51 @@ def test_every_module_has_a_layer():
 def test_no_import_points_up_a_layer():
   offending = upward(import_edges())
   assert not offending, 'Imports up a layer:\n' + '\n'.join(
-      f'  {a} -> {b}' for a, b in offending)
+      f'  {a} -> {b}' for a, b in offending
+  )
 
 
 def test_no_modules_import_each_other_in_a_circle():
   found = cycles(import_edges())
   assert not found, 'Import cycles:\n' + '\n'.join(
-      '  ' + ' <-> '.join(c) for c in found)
+      '  ' + ' <-> '.join(c) for c in found
+  )
 
 
 def test_an_upward_import_and_a_circle_are_found():
-  edges = {('agents.ars.training', 'agents.recording.rerun_log'),
-           ('agents.backends.lanes', 'agents.backends.local'),
-           ('agents.backends.local', 'agents.backends.lanes')}
-  assert upward(edges) == [('agents.ars.training',
-                            'agents.recording.rerun_log')]
+  edges = {
+      ('agents.ars.training', 'agents.recording.rerun_log'),
+      ('agents.backends.lanes', 'agents.backends.local'),
+      ('agents.backends.local', 'agents.backends.lanes'),
+  }
+  assert upward(edges) == [
+      ('agents.ars.training', 'agents.recording.rerun_log')
+  ]
   assert cycles(edges) == [['agents.backends.lanes', 'agents.backends.local']]
 
 
 def test_imports_inside_functions_count():
   tree = ast.parse('def f():\n  from agents.ars import training\n')
   assert list(_imported(tree, {'agents.ars.training'})) == [
-      'agents.ars.training']
+      'agents.ars.training'
+  ]
 
 
 def test_the_suite_imports_nothing_of_the_agents():
-  assert [(a, b) for a, b in import_edges() if a.startswith('hexapod_suite')
-          and b.startswith('agents')] == []
+  assert [
+      (a, b)
+      for a, b in import_edges()
+      if a.startswith('hexapod_suite') and b.startswith('agents')
+  ] == []
 
 
 def _print() -> None:
   edges = import_edges()
   graph = package_graph(edges)
-  order = sorted(graph.keys() | {b for bs in graph.values() for b in bs},
-                 key=lambda p: (layer(p), p))
+  order = sorted(
+      graph.keys() | {b for bs in graph.values() for b in bs},
+      key=lambda p: (layer(p), p),
+  )
   for name in order:
     below = sorted(graph.get(name, ()), key=lambda p: (layer(p), p))
     print(f'{name} -> {", ".join(below) or "(nothing)"}')

@@ -7,9 +7,8 @@ import signal
 import subprocess
 import time
 
-import pytest
-
 import processes
+import pytest
 
 
 @pytest.fixture
@@ -21,8 +20,11 @@ def start_trainer(tmp_path):
 
   def start(backend: str, stdout=subprocess.DEVNULL):
     trainer = processes.start_trainer(
-        tmp_path / 'run', backend,
-        lambda pid: len(processes.children(pid)) >= 3, stdout)
+        tmp_path / 'run',
+        backend,
+        lambda pid: len(processes.children(pid)) >= 3,
+        stdout,
+    )
     started.append(trainer)
     return trainer, processes.children(trainer.pid)
 
@@ -60,6 +62,7 @@ def test_workers_end_when_the_trainer_fails(tmp_path, start_trainer):
 @dataclasses.dataclass(frozen=True)
 class _Absolute:
   """A job: the absolute value of a number."""
+
   number: int
 
   def run(self) -> int:
@@ -70,9 +73,12 @@ class _Absolute:
 
 
 def test_an_interrupt_while_a_worker_spawns_leaves_no_traceback(
-    monkeypatch, capfd):
-  from agents.backends import local  # pylint: disable=g-import-not-at-top
-  from multiprocessing import util  # pylint: disable=g-import-not-at-top
+    monkeypatch, capfd
+):
+  from multiprocessing import util  # noqa: PLC0415
+
+  from agents.backends import local  # noqa: PLC0415
+
   spawn = util.spawnv_passfds
 
   def spawn_then_interrupt(path, args, passfds):
@@ -87,7 +93,10 @@ def test_an_interrupt_while_a_worker_spawns_leaves_no_traceback(
   with pytest.raises(KeyboardInterrupt):
     backend.run([_Absolute(1), _Absolute(-2), _Absolute(3)])
   monkeypatch.undo()
-  workers = [pid for pid in processes.children(os.getpid())
-             if 'spawn_main' in processes.command(pid)]
+  workers = [
+      pid
+      for pid in processes.children(os.getpid())
+      if 'spawn_main' in processes.command(pid)
+  ]
   assert not processes.wait_until_gone(workers, 10)
   assert 'Traceback' not in capfd.readouterr().err

@@ -13,10 +13,13 @@ def test_metrics_of_a_known_path():
   assert metrics.forward_distance(positions) == pytest.approx(2.0)
   assert metrics.lateral_offset(positions) == pytest.approx(0.3)
   assert metrics.horizontal_displacement(positions) == pytest.approx(
-      np.hypot(2.0, 0.3))
+      np.hypot(2.0, 0.3)
+  )
   time = np.arange(100) * 0.01
-  attitudes = np.stack([0.02 * np.sin(2 * np.pi * time),
-                        np.full(100, -0.01), np.zeros(100)], axis=1)
+  attitudes = np.stack(
+      [0.02 * np.sin(2 * np.pi * time), np.full(100, -0.01), np.zeros(100)],
+      axis=1,
+  )
   roll, pitch, heading = metrics.mean_absolute(attitudes)
   # Mean |sin| over whole periods is 2/pi.
   assert roll == pytest.approx(0.02 * 2 / np.pi, rel=1e-2)
@@ -28,7 +31,8 @@ def test_energy_and_cost_of_transport():
   work = metrics.energy(np.full(500, 6.0), 0.01)  # 6 W for 5 s.
   assert work == pytest.approx(30.0)
   assert metrics.cost_of_transport(work, mass=2.0, distance=1.5) == (
-      pytest.approx(30.0 / (2.0 * 9.81 * 1.5)))
+      pytest.approx(30.0 / (2.0 * 9.81 * 1.5))
+  )
   assert metrics.cost_of_transport(work, mass=2.0, distance=0.0) == np.inf
 
 

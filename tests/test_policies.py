@@ -28,13 +28,20 @@ def test_save_and_read_give_the_same_policy(tmp_path):
   path = str(tmp_path / 'p.npz')
   policy.save(path)
   again = policies.load(path)
-  for field in ('weights', 'obs_mean', 'obs_std', 'action_offset',
-                'action_scale'):
-    np.testing.assert_array_equal(getattr(again, field),
-                                  getattr(policy, field))
+  for field in (
+      'weights',
+      'obs_mean',
+      'obs_std',
+      'action_offset',
+      'action_scale',
+  ):
+    np.testing.assert_array_equal(getattr(again, field), getattr(policy, field))
   assert again.observation_keys == policy.observation_keys
   assert (again.task, again.action_space, again.gait) == (
-      'flat_walk', 'cpg', 'tripod')
+      'flat_walk',
+      'cpg',
+      'tripod',
+  )
   assert again.metadata == {'iterations': 3}
   with np.load(path, allow_pickle=False) as data:  # No pickled objects.
     assert all(data[key].dtype != object for key in data.files)
@@ -42,12 +49,16 @@ def test_save_and_read_give_the_same_policy(tmp_path):
 
 def test_zero_weights_are_the_pure_cpg_and_the_standing_pose():
   for action_space in ('cpg', 'joints'):
-    env = suite.load('hexapod', 'flat_walk',
-                     task_kwargs={'action_space': action_space})
+    env = suite.load(
+        'hexapod', 'flat_walk', task_kwargs={'action_space': action_space}
+    )
     policy = policies.new_policy(env, 'flat_walk', action_space, 'tripod')
     action = policy(env.reset())
-    expected = (np.zeros(7) if action_space == 'cpg'
-                else env.task.walker.standing_joint_angles)
+    expected = (
+        np.zeros(7)
+        if action_space == 'cpg'
+        else env.task.walker.standing_joint_angles
+    )
     np.testing.assert_allclose(action, expected)
 
 
@@ -67,12 +78,14 @@ def test_a_policy_drives_its_environment_like_the_viewer_would(action_space):
 
 def test_a_policy_refuses_an_environment_it_does_not_fit():
   policy = _policy('cpg')
-  joints = suite.load('hexapod', 'flat_walk',
-                      task_kwargs={'action_space': 'joints'})
+  joints = suite.load(
+      'hexapod', 'flat_walk', task_kwargs={'action_space': 'joints'}
+  )
   with pytest.raises(ValueError, match='actions of size 7'):
     policy.check_environment(joints)
-  phases = suite.load('hexapod', 'flat_walk',
-                      task_kwargs={'phase_observation': True})
+  phases = suite.load(
+      'hexapod', 'flat_walk', task_kwargs={'phase_observation': True}
+  )
   policy.observation_keys = policy.observation_keys + ('cpg/phases',)
   with pytest.raises(ValueError, match='observation keys'):
     policy.check_environment(phases)
@@ -102,8 +115,9 @@ def test_a_policy_with_broken_numbers_is_refused(tmp_path):
     policies.load(path)
 
 
-@pytest.mark.parametrize('name, action_space', [('rl_cpg', 'cpg'),
-                                                ('rl', 'joints')])
+@pytest.mark.parametrize(
+    'name, action_space', [('rl_cpg', 'cpg'), ('rl', 'joints')]
+)
 def test_shipped_policies_load_and_fit_their_environment(name, action_space):
   policy = policies.load(name)
   assert policy.action_space == action_space
@@ -147,7 +161,8 @@ def test_the_callable_policy_low_passes_its_actions_per_episode():
   first = env.reset()
   raw = policy.act(policy.flatten(first.observation))
   np.testing.assert_allclose(
-      policy(first), policy.action_offset + blend * (raw - policy.action_offset))
+      policy(first), policy.action_offset + blend * (raw - policy.action_offset)
+  )
 
 
 def test_a_batch_of_actions_is_each_observation_acting_alone():
@@ -156,13 +171,19 @@ def test_a_batch_of_actions_is_each_observation_acting_alone():
   weights = rng.normal(scale=0.1, size=(5, 3, 11))  # Mostly unclipped.
   mean, std = rng.normal(size=11), rng.uniform(0.5, 2.0, size=11)
   offset, scale = rng.normal(size=3), rng.uniform(0.5, 2.0, size=3)
-  batch = policies.linear_action(observations, weights, mean, std, offset,
-                                 scale)
+  batch = policies.linear_action(
+      observations, weights, mean, std, offset, scale
+  )
   for i in range(5):
-    np.testing.assert_array_equal(batch[i], policies.linear_action(
-        observations[i], weights[i], mean, std, offset, scale))
+    np.testing.assert_array_equal(
+        batch[i],
+        policies.linear_action(
+            observations[i], weights[i], mean, std, offset, scale
+        ),
+    )
   expected = offset + scale * np.clip(
-      np.einsum('nao,no->na', weights, (observations - mean) / std), -1, 1)
+      np.einsum('nao,no->na', weights, (observations - mean) / std), -1, 1
+  )
   np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
 
 
@@ -186,38 +207,59 @@ def _rewritten(path: str, field: str, value) -> str:
 
 
 _BAD_FIELDS = [
-    ('format_version', 2), ('format_version', 1.0),
-    ('weights', np.zeros((7, 51), complex)), ('weights', np.zeros(357)),
-    ('weights', np.zeros((7, 51), int)), ('weights', np.zeros((7, 0))),
-    ('weights', np.full((7, 51), np.nan)), ('weights', None),
-    ('obs_mean', np.zeros(50)), ('obs_mean', np.full(51, np.inf)),
-    ('obs_std', np.full(51, -1.0)), ('obs_std', np.full(51, np.nan)),
+    ('format_version', 2),
+    ('format_version', 1.0),
+    ('weights', np.zeros((7, 51), complex)),
+    ('weights', np.zeros(357)),
+    ('weights', np.zeros((7, 51), int)),
+    ('weights', np.zeros((7, 0))),
+    ('weights', np.full((7, 51), np.nan)),
+    ('weights', None),
+    ('obs_mean', np.zeros(50)),
+    ('obs_mean', np.full(51, np.inf)),
+    ('obs_std', np.full(51, -1.0)),
+    ('obs_std', np.full(51, np.nan)),
     ('obs_std', np.ones(51, np.float128)),
     ('observation_keys', np.array(['a', 'a'])),
     ('observation_keys', np.array(['a', ''])),
     ('observation_keys', np.array([1, 2])),
     ('observation_keys', np.array([['a', 'b']])),
     ('observation_keys', np.array([f'key{i}' for i in range(52)])),
-    ('action_offset', np.zeros(6)), ('action_offset', np.zeros(7, complex)),
-    ('action_scale', np.zeros(7)), ('action_scale', np.ones(7, bool)),
-    ('task', 'swim'), ('task', np.array(['rough_walk'])), ('task', 3),
-    ('action_space', 'torques'), ('gait', 'gallop'),
-    ('metadata', 'not json'), ('metadata', '[1, 2]'),
-    ('metadata', '[' * 100_000), ('task_kwargs', '["mixed"]'),
-    ('action_time_constant', -0.05), ('action_time_constant', np.inf),
-    ('action_time_constant', np.nan), ('action_time_constant', 0.05j),
+    ('action_offset', np.zeros(6)),
+    ('action_offset', np.zeros(7, complex)),
+    ('action_scale', np.zeros(7)),
+    ('action_scale', np.ones(7, bool)),
+    ('task', 'swim'),
+    ('task', np.array(['rough_walk'])),
+    ('task', 3),
+    ('action_space', 'torques'),
+    ('gait', 'gallop'),
+    ('metadata', 'not json'),
+    ('metadata', '[1, 2]'),
+    ('metadata', '[' * 100_000),
+    ('task_kwargs', '["mixed"]'),
+    ('action_time_constant', -0.05),
+    ('action_time_constant', np.inf),
+    ('action_time_constant', np.nan),
+    ('action_time_constant', 0.05j),
     ('action_time_constant', np.array([0.05, 0.05])),
-    ('control_timestep', 0.0), ('control_timestep', -0.01),
-    ('control_timestep', 0.02), ('control_timestep', np.nan),
-    ('control_timestep', '0.01'), ('control_timestep', None),
+    ('control_timestep', 0.0),
+    ('control_timestep', -0.01),
+    ('control_timestep', 0.02),
+    ('control_timestep', np.nan),
+    ('control_timestep', '0.01'),
+    ('control_timestep', None),
 ]
 
 
-@pytest.mark.parametrize('field, value', _BAD_FIELDS,
-                         ids=[f'{f}-{i}' for i, (f, _) in
-                              enumerate(_BAD_FIELDS)])
+@pytest.mark.parametrize(
+    'field, value',
+    _BAD_FIELDS,
+    ids=[f'{f}-{i}' for i, (f, _) in enumerate(_BAD_FIELDS)],
+)
 def test_a_bad_field_is_refused_naming_the_file_and_the_field(
-    tmp_path, field, value):
+    tmp_path, field, value
+):
   path = _rewritten(_saved(tmp_path), field, value)
   with pytest.raises(ValueError) as error:
     policies.load(path)
@@ -238,7 +280,8 @@ def _with_header(path: str, field: str, shape: tuple[int, ...]) -> str:
   but which holds only a few bytes."""
   header = io.BytesIO()
   np.lib.format.write_array_header_1_0(
-      header, {'descr': '<f8', 'fortran_order': False, 'shape': shape})
+      header, {'descr': '<f8', 'fortran_order': False, 'shape': shape}
+  )
   with np.load(path) as data:
     fields = {key: data[key] for key in data.files if key != field}
   with zipfile.ZipFile(path, 'w') as archive:
@@ -249,8 +292,7 @@ def _with_header(path: str, field: str, shape: tuple[int, ...]) -> str:
   return path
 
 
-def test_a_header_declaring_a_huge_array_is_refused_before_allocating(
-    tmp_path):
+def test_a_header_declaring_a_huge_array_is_refused_before_allocating(tmp_path):
   path = _with_header(_saved(tmp_path), 'weights', (10**6, 10**6))
   with pytest.raises(ValueError, match="'weights'.*more than the file"):
     policies.load(path)
@@ -287,8 +329,13 @@ def test_float32_arrays_are_read_as_the_float64_numbers_they_hold(tmp_path):
 def test_shipped_policies_read_as_the_very_arrays_they_hold(name):
   policy = policies.load(name)
   with np.load(policies.SHIPPED[name]) as data:
-    for field in ('weights', 'obs_mean', 'obs_std', 'action_offset',
-                  'action_scale'):
+    for field in (
+        'weights',
+        'obs_mean',
+        'obs_std',
+        'action_offset',
+        'action_scale',
+    ):
       assert getattr(policy, field).dtype == data[field].dtype == np.float64
       np.testing.assert_array_equal(getattr(policy, field), data[field])
   assert policy.control_timestep == tasks.CONTROL_TIMESTEP

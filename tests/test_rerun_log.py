@@ -17,8 +17,10 @@ _LATE_START = 10  # First step of the series that starts late.
 
 def _row(step: int) -> dict[str, float]:
   """Three series; 'reward_terms/forward' starts at _LATE_START, one NaN."""
-  row = {'return/mean': 0.5 * step - 3.0,
-         'return/std': float('nan') if step == 7 else 1.0 / (step + 1)}
+  row = {
+      'return/mean': 0.5 * step - 3.0,
+      'return/std': float('nan') if step == 7 else 1.0 / (step + 1),
+  }
   if step >= _LATE_START:
     row['reward_terms/forward'] = np.float32(step) ** 2
   return row
@@ -62,8 +64,12 @@ def test_file_passes_rrd_verify(tmp_path):
   assert len(rr.chunk.RrdReader(path).store()) > 0
   if not os.path.exists(_RERUN):
     pytest.skip(f'no rerun executable at {_RERUN}')
-  result = subprocess.run([_RERUN, 'rrd', 'verify', path],
-                          capture_output=True, text=True, timeout=120)
+  result = subprocess.run(
+      [_RERUN, 'rrd', 'verify', path],
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
   assert result.returncode == 0, result.stdout + result.stderr
 
 
@@ -103,24 +109,32 @@ def test_two_logs_in_one_process_write_separate_files(tmp_path):
   first.close()
   second.close()
   steps = np.arange(_ROWS)
-  _assert_series_equal(rerun_log.read_scalars(first_path),
-                       {'loss': (steps, steps.astype(float))})
-  _assert_series_equal(rerun_log.read_scalars(second_path, timeline='epoch'),
-                       {'loss': (steps, -steps.astype(float)),
-                        'accuracy': (steps, 0.01 * steps)})
+  _assert_series_equal(
+      rerun_log.read_scalars(first_path), {'loss': (steps, steps.astype(float))}
+  )
+  _assert_series_equal(
+      rerun_log.read_scalars(second_path, timeline='epoch'),
+      {
+          'loss': (steps, -steps.astype(float)),
+          'accuracy': (steps, 0.01 * steps),
+      },
+  )
 
 
-@pytest.mark.parametrize('values', [
-    {'return/mean': 'high'},
-    {'return/mean': None},
-    {'return/mean': True},
-    {'return/mean': 1 + 2j},
-    {'': 1.0},
-    {'/': 1.0},
-    {'a//b': 1.0},
-    {'has space': 1.0},
-    {3: 1.0},
-])
+@pytest.mark.parametrize(
+    'values',
+    [
+        {'return/mean': 'high'},
+        {'return/mean': None},
+        {'return/mean': True},
+        {'return/mean': 1 + 2j},
+        {'': 1.0},
+        {'/': 1.0},
+        {'a//b': 1.0},
+        {'has space': 1.0},
+        {3: 1.0},
+    ],
+)
 def test_bad_input_raises_value_error(tmp_path, values):
   path = str(tmp_path / 'run.rrd')
   with rerun_log.RunLog('test_run', path) as log:
@@ -128,8 +142,10 @@ def test_bad_input_raises_value_error(tmp_path, values):
     with pytest.raises(ValueError):
       log.log_scalars(1, {'return/std': 2.0, **values})
   # A rejected row leaves nothing behind, not even its valid values.
-  _assert_series_equal(rerun_log.read_scalars(path),
-                       {'return/mean': (np.array([0]), np.array([1.0]))})
+  _assert_series_equal(
+      rerun_log.read_scalars(path),
+      {'return/mean': (np.array([0]), np.array([1.0]))},
+  )
 
 
 def test_non_integer_step_and_closed_log_raise(tmp_path):
@@ -144,11 +160,17 @@ def test_non_integer_step_and_closed_log_raise(tmp_path):
 def test_columns_and_timelines_read_back(tmp_path):
   path = str(tmp_path / 'columns.rrd')
   with rerun_log.RunLog('test', path, timeline='step') as log:
-    log.send_scalar_columns(np.arange(5), {'a/b': np.arange(5) * 0.5},
-                            seconds=np.arange(5) * 0.01)
+    log.send_scalar_columns(
+        np.arange(5), {'a/b': np.arange(5) * 0.5}, seconds=np.arange(5) * 0.01
+    )
     log.log_scalars(3, {'per_terrain': 7.0}, timeline='terrain')
-    log.send_columns('points', np.arange(2), rr.Points3D.columns(
-        positions=np.arange(9.0).reshape(3, 3)).partition([1, 2]))
+    log.send_columns(
+        'points',
+        np.arange(2),
+        rr.Points3D.columns(positions=np.arange(9.0).reshape(3, 3)).partition(
+            [1, 2]
+        ),
+    )
     log.log_static('mesh', rr.Points3D([[0, 0, 0]]))
     with pytest.raises(ValueError, match='3 values for 5 steps'):
       log.send_scalar_columns(np.arange(5), {'c': np.zeros(3)})
@@ -176,11 +198,14 @@ def test_a_view_under_a_prefix_writes_there_into_the_same_file(tmp_path):
     with pytest.raises(ValueError, match='Entity path'):
       log.under('bad prefix')
   assert set(rerun_log.read_scalars(path, timeline='step')) == {
-      'scene/cpg/reward/total', 'scene/cpg/attitude/roll', 'distance/cpg'}
+      'scene/cpg/reward/total',
+      'scene/cpg/attitude/roll',
+      'distance/cpg',
+  }
   assert 'scene/cpg/world/terrain' in rerun_log.static_entity_paths(path)
 
 
-_LOG_UNDER_A_FILE_SIZE_LIMIT = '''
+_LOG_UNDER_A_FILE_SIZE_LIMIT = """
 import resource, signal, sys
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # Writes then fail: EFBIG.
 resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
@@ -193,7 +218,7 @@ try:
         log.log_scalars(step, {'a/b': float(step)})
 except atomic_files.WriteFailed as error:
   print(error)
-'''
+"""
 
 
 def test_a_file_rerun_cannot_write_is_a_write_failure_naming_it(tmp_path):
@@ -202,7 +227,10 @@ def test_a_file_rerun_cannot_write_is_a_write_failure_naming_it(tmp_path):
   path = tmp_path / 'curves.rrd'
   result = subprocess.run(
       [sys.executable, '-c', _LOG_UNDER_A_FILE_SIZE_LIMIT, str(path)],
-      capture_output=True, text=True, timeout=120)
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
   assert result.returncode == 0, result.stderr
   assert result.stdout == f"Cannot write '{path}': File too large.\n"
   assert os.listdir(tmp_path) == []

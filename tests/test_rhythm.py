@@ -28,8 +28,10 @@ HANDOVER_LIFT = 0.15 * wrappers.MappingParameters().lift
 
 
 def test_the_steady_gaits_hand_over_within_the_bound():
-  lifted = {name: gait_changes.neighbours_lifted_together(_steady(name)[1])
-            for name in cpg.GAITS}
+  lifted = {
+      name: gait_changes.neighbours_lifted_together(_steady(name)[1])
+      for name in cpg.GAITS
+  }
   assert lifted['tripod'] == 0.0
   assert max(lifted.values()) <= HANDOVER_LIFT
 
@@ -38,20 +40,24 @@ def _steady(name, steps=1500):
   return rhythm.Rhythm(cpg.GAITS[name], _PARAMS, _DT).states(steps)
 
 
-@pytest.mark.parametrize('before, after',
-                         list(itertools.permutations(sorted(cpg.GAITS), 2)))
+@pytest.mark.parametrize(
+    'before, after', list(itertools.permutations(sorted(cpg.GAITS), 2))
+)
 def test_a_transition_settles_without_neighbours_in_the_air_or_fast_feet(
-    before, after):
-  steady_speed = max(gait_changes.foot_target_speeds(*_steady(name)).max()
-                     for name in (before, after))
+    before, after
+):
+  steady_speed = max(
+      gait_changes.foot_target_speeds(*_steady(name)).max()
+      for name in (before, after)
+  )
   period = rhythm.cycle_period(cpg.GAITS[before], _PARAMS)
   for fraction in (0.0, 0.35, 0.7):  # Where in the old cycle it switches.
     switch = 100 + int(round(fraction * period / _DT))
-    network = rhythm.Rhythm(((0, cpg.GAITS[before]),
-                             (switch, cpg.GAITS[after])), _PARAMS, _DT)
+    network = rhythm.Rhythm(
+        ((0, cpg.GAITS[before]), (switch, cpg.GAITS[after])), _PARAMS, _DT
+    )
     x, y = network.states(switch + 1200)
-    np.testing.assert_array_equal(x[:switch + 1],
-                                  _steady(before, switch)[0])
+    np.testing.assert_array_equal(x[: switch + 1], _steady(before, switch)[0])
     moving = network.transitioning(switch + 1200)
     during = np.flatnonzero(moving)
     # While the legs move, never two neighbours in the air, and no foot
@@ -61,8 +67,9 @@ def test_a_transition_settles_without_neighbours_in_the_air_or_fast_feet(
     speeds = gait_changes.foot_target_speeds(x, y)
     assert speeds[during[during > 0] - 1].max() <= steady_speed
     assert speeds[switch:].max() <= steady_speed * 1.001
-    settled = rhythm_analysis.settling_time(y, cpg.GAITS[after], _PARAMS, _DT, switch,
-                                   len(y))
+    settled = rhythm_analysis.settling_time(
+        y, cpg.GAITS[after], _PARAMS, _DT, switch, len(y)
+    )
     assert settled is not None and settled <= SETTLED_S, settled
     # No jump: the oscillators move less in a step than a swing turns them.
     turn = np.abs(np.angle((x[1:] + 1j * y[1:]) / (x[:-1] + 1j * y[:-1])))
@@ -71,23 +78,29 @@ def test_a_transition_settles_without_neighbours_in_the_air_or_fast_feet(
 
 def test_a_schedule_starting_at_zero_replaces_the_start_gait():
   assert gait_schedules.parse(
-      'tripod', [(0.0, 'wave'), (2.0, 'tripod')], _DT) == (
-          (0, cpg.GAITS['wave']), (200, cpg.GAITS['tripod']))
+      'tripod', [(0.0, 'wave'), (2.0, 'tripod')], _DT
+  ) == ((0, cpg.GAITS['wave']), (200, cpg.GAITS['tripod']))
   assert gait_schedules.parse('tetrapod', (), _DT) == (
-      (0, cpg.GAITS['tetrapod']),)
+      (0, cpg.GAITS['tetrapod']),
+  )
 
 
-@pytest.mark.parametrize('schedule, message', [
-    ([(1.0, 'gallop')], "Unknown gait 'gallop'"),
-    ([(3.0, 'wave'), (1.0, 'tripod')], 'not sorted in time: 1.0 s comes '
-     'after 3.0 s'),
-    ([(-1.0, 'wave')], 'not below zero'),
-    ([(float('nan'), 'wave')], 'finite'),
-    ([(1.0, 'wave'), (1.002, 'tripod')], 'same control step'),
-    ([('wave', 1.0)], r'\(time in s, gait name\) pairs'),
-    (['wave'], 'pairs'),
-    ([(True, 'wave')], 'pairs'),  # Not one second.
-])
+@pytest.mark.parametrize(
+    'schedule, message',
+    [
+        ([(1.0, 'gallop')], "Unknown gait 'gallop'"),
+        (
+            [(3.0, 'wave'), (1.0, 'tripod')],
+            'not sorted in time: 1.0 s comes ' 'after 3.0 s',
+        ),
+        ([(-1.0, 'wave')], 'not below zero'),
+        ([(float('nan'), 'wave')], 'finite'),
+        ([(1.0, 'wave'), (1.002, 'tripod')], 'same control step'),
+        ([('wave', 1.0)], r'\(time in s, gait name\) pairs'),
+        (['wave'], 'pairs'),
+        ([(True, 'wave')], 'pairs'),  # Not one second.
+    ],
+)
 def test_a_bad_schedule_is_a_value_error_naming_the_fault(schedule, message):
   with pytest.raises(ValueError, match=message):
     gait_schedules.parse('tripod', schedule, _DT)
@@ -96,9 +109,17 @@ def test_a_bad_schedule_is_a_value_error_naming_the_fault(schedule, message):
 
 
 def test_a_schedule_needs_the_cpg_action_space():
-  with pytest.raises(ValueError, match="gait_schedule needs action_space='cpg'"):
-    suite.load('hexapod', 'flat_walk', task_kwargs={
-        'action_space': 'joints', 'gait_schedule': [(1.0, 'wave')]})
+  with pytest.raises(
+      ValueError, match="gait_schedule needs action_space='cpg'"
+  ):
+    suite.load(
+        'hexapod',
+        'flat_walk',
+        task_kwargs={
+            'action_space': 'joints',
+            'gait_schedule': [(1.0, 'wave')],
+        },
+    )
 
 
 def _walk(engine, switch_at=None, gait=None):
@@ -127,8 +148,9 @@ def test_both_engines_walk_a_gait_change_alike(how):
     kwargs['gait_schedule'] = ((1.0, 'wave'), (4.0, 'tetrapod'))
   else:
     switch = 150
-  composer = _ComposerWithGaits(suite.load('hexapod', 'rough_walk',
-                                           task_kwargs=kwargs))
+  composer = _ComposerWithGaits(
+      suite.load('hexapod', 'rough_walk', task_kwargs=kwargs)
+  )
   engine = batched.BatchedWalk('rough_walk', kwargs, nthread=1)
   walked = []
   for e in (composer, engine):
@@ -143,8 +165,10 @@ def test_both_engines_walk_a_gait_change_alike(how):
   second = np.arctan2(phases[:100, 2], phases[:100, 3])
   np.testing.assert_allclose(np.cos(first - second), -1.0, atol=1e-6)
   late = slice(len(phases) - 100, len(phases))
-  gap = np.cos(np.arctan2(phases[late, 0], phases[late, 1])
-               - np.arctan2(phases[late, 2], phases[late, 3]))
+  gap = np.cos(
+      np.arctan2(phases[late, 0], phases[late, 1])
+      - np.arctan2(phases[late, 2], phases[late, 3])
+  )
   assert np.abs(gap + 1.0).max() > 0.05
 
 
@@ -179,4 +203,3 @@ def test_the_rhythm_is_the_network_stepped_step_after_step():
   np.testing.assert_array_equal(xs[-1], network.state(300)[0])
   assert not xs.flags.writeable
   assert rhythm.rhythm(gait, params, 0.01) is rhythm.rhythm(gait, params, 0.01)
-

@@ -20,7 +20,7 @@ _ROWS = 400
 # Rows 0-199 are the wave's, then a transition to the tripod: every column
 # of the table (states, delays, stage) carries something.
 _SWITCHING = ((0, cpg.gait('wave')), (200, cpg.gait('tripod')))
-_CHECKSUM = rhythm_cache._checksum  # pylint: disable=protected-access
+_CHECKSUM = rhythm_cache._checksum
 try:
   from numpy._core import _multiarray_umath
 except ImportError:  # numpy 1.
@@ -29,8 +29,11 @@ except ImportError:  # numpy 1.
 
 def _table(schedule_):
   network = rhythm.Rhythm(schedule_, _PARAMS, _DT)
-  return (*network.states(_ROWS), network.delays(_ROWS),
-          network.transitioning(_ROWS))
+  return (
+      *network.states(_ROWS),
+      network.delays(_ROWS),
+      network.transitioning(_ROWS),
+  )
 
 
 def _assert_same(a, b):
@@ -46,8 +49,13 @@ def _integrated(tmp_path_factory):
   blocker.write_text('')
   with pytest.MonkeyPatch.context() as patch:
     patch.setenv(rhythm_cache.CACHE_VARIABLE, str(blocker / 'cache'))
-    tables = {name: _table(schedule_) for name, schedule_ in
-              (('wave', cpg.gait('wave')), ('switching', _SWITCHING))}
+    tables = {
+        name: _table(schedule_)
+        for name, schedule_ in (
+            ('wave', cpg.gait('wave')),
+            ('switching', _SWITCHING),
+        )
+    }
   assert not os.path.exists(blocker / 'cache')
   return tables
 
@@ -80,11 +88,12 @@ def test_the_steady_rows_are_the_network_stepped(integrated):
     x, y = cpg.step(x, y, gait.duty_factor, ring, _PARAMS, _DT)
 
 
-@pytest.mark.parametrize('name, schedule_', [('wave', cpg.gait('wave')),
-                                             ('switching', _SWITCHING)])
-def test_a_later_process_reads_the_integrated_bits(integrated, cache,
-                                                   monkeypatch, name,
-                                                   schedule_):
+@pytest.mark.parametrize(
+    'name, schedule_', [('wave', cpg.gait('wave')), ('switching', _SWITCHING)]
+)
+def test_a_later_process_reads_the_integrated_bits(
+    integrated, cache, monkeypatch, name, schedule_
+):
   _assert_same(_table(schedule_), integrated[name])
   assert _only_file(cache).suffix == '.npz'
   read = _read_without_integrating(monkeypatch, schedule_)
@@ -129,7 +138,7 @@ def _stage_too_wide_checksummed(path):
 
 
 def _truncated(path):
-  path.write_bytes(path.read_bytes()[:path.stat().st_size // 2])
+  path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
 
 
 def _zip_of_other_things(path):
@@ -158,12 +167,23 @@ def _a_directory(path):
   (path / 'inside').write_text('')
 
 
-@pytest.mark.parametrize('damage', [
-    _row_changed, _nan_row_checksummed, _stage_too_wide_checksummed,
-    _truncated, _zip_of_other_things, _an_npy_table, _a_directory, _emptied,
-    _not_a_table])
-def test_a_damaged_file_is_computed_again_and_replaced(integrated, cache,
-                                                       monkeypatch, damage):
+@pytest.mark.parametrize(
+    'damage',
+    [
+        _row_changed,
+        _nan_row_checksummed,
+        _stage_too_wide_checksummed,
+        _truncated,
+        _zip_of_other_things,
+        _an_npy_table,
+        _a_directory,
+        _emptied,
+        _not_a_table,
+    ],
+)
+def test_a_damaged_file_is_computed_again_and_replaced(
+    integrated, cache, monkeypatch, damage
+):
   _table(_SWITCHING)
   path = _only_file(cache)
   damage(path)
@@ -176,12 +196,15 @@ def test_a_damaged_file_is_computed_again_and_replaced(integrated, cache,
     assert [p.name for p in path.iterdir()] == ['inside']
     assert _only_file(cache) == path
   else:  # Rewritten whole: a later process reads it.
-    _assert_same(_read_without_integrating(monkeypatch, _SWITCHING),
-                 integrated['switching'])
+    _assert_same(
+        _read_without_integrating(monkeypatch, _SWITCHING),
+        integrated['switching'],
+    )
 
 
 def test_a_file_of_another_key_renamed_to_the_path_is_not_taken(
-    integrated, cache, monkeypatch):
+    integrated, cache, monkeypatch
+):
   # The switching schedule's file, whole and checksummed, at the wave's
   # path: their rows agree up to row 200, so only the key tells them apart.
   _table(_SWITCHING)
@@ -190,8 +213,10 @@ def test_a_file_of_another_key_renamed_to_the_path_is_not_taken(
   [ours] = [p for p in cache.iterdir() if p != theirs]
   os.replace(theirs, ours)
   _assert_same(_table(cpg.gait('wave')), integrated['wave'])
-  _assert_same(_read_without_integrating(monkeypatch, cpg.gait('wave')),
-               integrated['wave'])
+  _assert_same(
+      _read_without_integrating(monkeypatch, cpg.gait('wave')),
+      integrated['wave'],
+  )
 
 
 def test_a_fifo_at_the_path_does_not_block(integrated, cache):
@@ -214,8 +239,9 @@ def test_a_fifo_at_the_path_does_not_block(integrated, cache):
 
 
 @pytest.mark.parametrize('unwritable', ['under a file', 'read-only'])
-def test_an_unwritable_cache_folder_only_costs_time(integrated, tmp_path,
-                                                    monkeypatch, unwritable):
+def test_an_unwritable_cache_folder_only_costs_time(
+    integrated, tmp_path, monkeypatch, unwritable
+):
   if unwritable == 'under a file':
     (tmp_path / 'a file').write_text('')
     folder = tmp_path / 'a file' / 'cache'
@@ -230,17 +256,17 @@ def test_an_unwritable_cache_folder_only_costs_time(integrated, tmp_path,
   assert not folder.exists() or not list(folder.iterdir())
 
 
-def test_the_key_holds_numpy_and_the_cpu_it_dispatches_on(cache,
-                                                          monkeypatch):
-  machine = rhythm_cache._numpy_machine()  # pylint: disable=protected-access
+def test_the_key_holds_numpy_and_the_cpu_it_dispatches_on(cache, monkeypatch):
+  machine = rhythm_cache._numpy_machine()
   assert np.__version__ in machine and platform.machine() in machine
   enabled = [f for f, on in _multiarray_umath.__cpu_features__.items() if on]
   assert enabled and all(f in machine.split() for f in enabled)
   # Another machine's table is another file, and not read here.
   _table(cpg.gait('wave'))
   theirs = _only_file(cache)
-  monkeypatch.setattr(rhythm_cache, '_numpy_machine',
-                      lambda: machine.replace(enabled[-1], ''))
+  monkeypatch.setattr(
+      rhythm_cache, '_numpy_machine', lambda: machine.replace(enabled[-1], '')
+  )
   with monkeypatch.context() as patch:
     patch.setattr(cpg, 'step', None)
     with pytest.raises(TypeError):

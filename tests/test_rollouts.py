@@ -3,9 +3,9 @@ normaliser's statistics finite."""
 
 import dataclasses
 
+import faults
 import numpy as np
 
-import faults
 from agents.ars import driver
 from agents.ars import noise
 from agents.ars import rollouts

@@ -19,12 +19,16 @@ def test_a_model_in_a_folder_others_can_write_is_not_loaded(tmp_path):
   marker = tmp_path / 'ran'
   # A pickle that would leave a mark if it were loaded.
   (output / 'vecnormalize.pkl').write_bytes(
-      b'cos\nsystem\n(S' + f"'touch {marker}'".encode() + b'\ntR.')
+      b'cos\nsystem\n(S' + f"'touch {marker}'".encode() + b'\ntR.'
+  )
   (output / 'ppo.zip').write_bytes(b'')
   os.chmod(output, 0o777)
   result = subprocess.run(
       [sys.executable, str(_EXAMPLE), '--eval_only', f'--output={output}'],
-      capture_output=True, text=True, timeout=300)
+      capture_output=True,
+      text=True,
+      timeout=300,
+  )
   assert result.returncode == 2
   assert 'writable by other users' in result.stderr
   assert not marker.exists()

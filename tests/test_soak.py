@@ -20,7 +20,17 @@ def test_a_small_soak_breaks_nothing():
 
 def test_the_soak_binary_says_what_broke_and_exits_0_when_nothing_did():
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.soak', '--episodes=8', '--steps=20',
-       '--vector_envs=0'], capture_output=True, text=True, timeout=300)
+      [
+          sys.executable,
+          '-m',
+          'agents.soak',
+          '--episodes=8',
+          '--steps=20',
+          '--vector_envs=0',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=300,
+  )
   assert result.returncode == 0, result.stdout + result.stderr
   assert 'exceptions: 0' in result.stdout

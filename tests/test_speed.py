@@ -9,10 +9,12 @@ from agents.measuring import training_speed
 def test_speed_measures_both_environments():
   figures = speed.measure_task('flat_walk', steps=50, repeats=1)
   assert figures['substeps_per_control_step'] == 2
-  for key in ('raw_physics_steps_per_second',
-              'joints_env_control_steps_per_second',
-              'cpg_env_control_steps_per_second',
-              'batched_cpg_control_steps_per_second'):
+  for key in (
+      'raw_physics_steps_per_second',
+      'joints_env_control_steps_per_second',
+      'cpg_env_control_steps_per_second',
+      'batched_cpg_control_steps_per_second',
+  ):
     assert figures[key] > 0
   assert len(figures['raw_limit_samples']) == 1
 
@@ -32,23 +34,29 @@ def test_the_composer_step_costs_add_up_stage_by_stage():
 
 
 def test_a_training_lane_is_timed_part_by_part():
-  figures = training_speed.lane_step_costs(rollouts_per_lane=2,
-                                           episode_length=20, repeats=1)
+  figures = training_speed.lane_step_costs(
+      rollouts_per_lane=2, episode_length=20, repeats=1
+  )
   assert figures['rollouts'] == 2 and len(figures['samples']) == 1
-  for key in ('env_steps_per_second', 'physics_us_per_simulation_step',
-              'engine_outside_mujoco_us_per_control_step',
-              'policy_and_statistics_us_per_control_step', 'resets_s'):
+  for key in (
+      'env_steps_per_second',
+      'physics_us_per_simulation_step',
+      'engine_outside_mujoco_us_per_control_step',
+      'policy_and_statistics_us_per_control_step',
+      'resets_s',
+  ):
     assert figures[key] > 0
   # Both rollouts walk all 20 steps: MuJoCo steps two simulations a step.
   assert figures['physics_us_per_control_step'] == pytest.approx(
-      2 * figures['physics_us_per_simulation_step'])
+      2 * figures['physics_us_per_simulation_step']
+  )
   with pytest.raises(ValueError, match='even'):
     training_speed.lane_step_costs(rollouts_per_lane=3)
 
 
 def test_raw_physics_on_every_core_is_sampled_by_the_same_processes():
   together = speed.RawOnCores('flat_walk', cores=2)
-  processes = list(together._processes)  # pylint: disable=protected-access
+  processes = list(together._processes)
   try:
     rates = [together.rate(50), together.rate(50)]
     assert all(rate > 0 for rate in rates)

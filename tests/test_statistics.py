@@ -13,7 +13,8 @@ def test_bootstrap_interval_covers_the_mean_and_narrows_with_data():
   low, high = statistics.bootstrap_interval(few, np.random.RandomState(1))
   assert low < np.mean(few) < high
   low_many, high_many = statistics.bootstrap_interval(
-      many, np.random.RandomState(1))
+      many, np.random.RandomState(1)
+  )
   assert low_many < 1.0 < high_many
   assert high_many - low_many < (high - low) / 5
 
@@ -21,7 +22,8 @@ def test_bootstrap_interval_covers_the_mean_and_narrows_with_data():
 def test_weighted_mean_counts_steps():
   # Two episodes: 100 steps at 0.01 rad, 300 steps at 0.03 rad.
   assert statistics.weighted_mean([0.01, 0.03], [100, 300]) == (
-      pytest.approx(0.025))
+      pytest.approx(0.025)
+  )
 
 
 def test_paired_difference_and_wilcoxon():

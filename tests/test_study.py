@@ -20,14 +20,22 @@ from agents.studies import configs
 from agents.studies import report
 from agents.studies import runner
 
-_VALIDATION = validation.ValidationConfig(every=1, terrains=2, steps=60,
-                                          select=True)
+_VALIDATION = validation.ValidationConfig(
+    every=1, terrains=2, steps=60, select=True
+)
 _TINY = configs.StudyConfig(
-    'rl_cpg', 'a tiny rl_cpg', train_config=lambda seed: training.TrainConfig(
-        iterations=2, episode_length=40, seed=seed,
-        hyperparameters=update.ARSConfig(num_directions=2, top_directions=2,
-                                         step_size=0.05),
-        validation=_VALIDATION))
+    'rl_cpg',
+    'a tiny rl_cpg',
+    train_config=lambda seed: training.TrainConfig(
+        iterations=2,
+        episode_length=40,
+        seed=seed,
+        hyperparameters=update.ARSConfig(
+            num_directions=2, top_directions=2, step_size=0.05
+        ),
+        validation=_VALIDATION,
+    ),
+)
 _PLAN = runner.Plan(num_terrains=3, steps=60, cpg_validation=_VALIDATION)
 
 
@@ -55,17 +63,23 @@ def study(tmp_path_factory):
 def test_every_seed_is_trained_validated_and_measured_at_each_setting(study):
   rows = _read(study / 'rl_cpg' / runner.RESULTS)
   cells = {(r['training_seed'], r['setting'], r['controller']) for r in rows}
-  assert cells == {(seed, setting, name) for seed in ('0', '1')
-                   for setting in ('paper', 'hard')
-                   for name in ('rl_cpg', 'rl_cpg_last')}
+  assert cells == {
+      (seed, setting, name)
+      for seed in ('0', '1')
+      for setting in ('paper', 'hard')
+      for name in ('rl_cpg', 'rl_cpg_last')
+  }
   assert len(rows) == 2 * 2 * 2 * _PLAN.num_terrains
   curves = _read(study / 'rl_cpg' / runner.CURVES)
   assert [(c['seed'], c['iteration']) for c in curves] == [
-      (s, i) for s in ('0', '1') for i in ('0', '1', '2')]
+      (s, i) for s in ('0', '1') for i in ('0', '1', '2')
+  ]
   assert {c['setting'] for c in curves} == {'paper'}
   pure = _read(study / 'cpg' / runner.CURVES)
   assert [(c['setting'], c['env_steps']) for c in pure] == [
-      ('paper', '0'), ('hard', '0')]
+      ('paper', '0'),
+      ('hard', '0'),
+  ]
   # The pure CPG is the RL-CPG's starting policy: the same validation walk.
   assert pure[0]['distance_mean'] == curves[0]['distance_mean']
 
@@ -74,23 +88,35 @@ def test_a_seed_measured_in_the_study_walks_as_it_does_alone(study):
   policy = policies.read(str(study / 'rl_cpg' / 'seed_1' / training.POLICY))
   setting = configs.SETTINGS['hard']
   controller = evaluation.make_controllers(
-      ['rl_cpg'], setting.task, 'tripod',
+      ['rl_cpg'],
+      setting.task,
+      'tripod',
       {'rl_cpg': str(study / 'rl_cpg' / 'seed_1' / training.POLICY)},
-      setting.task_kwargs)
+      setting.task_kwargs,
+  )
   backend = lanes.BatchedBackend(1)
   alone = evaluation.evaluate(
-      controller, evaluation.terrain_seeds(0, _PLAN.num_terrains),
-      _PLAN.steps, backend, difficulty=setting.difficulty)
+      controller,
+      evaluation.terrain_seeds(0, _PLAN.num_terrains),
+      _PLAN.steps,
+      backend,
+      difficulty=setting.difficulty,
+  )
   backend.close()
-  rows = [r for r in _read(study / 'rl_cpg' / runner.RESULTS)
-          if r['training_seed'] == '1' and r['setting'] == 'hard'
-          and r['controller'] == 'rl_cpg']
+  rows = [
+      r
+      for r in _read(study / 'rl_cpg' / runner.RESULTS)
+      if r['training_seed'] == '1'
+      and r['setting'] == 'hard'
+      and r['controller'] == 'rl_cpg'
+  ]
   assert [float(r['d_y']) for r in rows] == [a.row['d_y'] for a in alone]
   assert policy.metadata['seed'] == 1
 
 
 def test_a_study_stopped_during_training_goes_on_to_the_same_tables(
-    tmp_path, study):
+    tmp_path, study
+):
   def stop(figures):
     if figures['iteration'] == 0:
       raise KeyboardInterrupt
@@ -100,20 +126,26 @@ def test_a_study_stopped_during_training_goes_on_to_the_same_tables(
   assert not (tmp_path / 'rl_cpg' / runner.RESULTS).exists()
   _run(tmp_path, _TINY, [0, 1])
   for name in (runner.RESULTS, runner.CURVES):
-    again, first = (_read(tmp_path / 'rl_cpg' / name),
-                    _read(study / 'rl_cpg' / name))
+    again, first = (
+        _read(tmp_path / 'rl_cpg' / name),
+        _read(study / 'rl_cpg' / name),
+    )
     for row in again + first:
       row.pop('wall_time_s', None)
     assert again == first, name
 
 
 def test_a_finished_study_is_not_run_again(study):
-  before = os.path.getmtime(study / 'rl_cpg' / 'seed_0' / 'evaluation_paper.csv')
+  before = os.path.getmtime(
+      study / 'rl_cpg' / 'seed_0' / 'evaluation_paper.csv'
+  )
   lines = []
   _run(study, _TINY, [0], report=lines.append)
   assert all(line.endswith(('trained', 'measured')) for line in lines)
-  assert os.path.getmtime(
-      study / 'rl_cpg' / 'seed_0' / 'evaluation_paper.csv') == before
+  assert (
+      os.path.getmtime(study / 'rl_cpg' / 'seed_0' / 'evaluation_paper.csv')
+      == before
+  )
 
 
 def test_the_report_is_rliable_s_statistics_of_the_runs(tmp_path, study):
@@ -134,11 +166,13 @@ def test_the_report_is_rliable_s_statistics_of_the_runs(tmp_path, study):
       cpg = matrices[('cpg', row['setting'])].d_y
       expected = np.mean((d_y > cpg) + 0.5 * (d_y == cpg))
       assert row['p_improvement'] == pytest.approx(expected)
+
   def comparable(rows):  # NaN (a one-run prediction interval) == NaN.
-    return [{k: None if v != v else v for k, v in row.items()}
-            for row in rows]
-  assert comparable(report.write(str(study), str(tmp_path / 'again'),
-                                 resamples=200)) == comparable(summary)
+    return [{k: None if v != v else v for k, v in row.items()} for row in rows]
+
+  assert comparable(
+      report.write(str(study), str(tmp_path / 'again'), resamples=200)
+  ) == comparable(summary)
   for row in summary:
     runs = matrices[(row['controller'], row['setting'])].d_y.mean(axis=1)
     if len(runs) > 1:  # A new seed's interval holds the seeds' mean.
@@ -148,11 +182,15 @@ def test_the_report_is_rliable_s_statistics_of_the_runs(tmp_path, study):
       assert np.isnan(row['new_seed_low'])
   seeds = _read(tmp_path / 'docs' / report.SEEDS_FILE)
   assert {(r['controller'], r['training_seed']) for r in seeds} >= {
-      ('rl_cpg', '0'), ('rl_cpg', '1'), ('cpg', '0')}
+      ('rl_cpg', '0'),
+      ('rl_cpg', '1'),
+      ('cpg', '0'),
+  }
 
 
 def test_the_improvement_statistic_is_rliable_s_on_every_resample():
-  from rliable import metrics  # The [study] extra.
+  from rliable import metrics  # noqa: PLC0415  The [study] extra.
+
   rng = np.random.RandomState(3)
   x = rng.normal(size=(4, 6)).round(1)  # Ties too.
   y = rng.normal(size=(2, 6)).round(1)
@@ -161,23 +199,27 @@ def test_the_improvement_statistic_is_rliable_s_on_every_resample():
     resampled_x = x[pick_x, np.arange(6)]
     resampled_y = y[pick_y, np.arange(6)]
     assert report.probability_of_improvement(
-        resampled_x, resampled_y) == pytest.approx(
-            metrics.probability_of_improvement(resampled_x, resampled_y))
-  low, high = report.improvement_interval(x, y, 500,
-                                          np.random.RandomState(0))
+        resampled_x, resampled_y
+    ) == pytest.approx(
+        metrics.probability_of_improvement(resampled_x, resampled_y)
+    )
+  low, high = report.improvement_interval(x, y, 500, np.random.RandomState(0))
   assert low <= metrics.probability_of_improvement(x, y) <= high
 
 
 def test_sample_efficiency_reads_the_first_validation_past_each_line():
-  curve = [{'env_steps': s, 'wall_time_s': s / 10, 'distance_mean': d}
-           for s, d in ((0, 1.0), (100, 2.0), (200, 4.0), (300, 5.0))]
+  curve = [
+      {'env_steps': s, 'wall_time_s': s / 10, 'distance_mean': d}
+      for s, d in ((0, 1.0), (100, 2.0), (200, 4.0), (300, 5.0))
+  ]
   assert report.steps_to(curve, 2.0) == (100, 10.0)
   assert report.steps_to(curve, 4.5) == (300, 30.0)
   assert np.isnan(report.steps_to(curve, 6.0)[0])
 
 
-@pytest.mark.parametrize('text, seeds', [
-    ('0-4', [0, 1, 2, 3, 4]), ('3', [3]), ('1,5-6', [1, 5, 6])])
+@pytest.mark.parametrize(
+    'text, seeds', [('0-4', [0, 1, 2, 3, 4]), ('3', [3]), ('1,5-6', [1, 5, 6])]
+)
 def test_seeds_are_read_as_ranges_and_lists(text, seeds):
   assert study_binary.parse_seeds(text) == seeds
 
@@ -190,9 +232,18 @@ def test_bad_seeds_are_refused(text):
 
 def test_the_study_binary_reports_a_study_it_does_not_hold(tmp_path):
   done = subprocess.run(
-      [sys.executable, '-m', 'agents.study', '--report',
-       f'--study_dir={tmp_path}', f'--output_dir={tmp_path / "out"}'],
-      capture_output=True, text=True, check=False)
+      [
+          sys.executable,
+          '-m',
+          'agents.study',
+          '--report',
+          f'--study_dir={tmp_path}',
+          f'--output_dir={tmp_path / "out"}',
+      ],
+      capture_output=True,
+      text=True,
+      check=False,
+  )
   assert done.returncode == 1
   assert 'holds no measured configuration' in done.stderr
 
@@ -204,29 +255,52 @@ def test_every_configuration_validates_on_the_pure_cpg_s_terrains():
       assert run.validation.enabled, config.name
       assert (run.validation.terrains, run.validation.steps) == (
           runner.Plan().cpg_validation.terrains,
-          runner.Plan().cpg_validation.steps), config.name
+          runner.Plan().cpg_validation.steps,
+      ), config.name
       assert run.seed == 0
 
 
 def test_each_configuration_validates_where_it_trains():
-  assert runner.validation_setting(
-      configs.config('rl_cpg').train_config(0)) == 'paper'
-  assert runner.validation_setting(
-      configs.config('rl_cpg_curriculum').train_config(0)) == 'hard'
-  assert runner.validation_setting(training.TrainConfig(
-      task='terrain_walk', terrain='steps', difficulty=0.3)) == 'steps@0.3'
+  assert (
+      runner.validation_setting(configs.config('rl_cpg').train_config(0))
+      == 'paper'
+  )
+  assert (
+      runner.validation_setting(
+          configs.config('rl_cpg_curriculum').train_config(0)
+      )
+      == 'hard'
+  )
+  assert (
+      runner.validation_setting(
+          training.TrainConfig(
+              task='terrain_walk', terrain='steps', difficulty=0.3
+          )
+      )
+      == 'steps@0.3'
+  )
 
 
 def test_sample_efficiency_of_each_finished_run_against_its_cpg():
-  row = lambda config, seed, iteration, steps, distance: {
-      'config': config, 'seed': float(seed), 'setting': 'paper',
-      'iteration': float(iteration), 'env_steps': float(steps),
-      'wall_time_s': steps / 1000, 'distance_mean': distance,
-      'falls': 0.0}
-  curves = [row('cpg', 0, 0, 0, 5.0),
-            row('rl_cpg', 0, 0, 0, 5.0), row('rl_cpg', 0, 25, 400, 5.05),
-            row('rl_cpg', 0, 50, 800, 5.2),
-            row('rl_cpg', 1, 0, 0, 5.0)]  # Still training: left out.
+  def row(config, seed, iteration, steps, distance):
+    return {
+        'config': config,
+        'seed': float(seed),
+        'setting': 'paper',
+        'iteration': float(iteration),
+        'env_steps': float(steps),
+        'wall_time_s': steps / 1000,
+        'distance_mean': distance,
+        'falls': 0.0,
+    }
+
+  curves = [
+      row('cpg', 0, 0, 0, 5.0),
+      row('rl_cpg', 0, 0, 0, 5.0),
+      row('rl_cpg', 0, 25, 400, 5.05),
+      row('rl_cpg', 0, 50, 800, 5.2),
+      row('rl_cpg', 1, 0, 0, 5.0),
+  ]  # Still training: left out.
   (run,) = report.sample_efficiency(curves)
   assert (run['training_seed'], run['cpg_distance']) == (0, 5.0)
   assert run['steps_to_1.02_cpg'] == 800  # 5.1 m first passed at 800.

@@ -37,38 +37,62 @@ def test_success_is_the_distance_limit_or_two_metres_alive():
   assert not evaluation.succeeded(row)
   assert evaluation.succeeded(dict(row, d_y=2.0))
   assert evaluation.succeeded(dict(row, termination='distance', d_y=0.5))
-  assert not evaluation.succeeded(dict(row, termination='yaw', d_y=2.5,
-                                       died=True))
+  assert not evaluation.succeeded(
+      dict(row, termination='yaw', d_y=2.5, died=True)
+  )
 
 
 def test_a_tiny_sweep_writes_its_table_figure_and_episodes(tmp_path):
   output = tmp_path / 'sweep'
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.evaluate', '--sweep',
-       '--families=rugged,stairs', '--sweep_difficulties=0,1',
-       '--controllers=cpg_tripod,cpg_wave', '--num_terrains=2', '--steps=80',
-       '--num_workers=2', f'--output_dir={output}'],
-      capture_output=True, text=True, timeout=600)
+      [
+          sys.executable,
+          '-m',
+          'agents.evaluate',
+          '--sweep',
+          '--families=rugged,stairs',
+          '--sweep_difficulties=0,1',
+          '--controllers=cpg_tripod,cpg_wave',
+          '--num_terrains=2',
+          '--steps=80',
+          '--num_workers=2',
+          f'--output_dir={output}',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=600,
+  )
   assert result.returncode == 0, result.stderr
-  assert {sweep.CSV_FILE, sweep.EPISODES_FILE, sweep.JSON_FILE,
-          sweep.FIGURE_FILE} <= set(os.listdir(output))
+  assert {
+      sweep.CSV_FILE,
+      sweep.EPISODES_FILE,
+      sweep.JSON_FILE,
+      sweep.FIGURE_FILE,
+  } <= set(os.listdir(output))
   assert (output / sweep.FIGURE_FILE).read_bytes()[:4] == b'\x89PNG'
   with open(output / sweep.CSV_FILE) as f:
     cells = list(csv.DictReader(f))
-  assert [(c['family'], float(c['difficulty']), c['controller'])
-          for c in cells] == [
-              (family, d, name) for family in ('rugged', 'stairs')
-              for d in (0.0, 1.0) for name in ('cpg_tripod', 'cpg_wave')]
+  assert [
+      (c['family'], float(c['difficulty']), c['controller']) for c in cells
+  ] == [
+      (family, d, name)
+      for family in ('rugged', 'stairs')
+      for d in (0.0, 1.0)
+      for name in ('cpg_tripod', 'cpg_wave')
+  ]
   rows = sweep.read_rows(str(output / sweep.EPISODES_FILE))
   assert len(rows) == 16
   for cell in cells:
-    group = [r for r in rows if (r['family'], r['difficulty'],
-                                 r['controller']) == (
-                                     cell['family'], float(cell['difficulty']),
-                                     cell['controller'])]
+    group = [
+        r
+        for r in rows
+        if (r['family'], r['difficulty'], r['controller'])
+        == (cell['family'], float(cell['difficulty']), cell['controller'])
+    ]
     assert int(cell['died']) == sum(r['died'] for r in group)
     assert float(cell['d_y']) == pytest.approx(
-        np.mean([r['d_y'] for r in group]))
+        np.mean([r['d_y'] for r in group])
+    )
     low, high = float(cell['d_y_low']), float(cell['d_y_high'])
     assert low <= float(cell['d_y']) <= high
     paired = cell['controller'] != sweep.BASELINE
@@ -84,16 +108,30 @@ def test_a_tiny_sweep_writes_its_table_figure_and_episodes(tmp_path):
 def test_table_2_at_any_terrain_setting(tmp_path):
   output = tmp_path / 'steps'
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.evaluate', '--terrain=steps',
-       '--difficulty=0.8', '--controllers=rl_cpg,cpg', '--num_terrains=2',
-       '--steps=60', '--num_workers=1', f'--output_dir={output}'],
-      capture_output=True, text=True, timeout=600)
+      [
+          sys.executable,
+          '-m',
+          'agents.evaluate',
+          '--terrain=steps',
+          '--difficulty=0.8',
+          '--controllers=rl_cpg,cpg',
+          '--num_terrains=2',
+          '--steps=60',
+          '--num_workers=1',
+          f'--output_dir={output}',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=600,
+  )
   assert result.returncode == 0, result.stderr
   with open(output / 'summary.json') as f:
     summary = json.load(f)
   assert summary['config']['task'] == 'terrain_walk'
   assert (summary['config']['terrain'], summary['config']['difficulty']) == (
-      'steps', 0.8)
+      'steps',
+      0.8,
+  )
   assert set(summary['mcnemar_vs_cpg']['rl_cpg']) == {'died', 'success'}
   assert summary['controllers']['cpg']['success'] == 0  # 0.6 s: not 2 m.
   table = (output / 'table.md').read_text()

@@ -3,11 +3,11 @@
 from dm_control import composer
 from dm_control import mjcf
 import dm_env
+import faults
 import mujoco
 import numpy as np
 import pytest
 
-import faults
 from hexapod_suite import rewards
 from hexapod_suite import suite
 from hexapod_suite import tasks
@@ -17,8 +17,11 @@ from hexapod_suite import walker as walker_module
 
 def _load(task='rough_walk', seed=0, **kwargs):
   """The joint-space environment: these tests drive the servos directly."""
-  return suite.load('hexapod', task, task_kwargs={
-      'random': seed, 'action_space': 'joints', **kwargs})
+  return suite.load(
+      'hexapod',
+      task,
+      task_kwargs={'random': seed, 'action_space': 'joints', **kwargs},
+  )
 
 
 def _quaternion_about(axis, angle):
@@ -46,14 +49,17 @@ def test_robot_starts_standing_on_the_terrain_facing_plus_y():
     time_step = env.reset()
     physics, walker = env.physics, env.task.walker
     assert physics.data.ncon == 0 or physics.data.contact.dist.min() > -1e-6
-    np.testing.assert_allclose(time_step.observation['walker/attitude'], 0,
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        time_step.observation['walker/attitude'], 0, atol=1e-9
+    )
     torso = physics.bind(walker.root_body)
-    np.testing.assert_allclose(torso.xmat.reshape(3, 3)[:, 1], [0, 1, 0],
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        torso.xmat.reshape(3, 3)[:, 1], [0, 1, 0], atol=1e-9
+    )
     clearance = _ground_clearance(env)
-    feet = [clearance[geom.full_identifier]
-            for geom in walker.ground_contact_geoms]
+    feet = [
+        clearance[geom.full_identifier] for geom in walker.ground_contact_geoms
+    ]
     assert 0 < min(feet) <= 1.5e-3  # The highest foot all but touches.
     assert max(feet) < env.task.arena.max_height + 2e-3
     assert min(clearance.values()) > 0
@@ -73,8 +79,11 @@ def _ground_clearance(env, margin=0.05):
     mujoco.mj_collision(physics.model.ptr, physics.data.ptr)
     names = {}
     for contact in physics.data.contact:
-      other = contact.geom2 if contact.geom1 == ground.element_id else (
-          contact.geom1)
+      other = (
+          contact.geom2
+          if contact.geom1 == ground.element_id
+          else (contact.geom1)
+      )
       name = physics.model.id2name(other, 'geom')
       names[name] = min(names.get(name, np.inf), contact.dist)
   finally:
@@ -144,15 +153,17 @@ def test_observations_are_finite_and_do_not_alias_physics():
   assert sum(sizes.values()) == 3 + 3 + 3 + 6 + 18 + 18
 
 
-@pytest.mark.parametrize('axis, reason', [(0, 'roll'), (1, 'pitch'),
-                                          (2, 'yaw')])
+@pytest.mark.parametrize(
+    'axis, reason', [(0, 'roll'), (1, 'pitch'), (2, 'yaw')]
+)
 def test_attitude_beyond_its_limit_is_a_failure(axis, reason):
   env = _load('flat_walk')
   env.reset()
   limits = env.task.limits
   limit = (limits.max_roll, limits.max_pitch, limits.max_yaw)[axis]
-  time_step = _step_from_state(env, position=(0, 0, 0.3),
-                               quaternion=_quaternion_about(axis, limit + 0.1))
+  time_step = _step_from_state(
+      env, position=(0, 0, 0.3), quaternion=_quaternion_about(axis, limit + 0.1)
+  )
   assert time_step.last()
   assert time_step.discount == 0.0
   assert env.task.termination_reason == reason
@@ -162,8 +173,9 @@ def test_attitude_beyond_its_limit_is_a_failure(axis, reason):
 def test_attitude_within_limits_goes_on():
   env = _load('flat_walk')
   env.reset()
-  time_step = _step_from_state(env, position=(0, 0, 0.16),
-                               quaternion=_quaternion_about(0, 0.2))
+  time_step = _step_from_state(
+      env, position=(0, 0, 0.16), quaternion=_quaternion_about(0, 0.2)
+  )
   assert time_step.mid()
   assert env.task.termination_reason is None
 
@@ -171,8 +183,9 @@ def test_attitude_within_limits_goes_on():
 def test_flipped_robot_is_a_failure():
   env = _load('flat_walk')
   env.reset()
-  time_step = _step_from_state(env, position=(0, 0, 0.3),
-                               quaternion=_quaternion_about(0, np.pi))
+  time_step = _step_from_state(
+      env, position=(0, 0, 0.3), quaternion=_quaternion_about(0, np.pi)
+  )
   assert time_step.last() and time_step.discount == 0.0
   assert env.task.termination_reason == 'roll'
 
@@ -195,7 +208,7 @@ def test_self_collision_is_a_failure():
   # Swing the right front and left front legs towards each other.
   action = walker.standing_joint_angles
   action[0], action[3] = 0.8, -0.8
-  for _ in range(100):
+  for step in range(100):  # noqa: B007  Read after the loop.
     time_step = env.step(action)
     if time_step.last():
       break
@@ -212,8 +225,9 @@ def test_the_self_contact_sensor_ignores_ground_and_joint_neighbours():
   assert physics.data.ncon >= 6  # The feet touch the ground...
   sensor = physics.bind(env.task.walker.self_contact_sensor).sensordata[0]
   assert sensor == 0  # ...and no robot geom touches another.
-  np.testing.assert_array_equal(rewards.self_collision(np.array([0., 2.])),
-                                [False, True])
+  np.testing.assert_array_equal(
+      rewards.self_collision(np.array([0.0, 2.0])), [False, True]
+  )
 
 
 def test_travelling_past_the_distance_is_not_a_failure():
@@ -266,12 +280,15 @@ def test_out_of_range_actions_are_clipped():
   np.testing.assert_array_equal(ctrl, spec.maximum)
 
 
-@pytest.mark.parametrize('action, message', [
-    (np.zeros(17), 'shape'),
-    (np.zeros((18, 1)), 'shape'),
-    (np.full(18, np.nan), 'finite'),
-    (np.array([np.inf] + [0.0] * 17), 'finite'),
-])
+@pytest.mark.parametrize(
+    'action, message',
+    [
+        (np.zeros(17), 'shape'),
+        (np.zeros((18, 1)), 'shape'),
+        (np.full(18, np.nan), 'finite'),
+        (np.array([np.inf] + [0.0] * 17), 'finite'),
+    ],
+)
 def test_bad_actions_are_refused(action, message):
   env = _load('flat_walk')
   env.reset()
@@ -279,8 +296,9 @@ def test_bad_actions_are_refused(action, message):
     env.step(action)
 
 
-@pytest.mark.parametrize('action', [np.zeros(18, complex),
-                                    np.array(['0.1'] * 18)])
+@pytest.mark.parametrize(
+    'action', [np.zeros(18, complex), np.array(['0.1'] * 18)]
+)
 def test_actions_that_are_not_real_numbers_are_a_type_error(action):
   """A complex action lost its imaginary part without a word."""
   env = _load('flat_walk')
@@ -306,14 +324,21 @@ def test_a_default_episode_of_standing_lasts_exactly_5000_steps():
 # flung at km/s without a warning, beyond the physical bounds.
 @pytest.mark.parametrize('action_space', ['cpg', 'joints'])
 def test_a_diverging_simulation_ends_the_episode_named_with_discount_0(
-    action_space):
-  env = suite.load('hexapod', 'flat_walk', task_kwargs={
-      'random': 0, 'action_space': action_space})
+    action_space,
+):
+  env = suite.load(
+      'hexapod',
+      'flat_walk',
+      task_kwargs={'random': 0, 'action_space': action_space},
+  )
   env.reset()
   faults.absurd_servos(env.physics.model)
-  action = (np.zeros(7) if action_space == 'cpg'
-            else env.task.walker.standing_joint_angles)
-  for step in range(100):
+  action = (
+      np.zeros(7)
+      if action_space == 'cpg'
+      else env.task.walker.standing_joint_angles
+  )
+  for step in range(100):  # noqa: B007  Read after the loop.
     time_step = env.step(action)
     if time_step.last():
       break
@@ -321,18 +346,22 @@ def test_a_diverging_simulation_ends_the_episode_named_with_discount_0(
   assert time_step.discount == 0.0 and time_step.reward == 0.0
   assert env.task.termination_reason == 'diverged'
   assert env.task.termination.is_failure
-  assert all(np.isfinite(value).all()
-             for value in time_step.observation.values())
+  assert all(
+      np.isfinite(value).all() for value in time_step.observation.values()
+  )
   assert env.step(action).first()  # The next episode starts as usual.
 
 
-@pytest.mark.parametrize('time_limit, message', [
-    (float('inf'), 'time_limit must be positive'),
-    (float('nan'), 'time_limit must be positive'),
-    (10**400, 'time_limit must be positive'),
-    (tasks.MAX_TIME_LIMIT * (1 + 1e-12), 'at most 3600 s'),
-    (1e-9, 'at least one control step'),
-])
+@pytest.mark.parametrize(
+    'time_limit, message',
+    [
+        (float('inf'), 'time_limit must be positive'),
+        (float('nan'), 'time_limit must be positive'),
+        (10**400, 'time_limit must be positive'),
+        (tasks.MAX_TIME_LIMIT * (1 + 1e-12), 'at most 3600 s'),
+        (1e-9, 'at least one control step'),
+    ],
+)
 def test_a_time_limit_out_of_range_is_a_value_error(time_limit, message):
   with pytest.raises(ValueError, match=message):
     tasks.Walk(walker_module.Hexapod(), terrain.Flat(), time_limit=time_limit)
@@ -341,7 +370,8 @@ def test_a_time_limit_out_of_range_is_a_value_error(time_limit, message):
 def test_the_longest_and_the_shortest_time_limits_count_their_steps():
   assert tasks.check_time_limit(tasks.MAX_TIME_LIMIT) == 3600.0
   assert tasks.step_count(tasks.MAX_TIME_LIMIT, tasks.CONTROL_TIMESTEP) == (
-      360_000)
+      360_000
+  )
   env = _load('flat_walk', time_limit=1e-3)
   assert env.task.step_limit == 1
   env.reset()
@@ -352,9 +382,12 @@ def test_ground_the_walker_cannot_stand_on_is_a_value_error():
   # Spikes 20 m tall every 5 cm: lifting the walker out of one leaves it in
   # the next, and drawing the episode again (a fixed terrain) cannot help.
   spikes = np.where(np.indices((41, 41)).sum(axis=0) % 2 == 0, 10.0, -10.0)
-  env = suite.load('hexapod', 'terrain_walk', task_kwargs={
-      'terrain': spikes, 'terrain_spacing': 0.05, 'random': 0},
-                   environment_kwargs={'max_reset_attempts': 2})
+  env = suite.load(
+      'hexapod',
+      'terrain_walk',
+      task_kwargs={'terrain': spikes, 'terrain_spacing': 0.05, 'random': 0},
+      environment_kwargs={'max_reset_attempts': 2},
+  )
   with pytest.raises(ValueError, match='Could not place the walker') as error:
     env.reset()
   assert isinstance(error.value, composer.EpisodeInitializationError)

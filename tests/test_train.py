@@ -8,29 +8,46 @@ import subprocess
 import sys
 import time
 
+import file_size_limit as file_size_limit_module
 import numpy as np
 import pytest
 
-import file_size_limit as file_size_limit_module
 from agents.ars import policies
 from agents.ars import training
 from agents.recording import rerun_log
 
-_FLAGS = ('--iterations=12', '--episode_length=100', '--num_directions=2',
-          '--top_directions=2', '--num_workers=2', '--backend=local',
-          '--validate_every=0')
+_FLAGS = (
+    '--iterations=12',
+    '--episode_length=100',
+    '--num_directions=2',
+    '--top_directions=2',
+    '--num_workers=2',
+    '--backend=local',
+    '--validate_every=0',
+)
 
 
 def _train(logdir, *flags, **kwargs):
   return subprocess.Popen(
-      [sys.executable, '-m', 'agents.train', f'--logdir={logdir}', *_FLAGS,
-       *flags], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-      **kwargs)
+      [
+          sys.executable,
+          '-m',
+          'agents.train',
+          f'--logdir={logdir}',
+          *_FLAGS,
+          *flags,
+      ],
+      stdout=subprocess.DEVNULL,
+      stderr=subprocess.PIPE,
+      text=True,
+      **kwargs,
+  )
 
 
 @pytest.mark.parametrize('how', ['SIGINT', 'SIGTERM'])
 def test_an_interrupted_run_stops_soon_says_how_to_resume_and_resumes(
-    tmp_path, how):
+    tmp_path, how
+):
   reference = _train(tmp_path / 'reference')
   run = tmp_path / 'run'
   trainer = _train(run)
@@ -52,13 +69,15 @@ def test_an_interrupted_run_stops_soon_says_how_to_resume_and_resumes(
   assert reference.wait(timeout=300) == 0, reference.stderr.read()
   np.testing.assert_array_equal(
       policies.read(str(run / training.POLICY)).weights,
-      policies.read(str(tmp_path / 'reference' / training.POLICY)).weights)
+      policies.read(str(tmp_path / 'reference' / training.POLICY)).weights,
+  )
 
 
 def _wait_for(path, process, seconds=120):
   deadline = time.time() + seconds
-  while not path.exists() and process.poll() is None and (
-      time.time() < deadline):
+  while (
+      not path.exists() and process.poll() is None and (time.time() < deadline)
+  ):
     time.sleep(0.1)
   assert path.exists(), process.stderr.read() if process.poll() else path
 
@@ -89,18 +108,29 @@ def test_a_second_process_on_a_held_run_directory_is_refused(tmp_path):
   assert resumed.wait(timeout=300) == 0, resumed.stderr.read()
 
 
-_SHORT = ('--iterations=6', '--episode_length=50', '--num_directions=2',
-          '--top_directions=2', '--num_workers=2', '--backend=local',
-          '--validate_every=0')
+_SHORT = (
+    '--iterations=6',
+    '--episode_length=50',
+    '--num_directions=2',
+    '--top_directions=2',
+    '--num_workers=2',
+    '--backend=local',
+    '--validate_every=0',
+)
 
 
 def _run_short(logdir, *flags, file_size_limit=None):
   flags = [f'--logdir={logdir}', *_SHORT, *flags]
   if file_size_limit:
-    return file_size_limit_module.run_module('agents.train', flags,
-                                             file_size_limit)
-  return subprocess.run([sys.executable, '-m', 'agents.train', *flags],
-                        capture_output=True, text=True, timeout=600)
+    return file_size_limit_module.run_module(
+        'agents.train', flags, file_size_limit
+    )
+  return subprocess.run(
+      [sys.executable, '-m', 'agents.train', *flags],
+      capture_output=True,
+      text=True,
+      timeout=600,
+  )
 
 
 @pytest.fixture(scope='module')
@@ -116,11 +146,18 @@ def short_run(tmp_path_factory):
 # Bytes: less than config.json (~350); than the checkpoint after a few of the
 # 6 iterations (~12.5 kB + 2 kB an iteration); than training.rrd (~90 kB),
 # but more than the last checkpoint (~25 kB).
-@pytest.mark.parametrize('limit, name, done', [
-    (200, training.CONFIG, None), (17_000, training.CHECKPOINT, 'some'),
-    (40_000, training.CURVES, 6), (None, training.POLICY, 6)])
+@pytest.mark.parametrize(
+    'limit, name, done',
+    [
+        (200, training.CONFIG, None),
+        (17_000, training.CHECKPOINT, 'some'),
+        (40_000, training.CURVES, 6),
+        (None, training.POLICY, 6),
+    ],
+)
 def test_a_write_that_fails_is_one_line_and_the_run_resumes(
-    tmp_path, short_run, limit, name, done):
+    tmp_path, short_run, limit, name, done
+):
   run = tmp_path / 'run'
   if name == training.POLICY:  # A directory in the way: os.replace fails.
     (run / name).mkdir(parents=True)
@@ -144,33 +181,52 @@ def test_a_write_that_fails_is_one_line_and_the_run_resumes(
   resumed = _run_short(run, '--resume')
   assert resumed.returncode == 0, resumed.stderr
   np.testing.assert_array_equal(
-      policies.read(str(run / training.POLICY)).weights, short_run.weights)
+      policies.read(str(run / training.POLICY)).weights, short_run.weights
+  )
   curves = rerun_log.read_scalars(str(run / training.CURVES))
   np.testing.assert_array_equal(curves['return/mean'][0], np.arange(6))
 
 
-@pytest.mark.parametrize('flags, name', [
-    (['--seed=-1'], 'seed'), (['--step_size=inf'], 'step_size'),
-    (['--noise=nan'], 'noise')])
+@pytest.mark.parametrize(
+    'flags, name',
+    [
+        (['--seed=-1'], 'seed'),
+        (['--step_size=inf'], 'step_size'),
+        (['--noise=nan'], 'noise'),
+    ],
+)
 def test_a_bad_setting_is_refused_before_anything_is_written(
-    tmp_path, flags, name):
+    tmp_path, flags, name
+):
   run = tmp_path / 'run'
   result = subprocess.run(
       [sys.executable, '-m', 'agents.train', f'--logdir={run}', *flags],
-      capture_output=True, text=True, timeout=120)
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
   assert result.returncode != 0 and name in result.stderr
   assert 'Traceback' not in result.stderr
   assert not run.exists()
 
 
-def test_the_default_command_validates_and_keeps_the_farthest_iterate(
-    tmp_path):
+def test_the_default_command_validates_and_keeps_the_farthest_iterate(tmp_path):
   run = tmp_path / 'run'
-  flags = [f'--logdir={run}', '--iterations=4', '--episode_length=30',
-           '--num_directions=5', '--num_workers=1', '--validation_terrains=2',
-           '--validation_steps=40']
-  result = subprocess.run([sys.executable, '-m', 'agents.train', *flags],
-                          capture_output=True, text=True, timeout=600)
+  flags = [
+      f'--logdir={run}',
+      '--iterations=4',
+      '--episode_length=30',
+      '--num_directions=5',
+      '--num_workers=1',
+      '--validation_terrains=2',
+      '--validation_steps=40',
+  ]
+  result = subprocess.run(
+      [sys.executable, '-m', 'agents.train', *flags],
+      capture_output=True,
+      text=True,
+      timeout=600,
+  )
   assert result.returncode == 0, result.stderr
   with open(run / training.CONFIG) as f:
     config = json.load(f)

@@ -9,32 +9,41 @@ import subprocess
 import sys
 import time
 
+import faults
 import numpy as np
 import pytest
 
-import faults
 from agents.ars import curriculum
 from agents.ars import policies
 from agents.ars import training
 from agents.ars import update
 from agents.ars import validation
+from agents.backends import factory
 from agents.backends import lanes
 from agents.backends import local
-from agents.backends import factory
 from agents.backends import ray_actors
 from agents.recording import rerun_log
 from agents.recording import training_curves
 from hexapod_suite import atomic_files
 
 _TINY = training.TrainConfig(
-    task='rough_walk', iterations=2, episode_length=40, seed=3,
-    hyperparameters=update.ARSConfig(num_directions=3, top_directions=2))
+    task='rough_walk',
+    iterations=2,
+    episode_length=40,
+    seed=3,
+    hyperparameters=update.ARSConfig(num_directions=3, top_directions=2),
+)
 
 
 def _train(tmp_path, name, backend, config=_TINY, resume=False):
   try:
-    return training.train(config, str(tmp_path / name), backend,
-                          resume=resume, curves=training_curves.write)
+    return training.train(
+        config,
+        str(tmp_path / name),
+        backend,
+        resume=resume,
+        curves=training_curves.write,
+    )
   finally:
     backend.close()
 
@@ -42,30 +51,44 @@ def _train(tmp_path, name, backend, config=_TINY, resume=False):
 @pytest.fixture(scope='module')
 def reference(tmp_path_factory):
   """The tiny run on one local worker: what every other way must give."""
-  return _train(tmp_path_factory.mktemp('reference'), 'run',
-                local.LocalBackend(1))
+  return _train(
+      tmp_path_factory.mktemp('reference'), 'run', local.LocalBackend(1)
+  )
 
 
 def test_a_run_directory_holds_config_checkpoint_policy_and_curves(
-    tmp_path, reference):
+    tmp_path, reference
+):
   policy = _train(tmp_path, 'run', local.LocalBackend(2))
   run = tmp_path / 'run'
-  for name in (training.CONFIG, training.CHECKPOINT, training.POLICY,
-               training.CURVES):
+  for name in (
+      training.CONFIG,
+      training.CHECKPOINT,
+      training.POLICY,
+      training.CURVES,
+  ):
     assert (run / name).exists(), name
   curves = rerun_log.read_scalars(str(run / training.CURVES))
   steps, values = curves['return/mean']
   np.testing.assert_array_equal(steps, [0, 1])
   assert np.all(np.isfinite(values))
-  assert {'reward_terms/forward', 'episode/falls', 'env/steps',
-          'time/iteration_s'} <= set(curves)
-  views = {name for _, name, _ in rerun_log.read_views(
-      str(run / training.CURVES))}
-  assert {'Return: mean, max, min; mean best of the top directions',
-          'Forward distance per rollout, m', 'Falls and diverged rollouts',
-          'Power of the 18 joints, W',
-          'Reward terms, unweighted, mean per step',
-          'Terrain level (difficulty, with a curriculum)'} <= views
+  assert {
+      'reward_terms/forward',
+      'episode/falls',
+      'env/steps',
+      'time/iteration_s',
+  } <= set(curves)
+  views = {
+      name for _, name, _ in rerun_log.read_views(str(run / training.CURVES))
+  }
+  assert {
+      'Return: mean, max, min; mean best of the top directions',
+      'Forward distance per rollout, m',
+      'Falls and diverged rollouts',
+      'Power of the 18 joints, W',
+      'Reward terms, unweighted, mean per step',
+      'Terrain level (difficulty, with a curriculum)',
+  } <= views
   # The top directions' best returns lie between the mean and the max.
   top = curves['return/top_directions'][1]
   assert np.all(values < top) and np.all(top <= curves['return/max'][1])
@@ -77,8 +100,7 @@ def test_a_run_directory_holds_config_checkpoint_policy_and_curves(
   assert not np.all(policy.weights == 0)  # It learned something.
 
 
-def test_the_number_of_workers_does_not_change_the_weights(
-    tmp_path, reference):
+def test_the_number_of_workers_does_not_change_the_weights(tmp_path, reference):
   policy = _train(tmp_path, 'run', local.LocalBackend(2))
   np.testing.assert_array_equal(policy.weights, reference.weights)
   np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
@@ -90,8 +112,9 @@ def test_ray_gives_the_same_weights_as_local_processes(tmp_path, reference):
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
-def test_resume_ends_with_the_weights_of_an_uninterrupted_run(tmp_path,
-                                                              reference):
+def test_resume_ends_with_the_weights_of_an_uninterrupted_run(
+    tmp_path, reference
+):
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
   _train(tmp_path, 'run', local.LocalBackend(2), config=first)
   resumed = _train(tmp_path, 'run', local.LocalBackend(2), resume=True)
@@ -110,11 +133,13 @@ def _backend(name: str, **kwargs):
 
 @pytest.mark.parametrize('backend_name', ['local', 'ray'])
 def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
-    tmp_path, reference, backend_name):
+    tmp_path, reference, backend_name
+):
   marker = tmp_path / 'crashed'
   backend = faults.FaultyBackend(
       functools.partial(faults.crash_once_then, str(marker)),
-      _backend(backend_name))
+      _backend(backend_name),
+  )
   policy = _train(tmp_path, 'run', backend)
   assert marker.exists()
   assert backend.restarts == 1
@@ -123,12 +148,14 @@ def test_a_worker_that_dies_is_replaced_and_its_rollouts_redone(
 
 @pytest.mark.parametrize('backend_name', ['local', 'ray'])
 def test_a_worker_that_hangs_is_stopped_and_its_rollouts_redone(
-    tmp_path, reference, backend_name):
+    tmp_path, reference, backend_name
+):
   marker = tmp_path / 'hung'
   backend = faults.FaultyBackend(
       functools.partial(faults.hang_once_then, str(marker)),
       # Long enough for a replacement worker to start on a loaded machine.
-      _backend(backend_name, job_timeout_s=20.0))
+      _backend(backend_name, job_timeout_s=20.0),
+  )
   began = time.time()
   policy = _train(tmp_path, 'run', backend)
   assert marker.exists()
@@ -138,13 +165,17 @@ def test_a_worker_that_hangs_is_stopped_and_its_rollouts_redone(
 
 def test_a_rollout_that_always_kills_its_worker_stops_the_run(tmp_path):
   with pytest.raises(RuntimeError, match='killed its worker 3 times'):
-    _train(tmp_path, 'run', faults.FaultyBackend(faults.always_crash,
-                                                     local.LocalBackend(1)))
+    _train(
+        tmp_path,
+        'run',
+        faults.FaultyBackend(faults.always_crash, local.LocalBackend(1)),
+    )
 
 
 @pytest.mark.parametrize('backend_name', ['local', 'batched'])
-def test_a_worker_killed_between_iterations_is_replaced(tmp_path, reference,
-                                                        backend_name):
+def test_a_worker_killed_between_iterations_is_replaced(
+    tmp_path, reference, backend_name
+):
   backend = factory.make_backend(backend_name, 2)
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
   training.train(first, str(tmp_path / 'run'), backend)
@@ -185,49 +216,68 @@ def test_a_truncated_checkpoint_is_refused(tmp_path):
     _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
 
 
-@pytest.mark.parametrize('change, field', [
-    ({'action_space': 'joints'}, 'action_space'),
-    ({'task': 'flat_walk'}, 'task'),
-    ({'gait': 'wave'}, 'gait'),
-])
+@pytest.mark.parametrize(
+    'change, field',
+    [
+        ({'action_space': 'joints'}, 'action_space'),
+        ({'task': 'flat_walk'}, 'task'),
+        ({'gait': 'wave'}, 'gait'),
+    ],
+)
 def test_a_checkpoint_of_another_run_is_refused(tmp_path, change, field):
   first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
   _train(tmp_path, 'run', local.LocalBackend(1), config=first)
   other = training.TrainConfig(**{**_TINY.__dict__, **change})
   with pytest.raises(ValueError, match=field):
-    _train(tmp_path, 'run', local.LocalBackend(1), config=other,
-           resume=True)
+    _train(tmp_path, 'run', local.LocalBackend(1), config=other, resume=True)
 
 
-@pytest.mark.parametrize('flags, name', [
-    (['--task=swim'], 'task'),
-    (['--iterations=-1'], 'iterations'),
-    (['--num_directions=4', '--top_directions=5'], 'top_directions'),
-    (['--backend=slurm'], 'backend'),
-])
+@pytest.mark.parametrize(
+    'flags, name',
+    [
+        (['--task=swim'], 'task'),
+        (['--iterations=-1'], 'iterations'),
+        (['--num_directions=4', '--top_directions=5'], 'top_directions'),
+        (['--backend=slurm'], 'backend'),
+    ],
+)
 def test_bad_flags_exit_nonzero_naming_the_flag(tmp_path, flags, name):
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.train', f'--logdir={tmp_path}/run',
-       *flags], capture_output=True, text=True, timeout=120)
+      [
+          sys.executable,
+          '-m',
+          'agents.train',
+          f'--logdir={tmp_path}/run',
+          *flags,
+      ],
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
   assert result.returncode != 0
   assert name in result.stderr
   assert not (tmp_path / 'run').exists()
 
 
 @pytest.mark.parametrize('num_workers', [1, 2])
-def test_the_batched_engine_gives_the_same_weights(tmp_path, reference,
-                                                   num_workers):
+def test_the_batched_engine_gives_the_same_weights(
+    tmp_path, reference, num_workers
+):
   policy = _train(tmp_path, 'run', lanes.BatchedBackend(num_workers))
   np.testing.assert_array_equal(policy.weights, reference.weights)
   np.testing.assert_array_equal(policy.obs_mean, reference.obs_mean)
   np.testing.assert_array_equal(policy.obs_std, reference.obs_std)
 
 
-
 _CURRICULUM = training.TrainConfig(
-    task='terrain_walk', terrain='mixed', schedule='curriculum',
-    iterations=3, episode_length=60, seed=5,
-    hyperparameters=update.ARSConfig(num_directions=3, top_directions=2))
+    task='terrain_walk',
+    terrain='mixed',
+    schedule='curriculum',
+    iterations=3,
+    episode_length=60,
+    seed=5,
+    hyperparameters=update.ARSConfig(num_directions=3, top_directions=2),
+)
 
 
 @pytest.fixture(scope='module')
@@ -244,23 +294,32 @@ def _levels(run):
 
 
 def test_a_curriculum_run_is_the_same_on_every_backend_and_resumes(
-    tmp_path, curriculum_reference):
+    tmp_path, curriculum_reference
+):
   reference, reference_run = curriculum_reference
   assert reference.task_kwargs == (('difficulty', 0.5), ('terrain', 'mixed'))
-  policy = _train(tmp_path, 'batched', lanes.BatchedBackend(2),
-                  config=_CURRICULUM)
+  policy = _train(
+      tmp_path, 'batched', lanes.BatchedBackend(2), config=_CURRICULUM
+  )
   np.testing.assert_array_equal(policy.weights, reference.weights)
-  np.testing.assert_array_equal(_levels(tmp_path / 'batched'),
-                                _levels(reference_run))
+  np.testing.assert_array_equal(
+      _levels(tmp_path / 'batched'), _levels(reference_run)
+  )
   first = training.TrainConfig(**{**_CURRICULUM.__dict__, 'iterations': 2})
   _train(tmp_path, 'resumed', local.LocalBackend(2), config=first)
-  resumed = _train(tmp_path, 'resumed', lanes.BatchedBackend(1),
-                   config=_CURRICULUM, resume=True)
+  resumed = _train(
+      tmp_path,
+      'resumed',
+      lanes.BatchedBackend(1),
+      config=_CURRICULUM,
+      resume=True,
+  )
   np.testing.assert_array_equal(resumed.weights, reference.weights)
 
 
 def test_the_curriculum_level_is_logged_and_moves_with_progress(
-    curriculum_reference):
+    curriculum_reference,
+):
   _, run = curriculum_reference
   curves = rerun_log.read_scalars(str(run / training.CURVES))
   steps, difficulty = curves['terrain/difficulty']
@@ -274,31 +333,44 @@ def test_the_curriculum_level_is_logged_and_moves_with_progress(
   assert np.mean(levels) / (curriculum.LEVELS - 1) >= difficulty[2]
 
 
-def test_a_checkpoint_of_another_schedule_is_refused(tmp_path,
-                                                     curriculum_reference):
+def test_a_checkpoint_of_another_schedule_is_refused(
+    tmp_path, curriculum_reference
+):
   _, run = curriculum_reference
-  uniform = training.TrainConfig(**{**_CURRICULUM.__dict__,
-                                    'schedule': 'uniform'})
+  uniform = training.TrainConfig(
+      **{**_CURRICULUM.__dict__, 'schedule': 'uniform'}
+  )
   with pytest.raises(ValueError, match='schedule'):
     training.train(uniform, str(run), local.LocalBackend(1), resume=True)
 
 
-@pytest.mark.parametrize('kwargs, message', [
-    ({'task': 'rough_walk', 'terrain': 'steps'}, 'terrain_walk task'),
-    ({'task': 'terrain_walk'}, 'terrain_walk task'),
-    ({'schedule': 'curriculum'}, 'needs a terrain family'),
-    ({'task': 'terrain_walk', 'terrain': 'cliffs'}, 'Unknown terrain family'),
-    ({'task': 'terrain_walk', 'terrain': 'steps', 'schedule': 'sometimes'},
-     'Unknown difficulty schedule'),
-])
+@pytest.mark.parametrize(
+    'kwargs, message',
+    [
+        ({'task': 'rough_walk', 'terrain': 'steps'}, 'terrain_walk task'),
+        ({'task': 'terrain_walk'}, 'terrain_walk task'),
+        ({'schedule': 'curriculum'}, 'needs a terrain family'),
+        (
+            {'task': 'terrain_walk', 'terrain': 'cliffs'},
+            'Unknown terrain family',
+        ),
+        (
+            {
+                'task': 'terrain_walk',
+                'terrain': 'steps',
+                'schedule': 'sometimes',
+            },
+            'Unknown difficulty schedule',
+        ),
+    ],
+)
 def test_inconsistent_terrain_settings_are_refused(kwargs, message):
   with pytest.raises(ValueError, match=message):
     training.TrainConfig(**kwargs)
 
 
 @pytest.mark.parametrize('where', ['under a file', 'read-only filesystem'])
-def test_an_unwritable_run_directory_fails_before_any_rollout(tmp_path,
-                                                              where):
+def test_an_unwritable_run_directory_fails_before_any_rollout(tmp_path, where):
   if where == 'under a file':
     (tmp_path / 'file').write_text('')
     logdir = tmp_path / 'file' / 'run'
@@ -309,8 +381,17 @@ def test_an_unwritable_run_directory_fails_before_any_rollout(tmp_path,
     training.train(_TINY, str(logdir), backend)
   assert backend.worker_pids() == []  # No rollout ran.
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.train', f'--logdir={logdir}',
-       '--iterations=1'], capture_output=True, text=True, timeout=300)
+      [
+          sys.executable,
+          '-m',
+          'agents.train',
+          f'--logdir={logdir}',
+          '--iterations=1',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=300,
+  )
   assert result.returncode != 0
   assert str(logdir) in result.stderr and 'Traceback' not in result.stderr
 
@@ -342,7 +423,8 @@ class _KillingAWorkerEveryOtherIteration:
       return self._backend.run(jobs)
     kills = self.kills
     return self._backend.run(
-        jobs, lambda *_: self._kill() if self.kills == kills else None)
+        jobs, lambda *_: self._kill() if self.kills == kills else None
+    )
 
   def close(self):
     self._backend.close()
@@ -351,41 +433,55 @@ class _KillingAWorkerEveryOtherIteration:
 @pytest.fixture(scope='module')
 def six_iterations(tmp_path_factory):
   config = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 6})
-  return config, _train(tmp_path_factory.mktemp('six'), 'run',
-                        local.LocalBackend(1), config=config)
+  return config, _train(
+      tmp_path_factory.mktemp('six'),
+      'run',
+      local.LocalBackend(1),
+      config=config,
+  )
 
 
 @pytest.mark.parametrize('when', ['before', 'during'])
 @pytest.mark.parametrize('backend_name', ['local', 'batched', 'ray'])
 def test_repeatedly_killed_workers_leave_the_weights_unchanged(
-    tmp_path, six_iterations, backend_name, when):
+    tmp_path, six_iterations, backend_name, when
+):
   config, reference = six_iterations
   backend = _KillingAWorkerEveryOtherIteration(_backend(backend_name), when)
   policy = _train(tmp_path, 'run', backend, config=config)
   assert backend.kills == 3
   # A kill after a pool's last result is found at the next run, or never
   # after the final iteration's.
-  assert backend._backend.restarts >= 2  # pylint: disable=protected-access
+  assert backend._backend.restarts >= 2
   np.testing.assert_array_equal(policy.weights, reference.weights)
 
 
-@pytest.mark.parametrize('kwargs, name', [
-    ({'seed': -1}, 'seed'), ({'seed': 1.5}, 'seed'), ({'seed': True}, 'seed'),
-    ({'iterations': 2.5}, 'iterations'), ({'iterations': -1}, 'iterations'),
-    ({'episode_length': 0}, 'episode_length'),
-    ({'difficulty': float('nan')}, 'difficulty'),
-    ({'step_size': float('inf')}, 'step_size'),
-    ({'noise': float('nan')}, 'noise'), ({'noise': float('inf')}, 'noise'),
-    ({'num_directions': 2.5, 'top_directions': 2}, 'num_directions'),
-    ({'num_directions': 4, 'top_directions': 5}, 'top_directions'),
-    ({'normalize_observations': 'yes'}, 'normalize_observations'),
-    ({'hyperparameters': {'num_directions': 8}}, 'hyperparameters'),
-    ({'task': ['rough_walk']}, 'task'),
-])
-def test_a_config_that_could_not_run_is_refused_naming_the_field(kwargs,
-                                                                 name):
-  hyper = {key: kwargs.pop(key) for key in list(kwargs)
-           if key in update.ARSConfig.__dataclass_fields__}
+@pytest.mark.parametrize(
+    'kwargs, name',
+    [
+        ({'seed': -1}, 'seed'),
+        ({'seed': 1.5}, 'seed'),
+        ({'seed': True}, 'seed'),
+        ({'iterations': 2.5}, 'iterations'),
+        ({'iterations': -1}, 'iterations'),
+        ({'episode_length': 0}, 'episode_length'),
+        ({'difficulty': float('nan')}, 'difficulty'),
+        ({'step_size': float('inf')}, 'step_size'),
+        ({'noise': float('nan')}, 'noise'),
+        ({'noise': float('inf')}, 'noise'),
+        ({'num_directions': 2.5, 'top_directions': 2}, 'num_directions'),
+        ({'num_directions': 4, 'top_directions': 5}, 'top_directions'),
+        ({'normalize_observations': 'yes'}, 'normalize_observations'),
+        ({'hyperparameters': {'num_directions': 8}}, 'hyperparameters'),
+        ({'task': ['rough_walk']}, 'task'),
+    ],
+)
+def test_a_config_that_could_not_run_is_refused_naming_the_field(kwargs, name):
+  hyper = {
+      key: kwargs.pop(key)
+      for key in list(kwargs)
+      if key in update.ARSConfig.__dataclass_fields__
+  }
   with pytest.raises((ValueError, TypeError), match=name):
     if hyper:
       kwargs['hyperparameters'] = update.ARSConfig(**hyper)
@@ -394,10 +490,14 @@ def test_a_config_that_could_not_run_is_refused_naming_the_field(kwargs,
 
 def test_numpy_numbers_in_a_config_are_stored_as_plain_ones(tmp_path):
   config = training.TrainConfig(
-      seed=np.int64(3), iterations=np.int32(2),
-      hyperparameters=update.ARSConfig(num_directions=np.int64(3),
-                                       top_directions=np.uint8(2),
-                                       step_size=np.float32(0.015)))
+      seed=np.int64(3),
+      iterations=np.int32(2),
+      hyperparameters=update.ARSConfig(
+          num_directions=np.int64(3),
+          top_directions=np.uint8(2),
+          step_size=np.float32(0.015),
+      ),
+  )
   assert type(config.seed) is int and config.seed == 3
   assert type(config.hyperparameters.top_directions) is int
   assert type(config.hyperparameters.step_size) is float
@@ -428,19 +528,24 @@ def _history_with(row_change) -> str:
     history = json.loads(str(fields['history']))
     row_change(history)
     return json.dumps(history)
+
   return changed
 
 
 _LEVELS = curriculum.LEVELS
 _BAD_CHECKPOINT_FIELDS = [
-    ('version', lambda f: 3), ('version', lambda f: 1.0),
-    ('config', lambda f: '[1, 2]'), ('config', lambda f: '{'),
+    ('version', lambda f: 3),
+    ('version', lambda f: 1.0),
+    ('config', lambda f: '[1, 2]'),
+    ('config', lambda f: '{'),
     ('config', lambda f: np.array([1, 2])),
     ('weights', lambda f: f['weights'].astype(complex)),
     ('weights', lambda f: f['weights'][:, :-1]),
     ('weights', lambda f: np.full_like(f['weights'], np.nan)),
-    ('stats_count', lambda f: -1.0), ('stats_count', lambda f: np.nan),
-    ('stats_count', lambda f: 1.5), ('stats_count', lambda f: np.inf),
+    ('stats_count', lambda f: -1.0),
+    ('stats_count', lambda f: np.nan),
+    ('stats_count', lambda f: 1.5),
+    ('stats_count', lambda f: np.inf),
     ('stats_count', lambda f: 0.0),  # With statistics of samples.
     ('stats_mean', lambda f: np.full_like(f['stats_mean'], np.nan)),
     ('stats_mean', lambda f: f['stats_mean'][:-1]),
@@ -451,29 +556,42 @@ _BAD_CHECKPOINT_FIELDS = [
     ('history', _history_with(lambda h: h[0].pop('return_mean'))),
     ('history', _history_with(lambda h: h[0].update(falls='none'))),
     ('history', _history_with(lambda h: h[0].update(iteration=5))),
-    ('next_iteration', lambda f: 2), ('next_iteration', lambda f: -1),
+    ('next_iteration', lambda f: 2),
+    ('next_iteration', lambda f: -1),
     ('next_iteration', lambda f: 1.0),
     ('next_iteration', lambda f: np.uint64(2**64 - 1)),
     ('levels', lambda f: np.full(3, np.nan)),
     ('levels', lambda f: np.full(3, _LEVELS)),
     ('levels', lambda f: np.full(3, -1)),
     ('levels', lambda f: np.zeros(2, int)),
-    ('stats_m2', lambda f: None), ('history', lambda f: None),
+    ('stats_m2', lambda f: None),
+    ('history', lambda f: None),
     # Version 2 holds every field that version 1 could lack.
-    ('levels', lambda f: None), ('validations', lambda f: None),
+    ('levels', lambda f: None),
+    ('validations', lambda f: None),
     ('best_weights', lambda f: None),
-    ('config', lambda f: json.dumps({
-        k: v for k, v in json.loads(str(f['config'])).items()
-        if k != 'schedule'})),
+    (
+        'config',
+        lambda f: json.dumps(
+            {
+                k: v
+                for k, v in json.loads(str(f['config'])).items()
+                if k != 'schedule'
+            }
+        ),
+    ),
     ('history', _history_with(lambda h: h[0].pop('diverged'))),
 ]
 
 
-@pytest.mark.parametrize('field, change', _BAD_CHECKPOINT_FIELDS,
-                         ids=[f'{f}-{i}' for i, (f, _) in
-                              enumerate(_BAD_CHECKPOINT_FIELDS)])
+@pytest.mark.parametrize(
+    'field, change',
+    _BAD_CHECKPOINT_FIELDS,
+    ids=[f'{f}-{i}' for i, (f, _) in enumerate(_BAD_CHECKPOINT_FIELDS)],
+)
 def test_a_checkpoint_with_a_bad_field_is_refused_naming_file_and_field(
-    tmp_path, one_iteration, field, change):
+    tmp_path, one_iteration, field, change
+):
   run = tmp_path / 'run'
   shutil.copytree(one_iteration, run)
   fields = _checkpoint_fields(run)
@@ -499,17 +617,32 @@ def _as_version_1(fields: dict) -> dict:
   history = json.loads(str(fields['history']))
   for row in history:
     assert row.pop('diverged') == 0
-  dropped = ('levels', 'validations', 'best_weights', 'best_stats_count',
-             'best_stats_mean', 'best_stats_m2')
-  return dict({k: v for k, v in fields.items() if k not in dropped},
-              version=1, history=json.dumps(history), config=json.dumps({
-                  k: v for k, v in config.items()
-                  if k not in ('schedule', 'terrain', 'difficulty')
-                  and not k.startswith('validation_')}))
+  dropped = (
+      'levels',
+      'validations',
+      'best_weights',
+      'best_stats_count',
+      'best_stats_mean',
+      'best_stats_m2',
+  )
+  return dict(
+      {k: v for k, v in fields.items() if k not in dropped},
+      version=1,
+      history=json.dumps(history),
+      config=json.dumps(
+          {
+              k: v
+              for k, v in config.items()
+              if k not in ('schedule', 'terrain', 'difficulty')
+              and not k.startswith('validation_')
+          }
+      ),
+  )
 
 
 def test_a_version_1_checkpoint_resumes_to_the_same_weights(
-    tmp_path, one_iteration, reference):
+    tmp_path, one_iteration, reference
+):
   run = tmp_path / 'run'
   shutil.copytree(one_iteration, run)
   _write_fields(run, _as_version_1(_checkpoint_fields(run)))
@@ -519,21 +652,26 @@ def test_a_version_1_checkpoint_resumes_to_the_same_weights(
   fields = _checkpoint_fields(run)  # Written again, as version 2.
   assert int(fields['version']) == 2
   assert [row['diverged'] for row in json.loads(str(fields['history']))] == [
-      0, 0]
+      0,
+      0,
+  ]
   assert {'levels', 'validations', 'best_weights'} <= set(fields)
 
 
-def test_a_version_1_checkpoint_of_another_run_is_refused(tmp_path,
-                                                           one_iteration):
+def test_a_version_1_checkpoint_of_another_run_is_refused(
+    tmp_path, one_iteration
+):
   run = tmp_path / 'run'
   shutil.copytree(one_iteration, run)
   _write_fields(run, _as_version_1(_checkpoint_fields(run)))
   # A version-1 file without validation settings ran without validation.
-  validated = training.TrainConfig(**{
-      **_TINY.__dict__, 'validation': validation.ValidationConfig(every=1)})
+  validated = training.TrainConfig(
+      **{**_TINY.__dict__, 'validation': validation.ValidationConfig(every=1)}
+  )
   with pytest.raises(ValueError, match='validation_every=0.*every=1'):
-    _train(tmp_path, 'run', local.LocalBackend(1), config=validated,
-           resume=True)
+    _train(
+        tmp_path, 'run', local.LocalBackend(1), config=validated, resume=True
+    )
 
 
 def test_a_run_without_a_curves_writer_writes_no_curves(tmp_path):
@@ -547,8 +685,9 @@ def test_a_run_without_a_curves_writer_writes_no_curves(tmp_path):
   assert not (tmp_path / 'run' / training.CURVES).exists()
 
 
-def test_resuming_with_fewer_iterations_than_done_is_refused(tmp_path,
-                                                             reference):
+def test_resuming_with_fewer_iterations_than_done_is_refused(
+    tmp_path, reference
+):
   _train(tmp_path, 'run', local.LocalBackend(1))
   fewer = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
   with pytest.raises(ValueError, match='holds 2 iterations.*iterations=1'):
@@ -557,16 +696,21 @@ def test_resuming_with_fewer_iterations_than_done_is_refused(tmp_path,
   (tmp_path / 'run' / training.POLICY).unlink()
   again = _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
   np.testing.assert_array_equal(again.weights, reference.weights)
-  assert policies.read(str(tmp_path / 'run' / training.POLICY)).metadata[
-      'iterations'] == 2
+  assert (
+      policies.read(str(tmp_path / 'run' / training.POLICY)).metadata[
+          'iterations'
+      ]
+      == 2
+  )
 
 
 def test_a_held_run_directory_is_refused_naming_the_holder(tmp_path):
   run = tmp_path / 'run'
   backend = local.LocalBackend(1)
   with atomic_files.exclusive_directory(str(run)):
-    with pytest.raises(atomic_files.DirectoryInUse,
-                       match=f'process {os.getpid()}'):
+    with pytest.raises(
+        atomic_files.DirectoryInUse, match=f'process {os.getpid()}'
+    ):
       _train(tmp_path, 'run', backend)
   assert backend.worker_pids() == []
   assert not (run / training.CHECKPOINT).exists()

@@ -18,22 +18,28 @@ def test_update_matches_a_hand_computed_example():
   sigma = np.sqrt(1.6875)
   expected = weights + 0.1 / (2 * sigma) * np.array([2.0, -3.0])
   np.testing.assert_allclose(
-      update.ars_update(weights, directions, plus, minus, top_directions=2,
-                     step_size=0.1), expected, rtol=1e-12)
+      update.ars_update(
+          weights, directions, plus, minus, top_directions=2, step_size=0.1
+      ),
+      expected,
+      rtol=1e-12,
+  )
 
 
 def test_best_directions_rank_by_the_better_sign_and_keep_ties_in_order():
   plus = np.array([3.0, 1.0, 0.0, 4.0])
   minus = np.array([1.0, 4.0, 0.5, 2.0])
-  np.testing.assert_array_equal(update.best_directions(plus, minus, 3),
-                                [1, 3, 0])
+  np.testing.assert_array_equal(
+      update.best_directions(plus, minus, 3), [1, 3, 0]
+  )
 
 
 def test_update_without_signal_keeps_the_weights():
   weights = np.ones(3)
   same = np.full(2, 5.0)
   np.testing.assert_array_equal(
-      update.ars_update(weights, np.ones((2, 3)), same, same, 2, 0.1), weights)
+      update.ars_update(weights, np.ones((2, 3)), same, same, 2, 0.1), weights
+  )
 
 
 def _lqr_cost(gain, a, b, q, r, starts, horizon):
@@ -54,8 +60,7 @@ def test_ars_solves_a_linear_quadratic_regulator():
   q, r = np.eye(2), np.array([[0.1]])
   p = linalg.solve_discrete_are(a, b, q, r)
   optimal = -np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
-  starts = [np.array([1.0, 0.0]), np.array([0.0, 1.0]),
-            np.array([-1.0, 0.5])]
+  starts = [np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.array([-1.0, 0.5])]
   horizon = 150
   best = _lqr_cost(optimal, a, b, q, r, starts, horizon)
 
@@ -63,12 +68,21 @@ def test_ars_solves_a_linear_quadratic_regulator():
   gain = np.zeros((1, 2))
   for _ in range(300):
     directions = rng.standard_normal((8, 1, 2))
-    plus = np.array([-_lqr_cost(gain + 0.05 * d, a, b, q, r, starts, horizon)
-                     for d in directions])
-    minus = np.array([-_lqr_cost(gain - 0.05 * d, a, b, q, r, starts, horizon)
-                      for d in directions])
-    gain = update.ars_update(gain, directions, plus, minus, top_directions=4,
-                          step_size=0.05)
+    plus = np.array(
+        [
+            -_lqr_cost(gain + 0.05 * d, a, b, q, r, starts, horizon)
+            for d in directions
+        ]
+    )
+    minus = np.array(
+        [
+            -_lqr_cost(gain - 0.05 * d, a, b, q, r, starts, horizon)
+            for d in directions
+        ]
+    )
+    gain = update.ars_update(
+        gain, directions, plus, minus, top_directions=4, step_size=0.05
+    )
   assert _lqr_cost(gain, a, b, q, r, starts, horizon) < 1.01 * best
   np.testing.assert_allclose(gain, optimal, rtol=0.1)
 
@@ -85,11 +99,14 @@ def test_iteration_plan_depends_only_on_seed_and_iteration():
   assert np.all((a[1] >= low) & (a[1] < high))
 
 
-@pytest.mark.parametrize('kwargs, message', [
-    ({'num_directions': 0}, 'num_directions'),
-    ({'num_directions': 4, 'top_directions': 5}, 'top_directions'),
-    ({'step_size': 0.0}, 'step_size'),
-])
+@pytest.mark.parametrize(
+    'kwargs, message',
+    [
+        ({'num_directions': 0}, 'num_directions'),
+        ({'num_directions': 4, 'top_directions': 5}, 'top_directions'),
+        ({'step_size': 0.0}, 'step_size'),
+    ],
+)
 def test_bad_hyperparameters_are_refused(kwargs, message):
   with pytest.raises(ValueError, match=message):
     update.ARSConfig(**kwargs)

@@ -14,8 +14,13 @@ from agents.recording import viewer
 
 
 def _run(module, *flags, env):
-  return subprocess.run([sys.executable, '-m', module, *flags],
-                        capture_output=True, text=True, timeout=300, env=env)
+  return subprocess.run(
+      [sys.executable, '-m', module, *flags],
+      capture_output=True,
+      text=True,
+      timeout=300,
+      env=env,
+  )
 
 
 def test_the_viewers_loader_and_policy_run_headless():
@@ -34,8 +39,11 @@ def test_explore_without_a_display_says_so(monkeypatch):
   monkeypatch.delenv('DISPLAY', raising=False)
   monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
   assert 'no display' in viewer.display_problem('cpg')
-  environment = {k: v for k, v in os.environ.items()
-                 if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
+  environment = {
+      k: v
+      for k, v in os.environ.items()
+      if k not in ('DISPLAY', 'WAYLAND_DISPLAY')
+  }
   result = _run('agents.explore', '--controller=cpg', env=environment)
   assert result.returncode != 0
   assert 'no display' in result.stderr
@@ -59,9 +67,20 @@ def test_explore_runs_under_a_virtual_display(tmp_path):
   log = tmp_path / 'explore.log'
   with open(log, 'w') as output:
     explorer = subprocess.Popen(
-        [xvfb, '-a', sys.executable, '-m', 'agents.explore',
-         '--controller=cpg', '--task=flat_walk'], stdout=output,
-        stderr=subprocess.STDOUT, env=environment, start_new_session=True)
+        [
+            xvfb,
+            '-a',
+            sys.executable,
+            '-m',
+            'agents.explore',
+            '--controller=cpg',
+            '--task=flat_walk',
+        ],
+        stdout=output,
+        stderr=subprocess.STDOUT,
+        env=environment,
+        start_new_session=True,
+    )
     try:
       explorer.wait(timeout=10)
       pytest.fail(f'the viewer ended by itself: {log.read_text()[-2000:]}')

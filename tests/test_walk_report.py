@@ -11,10 +11,21 @@ from agents.ars import policies
 def test_the_walk_report_summarises_every_controller(tmp_path):
   output = tmp_path / 'walks.json'
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.walk_report', '--seeds=2', '--steps=200',
-       '--gaits=tripod', '--tasks=flat_walk', '--num_workers=1',
-       f'--output_json={output}'], capture_output=True, text=True,
-      timeout=300)
+      [
+          sys.executable,
+          '-m',
+          'agents.walk_report',
+          '--seeds=2',
+          '--steps=200',
+          '--gaits=tripod',
+          '--tasks=flat_walk',
+          '--num_workers=1',
+          f'--output_json={output}',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=300,
+  )
   assert result.returncode == 0, result.stderr
   assert 'cpg flat_walk tripod' in result.stdout
   report = json.loads(output.read_text())
@@ -34,10 +45,22 @@ def test_gait_diagrams_of_a_policy_file_and_its_json(tmp_path):
   output = tmp_path / 'walks.json'
   diagrams = tmp_path / 'diagrams'
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.walk_report', '--seeds=1', '--steps=60',
-       '--nopure_cpg', f'--policies={policy}', '--num_workers=1',
-       f'--gait_diagrams={diagrams}', f'--output_json={output}'],
-      capture_output=True, text=True, timeout=300)
+      [
+          sys.executable,
+          '-m',
+          'agents.walk_report',
+          '--seeds=1',
+          '--steps=60',
+          '--nopure_cpg',
+          f'--policies={policy}',
+          '--num_workers=1',
+          f'--gait_diagrams={diagrams}',
+          f'--output_json={output}',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=300,
+  )
   assert result.returncode == 0, result.stderr
   assert len(json.loads(output.read_text())['episodes']) == 1
   (name,) = os.listdir(diagrams)
@@ -45,16 +68,27 @@ def test_gait_diagrams_of_a_policy_file_and_its_json(tmp_path):
   assert (diagrams / name).read_bytes()[:4] == b'\x89PNG'
 
 
-def test_an_output_json_that_cannot_be_written_fails_before_walking(
-    tmp_path):
+def test_an_output_json_that_cannot_be_written_fails_before_walking(tmp_path):
   result = subprocess.run(
-      [sys.executable, '-m', 'agents.walk_report', '--seeds=1', '--steps=60',
-       '--gaits=tripod', '--tasks=flat_walk', '--num_workers=1',
-       f'--output_json={tmp_path}/missing/walks.json'],
-      capture_output=True, text=True, timeout=300)
+      [
+          sys.executable,
+          '-m',
+          'agents.walk_report',
+          '--seeds=1',
+          '--steps=60',
+          '--gaits=tripod',
+          '--tasks=flat_walk',
+          '--num_workers=1',
+          f'--output_json={tmp_path}/missing/walks.json',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=300,
+  )
   assert result.returncode != 0
   assert 'Traceback' not in result.stderr
   assert result.stderr.strip().splitlines()[-1] == (
-      f"agents.walk_report: --output_json: Cannot write "
-      f"'{tmp_path}/missing/walks.json': No such file or directory.")
+      f'agents.walk_report: --output_json: Cannot write '
+      f"'{tmp_path}/missing/walks.json': No such file or directory."
+  )
   assert 'cpg flat_walk tripod' not in result.stdout  # Nothing was walked.

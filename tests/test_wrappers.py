@@ -27,8 +27,12 @@ def _walk(env, action, steps):
     contacts.append(time_step.observation['walker/foot_contacts'])
     if time_step.last():
       break
-  return (time_step, np.array(positions), np.array(attitudes),
-          np.array(contacts))
+  return (
+      time_step,
+      np.array(positions),
+      np.array(attitudes),
+      np.array(contacts),
+  )
 
 
 @pytest.mark.parametrize('gait', sorted(cpg.GAITS))
@@ -61,13 +65,15 @@ def test_zero_action_feet_follow_equation_5():
   for _ in range(150):
     x, y = env.cpg_outputs
     env.step(np.zeros(7))
-    feet = kinematics.forward_kinematics(geometry,
-                                         env.joint_targets.reshape(6, 3))
+    feet = kinematics.forward_kinematics(
+        geometry, env.joint_targets.reshape(6, 3)
+    )
     offset = feet - nominal
     np.testing.assert_allclose(offset[:, 0], 0.0, atol=1e-9)
     np.testing.assert_allclose(offset[:, 1], 0.02 * x, atol=1e-9)
-    np.testing.assert_allclose(offset[:, 2], np.where(y < 0, -0.04 * y, 0.0),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        offset[:, 2], np.where(y < 0, -0.04 * y, 0.0), atol=1e-9
+    )
 
 
 def test_height_offsets_raise_each_foot_target():
@@ -79,8 +85,9 @@ def test_height_offsets_raise_each_foot_target():
     action = np.zeros(7)
     action[1 + leg] = 1.0
     raised = env.joint_targets_for(action)
-    delta = (kinematics.forward_kinematics(geometry, raised.reshape(6, 3))
-             - kinematics.forward_kinematics(geometry, base.reshape(6, 3)))
+    delta = kinematics.forward_kinematics(
+        geometry, raised.reshape(6, 3)
+    ) - kinematics.forward_kinematics(geometry, base.reshape(6, 3))
     expected = np.zeros((6, 3))
     expected[leg, 2] = wrappers.MappingParameters().max_compensation
     np.testing.assert_allclose(delta, expected, atol=1e-9)
@@ -133,11 +140,14 @@ def test_out_of_range_actions_are_clipped():
   np.testing.assert_array_equal(env.joint_targets, expected)
 
 
-@pytest.mark.parametrize('action, message', [
-    (np.zeros(6), 'shape'),
-    (np.zeros(18), 'shape'),
-    (np.array([np.nan] + [0.0] * 6), 'finite'),
-])
+@pytest.mark.parametrize(
+    'action, message',
+    [
+        (np.zeros(6), 'shape'),
+        (np.zeros(18), 'shape'),
+        (np.array([np.nan] + [0.0] * 6), 'finite'),
+    ],
+)
 def test_bad_actions_are_refused(action, message):
   env = _load()
   env.reset()

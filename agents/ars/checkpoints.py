@@ -31,42 +31,87 @@ _READ_VERSIONS = (1, 2)
 
 # Fields of the checkpoint's configuration that must equal the resuming
 # run's.
-_MUST_MATCH = ('task', 'gait', 'action_space', 'episode_length', 'seed',
-               'num_directions', 'top_directions', 'step_size', 'noise',
-               'normalize_observations', 'terrain', 'difficulty', 'schedule',
-               'validation_every', 'validation_terrains', 'validation_steps',
-               'validation_select')
+_MUST_MATCH = (
+    'task',
+    'gait',
+    'action_space',
+    'episode_length',
+    'seed',
+    'num_directions',
+    'top_directions',
+    'step_size',
+    'noise',
+    'normalize_observations',
+    'terrain',
+    'difficulty',
+    'schedule',
+    'validation_every',
+    'validation_terrains',
+    'validation_steps',
+    'validation_select',
+)
 # What a version-1 run whose configuration lacks a field ran with.
 _V1_CONFIG = {
-    'task': 'rough_walk', 'gait': 'tripod', 'action_space': 'cpg',
-    'episode_length': 1000, 'seed': 0, 'num_directions': 8,
-    'top_directions': 4, 'step_size': 0.015, 'noise': 0.05,
-    'normalize_observations': True, 'terrain': None, 'difficulty': 0.5,
-    'schedule': 'fixed', 'validation_every': 0, 'validation_terrains': 16,
-    'validation_steps': 5000, 'validation_select': False}
+    'task': 'rough_walk',
+    'gait': 'tripod',
+    'action_space': 'cpg',
+    'episode_length': 1000,
+    'seed': 0,
+    'num_directions': 8,
+    'top_directions': 4,
+    'step_size': 0.015,
+    'noise': 0.05,
+    'normalize_observations': True,
+    'terrain': None,
+    'difficulty': 0.5,
+    'schedule': 'fixed',
+    'validation_every': 0,
+    'validation_terrains': 16,
+    'validation_steps': 5000,
+    'validation_select': False,
+}
 # What every row of the history holds (`training`'s figures; the curves and
 # the progress line read them), a real number each; NaN is kept.
-_HISTORY_FIELDS = (('iteration', 'return_mean', 'return_max', 'return_min',
-                    'episode_length_mean', 'falls', 'diverged',
-                    'forward_distance_mean', 'env_steps', 'wall_time_s',
-                    'env_steps_per_second')
-                   + tuple(f'reward_{name}' for name in rewards.TERM_NAMES))
+_HISTORY_FIELDS = (
+    'iteration',
+    'return_mean',
+    'return_max',
+    'return_min',
+    'episode_length_mean',
+    'falls',
+    'diverged',
+    'forward_distance_mean',
+    'env_steps',
+    'wall_time_s',
+    'env_steps_per_second',
+) + tuple(f'reward_{name}' for name in rewards.TERM_NAMES)
 # Rows hold these where they apply: a run with a terrain family; a row
 # measured since version 2 began.
 _HISTORY_OPTIONAL = ('difficulty_mean', 'return_top_mean')
-_VALIDATION_FIELDS = ('iteration', 'distance_mean', 'falls', 'env_steps',
-                      'time_s', 'wall_time_s')
+_VALIDATION_FIELDS = (
+    'iteration',
+    'distance_mean',
+    'falls',
+    'env_steps',
+    'time_s',
+    'wall_time_s',
+)
 
 _ERR_CORRUPT = 'The checkpoint {path!r} is unreadable or incomplete: {error}'
-_ERR_MISMATCH = ('The checkpoint {path!r} was made with {field}={saved!r}, '
-                 'but this run asks for {field}={wanted!r}.')
-_ERR_FEWER = ('The checkpoint {path!r} holds {done} iterations, but this run '
-              'asks for iterations={iterations}: pass at least {done}.')
+_ERR_MISMATCH = (
+    'The checkpoint {path!r} was made with {field}={saved!r}, '
+    'but this run asks for {field}={wanted!r}.'
+)
+_ERR_FEWER = (
+    'The checkpoint {path!r} holds {done} iterations, but this run '
+    'asks for iterations={iterations}: pass at least {done}.'
+)
 
 
 @dataclasses.dataclass
 class State:
   """Where a run is: what its checkpoint holds."""
+
   next_iteration: int
   weights: np.ndarray
   stats: normalizer.RunningStats
@@ -78,25 +123,40 @@ class State:
   best_stats: normalizer.RunningStats
 
   @classmethod
-  def start(cls, policy: policies.LinearPolicy,
-            num_directions: int) -> 'State':
+  def start(cls, policy: policies.LinearPolicy, num_directions: int) -> 'State':
     stats = normalizer.RunningStats.empty(policy.observation_size)
-    return cls(0, policy.weights, stats, [],
-               curriculum.initial_levels(num_directions), [], policy.weights,
-               stats)
+    return cls(
+        0,
+        policy.weights,
+        stats,
+        [],
+        curriculum.initial_levels(num_directions),
+        [],
+        policy.weights,
+        stats,
+    )
 
 
 def write(path: str, state: State, config: dict) -> None:
   """Writes `state` of the run of (flat) `config`, atomically."""
   best = state.best_stats
   policies.write_npz_atomically(
-      path, version=VERSION, next_iteration=state.next_iteration,
-      levels=state.levels, weights=state.weights,
-      stats_count=state.stats.count, stats_mean=state.stats.mean,
-      stats_m2=state.stats.m2, history=json.dumps(state.history),
-      config=json.dumps(config), validations=json.dumps(state.validations),
-      best_weights=state.best_weights, best_stats_count=best.count,
-      best_stats_mean=best.mean, best_stats_m2=best.m2)
+      path,
+      version=VERSION,
+      next_iteration=state.next_iteration,
+      levels=state.levels,
+      weights=state.weights,
+      stats_count=state.stats.count,
+      stats_mean=state.stats.mean,
+      stats_m2=state.stats.m2,
+      history=json.dumps(state.history),
+      config=json.dumps(config),
+      validations=json.dumps(state.validations),
+      best_weights=state.best_weights,
+      best_stats_count=best.count,
+      best_stats_mean=best.mean,
+      best_stats_m2=best.m2,
+  )
 
 
 def read(path: str, config: dict, policy: policies.LinearPolicy) -> State:
@@ -111,8 +171,13 @@ def read(path: str, config: dict, policy: policies.LinearPolicy) -> State:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
   if config['iterations'] < state.next_iteration:
     # Going on would label `next_iteration` iterations' weights as fewer.
-    raise ValueError(_ERR_FEWER.format(path=path, done=state.next_iteration,
-                                       iterations=config['iterations']))
+    raise ValueError(
+        _ERR_FEWER.format(
+            path=path,
+            done=state.next_iteration,
+            iterations=config['iterations'],
+        )
+    )
   return state
 
 
@@ -120,16 +185,21 @@ def validations(path: str) -> list[dict]:
   """The validation rows of the checkpoint at `path` (none from a version-1
   file of a run before validation)."""
   with policies.open_npz(path) as fields:
-    return (fields.json('validations', list) if 'validations' in fields
-            else [])
+    return fields.json('validations', list) if 'validations' in fields else []
 
 
 def _read_fields(path, fields, config, policy) -> State:
   version = fields.integer('version')
   if version not in _READ_VERSIONS:
-    raise policies.FieldError('version', f'{version}, but this package reads '
-                              f'versions {list(_READ_VERSIONS)}')
-  lacks = lambda field: version == 1 and field not in fields
+    raise policies.FieldError(
+        'version',
+        f'{version}, but this package reads '
+        f'versions {list(_READ_VERSIONS)}',
+    )
+
+  def lacks(field):
+    return version == 1 and field not in fields
+
   saved = fields.json('config', dict)
   if version == 1:
     saved = {**_V1_CONFIG, **saved}
@@ -139,24 +209,39 @@ def _read_fields(path, fields, config, policy) -> State:
   stats = _read_stats(fields, 'stats', policy.observation_size)
   history = fields.json('history', list)
   if version == 1:
-    history = [{'diverged': 0, **row} if isinstance(row, dict) else row
-               for row in history]
+    history = [
+        {'diverged': 0, **row} if isinstance(row, dict) else row
+        for row in history
+    ]
   start = fields.integer('next_iteration', low=0)
   if start != len(history):
-    raise policies.FieldError('next_iteration', f'{start}, but the '
-                              f'history holds {len(history)} iterations')
+    raise policies.FieldError(
+        'next_iteration',
+        f'{start}, but the ' f'history holds {len(history)} iterations',
+    )
   _check_history(history)
   num_directions = config['num_directions']
-  levels = (curriculum.initial_levels(num_directions) if lacks('levels')
-            else fields.integers('levels', (num_directions,), 0,
-                                 curriculum.LEVELS - 1))
+  levels = (
+      curriculum.initial_levels(num_directions)
+      if lacks('levels')
+      else fields.integers(
+          'levels', (num_directions,), 0, curriculum.LEVELS - 1
+      )
+  )
   if lacks('validations'):
     return State(start, weights, stats, history, levels, [], weights, stats)
   rows = fields.json('validations', list)
   _check_validations(rows, start, config)
-  return State(start, weights, stats, history, levels, rows,
-               fields.reals('best_weights', policy.weights.shape),
-               _read_stats(fields, 'best_stats', policy.observation_size))
+  return State(
+      start,
+      weights,
+      stats,
+      history,
+      levels,
+      rows,
+      fields.reals('best_weights', policy.weights.shape),
+      _read_stats(fields, 'best_stats', policy.observation_size),
+  )
 
 
 def _read_stats(fields, prefix: str, size: int) -> normalizer.RunningStats:
@@ -164,10 +249,13 @@ def _read_stats(fields, prefix: str, size: int) -> normalizer.RunningStats:
   stats = normalizer.RunningStats(
       _stats_count(fields, f'{prefix}_count'),
       fields.reals(f'{prefix}_mean', (size,)),
-      fields.reals(f'{prefix}_m2', (size,), at_least=0))
+      fields.reals(f'{prefix}_m2', (size,), at_least=0),
+  )
   if stats.count == 0 and (stats.mean.any() or stats.m2.any()):
-    raise policies.FieldError(f'{prefix}_count', '0 samples, but their '
-                              f'{prefix}_mean or {prefix}_m2 is not zero')
+    raise policies.FieldError(
+        f'{prefix}_count',
+        '0 samples, but their ' f'{prefix}_mean or {prefix}_m2 is not zero',
+    )
   return stats
 
 
@@ -188,9 +276,11 @@ def _check_same_run(path, saved: dict, config: dict) -> None:
     if field not in saved:
       raise policies.FieldError('config', f'has no {field}')
     if saved[field] != config[field]:
-      raise _Mismatch(_ERR_MISMATCH.format(path=path, field=field,
-                                           saved=saved[field],
-                                           wanted=config[field]))
+      raise _Mismatch(
+          _ERR_MISMATCH.format(
+              path=path, field=field, saved=saved[field], wanted=config[field]
+          )
+      )
 
 
 def _is_real(value) -> bool:
@@ -207,10 +297,12 @@ def _check_history(history) -> None:
       value = row.get(name, 0.0)
       if not _is_real(value):
         raise policies.FieldError(
-            'history', f'row {i}: {name} is {value!r}, not a number')
+            'history', f'row {i}: {name} is {value!r}, not a number'
+        )
     if row['iteration'] != i:
       raise policies.FieldError(
-          'history', f"row {i} is iteration {row['iteration']!r}")
+          'history', f"row {i} is iteration {row['iteration']!r}"
+      )
 
 
 def _check_validations(rows, next_iteration: int, config: dict) -> None:
@@ -221,22 +313,34 @@ def _check_validations(rows, next_iteration: int, config: dict) -> None:
     if not isinstance(row, dict):
       raise policies.FieldError('validations', f'row {i} is not an object')
     distances = row.get('distances')
-    if (not isinstance(distances, list) or len(distances) != terrains
-        or not all(_is_real(d) and np.isfinite(d) for d in distances)):
-      raise policies.FieldError('validations', f'row {i} does not hold '
-                                f'{terrains} finite distances')
+    if (
+        not isinstance(distances, list)
+        or len(distances) != terrains
+        or not all(_is_real(d) and np.isfinite(d) for d in distances)
+    ):
+      raise policies.FieldError(
+          'validations',
+          f'row {i} does not hold ' f'{terrains} finite distances',
+      )
     for name in _VALIDATION_FIELDS:
       value = row.get(name)
       if not _is_real(value) or not np.isfinite(value):
-        raise policies.FieldError('validations',
-                                  f'row {i}: {name} is {value!r}')
+        raise policies.FieldError(
+            'validations', f'row {i}: {name} is {value!r}'
+        )
   done = [row['iteration'] for row in rows]
   every = config['validation_every']
   # Each multiple of `every` so far (none before the first validation);
   # a run extended with more iterations also holds its old last one.
   wanted = set(range(0, next_iteration + 1, every)) if every and done else set()
-  if (done != sorted(set(done)) or not wanted <= set(done)
-      or any(not 0 <= k <= next_iteration for k in done)):
-    raise policies.FieldError('validations', f'rows after iterations {done}, '
-                              f'but the run validates every {every} of '
-                              f'{next_iteration}')
+  if (
+      done != sorted(set(done))
+      or not wanted <= set(done)
+      or any(not 0 <= k <= next_iteration for k in done)
+  ):
+    raise policies.FieldError(
+        'validations',
+        f'rows after iterations {done}, '
+        f'but the run validates every {every} of '
+        f'{next_iteration}',
+    )

@@ -45,28 +45,42 @@ def initial_levels(num_directions: int) -> np.ndarray:
   return np.zeros(num_directions, int)
 
 
-def difficulties(schedule: str, difficulty: float, levels: np.ndarray,
-                 seed: int, iteration: int) -> np.ndarray:
+def difficulties(
+    schedule: str,
+    difficulty: float,
+    levels: np.ndarray,
+    seed: int,
+    iteration: int,
+) -> np.ndarray:
   """Each direction's terrain difficulty (N,) in iteration `iteration`."""
   check_schedule(schedule)
   if schedule == 'fixed':
     return np.full(len(levels), float(difficulty))
   if schedule == 'uniform':
     return np.random.default_rng([seed, iteration, 1]).uniform(
-        0.0, 1.0, size=len(levels))
+        0.0, 1.0, size=len(levels)
+    )
   return level_difficulty(levels)
 
 
-def next_levels(levels: np.ndarray, distances: np.ndarray,
-                episode_seconds: float, seed: int,
-                iteration: int) -> np.ndarray:
+def next_levels(
+    levels: np.ndarray,
+    distances: np.ndarray,
+    episode_seconds: float,
+    seed: int,
+    iteration: int,
+) -> np.ndarray:
   """The slots' levels after an iteration whose direction k walked
   `distances[k]` m (the mean of its two rollouts) in `episode_seconds`."""
   flat = FLAT_SPEED * episode_seconds
   distances = np.asarray(distances)
-  new = (np.asarray(levels) + (distances >= PROMOTE * flat)
-         - (distances < DEMOTE * flat))
+  new = (
+      np.asarray(levels)
+      + (distances >= PROMOTE * flat)
+      - (distances < DEMOTE * flat)
+  )
   top = new >= LEVELS
   new[top] = np.random.default_rng([seed, iteration, 2]).integers(
-      0, LEVELS, size=int(top.sum()))
+      0, LEVELS, size=int(top.sum())
+  )
   return np.maximum(new, 0)

@@ -36,8 +36,9 @@ class Observer:
   def before_step(self, ids: np.ndarray, observations: np.ndarray) -> None:
     """`observations`: the flattened observations the policy acts on."""
 
-  def after_step(self, ids: np.ndarray, actions: np.ndarray,
-                 result: batched.Step) -> None:
+  def after_step(
+      self, ids: np.ndarray, actions: np.ndarray, result: batched.Step
+  ) -> None:
     """`actions`: the filtered actions the engine took."""
 
 
@@ -72,9 +73,11 @@ class ComposerEngine:
   def mass(self) -> float:
     return float(self._torso.subtreemass)
 
-  def reset(self, seeds: Sequence[int],
-            difficulties: Optional[Sequence[Optional[float]]] = None
-            ) -> dict[str, np.ndarray]:
+  def reset(
+      self,
+      seeds: Sequence[int],
+      difficulties: Optional[Sequence[Optional[float]]] = None,
+  ) -> dict[str, np.ndarray]:
     """Starts the episode of terrain seed `seeds[0]` (a sequence of one)."""
     (seed,) = seeds
     (difficulty,) = difficulties or (None,)
@@ -86,8 +89,10 @@ class ComposerEngine:
     except composer.EpisodeInitializationError:
       self.diverged[0] = True
       self._running = np.arange(0)
-      return {key: np.zeros((1,) + spec.shape)
-              for key, spec in self._env.observation_spec().items()}
+      return {
+          key: np.zeros((1,) + spec.shape)
+          for key, spec in self._env.observation_spec().items()
+      }
     self._torso = self._env.physics.bind(self._env.task.walker.root_body)
     self._running = np.arange(1)
     return _one_row(time_step.observation)
@@ -121,9 +126,13 @@ class ComposerEngine:
     except control.PhysicsError:
       self.diverged[0] = True
       self._running = np.arange(0)
-      return batched.Step(np.arange(0), {}, np.zeros(0),
-                          dict.fromkeys(rewards.TERM_NAMES, np.zeros(0)),
-                          np.zeros(0, int))
+      return batched.Step(
+          np.arange(0),
+          {},
+          np.zeros(0),
+          dict.fromkeys(rewards.TERM_NAMES, np.zeros(0)),
+          np.zeros(0, int),
+      )
     task = self._env.task
     self.steps[0] += 1
     self.termination[0] = int(task.termination)
@@ -131,10 +140,12 @@ class ComposerEngine:
     if time_step.last():
       self._running = np.arange(0)
     return batched.Step(
-        np.arange(1), _one_row(time_step.observation),
+        np.arange(1),
+        _one_row(time_step.observation),
         np.array([time_step.reward]),
         {name: np.array([value]) for name, value in task.reward_terms.items()},
-        self.termination.copy())
+        self.termination.copy(),
+    )
 
 
 def episode_length(steps: int) -> int:
@@ -143,45 +154,64 @@ def episode_length(steps: int) -> int:
   return max(steps, tasks.EPISODE_STEPS)
 
 
-def walk_environment(policy: policies.LinearPolicy, seed: int,
-                     steps: int) -> dm_env.Environment:
+def walk_environment(
+    policy: policies.LinearPolicy, seed: int, steps: int
+) -> dm_env.Environment:
   """`policy`'s environment on terrain `seed`, for a walk of `steps`."""
   return policy.make_environment(
-      random=seed,
-      time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP)
+      random=seed, time_limit=episode_length(steps) * tasks.CONTROL_TIMESTEP
+  )
 
 
 def engine_key(policy: policies.LinearPolicy, episode_length: int) -> tuple:
   """What a batched engine for `policy`'s episodes of `episode_length`
   control steps is made of: episodes of one key can walk together."""
-  return (policy.task, policy.action_space, policy.gait, episode_length,
-          wrappers.PHASE_OBSERVATION in policy.observation_keys,
-          policy.task_kwargs)
+  return (
+      policy.task,
+      policy.action_space,
+      policy.gait,
+      episode_length,
+      wrappers.PHASE_OBSERVATION in policy.observation_keys,
+      policy.task_kwargs,
+  )
 
 
-def batched_engine(policy: policies.LinearPolicy,
-                   episode_length: int) -> batched.BatchedWalk:
+def batched_engine(
+    policy: policies.LinearPolicy, episode_length: int
+) -> batched.BatchedWalk:
   """This process's batched engine of `engine_key(policy, episode_length)`,
   kept between calls (as a worker's environments are)."""
   key = engine_key(policy, episode_length)
   task, action_space, gait, length, phases, task_kwargs = key
   return worker_cache.cached(
       ('batched', key),
-      lambda: batched.BatchedWalk(task, {
-          **dict(task_kwargs), 'action_space': action_space, 'gait': gait,
-          'phase_observation': phases,
-          'time_limit': length * tasks.CONTROL_TIMESTEP}, nthread=1),
-      keep=_ENGINES_KEPT)
+      lambda: batched.BatchedWalk(
+          task,
+          {
+              **dict(task_kwargs),
+              'action_space': action_space,
+              'gait': gait,
+              'phase_observation': phases,
+              'time_limit': length * tasks.CONTROL_TIMESTEP,
+          },
+          nthread=1,
+      ),
+      keep=_ENGINES_KEPT,
+  )
 
 
 def _one_row(observation) -> dict[str, np.ndarray]:
   return {key: np.asarray(value)[None] for key, value in observation.items()}
 
 
-def walk(engine, policy: policies.LinearPolicy,
-         weights: Sequence[np.ndarray], observation: dict[str, np.ndarray],
-         max_steps: float = np.inf, observer: Optional[Observer] = None
-         ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def walk(
+    engine,
+    policy: policies.LinearPolicy,
+    weights: Sequence[np.ndarray],
+    observation: dict[str, np.ndarray],
+    max_steps: float = np.inf,
+    observer: Optional[Observer] = None,
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
   """Drives `engine`'s episodes with `policy` (weights per episode), from
   their first `observation`, until each ends or has taken `max_steps`.
 

@@ -14,7 +14,8 @@ class NoiseTable:
 
   def __init__(self, seed: int, size: int = DEFAULT_SIZE):
     self._noise = np.random.default_rng(seed).standard_normal(
-        size, dtype=np.float32)
+        size, dtype=np.float32
+    )
 
   @property
   def size(self) -> int:
@@ -22,4 +23,4 @@ class NoiseTable:
 
   def get(self, offset: int, dim: int) -> np.ndarray:
     """The direction of `dim` samples starting at `offset`, float64."""
-    return self._noise[offset:offset + dim].astype(np.float64)
+    return self._noise[offset : offset + dim].astype(np.float64)

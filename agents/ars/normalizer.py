@@ -33,6 +33,7 @@ def welford_push(count, mean: np.ndarray, m2: np.ndarray, x: np.ndarray):
 @dataclasses.dataclass
 class RunningStats:
   """Count, mean (n,) and sum of squared deviations (n,) of the data seen."""
+
   count: float
   mean: np.ndarray
   m2: np.ndarray
@@ -43,8 +44,9 @@ class RunningStats:
 
   def push(self, x: np.ndarray) -> None:
     """Adds one sample (n,)."""
-    self.count, self.mean, self.m2 = welford_push(self.count, self.mean,
-                                                  self.m2, x)
+    self.count, self.mean, self.m2 = welford_push(
+        self.count, self.mean, self.m2, x
+    )
 
   def merged(self, other: 'RunningStats') -> 'RunningStats':
     """The statistics of both data sets together."""
@@ -77,10 +79,12 @@ class BatchStats:
   def push(self, rows: np.ndarray | slice, x: np.ndarray) -> None:
     """Adds one sample to each of `rows`, x (len(rows), size)."""
     count, self.mean[rows], self.m2[rows] = welford_push(
-        self.count[rows, None], self.mean[rows], self.m2[rows], x)
+        self.count[rows, None], self.mean[rows], self.m2[rows], x
+    )
     self.count[rows] = count[:, 0]
 
   def of(self, i: int) -> RunningStats:
     """Row i's statistics."""
-    return RunningStats(float(self.count[i]), self.mean[i].copy(),
-                        self.m2[i].copy())
+    return RunningStats(
+        float(self.count[i]), self.mean[i].copy(), self.m2[i].copy()
+    )

@@ -18,8 +18,8 @@ import dataclasses
 import json
 import math
 import os
-import zipfile
 from typing import Iterator, Mapping, Optional, Sequence
+import zipfile
 
 import dm_env
 import numpy as np
@@ -36,21 +36,30 @@ from hexapod_suite import tasks
 # file (which says its task, action space and gait). rl_cpg is the default
 # command's seed 0; rl_cpg_v1 the first default's (all 8 directions in every
 # update), Table 2's first policy.
-_SHIPPED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)),
-                            'trained')
-SHIPPED = {name: os.path.join(_SHIPPED_DIR, name + extension)
-           for name, extension in sorted(map(os.path.splitext,
-                                             os.listdir(_SHIPPED_DIR)))
-           if extension == '.npz'}
+_SHIPPED_DIR = os.path.join(
+    os.path.dirname(os.path.dirname(__file__)), 'trained'
+)
+SHIPPED = {
+    name: os.path.join(_SHIPPED_DIR, name + extension)
+    for name, extension in sorted(
+        map(os.path.splitext, os.listdir(_SHIPPED_DIR))
+    )
+    if extension == '.npz'
+}
 _FORMAT_VERSION = 1
 
-_ERR_UNKNOWN = ('No policy {name!r}: neither a file nor one of the shipped '
-                'policies {shipped}.')
+_ERR_UNKNOWN = (
+    'No policy {name!r}: neither a file nor one of the shipped '
+    'policies {shipped}.'
+)
 _ERR_CORRUPT = 'Cannot read the policy file {path!r}: {error}'
-_ERR_CONTROL_TIMESTEP = ('{value!r} s, but every task of the suite steps at '
-                         '{expected!r} s')
-_ERR_OBSERVATION = ('The policy expects observation keys {expected} of total '
-                    'size {size}; the environment gives {got}.')
+_ERR_CONTROL_TIMESTEP = (
+    '{value!r} s, but every task of the suite steps at ' '{expected!r} s'
+)
+_ERR_OBSERVATION = (
+    'The policy expects observation keys {expected} of total '
+    'size {size}; the environment gives {got}.'
+)
 
 
 @dataclasses.dataclass
@@ -67,6 +76,7 @@ class LinearPolicy:
       (`terrain_walk`'s terrain family and difficulty).
     metadata: free-form facts (iterations, seed, returns), JSON-serialisable.
   """
+
   weights: np.ndarray
   obs_mean: np.ndarray
   obs_std: np.ndarray
@@ -81,7 +91,8 @@ class LinearPolicy:
   action_time_constant: float = actions.ACTION_TIME_CONSTANT
   control_timestep: float = tasks.CONTROL_TIMESTEP
   _filter: Optional[actions.ActionFilter] = dataclasses.field(
-      default=None, repr=False, compare=False)
+      default=None, repr=False, compare=False
+  )
 
   @property
   def observation_size(self) -> int:
@@ -91,35 +102,48 @@ class LinearPolicy:
   def action_size(self) -> int:
     return self.weights.shape[0]
 
-  def act(self, observation: np.ndarray,
-          weights: Optional[np.ndarray] = None) -> np.ndarray:
+  def act(
+      self, observation: np.ndarray, weights: Optional[np.ndarray] = None
+  ) -> np.ndarray:
     """The action for a flat observation, with these or other weights.
 
     Batched alike: observations (..., o) and weights (..., a, o) give
     actions (..., a), each row the very numbers it would get alone
     (`linear_action`).
     """
-    return linear_action(np.asarray(observation, float),
-                         self.weights if weights is None else weights,
-                         self.obs_mean, self.obs_std, self.action_offset,
-                         self.action_scale)
+    return linear_action(
+        np.asarray(observation, float),
+        self.weights if weights is None else weights,
+        self.obs_mean,
+        self.obs_std,
+        self.action_offset,
+        self.action_scale,
+    )
 
-  def flatten(self, observation: Mapping[str, np.ndarray],
-              batch_dims: int = 0) -> np.ndarray:
+  def flatten(
+      self, observation: Mapping[str, np.ndarray], batch_dims: int = 0
+  ) -> np.ndarray:
     """The observation keys' values end to end, (..., o); the first
     `batch_dims` axes of every value are a batch of observations."""
     values = [np.asarray(observation[key]) for key in self.observation_keys]
-    return np.concatenate([value.reshape(value.shape[:batch_dims] + (-1,))
-                           for value in values], axis=-1)
+    return np.concatenate(
+        [value.reshape(value.shape[:batch_dims] + (-1,)) for value in values],
+        axis=-1,
+    )
 
-  def action_filter(self, episodes: Optional[int] = None
-                    ) -> actions.ActionFilter:
+  def action_filter(
+      self, episodes: Optional[int] = None
+  ) -> actions.ActionFilter:
     """A fresh low-pass for one episode's actions (or for `episodes` at
     once, (episodes, a)), starting at zero weights'."""
-    initial = (self.action_offset if episodes is None
-               else np.tile(self.action_offset, (episodes, 1)))
-    return actions.ActionFilter(self.action_time_constant,
-                                self.control_timestep, initial)
+    initial = (
+        self.action_offset
+        if episodes is None
+        else np.tile(self.action_offset, (episodes, 1))
+    )
+    return actions.ActionFilter(
+        self.action_time_constant, self.control_timestep, initial
+    )
 
   def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
     """policy(time_step) -> action, as `dm_control.viewer.launch` expects."""
@@ -131,12 +155,19 @@ class LinearPolicy:
     """Starts the action low-pass afresh (also done on a FIRST time step)."""
     self._filter = None
 
-
   def make_environment(self, random=None, **task_kwargs) -> dm_env.Environment:
     """The environment this policy acts in, on terrain seed `random`."""
-    env = suite.load(suite.DOMAIN, self.task, task_kwargs={
-        'random': random, 'action_space': self.action_space,
-        'gait': self.gait, **dict(self.task_kwargs), **task_kwargs})
+    env = suite.load(
+        suite.DOMAIN,
+        self.task,
+        task_kwargs={
+            'random': random,
+            'action_space': self.action_space,
+            'gait': self.gait,
+            **dict(self.task_kwargs),
+            **task_kwargs,
+        },
+    )
     self.check_environment(env)
     return env
 
@@ -144,34 +175,53 @@ class LinearPolicy:
     """ValueError unless `env`'s observation and action fit this policy."""
     spec = env.observation_spec()
     sizes = {key: int(np.prod(value.shape)) for key, value in spec.items()}
-    if (not set(self.observation_keys) <= set(sizes)
-        or sum(sizes[k] for k in self.observation_keys)
-        != self.observation_size):
-      raise ValueError(_ERR_OBSERVATION.format(
-          expected=list(self.observation_keys), size=self.observation_size,
-          got=sizes))
+    if (
+        not set(self.observation_keys) <= set(sizes)
+        or sum(sizes[k] for k in self.observation_keys) != self.observation_size
+    ):
+      raise ValueError(
+          _ERR_OBSERVATION.format(
+              expected=list(self.observation_keys),
+              size=self.observation_size,
+              got=sizes,
+          )
+      )
     if env.action_spec().shape != (self.action_size,):
-      raise ValueError(f'The policy makes actions of size {self.action_size}; '
-                       f'the environment takes {env.action_spec().shape}.')
+      raise ValueError(
+          f'The policy makes actions of size {self.action_size}; '
+          f'the environment takes {env.action_spec().shape}.'
+      )
 
   def save(self, path: str) -> None:
     """Writes the policy atomically (a crash leaves the old file or none)."""
     write_npz_atomically(
-        path, format_version=_FORMAT_VERSION, weights=self.weights,
-        obs_mean=self.obs_mean, obs_std=self.obs_std,
+        path,
+        format_version=_FORMAT_VERSION,
+        weights=self.weights,
+        obs_mean=self.obs_mean,
+        obs_std=self.obs_std,
         observation_keys=np.array(self.observation_keys),
-        action_offset=self.action_offset, action_scale=self.action_scale,
-        task=self.task, action_space=self.action_space, gait=self.gait,
+        action_offset=self.action_offset,
+        action_scale=self.action_scale,
+        task=self.task,
+        action_space=self.action_space,
+        gait=self.gait,
         task_kwargs=json.dumps(dict(self.task_kwargs)),
         metadata=json.dumps(dict(self.metadata)),
         action_time_constant=self.action_time_constant,
-        control_timestep=self.control_timestep)
+        control_timestep=self.control_timestep,
+    )
 
 
 @compiled.formula
-def linear_action(observation: np.ndarray, weights: np.ndarray,
-                  mean: np.ndarray, std: np.ndarray, offset: np.ndarray,
-                  scale: np.ndarray) -> np.ndarray:
+def linear_action(
+    observation: np.ndarray,
+    weights: np.ndarray,
+    mean: np.ndarray,
+    std: np.ndarray,
+    offset: np.ndarray,
+    scale: np.ndarray,
+) -> np.ndarray:
   """a = offset + scale * clip(W (o - mean) / std, -1, 1), (..., a).
 
   Observations (..., o) and weights (..., a, o): W's products are summed
@@ -181,14 +231,22 @@ def linear_action(observation: np.ndarray, weights: np.ndarray,
   normalised = (observation - mean) / std
   product = np.zeros(weights.shape[:-1])
   for k in range(weights.shape[-1]):
-    product = product + weights[..., k] * normalised[..., k:k + 1]
+    product = product + weights[..., k] * normalised[..., k : k + 1]
   return offset + scale * np.minimum(np.maximum(product, -1.0), 1.0)
 
 
 # What np.load raises on a file that is not a complete .npz of plain arrays
 # (MemoryError: a header declaring more than this machine holds).
-NPZ_READ_ERRORS = (OSError, KeyError, ValueError, EOFError, TypeError,
-                   AttributeError, zipfile.BadZipFile, MemoryError)
+NPZ_READ_ERRORS = (
+    OSError,
+    KeyError,
+    ValueError,
+    EOFError,
+    TypeError,
+    AttributeError,
+    zipfile.BadZipFile,
+    MemoryError,
+)
 # Bytes one field of a policy or checkpoint may hold: far above what the
 # suite writes (a checkpoint's history grows ~2.5 kB an iteration), far
 # below what a forged header could make a reader allocate.
@@ -221,8 +279,7 @@ class NpzFields:
     if field not in self:
       raise FieldError(field, 'missing')
     archive = self._data.zip
-    member = (f'{field}.npy' if f'{field}.npy' in archive.namelist()
-              else field)
+    member = f'{field}.npy' if f'{field}.npy' in archive.namelist() else field
     try:
       with archive.open(member) as f:
         version = np.lib.format.read_magic(f)
@@ -236,50 +293,76 @@ class NpzFields:
       raise FieldError(field, f'not an array ({error})') from error
     size = math.prod(shape) * dtype.itemsize
     if size > min(archive.getinfo(member).file_size, _MAX_FIELD_BYTES):
-      raise FieldError(field, f'its header declares {shape} of {dtype} '
-                       f'({size} bytes), more than the file holds')
+      raise FieldError(
+          field,
+          f'its header declares {shape} of {dtype} '
+          f'({size} bytes), more than the file holds',
+      )
     return shape, dtype
 
-  def _array(self, field: str, kinds: str, what: str,
-             shape: Sequence[Optional[int]]) -> np.ndarray:
+  def _array(
+      self, field: str, kinds: str, what: str, shape: Sequence[Optional[int]]
+  ) -> np.ndarray:
     """The field's array, of a dtype of `kinds` and `shape` (None: any
     non-zero length), checked before it is read."""
     found, dtype = self._header(field)
     if dtype.kind not in kinds or (dtype.kind == 'f' and dtype.itemsize > 8):
       raise FieldError(field, f'dtype {dtype}, not {what}')
-    if (len(found) != len(shape)
-        or any(n != (m if m is not None else max(n, 1))
-               for n, m in zip(found, shape))):
+    if len(found) != len(shape) or any(
+        n != (m if m is not None else max(n, 1)) for n, m in zip(found, shape)
+    ):
       expected = ', '.join('n' if m is None else str(m) for m in shape)
-      raise FieldError(field, f'shape {found}, expected '
-                       f"({expected}{',' if len(shape) == 1 else ''})")
+      raise FieldError(
+          field,
+          f'shape {found}, expected '
+          f"({expected}{',' if len(shape) == 1 else ''})",
+      )
     return self._data[field]
 
-  def reals(self, field: str, shape: Sequence[Optional[int]],
-            above: Optional[float] = None,
-            at_least: Optional[float] = None) -> np.ndarray:
+  def reals(
+      self,
+      field: str,
+      shape: Sequence[Optional[int]],
+      above: Optional[float] = None,
+      at_least: Optional[float] = None,
+  ) -> np.ndarray:
     """Finite real numbers of `shape`, as float64 (the file's own array
     where it is float64), each > `above` and >= `at_least` if given."""
-    values = np.asarray(self._array(field, 'f', 'real floating point', shape),
-                        dtype=np.float64)
+    values = np.asarray(
+        self._array(field, 'f', 'real floating point', shape), dtype=np.float64
+    )
     if not np.all(np.isfinite(values)):
       raise FieldError(field, 'non-finite numbers')
     if above is not None and not np.all(values > above):
-      raise FieldError(field, 'non-positive numbers' if above == 0
-                       else f'numbers not above {above}')
+      raise FieldError(
+          field,
+          'non-positive numbers'
+          if above == 0
+          else f'numbers not above {above}',
+      )
     if at_least is not None and not np.all(values >= at_least):
-      raise FieldError(field, 'negative numbers' if at_least == 0
-                       else f'numbers below {at_least}')
+      raise FieldError(
+          field,
+          'negative numbers' if at_least == 0 else f'numbers below {at_least}',
+      )
     return values
 
-  def real(self, field: str, above: Optional[float] = None,
-           at_least: Optional[float] = None) -> float:
+  def real(
+      self,
+      field: str,
+      above: Optional[float] = None,
+      at_least: Optional[float] = None,
+  ) -> float:
     """A finite real number (a 0-d array)."""
     return float(self.reals(field, (), above, at_least))
 
-  def integers(self, field: str, shape: Sequence[Optional[int]],
-               low: Optional[int] = None,
-               high: Optional[int] = None) -> np.ndarray:
+  def integers(
+      self,
+      field: str,
+      shape: Sequence[Optional[int]],
+      low: Optional[int] = None,
+      high: Optional[int] = None,
+  ) -> np.ndarray:
     """Integers of `shape` in [low, high] (where given), as int64."""
     values = self._array(field, 'iu', 'integer', shape)
     if low is not None and not np.all(values >= low):
@@ -289,15 +372,15 @@ class NpzFields:
       raise FieldError(field, f'numbers above {high}')
     return values.astype(np.int64)
 
-  def integer(self, field: str, low: Optional[int] = None,
-              high: Optional[int] = None) -> int:
+  def integer(
+      self, field: str, low: Optional[int] = None, high: Optional[int] = None
+  ) -> int:
     """An integer (a 0-d array)."""
     return int(self.integers(field, (), low, high))
 
   def texts(self, field: str) -> tuple[str, ...]:
     """Distinct non-empty strings (a 1-D array of them)."""
-    values = tuple(str(v) for v in
-                   self._array(field, 'U', 'strings', (None,)))
+    values = tuple(str(v) for v in self._array(field, 'U', 'strings', (None,)))
     if not all(values) or len(set(values)) != len(values):
       raise FieldError(field, f'empty or repeated names in {list(values)}')
     return values
@@ -318,8 +401,9 @@ class NpzFields:
         raise
       raise FieldError(field, f'not JSON ({error})') from error
     if not isinstance(value, kind):
-      raise FieldError(field, f'a JSON {type(value).__name__}, not a '
-                       f'{kind.__name__}')
+      raise FieldError(
+          field, f'a JSON {type(value).__name__}, not a ' f'{kind.__name__}'
+      )
     return value
 
 
@@ -341,16 +425,21 @@ def write_npz_atomically(path: str, **arrays) -> None:
       np.savez(f, **arrays)
 
 
-def task_kwargs_tuple(task_kwargs: Mapping[str, object]
-                      ) -> tuple[tuple[str, object], ...]:
+def task_kwargs_tuple(
+    task_kwargs: Mapping[str, object],
+) -> tuple[tuple[str, object], ...]:
   """Task keyword arguments as sorted (name, value) pairs: hashable, so
   they can key a worker's cached environments."""
   return tuple(sorted(dict(task_kwargs).items()))
 
 
-def new_policy(env: dm_env.Environment, task: str, action_space: str,
-               gait: str, task_kwargs: Mapping[str, object] = ()
-               ) -> LinearPolicy:
+def new_policy(
+    env: dm_env.Environment,
+    task: str,
+    action_space: str,
+    gait: str,
+    task_kwargs: Mapping[str, object] = (),
+) -> LinearPolicy:
   """Zero weights and an identity normaliser for `env`'s spaces."""
   spec = env.observation_spec()
   keys = tuple(sorted(spec))
@@ -362,10 +451,17 @@ def new_policy(env: dm_env.Environment, task: str, action_space: str,
   else:
     offset, scale = np.zeros(action_size), np.ones(action_size)
   return LinearPolicy(
-      weights=np.zeros((action_size, size)), obs_mean=np.zeros(size),
-      obs_std=np.ones(size), observation_keys=keys, action_offset=offset,
-      action_scale=scale, task=task, action_space=action_space, gait=gait,
-      task_kwargs=task_kwargs_tuple(task_kwargs))
+      weights=np.zeros((action_size, size)),
+      obs_mean=np.zeros(size),
+      obs_std=np.ones(size),
+      observation_keys=keys,
+      action_offset=offset,
+      action_scale=scale,
+      task=task,
+      action_space=action_space,
+      gait=gait,
+      task_kwargs=task_kwargs_tuple(task_kwargs),
+  )
 
 
 def read(path: str) -> LinearPolicy:
@@ -375,14 +471,18 @@ def read(path: str) -> LinearPolicy:
     with open_npz(path) as fields:
       version = fields.integer('format_version')
       if version != _FORMAT_VERSION:
-        raise FieldError('format_version', _ERR_VERSION.format(
-            version=version, expected=_FORMAT_VERSION))
+        raise FieldError(
+            'format_version',
+            _ERR_VERSION.format(version=version, expected=_FORMAT_VERSION),
+        )
       weights = fields.reals('weights', (None, None))
       action_size, size = weights.shape
       keys = fields.texts('observation_keys')
       if len(keys) > size:
-        raise FieldError('observation_keys', f'{len(keys)} keys for an '
-                         f'observation of size {size}')
+        raise FieldError(
+            'observation_keys',
+            f'{len(keys)} keys for an ' f'observation of size {size}',
+        )
       gait = fields.text('gait')
       try:
         cpg.gait(gait)
@@ -392,25 +492,32 @@ def read(path: str) -> LinearPolicy:
       # The action filter's blend is control_timestep / time constant: any
       # other step than the environment's filters every action wrongly.
       if control_timestep != tasks.CONTROL_TIMESTEP:
-        raise FieldError('control_timestep', _ERR_CONTROL_TIMESTEP.format(
-            value=control_timestep, expected=tasks.CONTROL_TIMESTEP))
+        raise FieldError(
+            'control_timestep',
+            _ERR_CONTROL_TIMESTEP.format(
+                value=control_timestep, expected=tasks.CONTROL_TIMESTEP
+            ),
+        )
       policy = LinearPolicy(
-          weights=weights, obs_mean=fields.reals('obs_mean', (size,)),
+          weights=weights,
+          obs_mean=fields.reals('obs_mean', (size,)),
           obs_std=fields.reals('obs_std', (size,), above=0),
           observation_keys=keys,
           action_offset=fields.reals('action_offset', (action_size,)),
-          action_scale=fields.reals('action_scale', (action_size,),
-                                    above=0),
+          action_scale=fields.reals('action_scale', (action_size,), above=0),
           task=fields.text('task', [name for _, name in suite.ALL_TASKS]),
           action_space=fields.text('action_space', suite.ACTION_SPACES),
-          gait=gait, metadata=fields.json('metadata', dict),
+          gait=gait,
+          metadata=fields.json('metadata', dict),
           task_kwargs=task_kwargs_tuple(
-              fields.json('task_kwargs', dict) if 'task_kwargs' in fields
-              else {}),
+              fields.json('task_kwargs', dict)
+              if 'task_kwargs' in fields
+              else {}
+          ),
           # 0 is no low-pass (`actions.ActionFilter`).
-          action_time_constant=fields.real('action_time_constant',
-                                           at_least=0),
-          control_timestep=control_timestep)
+          action_time_constant=fields.real('action_time_constant', at_least=0),
+          control_timestep=control_timestep,
+      )
   except NPZ_READ_ERRORS as error:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
   return policy
@@ -422,5 +529,6 @@ def load(path_or_name: str) -> LinearPolicy:
     return read(SHIPPED[path_or_name])
   if os.path.exists(path_or_name):
     return read(path_or_name)
-  raise ValueError(_ERR_UNKNOWN.format(name=path_or_name,
-                                       shipped=sorted(SHIPPED)))
+  raise ValueError(
+      _ERR_UNKNOWN.format(name=path_or_name, shipped=sorted(SHIPPED))
+  )

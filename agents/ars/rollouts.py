@@ -32,6 +32,7 @@ class RolloutSpec:
   arguments); the episode lasts at most `episode_length` control steps, on
   ground of terrain difficulty `difficulty` (None: the task's own).
   """
+
   episode_length: int
   noise_seed: int
   policy: policies.LinearPolicy
@@ -43,8 +44,10 @@ class RolloutSpec:
   difficulty: Optional[float] = None
 
   def describe(self) -> str:
-    return (f'terrain seed {self.terrain_seed}, noise offset {self.offset}, '
-            f'sign {self.sign}, difficulty {self.difficulty}')
+    return (
+        f'terrain seed {self.terrain_seed}, noise offset {self.offset}, '
+        f'sign {self.sign}, difficulty {self.difficulty}'
+    )
 
   def run(self) -> 'RolloutResult':
     return run_rollout(self)
@@ -53,12 +56,14 @@ class RolloutSpec:
     return driver.engine_key(self.policy, self.episode_length)
 
   @classmethod
-  def walk_together(cls, specs: Sequence['RolloutSpec']
-                    ) -> list['RolloutResult']:
+  def walk_together(
+      cls, specs: Sequence['RolloutSpec']
+  ) -> list['RolloutResult']:
     """The results of `specs` of one engine, walked on it together."""
     first = specs[0]
     return run_rollouts(
-        driver.batched_engine(first.policy, first.episode_length), specs)
+        driver.batched_engine(first.policy, first.episode_length), specs
+    )
 
 
 @dataclasses.dataclass
@@ -76,15 +81,15 @@ def perturbed_weights(spec: RolloutSpec) -> np.ndarray:
   """W + sign * nu * delta(offset): the weights the rollout acts with."""
   weights = spec.policy.weights
   if spec.sign:
-    table = worker_cache.cached(('noise', spec.noise_seed),
-                   lambda: noise.NoiseTable(spec.noise_seed))
+    table = worker_cache.cached(
+        ('noise', spec.noise_seed), lambda: noise.NoiseTable(spec.noise_seed)
+    )
     direction = table.get(spec.offset, weights.size).reshape(weights.shape)
     weights = weights + spec.sign * spec.noise_std * direction
   return weights
 
 
-def run_rollouts(engine, specs: Sequence[RolloutSpec]
-                 ) -> list[RolloutResult]:
+def run_rollouts(engine, specs: Sequence[RolloutSpec]) -> list[RolloutResult]:
   """The results of `specs`, walked together by `engine` (batched, or a
   `driver.ComposerEngine` for one spec).
 
@@ -105,29 +110,51 @@ def run_rollouts(engine, specs: Sequence[RolloutSpec]
         stats.push(ids[collect[ids]], observations[collect[ids]])
 
   total, terms = driver.walk(
-      engine, policy, [perturbed_weights(spec) for spec in specs],
-      engine.reset([spec.terrain_seed for spec in specs],
-                   [spec.difficulty for spec in specs]), observer=Collect())
+      engine,
+      policy,
+      [perturbed_weights(spec) for spec in specs],
+      engine.reset(
+          [spec.terrain_seed for spec in specs],
+          [spec.difficulty for spec in specs],
+      ),
+      observer=Collect(),
+  )
   forward = engine.forward_distances
   failed = engine.failed
-  return [RolloutResult(
-      total_reward=float(total[i]), steps=int(engine.steps[i]),
-      failed=bool(failed[i]),
-      reward_terms={name: float(terms[name][i])
-                    for name in rewards.TERM_NAMES},
-      forward_distance=float(forward[i]),
-      stats=stats.of(i) if collect[i] else None,
-      diverged=bool(engine.diverged[i])) for i in range(len(specs))]
+  return [
+      RolloutResult(
+          total_reward=float(total[i]),
+          steps=int(engine.steps[i]),
+          failed=bool(failed[i]),
+          reward_terms={
+              name: float(terms[name][i]) for name in rewards.TERM_NAMES
+          },
+          forward_distance=float(forward[i]),
+          stats=stats.of(i) if collect[i] else None,
+          diverged=bool(engine.diverged[i]),
+      )
+      for i in range(len(specs))
+  ]
 
 
 def run_rollout(spec: RolloutSpec) -> RolloutResult:
   """Runs one episode in this process, in its kept Composer environment."""
   policy = spec.policy
   engine = worker_cache.cached(
-      ('env', policy.task, policy.action_space, policy.gait,
-       spec.episode_length, policy.task_kwargs),
-      lambda: driver.ComposerEngine(policy.make_environment(
-          time_limit=spec.episode_length * tasks.CONTROL_TIMESTEP)))
+      (
+          'env',
+          policy.task,
+          policy.action_space,
+          policy.gait,
+          spec.episode_length,
+          policy.task_kwargs,
+      ),
+      lambda: driver.ComposerEngine(
+          policy.make_environment(
+              time_limit=spec.episode_length * tasks.CONTROL_TIMESTEP
+          )
+      ),
+  )
   return run_rollouts(engine, [spec])[0]
 
 
@@ -143,6 +170,7 @@ def stats_of(results: Sequence[RolloutResult], size: int):
 def mean_terms(results: Sequence[RolloutResult]) -> dict[str, float]:
   """Per-step mean of each reward term over all the results' steps."""
   steps = sum(r.steps for r in results)
-  return {name: sum(r.reward_terms[name] for r in results) / max(steps, 1)
-          for name in rewards.TERM_NAMES}
-
+  return {
+      name: sum(r.reward_terms[name] for r in results) / max(steps, 1)
+      for name in rewards.TERM_NAMES
+  }

@@ -44,8 +44,10 @@ _CURVES_EVERY = 10  # Iterations between rewrites of the curves.
 # rewritten whole from all the rows so far.
 CurvesWriter = Callable[[str, Sequence[dict], Sequence[dict]], None]
 
-_ERR_EXISTS = ('{logdir!r} already holds a run ({checkpoint}); pass --resume '
-               'to continue it or choose another --logdir.')
+_ERR_EXISTS = (
+    '{logdir!r} already holds a run ({checkpoint}); pass --resume '
+    'to continue it or choose another --logdir.'
+)
 _ERR_NO_CHECKPOINT = 'Nothing to resume: {path!r} does not exist.'
 _ERR_HYPERPARAMETERS = 'hyperparameters must be an update.ARSConfig, got {!r}.'
 
@@ -53,6 +55,7 @@ _ERR_HYPERPARAMETERS = 'hyperparameters must be an update.ARSConfig, got {!r}.'
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
   """Everything that determines a run's result (workers and backend do not)."""
+
   task: str = 'rough_walk'
   gait: str = 'tripod'
   action_space: str = 'cpg'
@@ -71,38 +74,52 @@ class TrainConfig:
   def __post_init__(self):
     """Refuses a run that could not go through, before anything is written."""
     # As plain Python numbers, which config.json and the checkpoint hold.
-    for name, low in (('iterations', 0), ('episode_length', 1),
-                      # As the noise table and the run's np.random take it.
-                      ('seed', 0)):
-      object.__setattr__(self, name,
-                         arguments.checked_integer(getattr(self, name), name,
-                                                   low))
+    for name, low in (
+        ('iterations', 0),
+        ('episode_length', 1),
+        # As the noise table and the run's np.random take it.
+        ('seed', 0),
+    ):
+      object.__setattr__(
+          self, name, arguments.checked_integer(getattr(self, name), name, low)
+      )
     if not isinstance(self.hyperparameters, update.ARSConfig):
       # It checks its own fields.
       raise TypeError(_ERR_HYPERPARAMETERS.format(self.hyperparameters))
     if not isinstance(self.validation, validation.ValidationConfig):
-      raise TypeError('validation must be a validation.ValidationConfig, '
-                      f'got {self.validation!r}.')
+      raise TypeError(
+          'validation must be a validation.ValidationConfig, '
+          f'got {self.validation!r}.'
+      )
     if not isinstance(self.task, str) or (
-        (suite.DOMAIN, self.task) not in suite.ALL_TASKS):
-      raise ValueError(f'Unknown task {self.task!r}; valid: '
-                       f'{[name for _, name in suite.ALL_TASKS]}.')
+        (suite.DOMAIN, self.task) not in suite.ALL_TASKS
+    ):
+      raise ValueError(
+          f'Unknown task {self.task!r}; valid: '
+          f'{[name for _, name in suite.ALL_TASKS]}.'
+      )
     cpg.gait(self.gait)
     if self.action_space not in suite.ACTION_SPACES:
-      raise ValueError(f'Unknown action_space {self.action_space!r}; valid: '
-                       f'{list(suite.ACTION_SPACES)}.')
+      raise ValueError(
+          f'Unknown action_space {self.action_space!r}; valid: '
+          f'{list(suite.ACTION_SPACES)}.'
+      )
     curriculum.check_schedule(self.schedule)
     # Checked with or without a terrain: the checkpoint compares it.
     terrain.check_difficulty(self.difficulty)
     if (self.terrain is None) != (self.task != 'terrain_walk'):
-      raise ValueError('A terrain family goes with the terrain_walk task, and '
-                       f'only with it; got task {self.task!r} and terrain '
-                       f'{self.terrain!r}.')
+      raise ValueError(
+          'A terrain family goes with the terrain_walk task, and '
+          f'only with it; got task {self.task!r} and terrain '
+          f'{self.terrain!r}.'
+      )
     if self.terrain is not None:
       terrain_families.family(self.terrain)
     elif self.schedule != 'fixed':
-      raise ValueError(f'The {self.schedule!r} schedule needs a terrain '
-                       'family (terrain_walk).')
+      raise ValueError(
+          f'The {self.schedule!r} schedule needs a terrain '
+          'family (terrain_walk).'
+      )
 
   @property
   def task_kwargs(self) -> dict:
@@ -117,17 +134,29 @@ class TrainConfig:
   def flat(self) -> dict:
     """The fields in one level (hyperparameters' by their names,
     validation's prefixed), as the checkpoint holds them."""
-    flat = {k: v for k, v in self.to_json().items()
-            if k not in ('hyperparameters', 'validation')}
+    flat = {
+        k: v
+        for k, v in self.to_json().items()
+        if k not in ('hyperparameters', 'validation')
+    }
     flat.update(dataclasses.asdict(self.hyperparameters))
-    flat.update({f'validation_{k}': v for k, v in
-                 dataclasses.asdict(self.validation).items()})
+    flat.update(
+        {
+            f'validation_{k}': v
+            for k, v in dataclasses.asdict(self.validation).items()
+        }
+    )
     return flat
 
 
-def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
-          report: Optional[Callable[[dict], None]] = None,
-          curves: Optional[CurvesWriter] = None) -> policies.LinearPolicy:
+def train(
+    config: TrainConfig,
+    logdir: str,
+    backend,
+    resume: bool = False,
+    report: Optional[Callable[[dict], None]] = None,
+    curves: Optional[CurvesWriter] = None,
+) -> policies.LinearPolicy:
   """Runs (or continues) ARS; returns the final policy.
 
   The run holds `logdir` throughout (`atomic_files.exclusive_directory`):
@@ -149,11 +178,18 @@ def train(config: TrainConfig, logdir: str, backend, resume: bool = False,
   if resume and not os.path.exists(checkpoint_path):
     # Before the hold, which would make the folder.
     raise ValueError(_ERR_NO_CHECKPOINT.format(path=checkpoint_path))
-  env = suite.load(suite.DOMAIN, config.task, task_kwargs={
-      'action_space': config.action_space, 'gait': config.gait,
-      **config.task_kwargs})
-  policy = policies.new_policy(env, config.task, config.action_space,
-                               config.gait, config.task_kwargs)
+  env = suite.load(
+      suite.DOMAIN,
+      config.task,
+      task_kwargs={
+          'action_space': config.action_space,
+          'gait': config.gait,
+          **config.task_kwargs,
+      },
+  )
+  policy = policies.new_policy(
+      env, config.task, config.action_space, config.gait, config.task_kwargs
+  )
   env.close()
   with atomic_files.exclusive_directory(logdir):
     return _run(config, logdir, backend, resume, report, curves, policy)
@@ -169,15 +205,15 @@ def _run(config, logdir, backend, resume, report, curves, policy):
     state = checkpoints.read(checkpoint_path, config.flat(), policy)
   else:
     if os.path.exists(checkpoint_path):
-      raise ValueError(_ERR_EXISTS.format(logdir=logdir,
-                                          checkpoint=CHECKPOINT))
+      raise ValueError(_ERR_EXISTS.format(logdir=logdir, checkpoint=CHECKPOINT))
     state = checkpoints.State.start(policy, hyper.num_directions)
   # Before the first rollout: a run directory that cannot take the config
   # and a checkpoint (read-only, full) stops here.
   atomic_files.write_json(os.path.join(logdir, CONFIG), config.to_json())
   checkpoints.write(checkpoint_path, state, config.flat())
-  if not state.validations and validation.due(config.validation, 0,
-                                              config.iterations):
+  if not state.validations and validation.due(
+      config.validation, 0, config.iterations
+  ):
     _validate(config, policy, state, backend)
     checkpoints.write(checkpoint_path, state, config.flat())
 
@@ -189,31 +225,59 @@ def _run(config, logdir, backend, resume, report, curves, policy):
   episode_seconds = config.episode_length * tasks.CONTROL_TIMESTEP
   for iteration in range(state.next_iteration, config.iterations):
     began = time.perf_counter()
-    frozen = _with(policy, state.weights, state.stats,
-                   hyper.normalize_observations)
-    difficulties = (curriculum.difficulties(
-        config.schedule, config.difficulty, state.levels, config.seed,
-        iteration) if config.terrain is not None else None)
-    offsets, specs = iteration_rollouts(config, frozen, iteration, table.size,
-                                        difficulties)
+    frozen = _with(
+        policy, state.weights, state.stats, hyper.normalize_observations
+    )
+    difficulties = (
+        curriculum.difficulties(
+            config.schedule,
+            config.difficulty,
+            state.levels,
+            config.seed,
+            iteration,
+        )
+        if config.terrain is not None
+        else None
+    )
+    offsets, specs = iteration_rollouts(
+        config, frozen, iteration, table.size, difficulties
+    )
     results = backend.run(specs)
     returns = np.array([r.total_reward for r in results]).reshape(-1, 2)
-    directions = np.stack([table.get(int(o), state.weights.size)
-                           for o in offsets]).reshape(
-                               (-1,) + state.weights.shape)
+    directions = np.stack(
+        [table.get(int(o), state.weights.size) for o in offsets]
+    ).reshape((-1,) + state.weights.shape)
     state.weights = update.ars_update(
-        state.weights, directions, returns[:, 0], returns[:, 1],
-        hyper.top_directions, hyper.step_size)
+        state.weights,
+        directions,
+        returns[:, 0],
+        returns[:, 1],
+        hyper.top_directions,
+        hyper.step_size,
+    )
     state.stats = state.stats.merged(
-        rollouts.stats_of(results, policy.observation_size))
-    state.history.append(_figures(
-        iteration, results, returns, state.history,
-        time.perf_counter() - began, difficulties, hyper.top_directions))
+        rollouts.stats_of(results, policy.observation_size)
+    )
+    state.history.append(
+        _figures(
+            iteration,
+            results,
+            returns,
+            state.history,
+            time.perf_counter() - began,
+            difficulties,
+            hyper.top_directions,
+        )
+    )
     if config.schedule == 'curriculum':
       distances = np.array([r.forward_distance for r in results])
       state.levels = curriculum.next_levels(
-          state.levels, distances.reshape(-1, 2).mean(axis=1),
-          episode_seconds, config.seed, iteration)
+          state.levels,
+          distances.reshape(-1, 2).mean(axis=1),
+          episode_seconds,
+          config.seed,
+          iteration,
+      )
     state.next_iteration = iteration + 1
     if validation.due(config.validation, iteration + 1, config.iterations):
       _validate(config, policy, state, backend)
@@ -230,18 +294,25 @@ def _validate(config, policy, state, backend) -> None:
   """Walks the run's current policy on the validation terrains; keeps it
   as the best where it walked farthest so far."""
   began = time.perf_counter()
-  current = _with(policy, state.weights, state.stats,
-                  config.hyperparameters.normalize_observations)
+  current = _with(
+      policy,
+      state.weights,
+      state.stats,
+      config.hyperparameters.normalize_observations,
+  )
   difficulty = config.difficulty if config.terrain is not None else None
   results = backend.run(
-      validation.specs(current, config.validation, difficulty))
+      validation.specs(current, config.validation, difficulty)
+  )
   row = validation.summary(state.next_iteration, results)
   row['env_steps'] = state.history[-1]['env_steps'] if state.history else 0
   row['time_s'] = time.perf_counter() - began
   # Training's and validation's own, the run's wall clock so far.
-  row['wall_time_s'] = (sum(h['wall_time_s'] for h in state.history)
-                        + sum(v['time_s'] for v in state.validations)
-                        + row['time_s'])
+  row['wall_time_s'] = (
+      sum(h['wall_time_s'] for h in state.history)
+      + sum(v['time_s'] for v in state.validations)
+      + row['time_s']
+  )
   state.validations.append(row)
   if validation.best(state.validations) == len(state.validations) - 1:
     state.best_weights, state.best_stats = state.weights, state.stats
@@ -252,22 +323,30 @@ def _validate(config, policy, state, backend) -> None:
 def _save_policies(config, logdir, policy, state) -> policies.LinearPolicy:
   """Writes the run's policy (and, where it is another iterate, the last)."""
   normalize = config.hyperparameters.normalize_observations
-  metadata = {'iterations': config.iterations, 'seed': config.seed,
-              'episode_length': config.episode_length,
-              'final_mean_return': state.history[-1]['return_mean']
-                                   if state.history else None}
+  metadata = {
+      'iterations': config.iterations,
+      'seed': config.seed,
+      'episode_length': config.episode_length,
+      'final_mean_return': state.history[-1]['return_mean']
+      if state.history
+      else None,
+  }
   final = _with(policy, state.weights, state.stats, normalize)
   final.metadata = dict(metadata, selected_iteration=config.iterations)
   if state.validations:
-    final.metadata['validation_distance'] = (
-        state.validations[-1]['distance_mean'])
+    final.metadata['validation_distance'] = state.validations[-1][
+        'distance_mean'
+    ]
   if not config.validation.select:
     final.save(os.path.join(logdir, POLICY))
     return final
   row = state.validations[validation.best(state.validations)]
   chosen = _with(policy, state.best_weights, state.best_stats, normalize)
-  chosen.metadata = dict(metadata, selected_iteration=row['iteration'],
-                         validation_distance=row['distance_mean'])
+  chosen.metadata = dict(
+      metadata,
+      selected_iteration=row['iteration'],
+      validation_distance=row['distance_mean'],
+  )
   final.save(os.path.join(logdir, FINAL_POLICY))
   chosen.save(os.path.join(logdir, POLICY))
   return chosen
@@ -282,40 +361,63 @@ def validations(logdir: str) -> list[dict]:
   return checkpoints.validations(path)
 
 
-def iteration_rollouts(config: TrainConfig, policy: policies.LinearPolicy,
-                       iteration: int, noise_table_size: int,
-                       difficulties: Optional[np.ndarray] = None
-                       ) -> tuple[np.ndarray, list[rollouts.RolloutSpec]]:
+def iteration_rollouts(
+    config: TrainConfig,
+    policy: policies.LinearPolicy,
+    iteration: int,
+    noise_table_size: int,
+    difficulties: Optional[np.ndarray] = None,
+) -> tuple[np.ndarray, list[rollouts.RolloutSpec]]:
   """Iteration `iteration`'s noise offsets (N,) and its 2N rollouts of
   `policy`: each direction with both signs, on the direction's terrain (at
   its difficulty, (N,), where the task has one)."""
   hyper = config.hyperparameters
   offsets, terrains = update.iteration_plan(
-      config.seed, iteration, hyper.num_directions, policy.weights.size,
-      noise_table_size)
+      config.seed,
+      iteration,
+      hyper.num_directions,
+      policy.weights.size,
+      noise_table_size,
+  )
   if difficulties is None:
     difficulties = [None] * len(offsets)
-  specs = [rollouts.RolloutSpec(
-      episode_length=config.episode_length, noise_seed=config.seed,
-      policy=policy, offset=int(offset), sign=sign, noise_std=hyper.noise,
-      terrain_seed=int(seed), collect_stats=hyper.normalize_observations,
-      difficulty=None if difficulty is None else float(difficulty))
-           for offset, seed, difficulty in zip(offsets, terrains,
-                                               difficulties)
-           for sign in (1, -1)]
+  specs = [
+      rollouts.RolloutSpec(
+          episode_length=config.episode_length,
+          noise_seed=config.seed,
+          policy=policy,
+          offset=int(offset),
+          sign=sign,
+          noise_std=hyper.noise,
+          terrain_seed=int(seed),
+          collect_stats=hyper.normalize_observations,
+          difficulty=None if difficulty is None else float(difficulty),
+      )
+      for offset, seed, difficulty in zip(offsets, terrains, difficulties)
+      for sign in (1, -1)
+  ]
   return offsets, specs
 
 
 def _with(policy, weights, stats, normalize):
   """`policy` with these weights and (V2) this normaliser."""
   return dataclasses.replace(
-      policy, weights=weights,
+      policy,
+      weights=weights,
       obs_mean=stats.mean.copy() if normalize else policy.obs_mean,
-      obs_std=stats.std.copy() if normalize else policy.obs_std)
+      obs_std=stats.std.copy() if normalize else policy.obs_std,
+  )
 
 
-def _figures(iteration, results, returns, history, wall_time,
-             difficulties, top_directions) -> dict:
+def _figures(
+    iteration,
+    results,
+    returns,
+    history,
+    wall_time,
+    difficulties,
+    top_directions,
+) -> dict:
   steps = sum(r.steps for r in results)
   previous = history[-1]['env_steps'] if history else 0
   figures = {
@@ -324,13 +426,21 @@ def _figures(iteration, results, returns, history, wall_time,
       'return_max': float(returns.max()),
       'return_min': float(returns.min()),
       # The returns the update follows: max(r+, r-) of the b best directions.
-      'return_top_mean': float(returns[update.best_directions(
-          returns[:, 0], returns[:, 1], top_directions)].max(axis=1).mean()),
+      'return_top_mean': float(
+          returns[
+              update.best_directions(
+                  returns[:, 0], returns[:, 1], top_directions
+              )
+          ]
+          .max(axis=1)
+          .mean()
+      ),
       'episode_length_mean': steps / len(results),
       'falls': int(sum(r.failed for r in results)),
       'diverged': int(sum(r.diverged for r in results)),
-      'forward_distance_mean': float(np.mean([r.forward_distance
-                                              for r in results])),
+      'forward_distance_mean': float(
+          np.mean([r.forward_distance for r in results])
+      ),
       'env_steps': previous + steps,
       'wall_time_s': wall_time,
       'env_steps_per_second': steps / wall_time,

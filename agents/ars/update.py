@@ -38,6 +38,7 @@ class ARSConfig:
     noise: nu, exploration noise std (0.05 in the paper).
     normalize_observations: V2 (True) or V1 (False).
   """
+
   num_directions: int = 8
   top_directions: int = 4
   step_size: float = 0.015
@@ -53,31 +54,49 @@ class ARSConfig:
         raise ValueError(f'{name} must be an integer, got {value!r}.')
       object.__setattr__(self, name, int(value))
     for name in ('step_size', 'noise'):
-      object.__setattr__(self, name, arguments.checked_real(
-          getattr(self, name), name, 'a finite number above 0',
-          lambda value: value > 0))
+      object.__setattr__(
+          self,
+          name,
+          arguments.checked_real(
+              getattr(self, name),
+              name,
+              'a finite number above 0',
+              lambda value: value > 0,
+          ),
+      )
     if not isinstance(self.normalize_observations, bool):
-      raise TypeError('normalize_observations must be a bool, got '
-                      f'{self.normalize_observations!r}.')
+      raise TypeError(
+          'normalize_observations must be a bool, got '
+          f'{self.normalize_observations!r}.'
+      )
     if self.num_directions < 1:
-      raise ValueError(f'num_directions must be at least 1, got '
-                       f'{self.num_directions}.')
+      raise ValueError(
+          f'num_directions must be at least 1, got ' f'{self.num_directions}.'
+      )
     if not 1 <= self.top_directions <= self.num_directions:
-      raise ValueError(f'top_directions must be in [1, num_directions='
-                       f'{self.num_directions}], got {self.top_directions}.')
+      raise ValueError(
+          f'top_directions must be in [1, num_directions='
+          f'{self.num_directions}], got {self.top_directions}.'
+      )
 
 
-def best_directions(returns_plus: np.ndarray, returns_minus: np.ndarray,
-                    top_directions: int) -> np.ndarray:
+def best_directions(
+    returns_plus: np.ndarray, returns_minus: np.ndarray, top_directions: int
+) -> np.ndarray:
   """Indices of the b directions with the highest max(r+, r-), best first
   (ties in direction order): the ones the update uses."""
   best = np.maximum(returns_plus, returns_minus)
   return np.argsort(-best, kind='stable')[:top_directions]
 
 
-def ars_update(weights: np.ndarray, directions: np.ndarray,
-               returns_plus: np.ndarray, returns_minus: np.ndarray,
-               top_directions: int, step_size: float) -> np.ndarray:
+def ars_update(
+    weights: np.ndarray,
+    directions: np.ndarray,
+    returns_plus: np.ndarray,
+    returns_minus: np.ndarray,
+    top_directions: int,
+    step_size: float,
+) -> np.ndarray:
   """The new weights from one iteration's returns.
 
   Args:
@@ -96,8 +115,13 @@ def ars_update(weights: np.ndarray, directions: np.ndarray,
   return weights + step_size / (top_directions * sigma) * step
 
 
-def iteration_plan(seed: int, iteration: int, num_directions: int,
-                   dim: int, noise_table_size: int):
+def iteration_plan(
+    seed: int,
+    iteration: int,
+    num_directions: int,
+    dim: int,
+    noise_table_size: int,
+):
   """Noise offsets (N,) and terrain seeds (N,) of one iteration.
 
   Derived from (seed, iteration) alone, so a resumed run and any number of

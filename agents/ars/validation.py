@@ -29,7 +29,6 @@ _SEED_STREAM = 20_240_524  # Fixes which validation terrains there are.
 _MAX_STEPS = 360_000  # tasks.check_time_limit's hour at 0.01 s a step.
 
 
-
 @dataclasses.dataclass(frozen=True)
 class ValidationConfig:
   """When and how a training run validates.
@@ -41,6 +40,7 @@ class ValidationConfig:
     select: keep the iterate that walked farthest as the run's policy,
       rather than the last one.
   """
+
   every: int = 0
   terrains: int = 16
   steps: int = 5000
@@ -48,17 +48,27 @@ class ValidationConfig:
 
   def __post_init__(self):
     for name, low in (('every', 0), ('terrains', 1), ('steps', 1)):
-      object.__setattr__(self, name, arguments.checked_integer(
-          getattr(self, name), f'validation {name}', low))
+      object.__setattr__(
+          self,
+          name,
+          arguments.checked_integer(
+              getattr(self, name), f'validation {name}', low
+          ),
+      )
     if self.steps > _MAX_STEPS:
-      raise ValueError(f'validation steps must be at most {_MAX_STEPS}, '
-                       f'got {self.steps}.')
+      raise ValueError(
+          f'validation steps must be at most {_MAX_STEPS}, '
+          f'got {self.steps}.'
+      )
     if not isinstance(self.select, bool):
-      raise TypeError(f'validation select must be a bool, got '
-                      f'{self.select!r}.')
+      raise TypeError(
+          f'validation select must be a bool, got ' f'{self.select!r}.'
+      )
     if self.select and not self.every:
-      raise ValueError('Selecting by validation needs validations: '
-                       'every must be at least 1.')
+      raise ValueError(
+          'Selecting by validation needs validations: '
+          'every must be at least 1.'
+      )
 
   @property
   def enabled(self) -> bool:
@@ -84,30 +94,46 @@ def due(config: ValidationConfig, done: int, iterations: int) -> bool:
   return config.enabled and (done % config.every == 0 or done == iterations)
 
 
-def specs(policy: policies.LinearPolicy, config: ValidationConfig,
-          difficulty: Optional[float]) -> list[rollouts.RolloutSpec]:
+def specs(
+    policy: policies.LinearPolicy,
+    config: ValidationConfig,
+    difficulty: Optional[float],
+) -> list[rollouts.RolloutSpec]:
   """The validation episodes of `policy` (its own weights, no noise)."""
-  return [rollouts.RolloutSpec(
-      episode_length=config.steps, noise_seed=0, policy=policy, offset=0,
-      sign=0, noise_std=0.0, terrain_seed=int(seed), collect_stats=False,
-      difficulty=difficulty) for seed in terrain_seeds(config.terrains)]
+  return [
+      rollouts.RolloutSpec(
+          episode_length=config.steps,
+          noise_seed=0,
+          policy=policy,
+          offset=0,
+          sign=0,
+          noise_std=0.0,
+          terrain_seed=int(seed),
+          collect_stats=False,
+          difficulty=difficulty,
+      )
+      for seed in terrain_seeds(config.terrains)
+  ]
 
 
 def summary(done: int, results: Sequence[rollouts.RolloutResult]) -> dict:
   """One validation's row: after `done` iterations, the distance along +y
   of each terrain, their mean, and the episodes that fell."""
-  return row(done, [r.forward_distance for r in results],
-             [r.failed for r in results])
+  return row(
+      done, [r.forward_distance for r in results], [r.failed for r in results]
+  )
 
 
-def row(done: int, distances: Sequence[float],
-        failed: Sequence[bool]) -> dict:
+def row(done: int, distances: Sequence[float], failed: Sequence[bool]) -> dict:
   """A validation's row of any learner, from its episodes' distances and
   failures."""
   distances = [float(d) for d in distances]
-  return {'iteration': done, 'distance_mean': float(np.mean(distances)),
-          'falls': int(sum(bool(f) for f in failed)),
-          'distances': distances}
+  return {
+      'iteration': done,
+      'distance_mean': float(np.mean(distances)),
+      'falls': int(sum(bool(f) for f in failed)),
+      'distances': distances,
+  }
 
 
 def best(rows: Sequence[dict]) -> int:

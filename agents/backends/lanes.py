@@ -10,8 +10,14 @@ worker processes as it is.
 
 import dataclasses
 import os
-from typing import Callable, Hashable, Optional, Protocol, Sequence
-from typing import runtime_checkable
+from typing import (
+    Callable,
+    Hashable,
+    Optional,
+    Protocol,
+    Sequence,
+    runtime_checkable,
+)
 
 import numpy as np
 
@@ -39,14 +45,17 @@ class Walkable(protocol.Job, Protocol):
 @dataclasses.dataclass(frozen=True)
 class Lane:
   """A share of the jobs of one key, walked together by one worker."""
+
   jobs: tuple
 
   def run(self) -> list:
     return type(self.jobs[0]).walk_together(self.jobs)
 
   def describe(self) -> str:
-    return (f'{len(self.jobs)} episodes walked together, the first '
-            f'{self.jobs[0].describe()}')
+    return (
+        f'{len(self.jobs)} episodes walked together, the first '
+        f'{self.jobs[0].describe()}'
+    )
 
 
 class BatchedBackend:
@@ -63,28 +72,33 @@ class BatchedBackend:
   is the same in any batch.
   """
 
-  def __init__(self, num_workers: int,
-               job_timeout_s: float = protocol.JOB_TIMEOUT_S):
+  def __init__(
+      self, num_workers: int, job_timeout_s: float = protocol.JOB_TIMEOUT_S
+  ):
     self._num_workers = max(1, num_workers)
     self._job_timeout_s = job_timeout_s
-    self._workers = (local.LocalBackend(self._num_workers, job_timeout_s)
-                     if self._num_workers > 1 else None)
+    self._workers = (
+        local.LocalBackend(self._num_workers, job_timeout_s)
+        if self._num_workers > 1
+        else None
+    )
     self._other = None  # Local processes for jobs that do not walk together.
     self.restarts = 0
 
-  def run(self, jobs: Sequence[protocol.Job],
-          progress: Optional[Callable[[int, int], None]] = None) -> list:
+  def run(
+      self,
+      jobs: Sequence[protocol.Job],
+      progress: Optional[Callable[[int, int], None]] = None,
+  ) -> list:
     if not all(isinstance(job, Walkable) for job in jobs):
       if self._other is None:
-        self._other = local.LocalBackend(self._num_workers,
-                                         self._job_timeout_s)
+        self._other = local.LocalBackend(self._num_workers, self._job_timeout_s)
       return self._other.run(jobs, progress)
     lanes, members = self._lanes(jobs)
 
     def lane_progress(done, total):
       del total  # Of lanes; the jobs' is reported.
-      protocol.report(progress, sum(len(m) for m in members[:done]),
-                      len(jobs))
+      protocol.report(progress, sum(len(m) for m in members[:done]), len(jobs))
 
     if self._workers is None:
       parts = []
@@ -107,8 +121,9 @@ class BatchedBackend:
       groups.setdefault((type(job), job.lane_key()), []).append(index)
     lanes, members = [], []
     for indices in groups.values():
-      count = self._num_workers * int(np.ceil(
-          len(indices) / (self._num_workers * EPISODES_PER_BATCH)))
+      count = self._num_workers * int(
+          np.ceil(len(indices) / (self._num_workers * EPISODES_PER_BATCH))
+      )
       for lane in np.array_split(np.array(indices), min(count, len(indices))):
         lanes.append(Lane(tuple(jobs[i] for i in lane)))
         members.append(lane)

@@ -11,7 +11,6 @@ from typing import Callable, Iterator, Optional, Sequence
 
 from agents.backends import protocol
 
-
 # How often a worker checks that the process that started it is alive, s.
 PARENT_CHECK_S = 0.5
 
@@ -20,8 +19,9 @@ class LocalBackend:
   """Worker processes on this machine (spawned, so no GL or MuJoCo state is
   forked)."""
 
-  def __init__(self, num_workers: int,
-               job_timeout_s: float = protocol.JOB_TIMEOUT_S):
+  def __init__(
+      self, num_workers: int, job_timeout_s: float = protocol.JOB_TIMEOUT_S
+  ):
     self._num_workers = num_workers
     self._job_timeout_s = job_timeout_s
     self._pool = None
@@ -31,15 +31,21 @@ class LocalBackend:
   def _start(self):
     self._workers = []
     self._pool = concurrent.futures.ProcessPoolExecutor(
-        self._num_workers, mp_context=multiprocessing.get_context('spawn'),
-        initializer=_start_worker, initargs=(os.getpid(),))
+        self._num_workers,
+        mp_context=multiprocessing.get_context('spawn'),
+        initializer=_start_worker,
+        initargs=(os.getpid(),),
+    )
 
   def worker_pids(self) -> list[int]:
     """Process ids of the workers of the pool (empty before the first run)."""
     return [worker.pid for worker in self._workers]
 
-  def run(self, jobs: Sequence[protocol.Job],
-          progress: Optional[Callable[[int, int], None]] = None) -> list:
+  def run(
+      self,
+      jobs: Sequence[protocol.Job],
+      progress: Optional[Callable[[int, int], None]] = None,
+  ) -> list:
     """`job.run()` for every job, in order (`protocol.Backend`)."""
     results = [None] * len(jobs)
     attempts = [0] * len(jobs)
@@ -73,16 +79,19 @@ class LocalBackend:
       waiting = set(futures)
       while waiting:
         done, waiting = concurrent.futures.wait(
-            waiting, timeout=self._job_timeout_s,
-            return_when=concurrent.futures.FIRST_COMPLETED)
+            waiting,
+            timeout=self._job_timeout_s,
+            return_when=concurrent.futures.FIRST_COMPLETED,
+        )
         if not done:  # No result for the whole timeout: a worker hangs.
           self._stop_workers()
           return True
         for future in done:
           try:
             results[futures[future]] = future.result()
-            protocol.report(progress, sum(r is not None for r in results),
-                            len(jobs))
+            protocol.report(
+                progress, sum(r is not None for r in results), len(jobs)
+            )
           except concurrent.futures.process.BrokenProcessPool:
             broken = True
     except concurrent.futures.process.BrokenProcessPool:
@@ -102,8 +111,11 @@ class LocalBackend:
     with _interrupts_deferred():
       before = set(multiprocessing.active_children())
       futures = {self._pool.submit(jobs[i].run): i for i in pending}
-      self._workers += [child for child in multiprocessing.active_children()
-                        if child not in before]
+      self._workers += [
+          child
+          for child in multiprocessing.active_children()
+          if child not in before
+      ]
     return futures
 
   def _stop_workers(self) -> None:
@@ -121,13 +133,16 @@ def _interrupts_deferred() -> Iterator[None]:
   """SIGINT and SIGTERM that arrive inside the block are raised at its end
   (in the main thread; elsewhere no handler can be set, nor need be)."""
   numbers = (signal.SIGINT, signal.SIGTERM)
-  if (threading.current_thread() is not threading.main_thread()
-      or None in map(signal.getsignal, numbers)):  # Handlers set outside Python.
+  if threading.current_thread() is not threading.main_thread() or None in map(
+      signal.getsignal, numbers
+  ):  # Handlers set outside Python.
     yield
     return
   arrived = []
-  previous = {number: signal.signal(number, lambda n, _: arrived.append(n))
-              for number in numbers}
+  previous = {
+      number: signal.signal(number, lambda n, _: arrived.append(n))
+      for number in numbers
+  }
   try:
     yield
   finally:
@@ -140,12 +155,13 @@ def _interrupts_deferred() -> Iterator[None]:
 def _start_worker(parent: int) -> None:
   """A worker's first act: leave with its parent, however that ends
   (SIGKILL included, which no handler sees)."""
-  threading.Thread(target=_exit_with_parent, args=(parent,),
-                   daemon=True).start()
+  threading.Thread(
+      target=_exit_with_parent, args=(parent,), daemon=True
+  ).start()
 
 
 def _exit_with_parent(parent: int) -> None:
   """Ends this process once `parent` has gone (it is then re-parented)."""
   while os.getppid() == parent:
     time.sleep(PARENT_CHECK_S)
-  os._exit(1)  # pylint: disable=protected-access
+  os._exit(1)

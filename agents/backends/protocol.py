@@ -20,8 +20,7 @@ MAX_ATTEMPTS = 3
 # job, a lane of 32 evaluation episodes of 5000 steps, takes ~15 s, and a
 # worker's first one adds ~20 s of compiling on a fresh install.
 JOB_TIMEOUT_S = 300.0
-_ERR_GIVE_UP = ('A job killed its worker {attempts} times ({job}); '
-                'giving up.')
+_ERR_GIVE_UP = 'A job killed its worker {attempts} times ({job}); ' 'giving up.'
 
 
 class Job(Protocol):
@@ -39,8 +38,11 @@ class Backend(Protocol):
 
   restarts: int  # Workers started again after one died.
 
-  def run(self, jobs: Sequence[Job],
-          progress: Optional[Callable[[int, int], None]] = None) -> list:
+  def run(
+      self,
+      jobs: Sequence[Job],
+      progress: Optional[Callable[[int, int], None]] = None,
+  ) -> list:
     """`job.run()` for every job, in order; `progress(done, total)` as
     results arrive."""
 
@@ -55,12 +57,13 @@ def count_attempt(attempts: list[int], index: int, job: Job) -> None:
   """Counts one more try of job `index`; gives up after MAX_ATTEMPTS."""
   attempts[index] += 1
   if attempts[index] > MAX_ATTEMPTS:
-    raise RuntimeError(_ERR_GIVE_UP.format(attempts=MAX_ATTEMPTS,
-                                           job=job.describe()))
+    raise RuntimeError(
+        _ERR_GIVE_UP.format(attempts=MAX_ATTEMPTS, job=job.describe())
+    )
 
 
-def report(progress: Optional[Callable[[int, int], None]], done: int,
-           total: int) -> None:
+def report(
+    progress: Optional[Callable[[int, int], None]], done: int, total: int
+) -> None:
   if progress is not None:
     progress(done, total)
-

@@ -9,16 +9,22 @@ from agents.backends import protocol
 class RayBackend:
   """The same workers as Ray actors, for a cluster (`address`) or locally."""
 
-  def __init__(self, num_workers: int, address: Optional[str] = None,
-               job_timeout_s: float = protocol.JOB_TIMEOUT_S):
-    import ray  # pylint: disable=g-import-not-at-top
+  def __init__(
+      self,
+      num_workers: int,
+      address: Optional[str] = None,
+      job_timeout_s: float = protocol.JOB_TIMEOUT_S,
+  ):
+    import ray  # noqa: PLC0415
+
     self._ray = ray
     if not ray.is_initialized():
       if address:
         ray.init(address=address, log_to_driver=False)
       else:
-        ray.init(num_cpus=num_workers, log_to_driver=False,
-                 include_dashboard=False)
+        ray.init(
+            num_cpus=num_workers, log_to_driver=False, include_dashboard=False
+        )
     self._actor_class = ray.remote(num_cpus=1)(_RolloutActor)
     self._actors = [self._actor_class.remote() for _ in range(num_workers)]
     # Asked at once, so they are answered before any job, not after it.
@@ -30,8 +36,11 @@ class RayBackend:
     """Process ids of the actors (on this machine or the cluster's)."""
     return self._ray.get(self._pids)
 
-  def run(self, jobs: Sequence[protocol.Job],
-          progress: Optional[Callable[[int, int], None]] = None) -> list:
+  def run(
+      self,
+      jobs: Sequence[protocol.Job],
+      progress: Optional[Callable[[int, int], None]] = None,
+  ) -> list:
     """As `LocalBackend.run`."""
     ray = self._ray
     results = [None] * len(jobs)
@@ -44,8 +53,9 @@ class RayBackend:
         slot, index = idle.pop(), queue.pop(0)
         protocol.count_attempt(attempts, index, jobs[index])
         running[self._actors[slot].run.remote(jobs[index])] = (index, slot)
-      done, _ = ray.wait(list(running), num_returns=1,
-                         timeout=self._job_timeout_s)
+      done, _ = ray.wait(
+          list(running), num_returns=1, timeout=self._job_timeout_s
+      )
       if not done:  # No result for the whole timeout: an actor hangs.
         for index, slot in running.values():
           self._replace(slot)
@@ -56,8 +66,9 @@ class RayBackend:
       index, slot = running.pop(done[0])
       try:
         results[index] = ray.get(done[0])
-        protocol.report(progress, sum(r is not None for r in results),
-                        len(jobs))
+        protocol.report(
+            progress, sum(r is not None for r in results), len(jobs)
+        )
       except ray.exceptions.RayActorError:
         self._replace(slot)  # Gone or unreachable.
         queue.insert(0, index)

@@ -17,7 +17,7 @@ def cached(key, make: Callable, keep: Optional[int] = None):
     return _WORKER_CACHE[key]
   if keep is not None:
     same_kind = [k for k in _WORKER_CACHE if k[0] == key[0]]
-    for old in same_kind[:max(0, len(same_kind) - keep + 1)]:
+    for old in same_kind[: max(0, len(same_kind) - keep + 1)]:
       dropped = _WORKER_CACHE.pop(old)
       if hasattr(dropped, 'close'):
         dropped.close()

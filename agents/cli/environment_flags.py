@@ -14,22 +14,36 @@ from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import terrain_families
 
-TASK = flags.DEFINE_enum('task', 'rough_walk',
-                         sorted(name for _, name in suite.ALL_TASKS), 'Task.')
+TASK = flags.DEFINE_enum(
+    'task', 'rough_walk', sorted(name for _, name in suite.ALL_TASKS), 'Task.'
+)
 GAIT = flags.DEFINE_enum(
-    'gait', 'tripod', sorted(cpg.GAITS),
+    'gait',
+    'tripod',
+    sorted(cpg.GAITS),
     'Gait of the CPG: the pure CPG controller walks it and a new policy '
-    'trains on it; a trained policy walks its own.')
+    'trains on it; a trained policy walks its own.',
+)
 
 TERRAIN = flags.DEFINE_enum(
-    'terrain', None, sorted(terrain_families.FAMILIES),
-    'Terrain family of the terrain_walk task (overrides --task).')
+    'terrain',
+    None,
+    sorted(terrain_families.FAMILIES),
+    'Terrain family of the terrain_walk task (overrides --task).',
+)
 GAIT_SCHEDULE = flags.DEFINE_list(
-    'gait_schedule', [], 'Gait changes within every episode, as time:gait '
-    "pairs in seconds, e.g. '5:wave,10:tripod' (record, explore, demo).")
+    'gait_schedule',
+    [],
+    'Gait changes within every episode, as time:gait '
+    "pairs in seconds, e.g. '5:wave,10:tripod' (record, explore, demo).",
+)
 DIFFICULTY = finite_flags.define(
-    'difficulty', 0.5, 'Terrain difficulty in [0, 1] (with --terrain).',
-    lower_bound=0, upper_bound=1)
+    'difficulty',
+    0.5,
+    'Terrain difficulty in [0, 1] (with --terrain).',
+    lower_bound=0,
+    upper_bound=1,
+)
 
 
 def task() -> str:
@@ -46,8 +60,9 @@ def gait_schedule() -> tuple[tuple[float, str], ...]:
     try:
       pairs.append((float(time), name))
     except ValueError:
-      raise ValueError(f'--gait_schedule entry {entry!r} is not time:gait, '
-                       "e.g. '5:wave'.") from None
+      raise ValueError(
+          f'--gait_schedule entry {entry!r} is not time:gait, ' "e.g. '5:wave'."
+      ) from None
   return tuple(pairs)
 
 

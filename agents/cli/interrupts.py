@@ -29,8 +29,9 @@ def stopped_cleanly(program: str, advice: str) -> Iterator[None]:
     print(f'{program}: interrupted; {advice}', file=sys.stderr)
     sys.exit(INTERRUPTED_STATUS)
   except atomic_files.WriteFailed as error:
-    print(f'{program}: {error} {advice[:1].upper()}{advice[1:]}',
-          file=sys.stderr)
+    print(
+        f'{program}: {error} {advice[:1].upper()}{advice[1:]}', file=sys.stderr
+    )
     sys.exit(WRITE_FAILED_STATUS)
   finally:
     signal.signal(signal.SIGTERM, previous)

@@ -9,8 +9,11 @@ from absl import flags
 from hexapod_suite import atomic_files
 
 OUTPUT_JSON = flags.DEFINE_string(
-    'output_json', None, 'Where to write the report as JSON (checked before '
-    'measuring, written atomically).')
+    'output_json',
+    None,
+    'Where to write the report as JSON (checked before '
+    'measuring, written atomically).',
+)
 
 
 def check(program: str) -> None:

@@ -21,8 +21,10 @@ from hexapod_suite import suite
 CONFIGURATIONS = (
     ('rough_walk', {}),
     ('rough_walk', {'gait': 'wave'}),
-    ('terrain_walk', {'action_space': 'joints', 'terrain': 'mixed',
-                      'difficulty': 0.5}),
+    (
+        'terrain_walk',
+        {'action_space': 'joints', 'terrain': 'mixed', 'difficulty': 0.5},
+    ),
 )
 STEPS = 300
 ENGINES = ('composer', 'batched')
@@ -34,23 +36,32 @@ def _actions(spec, steps: int, seed: int) -> np.ndarray:
   low, high = spec.minimum, spec.maximum
   middle, half = (high + low) / 2, (high - low) / 4
   return middle + half * np.random.RandomState(seed).uniform(
-      -1, 1, (steps,) + spec.shape)
+      -1, 1, (steps,) + spec.shape
+  )
 
 
-def _update(digest, observation: Mapping[str, np.ndarray], reward,
-            terms: Mapping[str, Any]) -> None:
+def _update(
+    digest,
+    observation: Mapping[str, np.ndarray],
+    reward,
+    terms: Mapping[str, Any],
+) -> None:
   for key in sorted(observation):
     digest.update(key.encode())
-    digest.update(np.ascontiguousarray(observation[key],
-                                       np.float64).tobytes())
+    digest.update(np.ascontiguousarray(observation[key], np.float64).tobytes())
   digest.update(np.float64(reward).tobytes())
   for name in sorted(terms):
     digest.update(name.encode())
     digest.update(np.float64(terms[name]).tobytes())
 
 
-def episode_hash(task: str, task_kwargs: Mapping[str, Any], engine: str,
-                 steps: int = STEPS, seed: int = 0) -> str:
+def episode_hash(
+    task: str,
+    task_kwargs: Mapping[str, Any],
+    engine: str,
+    steps: int = STEPS,
+    seed: int = 0,
+) -> str:
   """SHA-256 of `steps` control steps of the episode of terrain `seed`.
 
   Stops early where the episode ends; the hash covers the steps taken and
@@ -58,16 +69,18 @@ def episode_hash(task: str, task_kwargs: Mapping[str, Any], engine: str,
   """
   digest = hashlib.sha256()
   if engine == 'composer':
-    env = suite.load(suite.DOMAIN, task,
-                     task_kwargs={**task_kwargs, 'random': seed})
+    env = suite.load(
+        suite.DOMAIN, task, task_kwargs={**task_kwargs, 'random': seed}
+    )
     actions = _actions(env.action_spec(), steps, seed)
     env.reset()
     taken = 0
     for action in actions:
       timestep = env.step(action)
       taken += 1
-      _update(digest, timestep.observation, timestep.reward,
-              env.task.reward_terms)
+      _update(
+          digest, timestep.observation, timestep.reward, env.task.reward_terms
+      )
       if timestep.last():
         break
     env.close()
@@ -79,8 +92,12 @@ def episode_hash(task: str, task_kwargs: Mapping[str, Any], engine: str,
     for action in actions:
       step = walk.step(action[None])
       taken += 1
-      _update(digest, {k: v[0] for k, v in step.observation.items()},
-              step.reward[0], {k: v[0] for k, v in step.terms.items()})
+      _update(
+          digest,
+          {k: v[0] for k, v in step.observation.items()},
+          step.reward[0],
+          {k: v[0] for k, v in step.terms.items()},
+      )
       if len(walk.running) == 0:
         break
     walk.close()

@@ -27,8 +27,11 @@ from hexapod_suite import atomic_files
 CONTROLLERS = ('rl_cpg', 'cpg', 'rl')  # Table 2's, the default.
 BASELINE = 'cpg'  # What the paired differences are taken against.
 # The pure CPG of each gait by name ('cpg' walks the evaluation's gait).
-PURE_CPG_GAITS = {'cpg_tripod': 'tripod', 'cpg_tetrapod': 'tetrapod',
-                  'cpg_wave': 'wave'}
+PURE_CPG_GAITS = {
+    'cpg_tripod': 'tripod',
+    'cpg_tetrapod': 'tetrapod',
+    'cpg_wave': 'wave',
+}
 # The paper's gait: a learned controller shipped for another walks it
 # whatever the evaluation's (`_learned_controllers`).
 _PAPER_GAIT = 'tripod'
@@ -70,17 +73,32 @@ OUTCOMES = ('died', 'success')
 # termination limit.
 HISTOGRAM_EDGES = np.linspace(0.0, 0.35, 71)
 # Figures with a bootstrap interval and a paired test against the baseline.
-COMPARED = ('d_y', 'abs_d_x', 'mean_abs_roll', 'mean_abs_pitch',
-            'cost_of_transport')
-OUTPUT_FILES = ('results.csv', 'summary.json', 'table.md', 'evaluation.rrd',
-                'figure8_attitude.png', 'figure9_distributions.png',
-                'distance_per_terrain.png')
+COMPARED = (
+    'd_y',
+    'abs_d_x',
+    'mean_abs_roll',
+    'mean_abs_pitch',
+    'cost_of_transport',
+)
+OUTPUT_FILES = (
+    'results.csv',
+    'summary.json',
+    'table.md',
+    'evaluation.rrd',
+    'figure8_attitude.png',
+    'figure9_distributions.png',
+    'distance_per_terrain.png',
+)
 
 _ERR_CONTROLLER = 'Unknown controller {name!r}; valid: {valid}.'
-_ERR_ACTION_SPACE = ('The {name!r} controller\'s policy {path!r} acts on the '
-                     '{got!r} action space; it needs {expected!r}.')
-_ERR_GAIT = ('The {name!r} controller\'s policy {path!r} was trained for the '
-             '{got!r} gait; this evaluation walks the {expected!r} gait.')
+_ERR_ACTION_SPACE = (
+    "The {name!r} controller's policy {path!r} acts on the "
+    '{got!r} action space; it needs {expected!r}.'
+)
+_ERR_GAIT = (
+    "The {name!r} controller's policy {path!r} was trained for the "
+    '{got!r} gait; this evaluation walks the {expected!r} gait.'
+)
 
 
 def terrain_seeds(seed: int, num_terrains: int) -> np.ndarray:
@@ -89,10 +107,13 @@ def terrain_seeds(seed: int, num_terrains: int) -> np.ndarray:
   return rng.choice(update.TRAINING_SEEDS[0], size=num_terrains, replace=False)
 
 
-def make_controllers(names: Sequence[str], task: str, gait: str,
-                     policy_paths: Mapping[str, str],
-                     task_kwargs: Mapping[str, object] = ()
-                     ) -> dict[str, policies.LinearPolicy]:
+def make_controllers(
+    names: Sequence[str],
+    task: str,
+    gait: str,
+    policy_paths: Mapping[str, str],
+    task_kwargs: Mapping[str, object] = (),
+) -> dict[str, policies.LinearPolicy]:
   """The policy of each controller name, on `task` (with `task_kwargs`)
   and `gait`.
 
@@ -103,62 +124,87 @@ def make_controllers(names: Sequence[str], task: str, gait: str,
   controllers = {}
   for name in names:
     if name not in ALL_CONTROLLERS:
-      raise ValueError(_ERR_CONTROLLER.format(name=name,
-                                              valid=list(ALL_CONTROLLERS)))
+      raise ValueError(
+          _ERR_CONTROLLER.format(name=name, valid=list(ALL_CONTROLLERS))
+      )
     if name == BASELINE or name in PURE_CPG_GAITS:
       policy = episodes.controller(
-          'cpg', task, PURE_CPG_GAITS.get(name, gait), task_kwargs)
+          'cpg', task, PURE_CPG_GAITS.get(name, gait), task_kwargs
+      )
     else:
-      policy = _learned_controller(name, policy_paths.get(name, name), task,
-                                   OWN_GAITS.get(name, gait), task_kwargs)
+      policy = _learned_controller(
+          name,
+          policy_paths.get(name, name),
+          task,
+          OWN_GAITS.get(name, gait),
+          task_kwargs,
+      )
     policy.metadata = dict(policy.metadata, name=name)
     controllers[name] = policy
   return controllers
 
 
-def _learned_controller(name: str, path: str, task: str, gait: str,
-                        task_kwargs: Mapping[str, object]
-                        ) -> policies.LinearPolicy:
+def _learned_controller(
+    name: str,
+    path: str,
+    task: str,
+    gait: str,
+    task_kwargs: Mapping[str, object],
+) -> policies.LinearPolicy:
   """The policy at `path` for controller `name`; ValueError unless it acts
   on that controller's action space (and, on the CPG, walks `gait`)."""
   policy = episodes.controller(path, task, gait, task_kwargs)
   if policy.action_space != ACTION_SPACES[name]:
-    raise ValueError(_ERR_ACTION_SPACE.format(
-        name=name, path=path, got=policy.action_space,
-        expected=ACTION_SPACES[name]))
+    raise ValueError(
+        _ERR_ACTION_SPACE.format(
+            name=name,
+            path=path,
+            got=policy.action_space,
+            expected=ACTION_SPACES[name],
+        )
+    )
   if policy.action_space == 'cpg' and policy.gait != gait:
-    raise ValueError(_ERR_GAIT.format(name=name, path=path, got=policy.gait,
-                                      expected=gait))
+    raise ValueError(
+        _ERR_GAIT.format(name=name, path=path, got=policy.gait, expected=gait)
+    )
   return policy
 
 
-def evaluate(controllers: Mapping[str, policies.LinearPolicy],
-             seeds: Sequence[int], steps: int, backend,
-             progress: Optional[Callable[[int, int], None]] = None,
-             difficulty: Optional[float] = None
-             ) -> list[episodes.EpisodeResult]:
+def evaluate(
+    controllers: Mapping[str, policies.LinearPolicy],
+    seeds: Sequence[int],
+    steps: int,
+    backend,
+    progress: Optional[Callable[[int, int], None]] = None,
+    difficulty: Optional[float] = None,
+) -> list[episodes.EpisodeResult]:
   """Every controller on every terrain seed, in (controller, terrain) order
   (at terrain `difficulty`; None: the task's own)."""
-  jobs = [episodes.EpisodeJob(name, policy, terrain, int(seed), steps,
-                              difficulty)
-          for name, policy in controllers.items()
-          for terrain, seed in enumerate(seeds)]
+  jobs = [
+      episodes.EpisodeJob(name, policy, terrain, int(seed), steps, difficulty)
+      for name, policy in controllers.items()
+      for terrain, seed in enumerate(seeds)
+  ]
   return backend.run(jobs, progress=progress)
 
 
 def succeeded(row: Mapping) -> bool:
   """Whether an episode's row (`episodes.EPISODE_COLUMNS`) is a success."""
-  return bool(not row['died'] and (row['termination'] == 'distance'
-                                   or row['d_y'] >= SUCCESS_DISTANCE))
+  return bool(
+      not row['died']
+      and (row['termination'] == 'distance' or row['d_y'] >= SUCCESS_DISTANCE)
+  )
 
 
 def _finite(values: np.ndarray) -> np.ndarray:
   return values[np.isfinite(values)]
 
 
-def summarise(results: Sequence[episodes.EpisodeResult],
-              random_state: np.random.RandomState,
-              columns: Sequence[str] = COMPARED) -> dict:
+def summarise(
+    results: Sequence[episodes.EpisodeResult],
+    random_state: np.random.RandomState,
+    columns: Sequence[str] = COMPARED,
+) -> dict:
   """Per controller: the means of `columns` (Table 2's by default) with 95%
   intervals; paired tests against the pure CPG where it was walked.
 
@@ -171,10 +217,14 @@ def summarise(results: Sequence[episodes.EpisodeResult],
   summary = {'controllers': {}, 'paired_vs_' + BASELINE: {}}
   for name, rows in by_controller.items():
     steps = np.array([r['steps'] for r in rows], dtype=float)
-    entry = {'episodes': len(rows), 'died': int(sum(r['died'] for r in rows)),
-             'success': int(sum(succeeded(r) for r in rows)),
-             'terminations': dict(collections.Counter(
-                 r['termination'] for r in rows))}
+    entry = {
+        'episodes': len(rows),
+        'died': int(sum(r['died'] for r in rows)),
+        'success': int(sum(succeeded(r) for r in rows)),
+        'terminations': dict(
+            collections.Counter(r['termination'] for r in rows)
+        ),
+    }
     for column in columns:
       values = np.array([r[column] for r in rows], dtype=float)
       weights = steps if column in ('mean_abs_roll', 'mean_abs_pitch') else None
@@ -185,8 +235,10 @@ def summarise(results: Sequence[episodes.EpisodeResult],
         continue
       entry[column] = {
           'mean': statistics.weighted_mean(values, weights),
-          'ci95': list(statistics.bootstrap_interval(values, random_state,
-                                                     weights))}
+          'ci95': list(
+              statistics.bootstrap_interval(values, random_state, weights)
+          ),
+      }
     summary['controllers'][name] = entry
   baseline = sorted(by_controller.get(BASELINE, []), key=lambda r: r['terrain'])
   for name, rows in by_controller.items():
@@ -195,19 +247,26 @@ def summarise(results: Sequence[episodes.EpisodeResult],
     rows = sorted(rows, key=lambda r: r['terrain'])
     summary['paired_vs_' + BASELINE][name] = {
         column: statistics.paired_difference(
-            [r[column] for r in rows], [r[column] for r in baseline],
-            random_state)
-        for column in columns if column != 'cost_of_transport'}
+            [r[column] for r in rows],
+            [r[column] for r in baseline],
+            random_state,
+        )
+        for column in columns
+        if column != 'cost_of_transport'
+    }
     summary.setdefault('mcnemar_vs_' + BASELINE, {})[name] = {
-        outcome: statistics.mcnemar_exact(_outcome(rows, outcome),
-                                          _outcome(baseline, outcome))
-        for outcome in OUTCOMES}
+        outcome: statistics.mcnemar_exact(
+            _outcome(rows, outcome), _outcome(baseline, outcome)
+        )
+        for outcome in OUTCOMES
+    }
   return summary
 
 
 def _outcome(rows, outcome: str) -> np.ndarray:
-  return np.array([succeeded(r) if outcome == 'success' else bool(r['died'])
-                   for r in rows])
+  return np.array(
+      [succeeded(r) if outcome == 'success' else bool(r['died']) for r in rows]
+  )
 
 
 def _interval(entry: dict, spec: str) -> str:
@@ -219,10 +278,12 @@ def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
   """Table 2's layout, ours with 95% intervals beside the paper's."""
   lines = [
       f'Ours: {num_terrains} terrains x {steps} control steps; mean '
-      '[95% bootstrap interval]. Paper: 100 terrains x 5000 steps.', '',
+      '[95% bootstrap interval]. Paper: 100 terrains x 5000 steps.',
+      '',
       '| controller | Avg(d_y) m | Avg(abs d_x) m | Mean(abs roll) rad | '
       'Mean(abs pitch) rad | Died | Success | cost of transport |',
-      '| --- | --- | --- | --- | --- | --- | --- | --- |']
+      '| --- | --- | --- | --- | --- | --- | --- | --- |',
+  ]
   for name, entry in summary['controllers'].items():
     lines.append(
         f"| {name} | {_interval(entry['d_y'], '.3f')} | "
@@ -231,36 +292,51 @@ def table_markdown(summary: dict, num_terrains: int, steps: int) -> str:
         f"{_interval(entry['mean_abs_pitch'], '.4f')} | "
         f"{entry['died']}/{entry['episodes']} | "
         f"{entry['success']}/{entry['episodes']} | "
-        f"{_interval(entry['cost_of_transport'], '.2f')} |")
+        f"{_interval(entry['cost_of_transport'], '.2f')} |"
+    )
     if name in PAPER_TABLE:
       d_y, d_x, roll, pitch, died = PAPER_TABLE[name]
-      lines.append(f'| {name} (paper) | {d_y:.2f} | {d_x:.2f} | {roll:.3f} | '
-                   f'{pitch:.3f} | {died}/100 | | |')
+      lines.append(
+          f'| {name} (paper) | {d_y:.2f} | {d_x:.2f} | {roll:.3f} | '
+          f'{pitch:.3f} | {died}/100 | | |'
+      )
   paired = summary['paired_vs_' + BASELINE]
   if paired:
-    lines += ['', f'Paired differences against {BASELINE} on the same '
-              'terrains: mean [95% interval], Wilcoxon signed-rank p, '
-              'pairs where it is larger / smaller.', '',
-              '| controller | figure | difference | p | larger / smaller |',
-              '| --- | --- | --- | --- | --- |']
+    lines += [
+        '',
+        f'Paired differences against {BASELINE} on the same '
+        'terrains: mean [95% interval], Wilcoxon signed-rank p, '
+        'pairs where it is larger / smaller.',
+        '',
+        '| controller | figure | difference | p | larger / smaller |',
+        '| --- | --- | --- | --- | --- |',
+    ]
     for name, columns in paired.items():
       for column, test in columns.items():
-        lines.append(f"| {name} | {column} | {_interval(test, '.4f')} | "
-                     f"{test['wilcoxon_p']:.3g} | "
-                     f"{test['greater']} / {test['less']} |")
+        lines.append(
+            f"| {name} | {column} | {_interval(test, '.4f')} | "
+            f"{test['wilcoxon_p']:.3g} | "
+            f"{test['greater']} / {test['less']} |"
+        )
   mcnemar = summary.get('mcnemar_vs_' + BASELINE)
   if mcnemar:
-    lines += ['', f'Died and success against {BASELINE} on the same '
-              'terrains: exact McNemar test (terrains where only this '
-              f'controller / only {BASELINE} had the outcome). Success: '
-              f'alive at the distance limit, or after at least '
-              f'{SUCCESS_DISTANCE:g} m along +y.', '',
-              '| controller | outcome | only this / only baseline | p |',
-              '| --- | --- | --- | --- |']
+    lines += [
+        '',
+        f'Died and success against {BASELINE} on the same '
+        'terrains: exact McNemar test (terrains where only this '
+        f'controller / only {BASELINE} had the outcome). Success: '
+        f'alive at the distance limit, or after at least '
+        f'{SUCCESS_DISTANCE:g} m along +y.',
+        '',
+        '| controller | outcome | only this / only baseline | p |',
+        '| --- | --- | --- | --- |',
+    ]
     for name, outcomes in mcnemar.items():
       for outcome, test in outcomes.items():
-        lines.append(f"| {name} | {outcome} | {test['only_first']} / "
-                     f"{test['only_second']} | {test['p']:.3g} |")
+        lines.append(
+            f"| {name} | {outcome} | {test['only_first']} / "
+            f"{test['only_second']} | {test['p']:.3g} |"
+        )
   return '\n'.join(lines) + '\n'
 
 
@@ -272,7 +348,9 @@ def _write_csv(path: str, results: Sequence[episodes.EpisodeResult]) -> None:
       writer.writerow(result.row)
 
 
-def histograms(results: Sequence[episodes.EpisodeResult]) -> dict[str, np.ndarray]:
+def histograms(
+    results: Sequence[episodes.EpisodeResult],
+) -> dict[str, np.ndarray]:
   """Per controller, counts of |roll| (row 0) and |pitch| (row 1) in
   `HISTOGRAM_EDGES` over all steps; beyond the last edge counts in the last
   bin."""
@@ -280,8 +358,9 @@ def histograms(results: Sequence[episodes.EpisodeResult]) -> dict[str, np.ndarra
   for result in results:
     name = result.row['controller']
     angles = np.minimum(np.abs(result.attitudes), HISTOGRAM_EDGES[-1])
-    episode = np.stack([np.histogram(angles[:, axis], HISTOGRAM_EDGES)[0]
-                        for axis in range(2)])
+    episode = np.stack(
+        [np.histogram(angles[:, axis], HISTOGRAM_EDGES)[0] for axis in range(2)]
+    )
     counts[name] = counts.get(name, 0) + episode
   return counts
 
@@ -290,8 +369,9 @@ SCENES = 'scene'  # evaluation.rrd's 3D episodes: scene/<controller>/world.
 PER_TERRAIN = 'per_terrain'  # Static bar charts: per_terrain/<controller>/d_y.
 
 
-def rerun_blueprint(controllers: Sequence[str],
-                    scenes: bool = False) -> rrb.Blueprint:
+def rerun_blueprint(
+    controllers: Sequence[str], scenes: bool = False
+) -> rrb.Blueprint:
   """evaluation.rrd's layout: Figure 8's attitude; per controller, d_y and
   |d_x| on each terrain and Figure 9's histograms (bar charts, which show
   on any timeline); and (with `scenes`) each controller walking Figure 8's
@@ -299,63 +379,108 @@ def rerun_blueprint(controllers: Sequence[str],
   charts = []
   for name in controllers:
     charts += [
-        rrb.BarChartView(origin=f'{PER_TERRAIN}/{name}/d_y',
-                         name=f'{name} d_y per terrain, m'),
-        rrb.BarChartView(origin=f'{PER_TERRAIN}/{name}/abs_d_x',
-                         name=f'{name} |d_x| per terrain, m'),
-        *(rrb.BarChartView(origin=f'figure9/{name}/abs_{axis}',
-                           name=f'{name} |{axis}| (Figure 9)')
-          for axis in ('roll', 'pitch'))]
+        rrb.BarChartView(
+            origin=f'{PER_TERRAIN}/{name}/d_y',
+            name=f'{name} d_y per terrain, m',
+        ),
+        rrb.BarChartView(
+            origin=f'{PER_TERRAIN}/{name}/abs_d_x',
+            name=f'{name} |d_x| per terrain, m',
+        ),
+        *(
+            rrb.BarChartView(
+                origin=f'figure9/{name}/abs_{axis}',
+                name=f'{name} |{axis}| (Figure 9)',
+            )
+            for axis in ('roll', 'pitch')
+        ),
+    ]
   series = rrb.Vertical(
-      rrb.TimeSeriesView(origin='figure8',
-                         name='Figure 8: roll and pitch on terrain 0'),
-      rrb.Grid(*charts, grid_columns=4), row_shares=[1, len(controllers)])
+      rrb.TimeSeriesView(
+          origin='figure8', name='Figure 8: roll and pitch on terrain 0'
+      ),
+      rrb.Grid(*charts, grid_columns=4),
+      row_shares=[1, len(controllers)],
+  )
   if not scenes:
     return rrb.Blueprint(series, collapse_panels=True)
-  views = rrb.Tabs(*(recorder.scene_view(
-      f'{SCENES}/{name}/', f'{name} on terrain {figures.FIGURE8_TERRAIN}')
-                     for name in controllers))
-  return rrb.Blueprint(rrb.Horizontal(views, series, column_shares=[2, 3]),
-                       rrb.TimePanel(timeline='step', state='collapsed'),
-                       collapse_panels=True)
+  views = rrb.Tabs(
+      *(
+          recorder.scene_view(
+              f'{SCENES}/{name}/',
+              f'{name} on terrain {figures.FIGURE8_TERRAIN}',
+          )
+          for name in controllers
+      )
+  )
+  return rrb.Blueprint(
+      rrb.Horizontal(views, series, column_shares=[2, 3]),
+      rrb.TimePanel(timeline='step', state='collapsed'),
+      collapse_panels=True,
+  )
 
 
-def _write_rerun(path: str, results: Sequence[episodes.EpisodeResult],
-                 counts: Mapping[str, np.ndarray],
-                 scenes: Mapping[str, policies.LinearPolicy],
-                 difficulty: Optional[float]) -> None:
+def _write_rerun(
+    path: str,
+    results: Sequence[episodes.EpisodeResult],
+    counts: Mapping[str, np.ndarray],
+    scenes: Mapping[str, policies.LinearPolicy],
+    difficulty: Optional[float],
+) -> None:
   controllers = list(dict.fromkeys(r.row['controller'] for r in results))
-  with rerun_log.RunLog('hexapod_suite_evaluation', path, timeline='step',
-                        blueprint=rerun_blueprint(controllers,
-                                                  bool(scenes))) as log:
+  with rerun_log.RunLog(
+      'hexapod_suite_evaluation',
+      path,
+      timeline='step',
+      blueprint=rerun_blueprint(controllers, bool(scenes)),
+  ) as log:
     for result in results:
       name, terrain = result.row['controller'], result.row['terrain']
-      log.log_scalars(terrain, {f'distance/{name}': result.row['d_y'],
-                                f'offset/{name}': result.row['abs_d_x']},
-                      timeline='terrain')
+      log.log_scalars(
+          terrain,
+          {
+              f'distance/{name}': result.row['d_y'],
+              f'offset/{name}': result.row['abs_d_x'],
+          },
+          timeline='terrain',
+      )
       if terrain == figures.FIGURE8_TERRAIN:
-        log.send_scalar_columns(np.arange(len(result.attitudes)), {
-            f'figure8/{name}/roll': result.attitudes[:, 0],
-            f'figure8/{name}/pitch': result.attitudes[:, 1]})
+        log.send_scalar_columns(
+            np.arange(len(result.attitudes)),
+            {
+                f'figure8/{name}/roll': result.attitudes[:, 0],
+                f'figure8/{name}/pitch': result.attitudes[:, 1],
+            },
+        )
         if name in scenes:
           # The same episode again, in a Composer env (== the batched one).
-          recorder.record(scenes[name], result.row['seed'],
-                          result.row['steps'], log.under(f'{SCENES}/{name}'),
-                          difficulty=difficulty)
+          recorder.record(
+              scenes[name],
+              result.row['seed'],
+              result.row['steps'],
+              log.under(f'{SCENES}/{name}'),
+              difficulty=difficulty,
+          )
     for name in controllers:
       rows = [r.row for r in results if r.row['controller'] == name]
       for column in ('d_y', 'abs_d_x'):
-        log.log_bar_chart(f'{PER_TERRAIN}/{name}/{column}',
-                          np.array([row[column] for row in rows]))
+        log.log_bar_chart(
+            f'{PER_TERRAIN}/{name}/{column}',
+            np.array([row[column] for row in rows]),
+        )
     for name, histogram in counts.items():
       log.log_bar_chart(f'figure9/{name}/abs_roll', histogram[0])
       log.log_bar_chart(f'figure9/{name}/abs_pitch', histogram[1])
 
 
-def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
-                  summary: dict, config: dict, timestep: float,
-                  scenes: Optional[Mapping[str, policies.LinearPolicy]] = None
-                  ) -> None:
+def write_outputs(
+    output_dir: str,
+    results: Sequence[episodes.EpisodeResult],
+    summary: dict,
+    config: dict,
+    timestep: float,
+    scenes: Optional[Mapping[str, policies.LinearPolicy]] = None,
+) -> None:
   """Writes every file of `OUTPUT_FILES`, all or none.
 
   `scenes` (controller name -> its policy) are walked again on Figure 8's
@@ -368,18 +493,24 @@ def write_outputs(output_dir: str, results: Sequence[episodes.EpisodeResult],
   os.makedirs(output_dir, exist_ok=True)
   names = sorted(OUTPUT_FILES, key=lambda name: name != 'summary.json')
   with atomic_files.atomic_paths(
-      [os.path.join(output_dir, name) for name in names]) as temporaries:
+      [os.path.join(output_dir, name) for name in names]
+  ) as temporaries:
     paths = dict(zip(names, temporaries))
     _write_csv(paths['results.csv'], results)
     with open(paths['summary.json'], 'w') as f:
       json.dump({'config': config, **summary}, f, indent=2)
     with open(paths['table.md'], 'w') as f:
-      f.write(table_markdown(summary, config['num_terrains'],
-                             config['steps']))
+      f.write(table_markdown(summary, config['num_terrains'], config['steps']))
     counts = histograms(results)
-    _write_rerun(paths['evaluation.rrd'], results, counts, scenes or {},
-                 config.get('difficulty'))
+    _write_rerun(
+        paths['evaluation.rrd'],
+        results,
+        counts,
+        scenes or {},
+        config.get('difficulty'),
+    )
     figures.attitude_series(paths['figure8_attitude.png'], results, timestep)
-    figures.distributions(paths['figure9_distributions.png'], counts,
-                          HISTOGRAM_EDGES)
+    figures.distributions(
+        paths['figure9_distributions.png'], counts, HISTOGRAM_EDGES
+    )
     figures.distance_per_terrain(paths['distance_per_terrain.png'], results)

@@ -30,6 +30,7 @@ class SelectorConfig:
     dwell_s: no change within this long of the last one, s (a transition
       places every leg within 5 s, most within 4).
   """
+
   gaits: tuple[str, ...] = ('tripod', 'tetrapod', 'wave')
   trouble_tilt: float = 0.12
   calm_tilt: float = 0.05
@@ -40,15 +41,18 @@ class SelectorConfig:
     for name in self.gaits:
       cpg.gait(name)
     if not 0 < self.calm_tilt < self.trouble_tilt:
-      raise ValueError('SelectorConfig needs 0 < calm_tilt < trouble_tilt, '
-                       f'got {self.calm_tilt} and {self.trouble_tilt}.')
+      raise ValueError(
+          'SelectorConfig needs 0 < calm_tilt < trouble_tilt, '
+          f'got {self.calm_tilt} and {self.trouble_tilt}.'
+      )
 
 
 class GaitSelector:
   """The selector's state for n episodes, updated once per control step."""
 
-  def __init__(self, n: int, dt: float,
-               config: SelectorConfig = SelectorConfig()):
+  def __init__(
+      self, n: int, dt: float, config: SelectorConfig = SelectorConfig()
+  ):
     self._config, self._dt = config, dt
     self.level = np.zeros(n, int)  # Index into config.gaits.
     self._since_change = np.full(n, np.inf)
@@ -58,30 +62,36 @@ class GaitSelector:
   def gait_names(self, ids: np.ndarray) -> list[str]:
     return [self._config.gaits[level] for level in self.level[ids]]
 
-  def update(self, ids: np.ndarray, attitude: np.ndarray
-             ) -> list[tuple[str, np.ndarray]]:
+  def update(
+      self, ids: np.ndarray, attitude: np.ndarray
+  ) -> list[tuple[str, np.ndarray]]:
     """Reads episodes `ids`' attitude (len(ids), 3) after a step; returns
     the (gait name, episode ids) to switch now."""
     config = self._config
     tilt = np.abs(attitude[:, :2]).max(axis=1)
     self._since_change[ids] += self._dt
-    self._calm_for[ids] = np.where(tilt < config.calm_tilt,
-                                   self._calm_for[ids] + self._dt, 0.0)
+    self._calm_for[ids] = np.where(
+        tilt < config.calm_tilt, self._calm_for[ids] + self._dt, 0.0
+    )
     free = self._since_change[ids] >= config.dwell_s
     level = self.level[ids]
-    slower = free & (tilt > config.trouble_tilt) & (
-        level < len(config.gaits) - 1)
-    faster = free & ~slower & (self._calm_for[ids] >= config.calm_s) & (
-        level > 0)
+    slower = (
+        free & (tilt > config.trouble_tilt) & (level < len(config.gaits) - 1)
+    )
+    faster = (
+        free & ~slower & (self._calm_for[ids] >= config.calm_s) & (level > 0)
+    )
     new_level = level + slower - faster
     changed = ids[new_level != level]
     self.level[ids] = new_level
     self._since_change[changed] = 0.0
     self._calm_for[changed] = 0.0
     self.changes[changed] += 1
-    return [(name, changed[self.level[changed] == k])
-            for k, name in enumerate(config.gaits)
-            if np.any(self.level[changed] == k)]
+    return [
+        (name, changed[self.level[changed] == k])
+        for k, name in enumerate(config.gaits)
+        if np.any(self.level[changed] == k)
+    ]
 
   def reset(self, ids: Sequence[int]) -> None:
     ids = np.asarray(ids, int)

@@ -25,11 +25,13 @@ from hexapod_suite import terrain_families
 ACTION_KINDS = ('uniform', 'huge', 'alternating', 'nan')
 # (task, task keyword arguments): the paper's ground, flat ground, and every
 # family of the ladder at its hardest.
-TERRAINS = ((('rough_walk', ()), ('flat_walk', ())) + tuple(
+TERRAINS = (('rough_walk', ()), ('flat_walk', ())) + tuple(
     ('terrain_walk', (('terrain', family), ('difficulty', 1.0)))
-    for family in sorted(terrain_families.FAMILIES)))
-SETTINGS = tuple(itertools.product(TERRAINS, suite.ACTION_SPACES,
-                                   sorted(cpg.GAITS)))
+    for family in sorted(terrain_families.FAMILIES)
+)
+SETTINGS = tuple(
+    itertools.product(TERRAINS, suite.ACTION_SPACES, sorted(cpg.GAITS))
+)
 _HUGE = 1e6
 
 
@@ -70,7 +72,8 @@ class Report:
   def as_dict(self) -> dict:
     growth = np.diff(self.memory_mib) if len(self.memory_mib) > 1 else []
     return {
-        'episodes': self.episodes, 'steps': self.steps,
+        'episodes': self.episodes,
+        'steps': self.steps,
         'exceptions': len(self.exceptions),
         'exception_examples': self.exceptions[:5],
         'non_finite_steps': self.non_finite,
@@ -81,24 +84,35 @@ class Report:
         'largest': dict(self.largest),
         'memory_mib_every_100_episodes': self.memory_mib,
         'memory_growth_mib_per_100_episodes': (
-            float(np.median(growth)) if len(growth) else 0.0),
+            float(np.median(growth)) if len(growth) else 0.0
+        ),
     }
 
 
 def _finite(time_step) -> bool:
-  return (np.isfinite(time_step.reward or 0.0)
-          and all(np.isfinite(v).all() for v in time_step.observation.values()))
+  return np.isfinite(time_step.reward or 0.0) and all(
+      np.isfinite(v).all() for v in time_step.observation.values()
+  )
 
 
 def _note_largest(report: Report, body_speed, joint_speed, reward) -> None:
-  for name, value in (('body_speed', body_speed), ('joint_speed', joint_speed),
-                      ('reward', reward)):
-    report.largest[name] = max(report.largest[name],
-                               float(np.max(np.abs(value), initial=0.0)))
+  for name, value in (
+      ('body_speed', body_speed),
+      ('joint_speed', joint_speed),
+      ('reward', reward),
+  ):
+    report.largest[name] = max(
+        report.largest[name], float(np.max(np.abs(value), initial=0.0))
+    )
 
 
-def soak(episodes: int, steps: int, seed: int = 0,
-         vector_envs: int = 4, report: Optional[Report] = None) -> Report:
+def soak(
+    episodes: int,
+    steps: int,
+    seed: int = 0,
+    vector_envs: int = 4,
+    report: Optional[Report] = None,
+) -> Report:
   """Runs `episodes` episodes of at most `steps` control steps each."""
   report = report or Report()
   rng = np.random.default_rng(seed)
@@ -106,14 +120,22 @@ def soak(episodes: int, steps: int, seed: int = 0,
   for episode in range(episodes):
     setting = SETTINGS[episode % len(SETTINGS)]
     # Every action kind in every window of episodes, every pair in time.
-    kind = ACTION_KINDS[(episode + episode // len(SETTINGS))
-                        % len(ACTION_KINDS)]
+    kind = ACTION_KINDS[
+        (episode + episode // len(SETTINGS)) % len(ACTION_KINDS)
+    ]
     (task, task_kwargs), action_space, gait = setting
     try:
       if setting not in environments:
-        environments[setting] = suite.load(suite.DOMAIN, task, task_kwargs={
-            **dict(task_kwargs), 'action_space': action_space, 'gait': gait,
-            'time_limit': steps * 0.01})
+        environments[setting] = suite.load(
+            suite.DOMAIN,
+            task,
+            task_kwargs={
+                **dict(task_kwargs),
+                'action_space': action_space,
+                'gait': gait,
+                'time_limit': steps * 0.01,
+            },
+        )
       env = environments[setting]
       env.random_state.seed(seed + episode)
       time_step = env.reset()
@@ -133,18 +155,22 @@ def soak(episodes: int, steps: int, seed: int = 0,
         report.steps += 1
         report.non_finite += not _finite(time_step)
         observation = time_step.observation
-        _note_largest(report,
-                      np.linalg.norm(observation['walker/linear_velocity']),
-                      observation['walker/joint_velocities'],
-                      time_step.reward)
+        _note_largest(
+            report,
+            np.linalg.norm(observation['walker/linear_velocity']),
+            observation['walker/joint_velocities'],
+            time_step.reward,
+        )
         if time_step.last():
           break
       report.warnings += int(physics.data.warning.number.sum()) - (
-          warnings_before)
+          warnings_before
+      )
       report.terminations[env.task.termination_reason or 'step budget'] += 1
-    except Exception:  # pylint: disable=broad-except
-      report.exceptions.append((repr(setting), kind,
-                                traceback.format_exc().splitlines()[-1]))
+    except Exception:  # noqa: BLE001
+      report.exceptions.append(
+          (repr(setting), kind, traceback.format_exc().splitlines()[-1])
+      )
     report.episodes += 1
     if report.episodes % 100 == 0:
       report.memory_mib.append(_resident_mib())
@@ -155,22 +181,33 @@ def soak(episodes: int, steps: int, seed: int = 0,
   return report
 
 
-def _soak_vector_env(num_envs: int, steps: int, seed: int,
-                     rng: np.random.Generator, report: Report) -> None:
+def _soak_vector_env(
+    num_envs: int,
+    steps: int,
+    seed: int,
+    rng: np.random.Generator,
+    report: Report,
+) -> None:
   """Every terrain and action space on `make_vec`, its own checks included."""
   try:
-    import gymnasium  # pylint: disable=g-import-not-at-top
-    from hexapod_suite import gym_envs  # pylint: disable=g-import-not-at-top
+    import gymnasium  # noqa: PLC0415
+
+    from hexapod_suite import gym_envs  # noqa: PLC0415
   except ImportError:
     return
   names = {task: name for name, task in gym_envs.ENVIRONMENTS.items()}
   for (task, task_kwargs), action_space in itertools.product(
-      TERRAINS, suite.ACTION_SPACES):
+      TERRAINS, suite.ACTION_SPACES
+  ):
     try:
       envs = gymnasium.make_vec(
-          f'hexapod_suite.gym_envs:{names[task]}', num_envs=num_envs,
-          vectorization_mode='vector_entry_point', action_space=action_space,
-          time_limit=steps * 0.01, **dict(task_kwargs))
+          f'hexapod_suite.gym_envs:{names[task]}',
+          num_envs=num_envs,
+          vectorization_mode='vector_entry_point',
+          action_space=action_space,
+          time_limit=steps * 0.01,
+          **dict(task_kwargs),
+      )
       envs.reset(seed=seed)
       space = envs.action_space
       try:
@@ -180,18 +217,25 @@ def _soak_vector_env(num_envs: int, steps: int, seed: int,
         report.nan_refused += 1
       for step in range(steps):
         huge = rng.choice([-_HUGE, _HUGE], size=space.shape)
-        action = (huge if step % 2 else rng.uniform(space.low, space.high))
+        action = huge if step % 2 else rng.uniform(space.low, space.high)
         observations, rewards, terminated, truncated, info = envs.step(
-            action.astype(np.float32))
+            action.astype(np.float32)
+        )
         report.steps += num_envs
         report.non_finite += int(
-            (~np.isfinite(observations).all(axis=1)
-             | ~np.isfinite(rewards)).sum())
+            (
+                ~np.isfinite(observations).all(axis=1) | ~np.isfinite(rewards)
+            ).sum()
+        )
         for reason in info['termination'][terminated | truncated]:
           report.terminations[reason] += 1
           report.episodes += 1
       envs.close()
-    except Exception:  # pylint: disable=broad-except
-      report.exceptions.append((f'vector {task} {task_kwargs} {action_space}',
-                                'mixed',
-                                traceback.format_exc().splitlines()[-1]))
+    except Exception:  # noqa: BLE001
+      report.exceptions.append(
+          (
+              f'vector {task} {task_kwargs} {action_space}',
+              'mixed',
+              traceback.format_exc().splitlines()[-1],
+          )
+      )

@@ -45,8 +45,11 @@ class RawPhysics:
   terrain, the robot holding its stance), as control steps/s."""
 
   def __init__(self, task: str, seed: int = 0):
-    self._env = suite.load(suite.DOMAIN, task, task_kwargs={
-        'random': seed, 'action_space': 'joints'})
+    self._env = suite.load(
+        suite.DOMAIN,
+        task,
+        task_kwargs={'random': seed, 'action_space': 'joints'},
+    )
     self._env.reset()
     self.substeps = self._env.task.physics_steps_per_control_step
 
@@ -67,8 +70,7 @@ def _spawn(target, *args):
   return process, answers
 
 
-def _raw_rates_at_once(task: str, seed: int, barrier, requests,
-                       rates) -> None:
+def _raw_rates_at_once(task: str, seed: int, barrier, requests, rates) -> None:
   """One process of `RawOnCores`: builds once, then for each request of
   `steps` waits for the others and measures; None ends it."""
   raw = RawPhysics(task, seed)
@@ -93,9 +95,12 @@ class RawOnCores:
     # Held here: the children open its semaphores after start() returns.
     self._barrier = _SPAWN.Barrier(cores)
     self._requests = [_SPAWN.Queue() for _ in range(cores)]
-    self._processes, self._rates = zip(*(
-        _spawn(_raw_rates_at_once, task, seed, self._barrier, requests)
-        for requests in self._requests))
+    self._processes, self._rates = zip(
+        *(
+            _spawn(_raw_rates_at_once, task, seed, self._barrier, requests)
+            for requests in self._requests
+        )
+    )
 
   def rate(self, steps: int) -> float:
     for requests in self._requests:
@@ -124,7 +129,7 @@ def _batched_rate(engine, seeds: Sequence[int], action_size: int) -> float:
   zero = np.zeros((len(seeds), action_size))
   start = time.perf_counter()
   while len(engine.running):
-    engine.step(zero[:len(engine.running)])
+    engine.step(zero[: len(engine.running)])
   return int(engine.steps.sum()) / (time.perf_counter() - start)
 
 
@@ -132,15 +137,18 @@ def make_vector_env(task: str, num_envs: int, num_threads: int):
   """The suite's Gymnasium vector environment of `task`, or None without
   Gymnasium (the optional [gym] extra)."""
   try:
-    import gymnasium  # pylint: disable=g-import-not-at-top
-    from hexapod_suite import gym_envs  # pylint: disable=g-import-not-at-top
+    import gymnasium  # noqa: PLC0415
+
+    from hexapod_suite import gym_envs  # noqa: PLC0415
   except ImportError:
     return None
   name = next(name for name, t in gym_envs.ENVIRONMENTS.items() if t == task)
-  return gymnasium.make_vec(f'hexapod_suite.gym_envs:{name}',
-                            num_envs=num_envs,
-                            vectorization_mode='vector_entry_point',
-                            num_threads=num_threads)
+  return gymnasium.make_vec(
+      f'hexapod_suite.gym_envs:{name}',
+      num_envs=num_envs,
+      vectorization_mode='vector_entry_point',
+      num_threads=num_threads,
+  )
 
 
 def vector_rate(envs, steps: int, seed: int = 0) -> float:
@@ -155,8 +163,9 @@ def vector_rate(envs, steps: int, seed: int = 0) -> float:
   return envs.num_envs * steps / (time.perf_counter() - start)
 
 
-def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
-                 batch: int = 16) -> dict:
+def measure_task(
+    task: str, steps: int, repeats: int, seed: int = 0, batch: int = 16
+) -> dict:
   """Median raw physics and control step rates of one task (steps/s).
 
   The joint-space environment holds the standing pose; the CPG environment
@@ -165,14 +174,16 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
   trainer or an evaluation steps them.
   """
   raw = RawPhysics(task, seed)
-  joints = suite.load(suite.DOMAIN, task,
-                      task_kwargs={'random': seed, 'action_space': 'joints'})
+  joints = suite.load(
+      suite.DOMAIN, task, task_kwargs={'random': seed, 'action_space': 'joints'}
+  )
   walking = suite.load(suite.DOMAIN, task, task_kwargs={'random': seed})
   substeps = raw.substeps
   stand = joints.task.walker.standing_joint_angles
   zero = np.zeros(walking.action_spec().shape)
-  engine = batched_engine.BatchedWalk(task, {
-      'time_limit': steps * tasks.CONTROL_TIMESTEP}, nthread=1)
+  engine = batched_engine.BatchedWalk(
+      task, {'time_limit': steps * tasks.CONTROL_TIMESTEP}, nthread=1
+  )
   vector = make_vector_env(task, batch, num_threads=1)
   limit_rates, joint_rates, cpg_rates, batched_rates = [], [], [], []
   vector_rates = []
@@ -180,12 +191,17 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
     limit_rates.append(raw.control_rate(steps))
     joint_rates.append(_control_rate(joints, stand, steps))
     cpg_rates.append(_control_rate(walking, zero, steps))
-    batched_rates.append(_batched_rate(
-        engine, range(seed + repeat * batch, seed + (repeat + 1) * batch),
-        zero.size))
+    batched_rates.append(
+        _batched_rate(
+            engine,
+            range(seed + repeat * batch, seed + (repeat + 1) * batch),
+            zero.size,
+        )
+    )
     if vector is not None:
-      vector_rates.append(vector_rate(vector, steps // 4 + 1,
-                                      seed + repeat * batch))
+      vector_rates.append(
+          vector_rate(vector, steps // 4 + 1, seed + repeat * batch)
+      )
   engine.close()
   if vector is not None:
     vector.close()
@@ -197,8 +213,8 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
   if vector_rates:
     vector_figures = {
         'vector_env_steps_per_second': statistics.median(vector_rates),
-        'vector_env_fraction_of_limit':
-            statistics.median(vector_rates) / limit}
+        'vector_env_fraction_of_limit': statistics.median(vector_rates) / limit,
+    }
   return {
       'task': task,
       'substeps_per_control_step': substeps,
@@ -219,7 +235,8 @@ def measure_task(task: str, steps: int, repeats: int, seed: int = 0,
 def quadruped_overhead(steps: int, repeats: int) -> dict:
   """dm_control's `suite.load('quadruped', 'walk')` against its own raw
   `mj_step`: the anchor a dm_control user knows (medians, alternated)."""
-  from dm_control import suite as dm_suite  # pylint: disable=g-import-not-at-top
+  from dm_control import suite as dm_suite  # noqa: PLC0415
+
   env = dm_suite.load('quadruped', 'walk', task_kwargs={'random': 0})
   env.reset()
   physics = env.physics
@@ -230,10 +247,12 @@ def quadruped_overhead(steps: int, repeats: int) -> dict:
     raw_rates.append(raw_control_rate(physics, substeps, steps))
     env_rates.append(_control_rate(env, action, steps))
   raw, rate = statistics.median(raw_rates), statistics.median(env_rates)
-  return {'env': "dm_control suite.load('quadruped', 'walk')",
-          'raw_control_steps_per_second': raw,
-          'env_control_steps_per_second': rate,
-          'overhead_vs_raw_physics': raw / rate}
+  return {
+      'env': "dm_control suite.load('quadruped', 'walk')",
+      'raw_control_steps_per_second': raw,
+      'env_control_steps_per_second': rate,
+      'overhead_vs_raw_physics': raw / rate,
+  }
 
 
 def _first_episode(task: str, cache_directory: str, rates) -> None:
@@ -258,13 +277,16 @@ def first_episode_overhead(task: str, cache_directory: str) -> dict:
   process, rates = _spawn(_first_episode, task, cache_directory)
   rate, raw = rates.get(timeout=_ANSWER_TIMEOUT_S)
   process.join()
-  return {'env_control_steps_per_second': rate,
-          'raw_control_steps_per_second': raw,
-          'overhead_vs_raw_physics': raw / rate}
+  return {
+      'env_control_steps_per_second': rate,
+      'raw_control_steps_per_second': raw,
+      'overhead_vs_raw_physics': raw / rate,
+  }
 
 
-def vector_rate_on_cores(task: str, num_envs: int, num_threads: int,
-                         steps: int) -> float:
+def vector_rate_on_cores(
+    task: str, num_envs: int, num_threads: int, steps: int
+) -> float:
   """Env steps/s of the vector environment on `num_threads` MuJoCo threads
   (nan without Gymnasium)."""
   envs = make_vector_env(task, num_envs, num_threads)
@@ -294,12 +316,12 @@ def _stage_environment(task_class, arena_class, observables: bool, seed: int):
   walk = task_class(walker_module.Hexapod(), arena_class())
   for observable in walk.walker.observables.paper_observation:
     observable.enabled = observables
-  return composer.Environment(walk, random_state=seed,
-                              **suite.COMPOSER_OPTIONS)
+  return composer.Environment(walk, random_state=seed, **suite.COMPOSER_OPTIONS)
 
 
-def composer_step_costs(task: str, steps: int, repeats: int,
-                        seed: int = 0) -> list[dict]:
+def composer_step_costs(
+    task: str, steps: int, repeats: int, seed: int = 0
+) -> list[dict]:
   """Where a Composer control step goes: its cost (us) as the parts are
   added one by one, from raw `mj_step` to the CPG environment.
 
@@ -308,44 +330,64 @@ def composer_step_costs(task: str, steps: int, repeats: int,
   between stages are the point, and noise only ever adds time.
   """
   raw = RawPhysics(task, seed)
-  joints = suite.load(suite.DOMAIN, task,
-                      task_kwargs={'random': seed, 'action_space': 'joints'})
+  joints = suite.load(
+      suite.DOMAIN, task, task_kwargs={'random': seed, 'action_space': 'joints'}
+  )
   walking = suite.load(suite.DOMAIN, task, task_kwargs={'random': seed})
   arena_class = type(joints.task.arena)
   stand = joints.task.walker.standing_joint_angles
   zero = np.zeros(walking.action_spec().shape)
   stages = [
-      ('composer.Environment.step, a task that does nothing',
-       _stage_environment(_Passive, arena_class, False, seed), stand),
-      ('+ the six observables of o_t',
-       _stage_environment(_Passive, arena_class, True, seed), stand),
-      ('+ reward terms and termination (Walk.after_step)',
-       _stage_environment(_ControlsOnly, arena_class, True, seed), stand),
+      (
+          'composer.Environment.step, a task that does nothing',
+          _stage_environment(_Passive, arena_class, False, seed),
+          stand,
+      ),
+      (
+          '+ the six observables of o_t',
+          _stage_environment(_Passive, arena_class, True, seed),
+          stand,
+      ),
+      (
+          '+ reward terms and termination (Walk.after_step)',
+          _stage_environment(_ControlsOnly, arena_class, True, seed),
+          stand,
+      ),
       ('+ action checks: the joint-space environment', joints, stand),
-      ('+ CPGAction: the CPG environment', walking, zero)]
+      ('+ CPGAction: the CPG environment', walking, zero),
+  ]
   fastest = {'raw mj_step': raw.control_rate(steps)}
   for _ in range(repeats):
-    fastest['raw mj_step'] = max(fastest['raw mj_step'],
-                                 raw.control_rate(steps))
+    fastest['raw mj_step'] = max(
+        fastest['raw mj_step'], raw.control_rate(steps)
+    )
     for name, env, action in stages:
-      fastest[name] = max(fastest.get(name, 0.0),
-                          _control_rate(env, action, steps))
+      fastest[name] = max(
+          fastest.get(name, 0.0), _control_rate(env, action, steps)
+      )
   for _, env, _ in stages:
     env.close()
   rows, previous = [], None
   for name, rate in fastest.items():
     microseconds = 1e6 / rate
-    rows.append({'task': task, 'stage': name,
-                 'microseconds_per_control_step': microseconds,
-                 'added_microseconds': (microseconds - previous
-                                        if previous is not None else 0.0),
-                 'overhead_vs_raw_physics': fastest['raw mj_step'] / rate})
+    rows.append(
+        {
+            'task': task,
+            'stage': name,
+            'microseconds_per_control_step': microseconds,
+            'added_microseconds': (
+                microseconds - previous if previous is not None else 0.0
+            ),
+            'overhead_vs_raw_physics': fastest['raw mj_step'] / rate,
+        }
+    )
     previous = microseconds
   return rows
 
 
-def recording_overhead(controller: str, task: str, steps: int,
-                       repeats: int, seed: int = 0) -> dict:
+def recording_overhead(
+    controller: str, task: str, steps: int, repeats: int, seed: int = 0
+) -> dict:
   """Wall time of a recorded episode (to a finished .rrd) over the same
   episode unrecorded, both from building the environment on.
 
@@ -363,13 +405,18 @@ def recording_overhead(controller: str, task: str, steps: int,
       plain.append(time.perf_counter() - start)
       time.sleep(_SETTLE_S)
       start = time.perf_counter()
-      with rerun_log.RunLog('benchmark', f'{directory}/episode.rrd',
-                            timeline='step') as log:
+      with rerun_log.RunLog(
+          'benchmark', f'{directory}/episode.rrd', timeline='step'
+      ) as log:
         recorder.record(policy, seed, steps, log)
       recorded.append(time.perf_counter() - start)
-  return {'controller': controller, 'task': task, 'steps': steps,
-          'unrecorded_episode_s': min(plain),
-          'recorded_episode_s': min(recorded),
-          'unrecorded_median_s': statistics.median(plain),
-          'recorded_median_s': statistics.median(recorded),
-          'recording_overhead': min(recorded) / min(plain)}
+  return {
+      'controller': controller,
+      'task': task,
+      'steps': steps,
+      'unrecorded_episode_s': min(plain),
+      'recorded_episode_s': min(recorded),
+      'unrecorded_median_s': statistics.median(plain),
+      'recorded_median_s': statistics.median(recorded),
+      'recording_overhead': min(recorded) / min(plain),
+  }

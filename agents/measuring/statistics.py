@@ -21,22 +21,27 @@ def _as_weighted(values, weights) -> tuple[np.ndarray, np.ndarray]:
   return values, np.asarray(weights, dtype=float)
 
 
-def weighted_mean(values: np.ndarray,
-                  weights: Optional[np.ndarray] = None) -> float:
+def weighted_mean(
+    values: np.ndarray, weights: Optional[np.ndarray] = None
+) -> float:
   """The mean of `values`, each counted `weights` times (default once)."""
   values, weights = _as_weighted(values, weights)
   return float(np.sum(weights * values) / np.sum(weights))
 
 
-def bootstrap_interval(values: np.ndarray, random_state: np.random.RandomState,
-                       weights: Optional[np.ndarray] = None,
-                       resamples: int = RESAMPLES,
-                       confidence: float = CONFIDENCE) -> tuple[float, float]:
+def bootstrap_interval(
+    values: np.ndarray,
+    random_state: np.random.RandomState,
+    weights: Optional[np.ndarray] = None,
+    resamples: int = RESAMPLES,
+    confidence: float = CONFIDENCE,
+) -> tuple[float, float]:
   """Percentile bootstrap interval of `weighted_mean(values, weights)`."""
   values, weights = _as_weighted(values, weights)
   picks = random_state.randint(0, len(values), size=(resamples, len(values)))
-  means = (np.sum(weights[picks] * values[picks], axis=1)
-           / np.sum(weights[picks], axis=1))
+  means = np.sum(weights[picks] * values[picks], axis=1) / np.sum(
+      weights[picks], axis=1
+  )
   tail = 100 * (1 - confidence) / 2
   low, high = np.percentile(means, [tail, 100 - tail])
   return float(low), float(high)
@@ -53,16 +58,20 @@ def wilcoxon_p_value(differences: np.ndarray) -> float:
   return float(stats.wilcoxon(differences).pvalue)
 
 
-def paired_difference(a: np.ndarray, b: np.ndarray,
-                      random_state: np.random.RandomState) -> dict:
+def paired_difference(
+    a: np.ndarray, b: np.ndarray, random_state: np.random.RandomState
+) -> dict:
   """Mean of a - b over pairs, its bootstrap interval, Wilcoxon p, a > b."""
   differences = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
   low, high = bootstrap_interval(differences, random_state)
-  return {'mean': float(np.mean(differences)), 'ci95': [low, high],
-          'wilcoxon_p': wilcoxon_p_value(differences),
-          'pairs': len(differences),
-          'greater': int(np.sum(differences > 0)),
-          'less': int(np.sum(differences < 0))}
+  return {
+      'mean': float(np.mean(differences)),
+      'ci95': [low, high],
+      'wilcoxon_p': wilcoxon_p_value(differences),
+      'pairs': len(differences),
+      'greater': int(np.sum(differences > 0)),
+      'less': int(np.sum(differences < 0)),
+  }
 
 
 def mcnemar_exact(a: np.ndarray, b: np.ndarray) -> dict:
@@ -75,24 +84,29 @@ def mcnemar_exact(a: np.ndarray, b: np.ndarray) -> dict:
   a, b = np.asarray(a, bool), np.asarray(b, bool)
   only_a, only_b = int(np.sum(a & ~b)), int(np.sum(~a & b))
   discordant = only_a + only_b
-  p = (1.0 if discordant == 0 else
-       float(stats.binomtest(only_a, discordant, 0.5).pvalue))
-  return {'pairs': len(a), 'only_first': only_a, 'only_second': only_b,
-          'p': p}
+  p = (
+      1.0
+      if discordant == 0
+      else float(stats.binomtest(only_a, discordant, 0.5).pvalue)
+  )
+  return {'pairs': len(a), 'only_first': only_a, 'only_second': only_b, 'p': p}
 
 
-def proportion_interval(successes: int, trials: int,
-                        confidence: float = CONFIDENCE) -> tuple[float, float]:
+def proportion_interval(
+    successes: int, trials: int, confidence: float = CONFIDENCE
+) -> tuple[float, float]:
   """Clopper-Pearson (exact) interval of a proportion."""
   if trials == 0:
     return float('nan'), float('nan')
   interval = stats.binomtest(successes, trials).proportion_ci(
-      confidence, method='exact')
+      confidence, method='exact'
+  )
   return float(interval.low), float(interval.high)
 
 
-def prediction_interval(values: np.ndarray,
-                        confidence: float = CONFIDENCE) -> tuple[float, float]:
+def prediction_interval(
+    values: np.ndarray, confidence: float = CONFIDENCE
+) -> tuple[float, float]:
   """Where one more draw from the population of `values` falls, under a
   normal model: mean +- t * s * sqrt(1 + 1/n). Across training seeds it is
   the interval a new seed's figure should land in (NaN below 2 values)."""
@@ -100,6 +114,9 @@ def prediction_interval(values: np.ndarray,
   n = len(values)
   if n < 2:
     return float('nan'), float('nan')
-  half = (stats.t.ppf(0.5 + confidence / 2, n - 1) * values.std(ddof=1)
-          * np.sqrt(1 + 1 / n))
+  half = (
+      stats.t.ppf(0.5 + confidence / 2, n - 1)
+      * values.std(ddof=1)
+      * np.sqrt(1 + 1 / n)
+  )
   return float(values.mean() - half), float(values.mean() + half)

@@ -22,9 +22,13 @@ from hexapod_suite import batched as batched_engine
 from hexapod_suite import tasks
 
 
-def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
-                    repeats: int = 3, policy: str = 'rl_cpg',
-                    seed: int = 0) -> dict:
+def lane_step_costs(
+    rollouts_per_lane: int = 8,
+    episode_length: int = 1000,
+    repeats: int = 3,
+    policy: str = 'rl_cpg',
+    seed: int = 0,
+) -> dict:
   """Where a training lane's control step goes.
 
   A lane is one worker's share of an ARS iteration (the default run's 16
@@ -37,20 +41,29 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
   Medians over `repeats` lanes after one that warms up.
   """
   if rollouts_per_lane < 2 or rollouts_per_lane % 2:
-    raise ValueError('A lane walks both signs of each direction: '
-                     'rollouts_per_lane must be even, got '
-                     f'{rollouts_per_lane}.')
+    raise ValueError(
+        'A lane walks both signs of each direction: '
+        'rollouts_per_lane must be even, got '
+        f'{rollouts_per_lane}.'
+    )
   walker_policy = policies.load(policy)
   raw = speed.RawPhysics(walker_policy.task, seed)
-  engine = _TimedWalk(walker_policy.task, {
-      **dict(walker_policy.task_kwargs),
-      'action_space': walker_policy.action_space, 'gait': walker_policy.gait,
-      'time_limit': episode_length * tasks.CONTROL_TIMESTEP}, nthread=1)
+  engine = _TimedWalk(
+      walker_policy.task,
+      {
+          **dict(walker_policy.task_kwargs),
+          'action_space': walker_policy.action_space,
+          'gait': walker_policy.gait,
+          'time_limit': episode_length * tasks.CONTROL_TIMESTEP,
+      },
+      nthread=1,
+  )
   config = _train_config(episode_length, rollouts_per_lane // 2, seed=seed)
   samples = []
   for repeat in range(repeats + 1):
-    _, specs = training.iteration_rollouts(config, walker_policy, repeat,
-                                           noise.DEFAULT_SIZE)
+    _, specs = training.iteration_rollouts(
+        config, walker_policy, repeat, noise.DEFAULT_SIZE
+    )
     limit = raw.control_rate(episode_length)
     engine.seconds = dict.fromkeys(engine.seconds, 0.0)
     start = time.perf_counter()
@@ -60,10 +73,16 @@ def lane_step_costs(rollouts_per_lane: int = 8, episode_length: int = 1000,
     samples.append(_lane_figures(results, wall, engine.seconds, limit))
   engine.close()
   timed = samples[1:] or samples
-  figures = {key: statistics.median(sample[key] for sample in timed)
-             for key in timed[0]}
-  return dict(figures, rollouts=rollouts_per_lane,
-              episode_length=episode_length, samples=timed)
+  figures = {
+      key: statistics.median(sample[key] for sample in timed)
+      for key in timed[0]
+  }
+  return dict(
+      figures,
+      rollouts=rollouts_per_lane,
+      episode_length=episode_length,
+      samples=timed,
+  )
 
 
 class _TimedWalk(batched_engine.BatchedWalk):
@@ -91,8 +110,9 @@ class _TimedWalk(batched_engine.BatchedWalk):
     return self._timed('physics', super()._step_physics, ids, rows)
 
 
-def _lane_figures(results, wall: float, seconds: Mapping[str, float],
-                  limit: float) -> dict:
+def _lane_figures(
+    results, wall: float, seconds: Mapping[str, float], limit: float
+) -> dict:
   """One lane's figures from its rollouts' `results`, its `wall` time and
   the engine's (`_TimedWalk.seconds`), against `limit` (control steps/s)."""
   simulation_steps = sum(result.steps for result in results)
@@ -102,27 +122,36 @@ def _lane_figures(results, wall: float, seconds: Mapping[str, float],
       'limit_control_steps_per_second': limit,
       'env_steps_per_second': rate,
       'fraction_of_limit': rate / limit,
-      'physics_us_per_simulation_step':
-          1e6 * seconds['physics'] / simulation_steps,
+      'physics_us_per_simulation_step': 1e6
+      * seconds['physics']
+      / simulation_steps,
       'limit_us_per_control_step': 1e6 / limit,
       'physics_us_per_control_step': 1e6 * seconds['physics'] / control_steps,
-      'engine_outside_mujoco_us_per_control_step':
-          1e6 * (seconds['step'] - seconds['physics']) / control_steps,
-      'policy_and_statistics_us_per_control_step':
-          1e6 * (wall - seconds['reset'] - seconds['step']) / control_steps,
+      'engine_outside_mujoco_us_per_control_step': 1e6
+      * (seconds['step'] - seconds['physics'])
+      / control_steps,
+      'policy_and_statistics_us_per_control_step': 1e6
+      * (wall - seconds['reset'] - seconds['step'])
+      / control_steps,
       'resets_s': seconds['reset'],
   }
 
 
-def _train_config(episode_length: int, num_directions: int,
-                  **fields) -> training.TrainConfig:
+def _train_config(
+    episode_length: int, num_directions: int, **fields
+) -> training.TrainConfig:
   """The default run's training settings but for its episode length, its
   directions (every one of them in each update) and `fields`."""
   return dataclasses.replace(
-      training.TrainConfig(), episode_length=episode_length,
+      training.TrainConfig(),
+      episode_length=episode_length,
       hyperparameters=dataclasses.replace(
-          update.ARSConfig(), num_directions=num_directions,
-          top_directions=num_directions), **fields)
+          update.ARSConfig(),
+          num_directions=num_directions,
+          top_directions=num_directions,
+      ),
+      **fields,
+  )
 
 
 def _resident_mib(pid: int) -> float:
@@ -137,9 +166,13 @@ def _resident_mib(pid: int) -> float:
   return float('nan')
 
 
-def training_rate(num_workers: int, iterations: int = 3,
-                  episode_length: int = 1000, backend: str = 'local',
-                  num_directions: int = 8) -> dict:
+def training_rate(
+    num_workers: int,
+    iterations: int = 3,
+    episode_length: int = 1000,
+    backend: str = 'local',
+    num_directions: int = 8,
+) -> dict:
   """Env steps/s of ARS training with the default run's settings.
 
   The median over iterations (this machine's iterations vary by tens of
@@ -147,8 +180,7 @@ def training_rate(num_workers: int, iterations: int = 3,
   out. Also the resident memory of each worker at the end (this process
   when it runs the rollouts itself), MiB.
   """
-  config = _train_config(episode_length, num_directions,
-                         iterations=iterations)
+  config = _train_config(episode_length, num_directions, iterations=iterations)
   figures = []
   runner = factory.make_backend(backend, num_workers)
   try:
@@ -159,39 +191,53 @@ def training_rate(num_workers: int, iterations: int = 3,
     runner.close()
   timed = figures[1:] or figures
   steps = sum(f['env_steps_per_second'] * f['wall_time_s'] for f in timed)
-  return {'num_workers': num_workers, 'backend': backend,
-          'num_directions': num_directions, 'episode_length': episode_length,
-          'env_steps_per_second': statistics.median(
-              f['env_steps_per_second'] for f in timed),
-          'mean_env_steps_per_second':
-              steps / sum(f['wall_time_s'] for f in timed),
-          'seconds_per_iteration': float(np.mean([f['wall_time_s']
-                                                  for f in timed])),
-          'worker_memory_mib': float(np.mean(memory)) if memory else None}
+  return {
+      'num_workers': num_workers,
+      'backend': backend,
+      'num_directions': num_directions,
+      'episode_length': episode_length,
+      'env_steps_per_second': statistics.median(
+          f['env_steps_per_second'] for f in timed
+      ),
+      'mean_env_steps_per_second': steps / sum(f['wall_time_s'] for f in timed),
+      'seconds_per_iteration': float(
+          np.mean([f['wall_time_s'] for f in timed])
+      ),
+      'worker_memory_mib': float(np.mean(memory)) if memory else None,
+  }
 
 
-def evaluation_rate(num_workers: int, episodes: int, steps: int,
-                    backend: str = 'local') -> dict:
+def evaluation_rate(
+    num_workers: int, episodes: int, steps: int, backend: str = 'local'
+) -> dict:
   """Episodes per minute of `agents.evaluation` (pure CPG, rugged terrains).
 
   The workers are started before the clock does, as in a long evaluation.
   """
-  controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod',
-                                            {})
+  controllers = evaluation.make_controllers(['cpg'], 'rough_walk', 'tripod', {})
   name = backend
   backend = factory.make_backend(name, num_workers)
   try:
-    evaluation.evaluate(controllers, evaluation.terrain_seeds(1, num_workers),
-                        1, backend)
+    evaluation.evaluate(
+        controllers, evaluation.terrain_seeds(1, num_workers), 1, backend
+    )
     start = time.perf_counter()
     results = evaluation.evaluate(
-        controllers, evaluation.terrain_seeds(0, episodes), steps, backend)
+        controllers, evaluation.terrain_seeds(0, episodes), steps, backend
+    )
     elapsed = time.perf_counter() - start
   finally:
     backend.close()
   env_steps = sum(r.row['steps'] for r in results)
-  return {'backend': name, 'num_workers': num_workers, 'episodes': episodes,
-          'steps': steps, 'episodes_per_minute': 60 * episodes / elapsed,
-          'env_steps_per_second': env_steps / elapsed,
-          'episodes_per_minute_at_5000_steps':
-              60 * env_steps / elapsed / tasks.EPISODE_STEPS}
+  return {
+      'backend': name,
+      'num_workers': num_workers,
+      'episodes': episodes,
+      'steps': steps,
+      'episodes_per_minute': 60 * episodes / elapsed,
+      'env_steps_per_second': env_steps / elapsed,
+      'episodes_per_minute_at_5000_steps': 60
+      * env_steps
+      / elapsed
+      / tasks.EPISODE_STEPS,
+  }

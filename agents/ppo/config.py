@@ -28,6 +28,7 @@ TRAINING_SEED_BASE = 1_000_000_000
 class PPOConfig:
   """A PPO run. An iteration is one rollout of `num_envs` x `n_steps`
   env steps and its update; `validation.every` counts iterations."""
+
   task: str = 'rough_walk'
   action_space: str = 'cpg'
   gait: str = 'tripod'
@@ -45,31 +46,58 @@ class PPOConfig:
   time_limit: float = 10.0  # s, of a training episode.
   hidden: tuple[int, ...] = (64, 64)
   validation: 'validation.ValidationConfig' = validation.ValidationConfig(
-      every=100, select=True)
+      every=100, select=True
+  )
   # The ladder's family; None on the other tasks (as `TrainConfig`).
   terrain: Optional[str] = None
   difficulty: float = 0.5
 
   def __post_init__(self):
-    for name, low in (('seed', 0), ('iterations', 1), ('num_envs', 1),
-                      ('n_steps', 2), ('batch_size', 2), ('n_epochs', 1)):
-      object.__setattr__(self, name, arguments.checked_integer(
-          getattr(self, name), name, low))
-    for name in ('learning_rate', 'gamma', 'gae_lambda', 'clip_range',
-                 'time_limit'):
-      object.__setattr__(self, name, arguments.checked_real(
-          getattr(self, name), name, 'positive', lambda value: value > 0))
-    object.__setattr__(self, 'log_std_init', arguments.checked_real(
-        self.log_std_init, 'log_std_init', 'finite', lambda value: True))
+    for name, low in (
+        ('seed', 0),
+        ('iterations', 1),
+        ('num_envs', 1),
+        ('n_steps', 2),
+        ('batch_size', 2),
+        ('n_epochs', 1),
+    ):
+      object.__setattr__(
+          self, name, arguments.checked_integer(getattr(self, name), name, low)
+      )
+    for name in (
+        'learning_rate',
+        'gamma',
+        'gae_lambda',
+        'clip_range',
+        'time_limit',
+    ):
+      object.__setattr__(
+          self,
+          name,
+          arguments.checked_real(
+              getattr(self, name), name, 'positive', lambda value: value > 0
+          ),
+      )
+    object.__setattr__(
+        self,
+        'log_std_init',
+        arguments.checked_real(
+            self.log_std_init, 'log_std_init', 'finite', lambda value: True
+        ),
+    )
     if (suite.DOMAIN, self.task) not in suite.ALL_TASKS:
       raise ValueError(f'Unknown task {self.task!r}.')
     if self.action_space not in suite.ACTION_SPACES:
-      raise ValueError(f'Unknown action_space {self.action_space!r}; valid: '
-                       f'{list(suite.ACTION_SPACES)}.')
+      raise ValueError(
+          f'Unknown action_space {self.action_space!r}; valid: '
+          f'{list(suite.ACTION_SPACES)}.'
+      )
     cpg.gait(self.gait)
     if (self.terrain is None) != (self.task != 'terrain_walk'):
-      raise ValueError('A terrain family goes with the terrain_walk task, and '
-                       'only with it.')
+      raise ValueError(
+          'A terrain family goes with the terrain_walk task, and '
+          'only with it.'
+      )
     if (self.num_envs * self.n_steps) % self.batch_size:
       raise ValueError('batch_size must divide num_envs x n_steps.')
 

@@ -35,6 +35,7 @@ class MLPPolicy(policies.LinearPolicy):
     layers: (weight (out, in), bias (out,)) of each layer, the last linear.
     clip_observation: c, the normalised observation's bound.
   """
+
   layers: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
   clip_observation: float = 10.0
 
@@ -46,14 +47,17 @@ class MLPPolicy(policies.LinearPolicy):
   def action_size(self) -> int:
     return self.action_offset.size
 
-  def act(self, observation: np.ndarray,
-          weights: Optional[np.ndarray] = None) -> np.ndarray:
+  def act(
+      self, observation: np.ndarray, weights: Optional[np.ndarray] = None
+  ) -> np.ndarray:
     """The action of flat observations (..., o); `weights` is ignored (the
     drivers pass every policy its weights)."""
     del weights
-    hidden = np.clip((np.asarray(observation, float) - self.obs_mean)
-                     / self.obs_std, -self.clip_observation,
-                     self.clip_observation)
+    hidden = np.clip(
+        (np.asarray(observation, float) - self.obs_mean) / self.obs_std,
+        -self.clip_observation,
+        self.clip_observation,
+    )
     for weight, bias in self.layers[:-1]:
       hidden = np.tanh(hidden @ weight.T + bias)
     weight, bias = self.layers[-1]
@@ -66,21 +70,34 @@ class MLPPolicy(policies.LinearPolicy):
     for i, (weight, bias) in enumerate(self.layers):
       arrays[f'layer_{i}_weight'], arrays[f'layer_{i}_bias'] = weight, bias
     policies.write_npz_atomically(
-        path, format=_FORMAT, num_layers=len(self.layers),
-        obs_mean=self.obs_mean, obs_std=self.obs_std,
+        path,
+        format=_FORMAT,
+        num_layers=len(self.layers),
+        obs_mean=self.obs_mean,
+        obs_std=self.obs_std,
         clip_observation=self.clip_observation,
         observation_keys=np.array(self.observation_keys),
-        action_offset=self.action_offset, action_scale=self.action_scale,
-        task=self.task, action_space=self.action_space, gait=self.gait,
+        action_offset=self.action_offset,
+        action_scale=self.action_scale,
+        task=self.task,
+        action_space=self.action_space,
+        gait=self.gait,
         task_kwargs=json.dumps(dict(self.task_kwargs)),
         metadata=json.dumps(dict(self.metadata)),
         action_time_constant=self.action_time_constant,
-        control_timestep=self.control_timestep, **arrays)
+        control_timestep=self.control_timestep,
+        **arrays,
+    )
 
 
-def make(layers: Sequence[tuple[np.ndarray, np.ndarray]],
-         obs_mean: np.ndarray, obs_std: np.ndarray, clip_observation: float,
-         template: policies.LinearPolicy, metadata=None) -> MLPPolicy:
+def make(
+    layers: Sequence[tuple[np.ndarray, np.ndarray]],
+    obs_mean: np.ndarray,
+    obs_std: np.ndarray,
+    clip_observation: float,
+    template: policies.LinearPolicy,
+    metadata=None,
+) -> MLPPolicy:
   """An MLP policy for `template`'s environment, keys and action map (a
   `policies.new_policy` of the learner's task)."""
   size = template.observation_size
@@ -89,13 +106,18 @@ def make(layers: Sequence[tuple[np.ndarray, np.ndarray]],
       obs_mean=np.asarray(obs_mean, float).reshape(size),
       obs_std=np.asarray(obs_std, float).reshape(size),
       observation_keys=template.observation_keys,
-      action_offset=template.action_offset, action_scale=template.action_scale,
-      task=template.task, action_space=template.action_space,
-      gait=template.gait, task_kwargs=template.task_kwargs,
+      action_offset=template.action_offset,
+      action_scale=template.action_scale,
+      task=template.task,
+      action_space=template.action_space,
+      gait=template.gait,
+      task_kwargs=template.task_kwargs,
       metadata=dict(metadata or {}),
-      layers=tuple((np.asarray(w, float), np.asarray(b, float))
-                   for w, b in layers),
-      clip_observation=float(clip_observation))
+      layers=tuple(
+          (np.asarray(w, float), np.asarray(b, float)) for w, b in layers
+      ),
+      clip_observation=float(clip_observation),
+  )
 
 
 def read(path: str) -> MLPPolicy:
@@ -110,8 +132,9 @@ def read(path: str) -> MLPPolicy:
       layers, width = [], size
       for i in range(count):
         weight = fields.reals(f'layer_{i}_weight', (None, width))
-        layers.append((weight, fields.reals(f'layer_{i}_bias',
-                                            (weight.shape[0],))))
+        layers.append(
+            (weight, fields.reals(f'layer_{i}_bias', (weight.shape[0],)))
+        )
         width = weight.shape[0]
       control_timestep = fields.real('control_timestep')
       if control_timestep != tasks.CONTROL_TIMESTEP:
@@ -125,14 +148,18 @@ def read(path: str) -> MLPPolicy:
           action_scale=fields.reals('action_scale', (width,), above=0),
           task=fields.text('task', [name for _, name in suite.ALL_TASKS]),
           action_space=fields.text('action_space', suite.ACTION_SPACES),
-          gait=fields.text('gait'), metadata=fields.json('metadata', dict),
+          gait=fields.text('gait'),
+          metadata=fields.json('metadata', dict),
           task_kwargs=policies.task_kwargs_tuple(
-              fields.json('task_kwargs', dict)),
-          action_time_constant=fields.real('action_time_constant',
-                                           at_least=0),
-          control_timestep=control_timestep, layers=tuple(layers),
-          clip_observation=fields.real('clip_observation', above=0))
+              fields.json('task_kwargs', dict)
+          ),
+          action_time_constant=fields.real('action_time_constant', at_least=0),
+          control_timestep=control_timestep,
+          layers=tuple(layers),
+          clip_observation=fields.real('clip_observation', above=0),
+      )
   except policies.NPZ_READ_ERRORS as error:
-    raise ValueError(f'Cannot read the MLP policy file {path!r}: '
-                     f'{error}') from error
+    raise ValueError(
+        f'Cannot read the MLP policy file {path!r}: ' f'{error}'
+    ) from error
   return policy

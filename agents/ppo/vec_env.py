@@ -16,19 +16,26 @@ from stable_baselines3.common.vec_env import VecEnv
 from hexapod_suite import gym_envs  # Registers the environments.
 
 ENV_ID = 'hexapod_suite.gym_envs:RoughWalk-v0'
-_IDS = {task: 'hexapod_suite.gym_envs:' + name
-        for name, task in gym_envs.ENVIRONMENTS.items()}
+_IDS = {
+    task: 'hexapod_suite.gym_envs:' + name
+    for name, task in gym_envs.ENVIRONMENTS.items()
+}
 
 
-def make_vector_env(num_envs: int, autoreset_mode: str,
-                    task: str = 'rough_walk', **kwargs):
+def make_vector_env(
+    num_envs: int, autoreset_mode: str, task: str = 'rough_walk', **kwargs
+):
   """The suite's batched Gymnasium vector environment of `task`, on one
   thread; `kwargs` go to `HexapodVectorEnv` (action space, action filter,
   the task's keyword arguments)."""
-  return gymnasium.make_vec(_IDS[task], num_envs=num_envs,
-                            vectorization_mode='vector_entry_point',
-                            num_threads=1, autoreset_mode=autoreset_mode,
-                            **kwargs)
+  return gymnasium.make_vec(
+      _IDS[task],
+      num_envs=num_envs,
+      vectorization_mode='vector_entry_point',
+      num_threads=1,
+      autoreset_mode=autoreset_mode,
+      **kwargs,
+  )
 
 
 class SB3VecEnv(VecEnv):
@@ -51,8 +58,11 @@ class SB3VecEnv(VecEnv):
       raise ValueError(f'SB3VecEnv needs autoreset_mode=SameStep, got {mode}.')
     self.vector_env = vector_env
     self._actions = None
-    super().__init__(vector_env.num_envs, vector_env.single_observation_space,
-                     vector_env.single_action_space)
+    super().__init__(
+        vector_env.num_envs,
+        vector_env.single_observation_space,
+        vector_env.single_action_space,
+    )
 
   def reset(self):
     seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
@@ -60,7 +70,8 @@ class SB3VecEnv(VecEnv):
     if options and any(o != options[0] for o in options):
       raise ValueError('The vector environment takes one options dict.')
     observations, info = self.vector_env.reset(
-        seed=seeds, options=options[0] if options else None)
+        seed=seeds, options=options[0] if options else None
+    )
     self.reset_infos = [dict(_row(info, i)) for i in range(self.num_envs)]
     self._reset_seeds()
     self._reset_options()
@@ -70,15 +81,15 @@ class SB3VecEnv(VecEnv):
     self._actions = np.asarray(actions, np.float32)
 
   def step_wait(self):
-    observations, rewards, terminated, truncated, info = (
-        self.vector_env.step(self._actions))
+    observations, rewards, terminated, truncated, info = self.vector_env.step(
+        self._actions
+    )
     dones = terminated | truncated
     infos = [{} for _ in range(self.num_envs)]
     for i in np.flatnonzero(dones):
       infos[i] = _row(info.get('final_info', {}), i)
       infos[i]['terminal_observation'] = info['final_obs'][i]
-      infos[i]['TimeLimit.truncated'] = bool(truncated[i] and
-                                             not terminated[i])
+      infos[i]['TimeLimit.truncated'] = bool(truncated[i] and not terminated[i])
       infos[i]['fell'] = bool(terminated[i])
       infos[i]['distance'] = float(infos[i]['forward_distance'])
     return observations, rewards.astype(np.float32), dones, infos
@@ -99,14 +110,18 @@ class SB3VecEnv(VecEnv):
 
   def set_attr(self, attr_name, value, indices=None) -> None:
     if sorted(self._indices(indices)) != list(range(self.num_envs)):
-      raise ValueError('A batched vector environment sets attributes of all '
-                       'its sub-environments at once.')
+      raise ValueError(
+          'A batched vector environment sets attributes of all '
+          'its sub-environments at once.'
+      )
     setattr(self.vector_env.unwrapped, attr_name, value)
 
-  def env_method(self, method_name, *method_args, indices=None,
-                 **method_kwargs):
-    result = getattr(self.vector_env.unwrapped, method_name)(*method_args,
-                                                             **method_kwargs)
+  def env_method(
+      self, method_name, *method_args, indices=None, **method_kwargs
+  ):
+    result = getattr(self.vector_env.unwrapped, method_name)(
+        *method_args, **method_kwargs
+    )
     return [result for _ in self._indices(indices)]
 
   def env_is_wrapped(self, wrapper_class, indices=None):

@@ -7,12 +7,12 @@ terms, attitude, velocity) are kept in arrays while the episode runs and sent
 as columns at its end through `rerun_log`, so recording costs little
 more than the episode. Entity paths:
 
-    world/terrain                       static mesh with normals, coloured by height
+    world/terrain                       static mesh with normals, by height
     world/robot/<body>                  pose per step; geoms static below it
     world/feet/<leg>, world/contacts    points per step, sized for a 12 mm foot
     world/foot_trails/<leg>             the feet again, shown up to the cursor
-    world/tracking_camera               the video's camera, which the 3D eye rides
-    gait/<leg>                          'stance' / 'swing' changes (foot contact)
+    world/tracking_camera               the video's camera; the 3D eye rides it
+    gait/<leg>                          'stance' / 'swing' (foot contact)
     cpg/x/<leg>, cpg/y/<leg>, action/<name>, joints/<joint>/{target,angle},
     reward/<term>, reward/total, attitude/{roll,pitch,yaw}, velocity/{x,y,z}
     camera                              frames (with render=True)
@@ -66,26 +66,38 @@ def _shape(model: mujoco.MjModel, geom: int):
   kind = model.geom_type[geom]
   if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
     # Rerun's capsules start at their origin; MuJoCo's are centred.
-    return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]],
-                         translations=[[0, 0, -size[1]]], colors=[colour])
+    return rr.Capsules3D(
+        lengths=[2 * size[1]],
+        radii=[size[0]],
+        translations=[[0, 0, -size[1]]],
+        colors=[colour],
+    )
   if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-    return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]],
-                          colors=[colour], fill_mode='solid')
+    return rr.Cylinders3D(
+        lengths=[2 * size[1]],
+        radii=[size[0]],
+        colors=[colour],
+        fill_mode='solid',
+    )
   if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-    return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[colour],
-                           fill_mode='solid')
+    return rr.Ellipsoids3D(
+        half_sizes=[[size[0]] * 3], colors=[colour], fill_mode='solid'
+    )
   if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-    return rr.Ellipsoids3D(half_sizes=[size], colors=[colour],
-                           fill_mode='solid')
+    return rr.Ellipsoids3D(
+        half_sizes=[size], colors=[colour], fill_mode='solid'
+    )
   if kind == mujoco.mjtGeom.mjGEOM_BOX:
     return rr.Boxes3D(half_sizes=[size], colors=[colour], fill_mode='solid')
   if kind == mujoco.mjtGeom.mjGEOM_MESH:
     mesh = model.geom_dataid[geom]
     start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
     face, faces = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
-    return rr.Mesh3D(vertex_positions=model.mesh_vert[start:start + count],
-                     triangle_indices=model.mesh_face[face:face + faces],
-                     albedo_factor=colour)
+    return rr.Mesh3D(
+        vertex_positions=model.mesh_vert[start : start + count],
+        triangle_indices=model.mesh_face[face : face + faces],
+        albedo_factor=colour,
+    )
   return None
 
 
@@ -95,10 +107,14 @@ class _Robot:
   def __init__(self, physics, walker):
     model = physics.model.ptr
     root = physics.bind(walker.root_body).element_id
-    self.bodies = np.array([b for b in range(model.nbody)
-                            if b == root or _descends(model, b, root)])
-    self.body_names = [model.body(b).name.split('/')[-1]
-                       for b in self.bodies]
+    self.bodies = np.array(
+        [
+            b
+            for b in range(model.nbody)
+            if b == root or _descends(model, b, root)
+        ]
+    )
+    self.body_names = [model.body(b).name.split('/')[-1] for b in self.bodies]
     self.geoms = np.flatnonzero(np.isin(model.geom_bodyid, self.bodies))
     self.feet = np.array([physics.bind(f).element_id for f in walker.feet])
     # In actuator order, beside the joint targets.
@@ -112,9 +128,13 @@ class _Robot:
         if shape is None:
           continue
         path = f'{ROBOT}/{name}/geom{geom}'
-        log.log_static(path, rr.Transform3D(
-            translation=model.geom_pos[geom],
-            quaternion=_xyzw(model.geom_quat[geom])))
+        log.log_static(
+            path,
+            rr.Transform3D(
+                translation=model.geom_pos[geom],
+                quaternion=_xyzw(model.geom_quat[geom]),
+            ),
+        )
         log.log_static(f'{path}/shape', shape)
 
 
@@ -126,11 +146,18 @@ def _descends(model, body: int, root: int) -> bool:
   return False
 
 
-def record(policy: policies.LinearPolicy, seed: int, steps: int,
-           log: rerun_log.RunLog, render: bool = False,
-           render_every: int = 5, video=None, video_every: int = 1,
-           video_size: tuple[int, int] = VIDEO_SIZE,
-           difficulty: Optional[float] = None) -> dict:
+def record(
+    policy: policies.LinearPolicy,
+    seed: int,
+    steps: int,
+    log: rerun_log.RunLog,
+    render: bool = False,
+    render_every: int = 5,
+    video=None,
+    video_every: int = 1,
+    video_size: tuple[int, int] = VIDEO_SIZE,
+    difficulty: Optional[float] = None,
+) -> dict:
   """Runs `policy` on terrain `seed` (at `difficulty`; None: the task's own)
   for at most `steps` and logs it all.
 
@@ -145,24 +172,47 @@ def record(policy: policies.LinearPolicy, seed: int, steps: int,
   observation = engine.reset([seed], [difficulty])
   robot = _Robot(env.physics, env.task.walker)
   robot.log_shapes(log, env.physics.model.ptr)
-  episode = _Episode(env, robot, policy.action_space == 'cpg', _frames(
-      log, env, render_every if render else None, video, video_every,
-      video_size))
-  total, _ = driver.walk(engine, policy, [policy.weights], observation,
-                         max_steps=steps, observer=episode)
+  episode = _Episode(
+      env,
+      robot,
+      policy.action_space == 'cpg',
+      _frames(
+          log,
+          env,
+          render_every if render else None,
+          video,
+          video_every,
+          video_size,
+      ),
+  )
+  total, _ = driver.walk(
+      engine,
+      policy,
+      [policy.weights],
+      observation,
+      max_steps=steps,
+      observer=episode,
+  )
   termination = env.task.termination_reason or 'step budget'
   _log_terrain(log, env.task.arena, np.array(episode.feet))
   env.close()
   episode.send(log, policy.control_timestep)
-  return {'steps': len(episode.feet) - 1, 'termination': termination,
-          'return': float(total[0]),
-          'foot_contacts': np.array(episode.stance).reshape(
-              -1, len(robot.feet))}
+  return {
+      'steps': len(episode.feet) - 1,
+      'termination': termination,
+      'return': float(total[0]),
+      'foot_contacts': np.array(episode.stance).reshape(-1, len(robot.feet)),
+  }
 
 
-def _frames(log: rerun_log.RunLog, env, render_every: Optional[int], video,
-            video_every: int, video_size: tuple[int, int]
-            ) -> Callable[[int], None]:
+def _frames(
+    log: rerun_log.RunLog,
+    env,
+    render_every: Optional[int],
+    video,
+    video_every: int,
+    video_size: tuple[int, int],
+) -> Callable[[int], None]:
   """What `record` calls after each step (and with 0 before the first):
   logs the camera's frame every `render_every` steps (None: none) and
   hands `video` its frame every `video_every` steps."""
@@ -170,8 +220,12 @@ def _frames(log: rerun_log.RunLog, env, render_every: Optional[int], video,
 
   def at(step: int) -> None:
     if render_every is not None and step % render_every == 0:
-      log.log_at(step, step * env.control_timestep(), 'camera', rr.Image(
-          physics.render(*RENDER_SIZE, camera_id=RENDER_CAMERA)))
+      log.log_at(
+          step,
+          step * env.control_timestep(),
+          'camera',
+          rr.Image(physics.render(*RENDER_SIZE, camera_id=RENDER_CAMERA)),
+      )
     if video is not None and step % video_every == 0:
       video(physics.render(*video_size, camera_id=RENDER_CAMERA))
 
@@ -183,15 +237,17 @@ class _Episode(driver.Observer):
   camera's, the feet, the ground contacts, each foot's stance and the
   scalar series (by `_series_paths`' groups); sent at the end (`send`)."""
 
-  def __init__(self, env, robot: _Robot, is_cpg: bool,
-               frames: Callable[[int], None]):
+  def __init__(
+      self, env, robot: _Robot, is_cpg: bool, frames: Callable[[int], None]
+  ):
     physics = env.physics
     self._env, self._robot, self._is_cpg = env, robot, is_cpg
     self._model, self._data = physics.model.ptr, physics.data.ptr
     self._camera = physics.model.name2id(RENDER_CAMERA, 'camera')
     self._is_ground = np.zeros(self._model.ngeom, bool)
-    self._is_ground[[physics.bind(geom).element_id
-                     for geom in env.task.arena.ground_geoms]] = True
+    self._is_ground[
+        [physics.bind(geom).element_id for geom in env.task.arena.ground_geoms]
+    ] = True
     self._frames = frames
     self._cpg = None
     self.poses, self.cameras, self.feet = [], [], []
@@ -205,8 +261,9 @@ class _Episode(driver.Observer):
     data, robot, camera = self._data, self._robot, self._camera
     # Indexing by id arrays copies, so each step's rows stay as they were.
     self.poses.append((data.xpos[robot.bodies], data.xquat[robot.bodies]))
-    self.cameras.append((data.cam_xpos[camera].copy(),
-                         data.cam_xmat[camera].copy()))
+    self.cameras.append(
+        (data.cam_xpos[camera].copy(), data.cam_xmat[camera].copy())
+    )
     self.feet.append(data.xpos[robot.feet])
 
   def before_step(self, ids, observations):
@@ -217,8 +274,11 @@ class _Episode(driver.Observer):
       return
     self._keep_poses()
     contact = self._data.contact
-    self.contacts.append(contact.pos[self._is_ground[contact.geom1]
-                                     | self._is_ground[contact.geom2]])
+    self.contacts.append(
+        contact.pos[
+            self._is_ground[contact.geom1] | self._is_ground[contact.geom2]
+        ]
+    )
     self.stance.append(result.observation['walker/foot_contacts'][0] > 0)
     for group, values in self._step_series(actions[0], result).items():
       self.series[group].append(values)
@@ -231,8 +291,9 @@ class _Episode(driver.Observer):
     if self._is_cpg:
       series['cpg/x'], series['cpg/y'] = self._cpg
     series['action'] = action
-    series['joints/target'] = (self._env.joint_targets if self._is_cpg
-                               else action)
+    series['joints/target'] = (
+        self._env.joint_targets if self._is_cpg else action
+    )
     series['joints/angle'] = self._data.qpos[self._robot.qpos]
     series['reward'] = [result.terms[name][0] for name in rewards.TERM_NAMES]
     series['reward/total'] = result.reward
@@ -255,59 +316,97 @@ class _Episode(driver.Observer):
     translations = np.array([p for p, _ in self.poses])
     quaternions = _xyzw(np.array([q for _, q in self.poses]))
     for index, name in enumerate(self._robot.body_names):
-      log.send_columns(f'{ROBOT}/{name}', steps, rr.Transform3D.columns(
-          translation=translations[:, index],
-          quaternion=quaternions[:, index]), seconds)
+      log.send_columns(
+          f'{ROBOT}/{name}',
+          steps,
+          rr.Transform3D.columns(
+              translation=translations[:, index],
+              quaternion=quaternions[:, index],
+          ),
+          seconds,
+      )
 
   def _send_camera(self, log, steps, seconds) -> None:
     """The video's camera, which the 3D view's eye rides (MuJoCo's cameras
     look along -z with +y up: RUB)."""
-    log.log_static(TRACKING_CAMERA, rr.Pinhole(
-        fov_y=np.radians(self._model.cam_fovy[self._camera]),
-        aspect_ratio=VIDEO_SIZE[1] / VIDEO_SIZE[0],
-        camera_xyz=rr.ViewCoordinates.RUB, image_plane_distance=0.05,
-        color=(0, 0, 0, 0), line_width=0.0))  # An eye, not a drawn frustum.
-    log.send_columns(TRACKING_CAMERA, steps, rr.Transform3D.columns(
-        translation=np.array([p for p, _ in self.cameras]),
-        mat3x3=np.array([m.reshape(3, 3) for _, m in self.cameras])),
-                     seconds)
+    log.log_static(
+        TRACKING_CAMERA,
+        rr.Pinhole(
+            fov_y=np.radians(self._model.cam_fovy[self._camera]),
+            aspect_ratio=VIDEO_SIZE[1] / VIDEO_SIZE[0],
+            camera_xyz=rr.ViewCoordinates.RUB,
+            image_plane_distance=0.05,
+            color=(0, 0, 0, 0),
+            line_width=0.0,
+        ),
+    )  # An eye, not a drawn frustum.
+    log.send_columns(
+        TRACKING_CAMERA,
+        steps,
+        rr.Transform3D.columns(
+            translation=np.array([p for p, _ in self.cameras]),
+            mat3x3=np.array([m.reshape(3, 3) for _, m in self.cameras]),
+        ),
+        seconds,
+    )
 
   def _send_feet(self, log, steps, seconds) -> None:
     feet = np.array(self.feet)
     for leg, name in enumerate(kinematics.LEG_NAMES):
-      log.send_columns(f'world/feet/{name}', steps, rr.Points3D.columns(
-          positions=feet[:, leg], radii=np.full(len(feet), FOOT_RADIUS)),
-                       seconds)
+      log.send_columns(
+          f'world/feet/{name}',
+          steps,
+          rr.Points3D.columns(
+              positions=feet[:, leg], radii=np.full(len(feet), FOOT_RADIUS)
+          ),
+          seconds,
+      )
       # The same points, which the blueprint shows from the start up to the
       # time cursor: paths that grow as the episode plays.
-      log.send_columns(f'{FOOT_TRAILS}/{name}', steps, rr.Points3D.columns(
-          positions=feet[:, leg], radii=np.full(len(feet), TRAIL_RADIUS)),
-                       seconds)
+      log.send_columns(
+          f'{FOOT_TRAILS}/{name}',
+          steps,
+          rr.Points3D.columns(
+              positions=feet[:, leg], radii=np.full(len(feet), TRAIL_RADIUS)
+          ),
+          seconds,
+      )
 
   def _send_contacts(self, log, steps, seconds) -> None:
     counts = [len(points) for points in self.contacts]
-    log.send_columns('world/contacts', steps, rr.Points3D.columns(
-        positions=np.concatenate(self.contacts),
-        radii=np.full(sum(counts), CONTACT_RADIUS),
-        colors=np.tile(CONTACT_COLOUR, (sum(counts), 1))).partition(counts),
-                     seconds)
+    log.send_columns(
+        'world/contacts',
+        steps,
+        rr.Points3D.columns(
+            positions=np.concatenate(self.contacts),
+            radii=np.full(sum(counts), CONTACT_RADIUS),
+            colors=np.tile(CONTACT_COLOUR, (sum(counts), 1)),
+        ).partition(counts),
+        seconds,
+    )
 
   def _send_gait(self, log, steps, seconds) -> None:
     """Each leg's changes between stance and swing."""
     stance = np.array(self.stance)
     for leg, name in enumerate(kinematics.LEG_NAMES):
-      changes = np.flatnonzero(np.diff(np.concatenate(
-          [[-1], stance[:, leg].astype(int)])))
-      log.send_columns(f'gait/{name}', steps[changes],
-                       rr.StateChange.columns(state=np.where(
-                           stance[changes, leg], 'stance', 'swing')),
-                       seconds[changes])
+      changes = np.flatnonzero(
+          np.diff(np.concatenate([[-1], stance[:, leg].astype(int)]))
+      )
+      log.send_columns(
+          f'gait/{name}',
+          steps[changes],
+          rr.StateChange.columns(
+              state=np.where(stance[changes, leg], 'stance', 'swing')
+          ),
+          seconds[changes],
+      )
 
   def _send_series(self, log, steps, seconds) -> None:
     columns = {}
     for group, paths in _series_paths(self._robot, self._is_cpg).items():
       values = np.array(self.series[group], dtype=float).reshape(
-          len(steps), len(paths))
+          len(steps), len(paths)
+      )
       columns.update(zip(paths, values.T, strict=True))
     log.send_scalar_columns(steps, columns, seconds)
 
@@ -315,13 +414,23 @@ class _Episode(driver.Observer):
 def _log_terrain(log: rerun_log.RunLog, arena, feet: np.ndarray) -> None:
   """The ground around the feet's paths (`TERRAIN_MARGIN`), as a mesh."""
   path = feet.reshape(-1, 3)
-  vertices, triangles = arena.surface_mesh(bounds=(
-      path[:, 0].min() - TERRAIN_MARGIN, path[:, 0].max() + TERRAIN_MARGIN,
-      path[:, 1].min() - TERRAIN_MARGIN, path[:, 1].max() + TERRAIN_MARGIN))
-  log.log_static('world/terrain', rr.Mesh3D(
-      vertex_positions=vertices, triangle_indices=triangles,
-      vertex_normals=vertex_normals(vertices, triangles),
-      vertex_colors=height_colours(vertices[:, 2])))
+  vertices, triangles = arena.surface_mesh(
+      bounds=(
+          path[:, 0].min() - TERRAIN_MARGIN,
+          path[:, 0].max() + TERRAIN_MARGIN,
+          path[:, 1].min() - TERRAIN_MARGIN,
+          path[:, 1].max() + TERRAIN_MARGIN,
+      )
+  )
+  log.log_static(
+      'world/terrain',
+      rr.Mesh3D(
+          vertex_positions=vertices,
+          triangle_indices=triangles,
+          vertex_normals=vertex_normals(vertices, triangles),
+          vertex_colors=height_colours(vertices[:, 2]),
+      ),
+  )
 
 
 def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -345,23 +454,37 @@ def height_colours(heights: np.ndarray) -> np.ndarray:
   return (low + t[:, None] * (high - low)).astype(np.uint8)
 
 
-def scene_view(root: str = '', name: str = 'Robot on the terrain'
-               ) -> rrb.Spatial3DView:
+def scene_view(
+    root: str = '', name: str = 'Robot on the terrain'
+) -> rrb.Spatial3DView:
   """The 3D view of an episode recorded under `root` ('' or 'a/b/'): the
   eye starts behind the robot and rides the tracking camera (the video's,
   which follows the robot's centre of mass); each foot's trail
   shows from the start to the time cursor on either timeline."""
-  from_start = rrb.VisibleTimeRanges([rrb.VisibleTimeRange(
-      timeline, start=rrb.TimeRangeBoundary.infinite(),
-      end=rrb.TimeRangeBoundary.cursor_relative())
-                                      for timeline in ('step', 'time')])
+  from_start = rrb.VisibleTimeRanges(
+      [
+          rrb.VisibleTimeRange(
+              timeline,
+              start=rrb.TimeRangeBoundary.infinite(),
+              end=rrb.TimeRangeBoundary.cursor_relative(),
+          )
+          for timeline in ('step', 'time')
+      ]
+  )
   return rrb.Spatial3DView(
-      origin=f'{root}world', name=name,
+      origin=f'{root}world',
+      name=name,
       eye_controls=rrb.EyeControls3D(
-          position=EYE_POSITION, look_target=EYE_TARGET, eye_up=(0, 0, 1),
-          tracking_entity=f'{root}{TRACKING_CAMERA}'),
-      overrides={f'{root}{FOOT_TRAILS}/{leg}': [from_start]
-                 for leg in kinematics.LEG_NAMES})
+          position=EYE_POSITION,
+          look_target=EYE_TARGET,
+          eye_up=(0, 0, 1),
+          tracking_entity=f'{root}{TRACKING_CAMERA}',
+      ),
+      overrides={
+          f'{root}{FOOT_TRAILS}/{leg}': [from_start]
+          for leg in kinematics.LEG_NAMES
+      },
+  )
 
 
 def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
@@ -370,18 +493,30 @@ def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
   legs = kinematics.LEG_NAMES
   series = []
   if policy.action_space == 'cpg':
-    series.append(rrb.TimeSeriesView(origin='cpg',
-                                     name='CPG outputs x, y of the six legs'))
-  series.append(rrb.StateTimelineView(
-      origin='gait', name='Gait diagram: stance or swing per leg'))
-  series += [rrb.TimeSeriesView(
-      origin='joints',
-      name=f'{leg.replace("_", " ")} leg: joint targets, angles',
-      contents=[f'$origin/{leg}_{joint}/**'
-                for joint in kinematics.JOINT_NAMES]) for leg in legs]
+    series.append(
+        rrb.TimeSeriesView(
+            origin='cpg', name='CPG outputs x, y of the six legs'
+        )
+    )
+  series.append(
+      rrb.StateTimelineView(
+          origin='gait', name='Gait diagram: stance or swing per leg'
+      )
+  )
   series += [
-      rrb.TimeSeriesView(origin='reward',
-                         name='Reward terms and their weighted sum'),
+      rrb.TimeSeriesView(
+          origin='joints',
+          name=f'{leg.replace("_", " ")} leg: joint targets, angles',
+          contents=[
+              f'$origin/{leg}_{joint}/**' for joint in kinematics.JOINT_NAMES
+          ],
+      )
+      for leg in legs
+  ]
+  series += [
+      rrb.TimeSeriesView(
+          origin='reward', name='Reward terms and their weighted sum'
+      ),
       rrb.TimeSeriesView(origin='attitude', name='Roll, pitch and yaw'),
       rrb.TimeSeriesView(origin='velocity', name='Body velocity'),
       rrb.TimeSeriesView(origin='action', name='Action'),
@@ -389,7 +524,8 @@ def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
   return rrb.Blueprint(
       rrb.Horizontal(scene_view(), rrb.Grid(*series), column_shares=[2, 3]),
       rrb.TimePanel(timeline='step', state='collapsed', play_state='playing'),
-      collapse_panels=True)
+      collapse_panels=True,
+  )
 
 
 def _series_paths(robot: _Robot, is_cpg: bool) -> dict[str, list[str]]:
@@ -402,8 +538,7 @@ def _series_paths(robot: _Robot, is_cpg: bool) -> dict[str, list[str]]:
   if is_cpg:
     paths['cpg/x'] = [f'cpg/x/{leg}' for leg in legs]
     paths['cpg/y'] = [f'cpg/y/{leg}' for leg in legs]
-    paths['action'] = (['action/turn']
-                       + [f'action/height/{leg}' for leg in legs])
+    paths['action'] = ['action/turn'] + [f'action/height/{leg}' for leg in legs]
   else:
     paths['action'] = [f'action/{joint}' for joint in joints]
   paths['joints/target'] = [f'joints/{joint}/target' for joint in joints]

@@ -23,8 +23,10 @@ from hexapod_suite import atomic_files
 _ENTITY_PATH = re.compile(r'[A-Za-z0-9_.\-]+(/[A-Za-z0-9_.\-]+)*')
 _SCALARS_COLUMN = 'Scalars:scalars'  # Component column of `rr.Scalars`.
 
-_BAD_PATH = ('Entity path {!r} must be non-empty names of letters, digits, '
-             "'_', '-' or '.', separated by single '/'.")
+_BAD_PATH = (
+    'Entity path {!r} must be non-empty names of letters, digits, '
+    "'_', '-' or '.', separated by single '/'."
+)
 _BAD_VALUE = 'Value {!r} of {!r} is not a real number (NaN is allowed).'
 _BAD_STEP = 'Step {!r} is not an integer.'
 _CLOSED = 'RunLog for {!r} is closed.'
@@ -45,9 +47,14 @@ class RunLog:
   Rerun viewer instead.
   """
 
-  def __init__(self, application_id: str, path: Optional[str],
-               timeline: str = 'iteration', spawn: bool = False,
-               blueprint=None):
+  def __init__(
+      self,
+      application_id: str,
+      path: Optional[str],
+      timeline: str = 'iteration',
+      spawn: bool = False,
+      blueprint=None,
+  ):
     """`blueprint` (`rerun.blueprint.Blueprint`): the layout the viewer
     opens the file (or the spawned viewer) on."""
     self._path = path
@@ -61,12 +68,20 @@ class RunLog:
     else:
       self._memory = self._recording.memory_recording()
       if blueprint is not None:  # As `save(path, default_blueprint=)`.
-        rr.send_blueprint(blueprint, make_active=False, make_default=True,
-                          recording=self._recording)
+        rr.send_blueprint(
+            blueprint,
+            make_active=False,
+            make_default=True,
+            recording=self._recording,
+        )
     self._closed = False
 
-  def log_scalars(self, step: int, values: Mapping[str, float],
-                  timeline: Optional[str] = None) -> None:
+  def log_scalars(
+      self,
+      step: int,
+      values: Mapping[str, float],
+      timeline: Optional[str] = None,
+  ) -> None:
     """Buffers one row; `values` maps an entity path to its value at `step`.
 
     `step` is on `timeline` (default the log's). The whole row is checked
@@ -83,7 +98,8 @@ class RunLog:
         raise ValueError(_BAD_VALUE.format(value, entity_path))
     for entity_path, value in values.items():
       steps, series_values = self._series.setdefault(
-          (timeline, entity_path), ([], []))
+          (timeline, entity_path), ([], [])
+      )
       steps.append(int(step))
       series_values.append(float(value))
 
@@ -92,52 +108,71 @@ class RunLog:
     if self._closed or not self._series:
       return
     for (timeline, entity_path), (steps, values) in self._series.items():
-      self.send_columns(entity_path, steps, rr.Scalars.columns(
-          scalars=np.asarray(values, np.float64)), timeline=timeline)
+      self.send_columns(
+          entity_path,
+          steps,
+          rr.Scalars.columns(scalars=np.asarray(values, np.float64)),
+          timeline=timeline,
+      )
     self._series = {}
     self._recording.flush()  # Blocks until the chunks reach the sink.
 
   def _check(self, entity_path: str) -> None:
     if self._closed:
       raise RuntimeError(_CLOSED.format(self._path))
-    if (not isinstance(entity_path, str)
-        or not _ENTITY_PATH.fullmatch(entity_path)):
+    if not isinstance(entity_path, str) or not _ENTITY_PATH.fullmatch(
+        entity_path
+    ):
       raise ValueError(_BAD_PATH.format(entity_path))
 
-  def send_scalar_columns(self, steps: np.ndarray,
-                          series: Mapping[str, np.ndarray],
-                          seconds: Optional[np.ndarray] = None) -> None:
+  def send_scalar_columns(
+      self,
+      steps: np.ndarray,
+      series: Mapping[str, np.ndarray],
+      seconds: Optional[np.ndarray] = None,
+  ) -> None:
     """Sends whole series at once: each maps an entity path to one value per
     step. Checked like `log_scalars`, but once per series, not per value."""
     for entity_path, values in series.items():
       values = np.asarray(values, dtype=np.float64)
       if values.shape != np.shape(steps):
-        raise ValueError(f'{entity_path}: {values.shape[0]} values for '
-                         f'{len(steps)} steps.')
-      self.send_columns(entity_path, steps,
-                        rr.Scalars.columns(scalars=values), seconds)
+        raise ValueError(
+            f'{entity_path}: {values.shape[0]} values for '
+            f'{len(steps)} steps.'
+        )
+      self.send_columns(
+          entity_path, steps, rr.Scalars.columns(scalars=values), seconds
+      )
 
-  def send_columns(self, entity_path: str, steps: np.ndarray, columns,
-                   seconds: Optional[np.ndarray] = None,
-                   timeline: Optional[str] = None) -> None:
+  def send_columns(
+      self,
+      entity_path: str,
+      steps: np.ndarray,
+      columns,
+      seconds: Optional[np.ndarray] = None,
+      timeline: Optional[str] = None,
+  ) -> None:
     """Sends an archetype's columns (`rr.Points3D.columns(...)`, ...) at
     `steps` of `timeline` (default the log's), and at `seconds` on 'time' if
     given."""
     self._check(entity_path)
-    indexes = [rr.TimeColumn(timeline or self._timeline,
-                             sequence=np.asarray(steps, np.int64))]
+    indexes = [
+        rr.TimeColumn(
+            timeline or self._timeline, sequence=np.asarray(steps, np.int64)
+        )
+    ]
     if seconds is not None:
       indexes.append(rr.TimeColumn('time', duration=np.asarray(seconds)))
-    self._recording.send_columns(entity_path, indexes=indexes,
-                                 columns=columns)
+    self._recording.send_columns(entity_path, indexes=indexes, columns=columns)
 
   def log_static(self, entity_path: str, archetype) -> None:
     """Logs what does not change (a mesh, a body's shape) once."""
     self._check(entity_path)
     self._recording.log(entity_path, archetype, static=True)
 
-  def log_at(self, step: int, seconds: float, entity_path: str,
-             archetype) -> None:
+  def log_at(
+      self, step: int, seconds: float, entity_path: str, archetype
+  ) -> None:
     """Logs one value at once (a camera frame), at `step` and `seconds`."""
     self._check(entity_path)
     self._recording.set_time(self._timeline, sequence=step)
@@ -166,8 +201,9 @@ class RunLog:
       with open(self._path, 'wb') as f:
         f.write(data)
     except OSError as error:
-      raise atomic_files.WriteFailed(error.errno, error.strerror,
-                                     self._path) from error
+      raise atomic_files.WriteFailed(
+          error.errno, error.strerror, self._path
+      ) from error
 
   def __enter__(self) -> 'RunLog':
     return self
@@ -185,7 +221,7 @@ class Under:
   """
 
   def __init__(self, log: RunLog, prefix: str):
-    log._check(prefix)
+    log._check(prefix)  # noqa: SLF001  A view checks with its own log.
     self._log, self._prefix = log, prefix
 
   def _at(self, entity_path: str) -> str:
@@ -194,34 +230,47 @@ class Under:
   def under(self, prefix: str) -> 'Under':
     return Under(self._log, self._at(prefix))
 
-  def log_scalars(self, step: int, values: Mapping[str, float],
-                  timeline: Optional[str] = None) -> None:
-    self._log.log_scalars(step, {self._at(path): value
-                                 for path, value in values.items()}, timeline)
+  def log_scalars(
+      self,
+      step: int,
+      values: Mapping[str, float],
+      timeline: Optional[str] = None,
+  ) -> None:
+    self._log.log_scalars(
+        step,
+        {self._at(path): value for path, value in values.items()},
+        timeline,
+    )
 
   def send_scalar_columns(self, steps, series, seconds=None) -> None:
     self._log.send_scalar_columns(
-        steps, {self._at(path): values for path, values in series.items()},
-        seconds)
+        steps,
+        {self._at(path): values for path, values in series.items()},
+        seconds,
+    )
 
-  def send_columns(self, entity_path, steps, columns, seconds=None,
-                   timeline=None) -> None:
-    self._log.send_columns(self._at(entity_path), steps, columns, seconds,
-                           timeline)
+  def send_columns(
+      self, entity_path, steps, columns, seconds=None, timeline=None
+  ) -> None:
+    self._log.send_columns(
+        self._at(entity_path), steps, columns, seconds, timeline
+    )
 
   def log_static(self, entity_path: str, archetype) -> None:
     self._log.log_static(self._at(entity_path), archetype)
 
-  def log_at(self, step: int, seconds: float, entity_path: str,
-             archetype) -> None:
+  def log_at(
+      self, step: int, seconds: float, entity_path: str, archetype
+  ) -> None:
     self._log.log_at(step, seconds, self._at(entity_path), archetype)
 
   def log_bar_chart(self, entity_path: str, values: np.ndarray) -> None:
     self._log.log_bar_chart(self._at(entity_path), values)
 
 
-def read_scalars(path: str, timeline: str = 'iteration'
-                 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def read_scalars(
+    path: str, timeline: str = 'iteration'
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
   """Every scalar series of an .rrd file, as (steps (N,), values (N,)).
 
   Keyed by entity path without Rerun's leading '/', as it was logged; points
@@ -234,13 +283,15 @@ def read_scalars(path: str, timeline: str = 'iteration'
     batch = chunk.to_record_batch()
     if _SCALARS_COLUMN not in batch.schema.names:
       continue
-    values = batch.column(_SCALARS_COLUMN).flatten().to_numpy(
-        zero_copy_only=False)
+    values = (
+        batch.column(_SCALARS_COLUMN).flatten().to_numpy(zero_copy_only=False)
+    )
     if len(values) != batch.num_rows:
       raise ValueError(f'{chunk.entity_path}: not one scalar per row.')
     steps = batch.column(timeline).to_numpy(zero_copy_only=False)
-    all_steps, all_values = parts.setdefault(chunk.entity_path.lstrip('/'),
-                                             ([], []))
+    all_steps, all_values = parts.setdefault(
+        chunk.entity_path.lstrip('/'), ([], [])
+    )
     all_steps.append(steps.astype(np.int64))
     all_values.append(values.astype(np.float64))
   series = {}
@@ -253,8 +304,11 @@ def read_scalars(path: str, timeline: str = 'iteration'
 
 def static_entity_paths(path: str) -> set[str]:
   """Entity paths of an .rrd file's static data (bar charts, meshes)."""
-  return {chunk.entity_path.lstrip('/')
-          for chunk in rr.chunk.RrdReader(path).stream() if chunk.is_static}
+  return {
+      chunk.entity_path.lstrip('/')
+      for chunk in rr.chunk.RrdReader(path).stream()
+      if chunk.is_static
+  }
 
 
 def _keep_last_components(batch, components: dict[str, list]) -> None:
@@ -283,22 +337,28 @@ def read_blueprint(path: str) -> dict[str, dict[str, list]]:
   entities: dict[str, dict[str, list]] = {}
   for store in reader.blueprints():
     for chunk in reader.stream(store=store):
-      _keep_last_components(chunk.to_record_batch(),
-                            entities.setdefault(chunk.entity_path, {}))
+      _keep_last_components(
+          chunk.to_record_batch(), entities.setdefault(chunk.entity_path, {})
+      )
   return entities
 
 
 def read_views(path: str) -> list[tuple[str, str, str]]:
   """(kind, name, origin) of every view of the file's blueprint ('3D',
   'TimeSeries', ...); empty if it saved none."""
-  return [tuple(components[f'ViewBlueprint:{field}'][0] for field in
-                ('class_identifier', 'display_name', 'space_origin'))
-          for components in read_blueprint(path).values()
-          if 'ViewBlueprint:display_name' in components]
+  return [
+      tuple(
+          components[f'ViewBlueprint:{field}'][0]
+          for field in ('class_identifier', 'display_name', 'space_origin')
+      )
+      for components in read_blueprint(path).values()
+      if 'ViewBlueprint:display_name' in components
+  ]
 
 
-def read_columns(path: str, entity_path: str, timeline: str = 'step'
-                 ) -> dict[str, np.ndarray]:
+def read_columns(
+    path: str, entity_path: str, timeline: str = 'step'
+) -> dict[str, np.ndarray]:
   """Every component column of one entity's data on `timeline`, by step.
 
   Keyed by Rerun's column name ('Transform3D:translation', ...) and by
@@ -308,8 +368,11 @@ def read_columns(path: str, entity_path: str, timeline: str = 'step'
   steps: list[np.ndarray] = []
   columns: dict[str, list] = {}
   for chunk in rr.chunk.RrdReader(path).stream():
-    if (chunk.is_static or chunk.entity_path.lstrip('/') != entity_path
-        or timeline not in chunk.timeline_names):
+    if (
+        chunk.is_static
+        or chunk.entity_path.lstrip('/') != entity_path
+        or timeline not in chunk.timeline_names
+    ):
       continue
     batch = chunk.to_record_batch()
     steps.append(batch.column(timeline).to_numpy(zero_copy_only=False))

@@ -13,8 +13,10 @@ import numpy as np
 
 from hexapod_suite import atomic_files
 
-_ERR_MISSING = ("--video needs imageio-ffmpeg: pip install "
-                "'hexapod_suite[video]' (or '.[video]' in a checkout).")
+_ERR_MISSING = (
+    '--video needs imageio-ffmpeg: pip install '
+    "'hexapod_suite[video]' (or '.[video]' in a checkout)."
+)
 
 
 class VideoWriter:
@@ -30,20 +32,27 @@ class VideoWriter:
 
 
 @contextlib.contextmanager
-def writer(path: str, size: tuple[int, int], fps: float
-           ) -> Iterator[VideoWriter]:
+def writer(
+    path: str, size: tuple[int, int], fps: float
+) -> Iterator[VideoWriter]:
   """A `VideoWriter` for frames of `size` (height, width) at `fps`; the
   file is complete at `path` when the block ends without an error."""
   try:
-    import imageio_ffmpeg  # pylint: disable=g-import-not-at-top
+    import imageio_ffmpeg  # noqa: PLC0415
   except ImportError:
     raise ImportError(_ERR_MISSING) from None
   height, width = size
   with atomic_files.atomic_path(path) as temporary:
     frames = imageio_ffmpeg.write_frames(
-        temporary, (width, height), fps=fps, codec='libx264',
-        pix_fmt_out='yuv420p', quality=7, macro_block_size=8,
-        output_params=['-f', 'mp4'])
+        temporary,
+        (width, height),
+        fps=fps,
+        codec='libx264',
+        pix_fmt_out='yuv420p',
+        quality=7,
+        macro_block_size=8,
+        output_params=['-f', 'mp4'],
+    )
     frames.send(None)  # Starts ffmpeg.
     try:
       yield VideoWriter(frames)
@@ -53,7 +62,8 @@ def writer(path: str, size: tuple[int, int], fps: float
 
 def count_frames(path: str) -> tuple[int, float]:
   """(frames, fps) of a video file, decoded."""
-  import imageio_ffmpeg  # pylint: disable=g-import-not-at-top
+  import imageio_ffmpeg  # noqa: PLC0415
+
   reader = imageio_ffmpeg.read_frames(path)
   meta = next(reader)
   return sum(1 for _ in reader), float(meta['fps'])

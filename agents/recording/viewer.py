@@ -20,33 +20,40 @@ _ERR_NO_DISPLAY = (
     'no display: the viewer opens a window, and neither DISPLAY nor '
     'WAYLAND_DISPLAY is set. Record the episode instead and open it with '
     'Rerun: python -m agents.record --controller={controller} '
-    '--output=episode.rrd && rerun episode.rrd')
-_ERR_GLFW = ('the viewer needs GLFW, which could not start here ({error}). '
-             'Record the episode instead: python -m agents.record')
+    '--output=episode.rrd && rerun episode.rrd'
+)
+_ERR_GLFW = (
+    'the viewer needs GLFW, which could not start here ({error}). '
+    'Record the episode instead: python -m agents.record'
+)
 _ERR_OFFSCREEN_GL = (
     'MUJOCO_GL={backend} renders offscreen only; the viewer needs a window '
-    '(unset MUJOCO_GL or set it to glfw).')
+    '(unset MUJOCO_GL or set it to glfw).'
+)
 
 
 def display_problem(controller: str) -> Optional[str]:
   """Why the viewer cannot open here, or None if it can."""
   if sys.platform.startswith('linux') and not (
-      os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
+      os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')
+  ):
     return _ERR_NO_DISPLAY.format(controller=controller)
   backend = os.environ.get('MUJOCO_GL', 'glfw')
   if backend not in ('glfw', ''):
     return _ERR_OFFSCREEN_GL.format(backend=backend)
   try:
-    import glfw  # pylint: disable=g-import-not-at-top
+    import glfw  # noqa: PLC0415
+
     if not glfw.init():
       return _ERR_GLFW.format(error='glfw.init() failed')
-  except Exception as error:  # pylint: disable=broad-except
+  except Exception as error:  # noqa: BLE001
     return _ERR_GLFW.format(error=error)
   return None
 
 
-def environment_loader(policy: policies.LinearPolicy,
-                       seed: Optional[int]) -> Callable[[], dm_env.Environment]:
+def environment_loader(
+    policy: policies.LinearPolicy, seed: Optional[int]
+) -> Callable[[], dm_env.Environment]:
   """What `viewer.launch` calls (again on every restart) for a new episode:
   the policy's environment, on terrain `seed` (a new one each restart if
   None)."""
@@ -64,7 +71,7 @@ def camera_index(physics, name: str = TRACKING_CAMERA) -> int:
 def launch(policy: policies.LinearPolicy, seed: Optional[int]) -> None:
   """Opens the viewer with `policy` acting, running, on the tracking
   camera; returns when it is closed."""
-  from dm_control.viewer import application  # pylint: disable=g-import-not-at-top
+  from dm_control.viewer import application  # noqa: PLC0415
 
   class OnTheRobot(application.Application):
     """Starts running, and puts every (re)loaded episode on the robot."""
@@ -78,8 +85,9 @@ def launch(policy: policies.LinearPolicy, seed: Optional[int]) -> None:
       super()._perform_deferred_reload(params)
       selector = getattr(self._viewer, '_camera_select', None)
       if selector is not None and hasattr(selector, '_commit_selection'):
-        selector._camera_idx = camera_index(self._environment.physics)  # pylint: disable=protected-access
-        selector._commit_selection()  # pylint: disable=protected-access
+        selector._camera_idx = camera_index(self._environment.physics)  # noqa: SLF001
+        selector._commit_selection()  # noqa: SLF001
 
-  OnTheRobot(title='hexapod_suite').launch(environment_loader(policy, seed),
-                                           policy=policy)
+  OnTheRobot(title='hexapod_suite').launch(
+      environment_loader(policy, seed), policy=policy
+  )

@@ -24,8 +24,9 @@ import os
 from typing import Iterator, Mapping, Sequence
 
 import matplotlib
+
 matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+import matplotlib.pyplot as plt  # noqa: PLC0415
 import numpy as np
 
 from agents.measuring import evaluation
@@ -52,16 +53,25 @@ EFFICIENCY_FILE = 'study_sample_efficiency.csv'
 MARKDOWN_FILE = 'study_summary.md'
 CURVES_FIGURE = 'learning_curves.png'
 PROFILES_FIGURE = 'performance_profiles.png'
-OUTPUT_FILES = (SUMMARY_FILE, SEEDS_FILE, EFFICIENCY_FILE, MARKDOWN_FILE,
-                CURVES_FIGURE, PROFILES_FIGURE)
+OUTPUT_FILES = (
+    SUMMARY_FILE,
+    SEEDS_FILE,
+    EFFICIENCY_FILE,
+    MARKDOWN_FILE,
+    CURVES_FIGURE,
+    PROFILES_FIGURE,
+)
 
 _BASELINES = {'tripod': 'cpg', 'tetrapod': 'cpg_tetrapod', 'wave': 'cpg_wave'}
 
 
 def baseline(controller: str) -> str:
   """The pure CPG a controller is compared with: its gait's."""
-  name = controller[:-len('_last')] if controller.endswith('_last') else (
-      controller)
+  name = (
+      controller[: -len('_last')]
+      if controller.endswith('_last')
+      else (controller)
+  )
   return _BASELINES[configs.config(name).gait]
 
 
@@ -78,6 +88,7 @@ def _global_numpy_seeded(seed: int) -> Iterator[None]:
 @dataclasses.dataclass
 class Scores:
   """One controller at one setting: runs x terrains."""
+
   seeds: list[int]
   d_y: np.ndarray
   died: np.ndarray
@@ -103,9 +114,13 @@ def read_results(study: str) -> list[dict]:
 
 def read_curves(study: str) -> list[dict]:
   """Every validation row, its figures as numbers."""
-  return [{k: (v if k in ('config', 'setting') else float(v))
-           for k, v in row.items()}
-          for row in _read_tables(study, runner.CURVES)]
+  return [
+      {
+          k: (v if k in ('config', 'setting') else float(v))
+          for k, v in row.items()
+      }
+      for row in _read_tables(study, runner.CURVES)
+  ]
 
 
 def scores(rows: Sequence[dict]) -> dict[tuple[str, str], Scores]:
@@ -115,25 +130,38 @@ def scores(rows: Sequence[dict]) -> dict[tuple[str, str], Scores]:
   for row in rows:
     key = (row['controller'], row['setting'])
     cells.setdefault(key, {}).setdefault(int(row['training_seed']), {})[
-        int(row['terrain'])] = row
+        int(row['terrain'])
+    ] = row
   matrices = {}
   for key, runs in cells.items():
     terrains = sorted(set.union(*(set(r) for r in runs.values())))
     seeds = sorted(s for s, r in runs.items() if set(r) == set(terrains))
     table = [[runs[s][t] for t in terrains] for s in seeds]
     matrices[key] = Scores(
-        seeds, np.array([[float(r['d_y']) for r in run] for run in table]),
+        seeds,
+        np.array([[float(r['d_y']) for r in run] for run in table]),
         np.array([[r['died'] == 'True' for r in run] for run in table]),
-        np.array([[evaluation.succeeded(dict(
-            r, died=r['died'] == 'True', d_y=float(r['d_y'])))
-                   for r in run] for run in table]))
+        np.array(
+            [
+                [
+                    evaluation.succeeded(
+                        dict(r, died=r['died'] == 'True', d_y=float(r['d_y']))
+                    )
+                    for r in run
+                ]
+                for run in table
+            ]
+        ),
+    )
   return matrices
 
 
 def _aggregates(matrix: np.ndarray) -> np.ndarray:
-  from rliable import metrics  # pylint: disable=g-import-not-at-top
-  return np.array([metrics.aggregate_iqm(matrix),
-                   metrics.aggregate_mean(matrix)])
+  from rliable import metrics  # noqa: PLC0415
+
+  return np.array(
+      [metrics.aggregate_iqm(matrix), metrics.aggregate_mean(matrix)]
+  )
 
 
 def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -146,10 +174,13 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
   return (wins + 0.5 * ties).mean(axis=(-3, -2, -1))
 
 
-def improvement_interval(x: np.ndarray, y: np.ndarray, resamples: int,
-                         random_state: np.random.RandomState,
-                         confidence: float = statistics.CONFIDENCE
-                         ) -> tuple[float, float]:
+def improvement_interval(
+    x: np.ndarray,
+    y: np.ndarray,
+    resamples: int,
+    random_state: np.random.RandomState,
+    confidence: float = statistics.CONFIDENCE,
+) -> tuple[float, float]:
   """Percentile interval of `probability_of_improvement(x, y)` under
   rliable's stratified independent bootstrap: each (run, task) entry of
   either matrix redrawn from the runs of its own task."""
@@ -159,49 +190,66 @@ def improvement_interval(x: np.ndarray, y: np.ndarray, resamples: int,
     pick_x = random_state.randint(0, x.shape[0], (count,) + x.shape)
     pick_y = random_state.randint(0, y.shape[0], (count,) + y.shape)
     tasks_x, tasks_y = np.arange(x.shape[1]), np.arange(y.shape[1])
-    values.append(probability_of_improvement(x[pick_x, tasks_x],
-                                             y[pick_y, tasks_y]))
+    values.append(
+        probability_of_improvement(x[pick_x, tasks_x], y[pick_y, tasks_y])
+    )
   tail = 100 * (1 - confidence) / 2
   low, high = np.percentile(np.concatenate(values), [tail, 100 - tail])
   return float(low), float(high)
 
 
-def summarise(matrices: Mapping[tuple[str, str], Scores],
-              resamples: int = RESAMPLES) -> list[dict]:
+def summarise(
+    matrices: Mapping[tuple[str, str], Scores], resamples: int = RESAMPLES
+) -> list[dict]:
   """Per controller and setting: IQM and mean of d_y over runs x terrains
   with stratified-bootstrap intervals, the probability of walking farther
   than its pure CPG, Died and success rates, the spread of the runs."""
-  from rliable import library  # pylint: disable=g-import-not-at-top
-  from rliable import metrics  # pylint: disable=g-import-not-at-top
+  from rliable import library  # noqa: PLC0415
+  from rliable import metrics  # noqa: PLC0415
+
   summary = []
   for (name, setting), score in sorted(matrices.items()):
     with _global_numpy_seeded(SEED):
       point, interval = library.get_interval_estimates(
-          {name: score.d_y}, _aggregates, task_bootstrap=True,
-          reps=resamples)
-    row = {'controller': name, 'setting': setting, 'runs': len(score.seeds),
-           'terrains': score.d_y.shape[1],
-           'iqm': point[name][0], 'iqm_low': interval[name][0, 0],
-           'iqm_high': interval[name][1, 0], 'mean': point[name][1],
-           'mean_low': interval[name][0, 1],
-           'mean_high': interval[name][1, 1],
-           'run_mean_min': score.d_y.mean(axis=1).min(),
-           'run_mean_max': score.d_y.mean(axis=1).max(),
-           'died_rate': score.died.mean(), 'success_rate': score.success.mean()}
+          {name: score.d_y}, _aggregates, task_bootstrap=True, reps=resamples
+      )
+    row = {
+        'controller': name,
+        'setting': setting,
+        'runs': len(score.seeds),
+        'terrains': score.d_y.shape[1],
+        'iqm': point[name][0],
+        'iqm_low': interval[name][0, 0],
+        'iqm_high': interval[name][1, 0],
+        'mean': point[name][1],
+        'mean_low': interval[name][0, 1],
+        'mean_high': interval[name][1, 1],
+        'run_mean_min': score.d_y.mean(axis=1).min(),
+        'run_mean_max': score.d_y.mean(axis=1).max(),
+        'died_rate': score.died.mean(),
+        'success_rate': score.success.mean(),
+    }
     run_means = score.d_y.mean(axis=1)
-    row['new_seed_low'], row['new_seed_high'] = (
-        statistics.prediction_interval(run_means))
+    row['new_seed_low'], row['new_seed_high'] = statistics.prediction_interval(
+        run_means
+    )
     reference = matrices.get((baseline(name), setting))
     if reference is not None and reference is not score:
       gains = run_means - reference.d_y.mean(axis=1).mean()
       row['new_seed_gain_low'], row['new_seed_gain_high'] = (
-          statistics.prediction_interval(gains))
-      low, high = improvement_interval(score.d_y, reference.d_y, resamples,
-                                       np.random.RandomState(SEED))
-      row.update(baseline=baseline(name),
-                 p_improvement=float(metrics.probability_of_improvement(
-                     score.d_y, reference.d_y)),
-                 p_improvement_low=low, p_improvement_high=high)
+          statistics.prediction_interval(gains)
+      )
+      low, high = improvement_interval(
+          score.d_y, reference.d_y, resamples, np.random.RandomState(SEED)
+      )
+      row.update(
+          baseline=baseline(name),
+          p_improvement=float(
+              metrics.probability_of_improvement(score.d_y, reference.d_y)
+          ),
+          p_improvement_low=low,
+          p_improvement_high=high,
+      )
     summary.append(row)
   return summary
 
@@ -213,16 +261,27 @@ def per_seed(matrices: Mapping[tuple[str, str], Scores]) -> list[dict]:
   for (name, setting), score in sorted(matrices.items()):
     reference = matrices.get((baseline(name), setting))
     for i, seed in enumerate(score.seeds):
-      row = {'controller': name, 'setting': setting, 'training_seed': seed,
-             'd_y': score.d_y[i].mean(), 'died': int(score.died[i].sum()),
-             'success': int(score.success[i].sum()),
-             'terrains': score.d_y.shape[1]}
+      row = {
+          'controller': name,
+          'setting': setting,
+          'training_seed': seed,
+          'd_y': score.d_y[i].mean(),
+          'died': int(score.died[i].sum()),
+          'success': int(score.success[i].sum()),
+          'terrains': score.d_y.shape[1],
+      }
       if reference is not None and reference is not score:
-        test = statistics.paired_difference(score.d_y[i], reference.d_y[0],
-                                            np.random.RandomState(SEED))
-        row.update(gain=test['mean'], gain_low=test['ci95'][0],
-                   gain_high=test['ci95'][1], farther=test['greater'],
-                   shorter=test['less'], wilcoxon_p=test['wilcoxon_p'])
+        test = statistics.paired_difference(
+            score.d_y[i], reference.d_y[0], np.random.RandomState(SEED)
+        )
+        row.update(
+            gain=test['mean'],
+            gain_low=test['ci95'][0],
+            gain_high=test['ci95'][1],
+            farther=test['greater'],
+            shorter=test['less'],
+            wilcoxon_p=test['wilcoxon_p'],
+        )
       rows.append(row)
   return rows
 
@@ -239,13 +298,17 @@ def steps_to(curve: Sequence[dict], distance: float) -> tuple[float, float]:
 def sample_efficiency(curves: Sequence[dict]) -> list[dict]:
   """Per learner run: the env steps and wall time until its validation
   distance passes each of `THRESHOLDS` x its pure CPG's, and its plateau."""
-  cpg = {(row['config'], row['setting']): row['distance_mean']
-         for row in curves if not configs.config(row['config']).trains}
+  cpg = {
+      (row['config'], row['setting']): row['distance_mean']
+      for row in curves
+      if not configs.config(row['config']).trains
+  }
   runs = {}
   for row in curves:
     if configs.config(row['config']).trains:
-      runs.setdefault((row['config'], row['setting'], int(row['seed'])),
-                      []).append(row)
+      runs.setdefault(
+          (row['config'], row['setting'], int(row['seed'])), []
+      ).append(row)
   # A run still training (or stopped) is left out until it ends where the
   # configuration's other runs end.
   ends = {}
@@ -261,15 +324,25 @@ def sample_efficiency(curves: Sequence[dict]) -> list[dict]:
     distances = [r['distance_mean'] for r in curve]
     gain = max(distances) - distances[0]
     plateau = steps_to(curve, distances[0] + PLATEAU * gain)
-    row = {'controller': name, 'setting': setting, 'training_seed': seed,
-           'cpg_distance': reference, 'first_distance': distances[0],
-           'best_distance': max(distances), 'final_distance': distances[-1],
-           'env_steps': curve[-1]['env_steps'],
-           'wall_time_s': curve[-1]['wall_time_s'],
-           'plateau_env_steps': plateau[0], 'plateau_wall_time_s': plateau[1]}
+    row = {
+        'controller': name,
+        'setting': setting,
+        'training_seed': seed,
+        'cpg_distance': reference,
+        'first_distance': distances[0],
+        'best_distance': max(distances),
+        'final_distance': distances[-1],
+        'env_steps': curve[-1]['env_steps'],
+        'wall_time_s': curve[-1]['wall_time_s'],
+        'plateau_env_steps': plateau[0],
+        'plateau_wall_time_s': plateau[1],
+    }
     for fraction in THRESHOLDS:
-      steps, wall = (steps_to(curve, fraction * reference)
-                     if reference is not None else (float('nan'),) * 2)
+      steps, wall = (
+          steps_to(curve, fraction * reference)
+          if reference is not None
+          else (float('nan'),) * 2
+      )
       row[f'steps_to_{fraction:g}_cpg'] = steps
       row[f'wall_s_to_{fraction:g}_cpg'] = wall
     out.append(row)
@@ -286,8 +359,12 @@ def _write_csv(path: str, rows: Sequence[dict]) -> None:
 
 def _setting_axes(settings: Sequence[str]):
   """A figure with one panel per setting, titled."""
-  figure, axes = plt.subplots(1, max(len(settings), 1), squeeze=False,
-                              figsize=(6.5 * max(len(settings), 1), 4.5))
+  figure, axes = plt.subplots(
+      1,
+      max(len(settings), 1),
+      squeeze=False,
+      figsize=(6.5 * max(len(settings), 1), 4.5),
+  )
   for axis, setting in zip(axes[0], settings):
     axis.set_title(f'{setting} setting')
   return figure, axes[0]
@@ -305,16 +382,22 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
   """Validation distance against env steps (log axis), the mean over seeds
   with their range, per learner; each setting's pure CPG as a line."""
   # A setting no learner validates at has only its CPG line: no panel.
-  settings = sorted({row['setting'] for row in curves
-                     if configs.config(row['config']).trains})
+  settings = sorted(
+      {row['setting'] for row in curves if configs.config(row['config']).trains}
+  )
   figure, axes = _setting_axes(settings)
   for axis, setting in zip(axes, settings):
     rows = [r for r in curves if r['setting'] == setting]
     for name in dict.fromkeys(r['config'] for r in rows):
       mine = [r for r in rows if r['config'] == name]
       if not configs.config(name).trains:
-        axis.axhline(mine[0]['distance_mean'], linestyle='--', color='k',
-                     linewidth=1, label=f'{name} (pure)')
+        axis.axhline(
+            mine[0]['distance_mean'],
+            linestyle='--',
+            color='k',
+            linewidth=1,
+            label=f'{name} (pure)',
+        )
         continue
       # Seeds validate at the same iterations; their env steps differ a
       # little where episodes ended early. Runs still training count where
@@ -323,101 +406,146 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
       for r in mine:
         by_iteration.setdefault(r['iteration'], []).append(r)
       seeds = len({r['seed'] for r in mine if r['iteration'] > 0})
-      points = [(np.mean([r['env_steps'] for r in rows_k]),
-                 [r['distance_mean'] for r in rows_k])
-                for _, rows_k in sorted(by_iteration.items())]
+      points = [
+          (
+              np.mean([r['env_steps'] for r in rows_k]),
+              [r['distance_mean'] for r in rows_k],
+          )
+          for _, rows_k in sorted(by_iteration.items())
+      ]
       points = [(steps, values) for steps, values in points if steps > 0]
       if not points:
         continue
       steps = [p[0] for p in points]
       values = [p[1] for p in points]
-      line, = axis.plot(steps, [np.mean(v) for v in values],
-                        label=f'{name} ({seeds} seeds: mean, range)')
-      axis.fill_between(steps, [min(v) for v in values],
-                        [max(v) for v in values], color=line.get_color(),
-                        alpha=0.2)
+      (line,) = axis.plot(
+          steps,
+          [np.mean(v) for v in values],
+          label=f'{name} ({seeds} seeds: mean, range)',
+      )
+      axis.fill_between(
+          steps,
+          [min(v) for v in values],
+          [max(v) for v in values],
+          color=line.get_color(),
+          alpha=0.2,
+      )
     axis.set_xscale('log')
     axis.set_xlabel('env steps')
     axis.set_ylabel('validation distance d_y, m (50 s episodes)')
   _save(figure, path, axes)
 
 
-def performance_profiles_figure(path: str,
-                                matrices: Mapping[tuple[str, str], Scores],
-                                resamples: int = RESAMPLES) -> None:
+def performance_profiles_figure(
+    path: str,
+    matrices: Mapping[tuple[str, str], Scores],
+    resamples: int = RESAMPLES,
+) -> None:
   """Per setting, the fraction of episodes (runs x terrains) with d_y past
   tau, with stratified-bootstrap 95% bands (rliable)."""
-  from rliable import library  # pylint: disable=g-import-not-at-top
+  from rliable import library  # noqa: PLC0415
+
   settings = sorted({setting for _, setting in matrices})
   figure, axes = _setting_axes(settings)
   for axis, setting in zip(axes, settings):
-    chosen = {name: score.d_y for (name, s), score in sorted(matrices.items())
-              if s == setting and not name.endswith('_last')}
+    chosen = {
+        name: score.d_y
+        for (name, s), score in sorted(matrices.items())
+        if s == setting and not name.endswith('_last')
+    }
     with _global_numpy_seeded(SEED):
       profiles, bands = library.create_performance_profile(
-          chosen, TAUS, reps=max(resamples // 5, 1))
+          chosen, TAUS, reps=max(resamples // 5, 1)
+      )
     for name in chosen:
-      line, = axis.plot(TAUS, profiles[name], label=name)
-      axis.fill_between(TAUS, bands[name][0], bands[name][1],
-                        color=line.get_color(), alpha=0.2)
+      (line,) = axis.plot(TAUS, profiles[name], label=name)
+      axis.fill_between(
+          TAUS,
+          bands[name][0],
+          bands[name][1],
+          color=line.get_color(),
+          alpha=0.2,
+      )
     axis.set_xlabel('tau: distance d_y, m')
     axis.set_ylabel('fraction of episodes with d_y > tau')
   _save(figure, path, axes)
 
 
 def _cell(row: dict, name: str, spec: str = '.3f') -> str:
-  return (f"{row[name]:{spec}} [{row[name + '_low']:{spec}}, "
-          f"{row[name + '_high']:{spec}}]")
+  return (
+      f"{row[name]:{spec}} [{row[name + '_low']:{spec}}, "
+      f"{row[name + '_high']:{spec}}]"
+  )
 
 
 def markdown(summary: Sequence[dict], seeds: Sequence[dict]) -> str:
-  lines = ['| controller | setting | runs | IQM d_y m | mean d_y m | '
-           "run means | a new seed's mean, gain (95% prediction) | "
-           'P(farther than its CPG) | Died | success |',
-           '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+  lines = [
+      '| controller | setting | runs | IQM d_y m | mean d_y m | '
+      "run means | a new seed's mean, gain (95% prediction) | "
+      'P(farther than its CPG) | Died | success |',
+      '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |',
+  ]
   for row in summary:
-    improvement = (_cell(row, 'p_improvement', '.2f')
-                   if 'p_improvement' in row and not np.isnan(
-                       row.get('p_improvement', np.nan)) else '')
+    improvement = (
+        _cell(row, 'p_improvement', '.2f')
+        if 'p_improvement' in row
+        and not np.isnan(row.get('p_improvement', np.nan))
+        else ''
+    )
     new_seed = ''
     if row['new_seed_low'] == row['new_seed_low']:  # Not NaN: >= 2 runs.
       new_seed = f"[{row['new_seed_low']:.3f}, {row['new_seed_high']:.3f}]"
       if 'new_seed_gain_low' in row:
-        new_seed += (f", [{row['new_seed_gain_low']:+.3f}, "
-                     f"{row['new_seed_gain_high']:+.3f}]")
+        new_seed += (
+            f", [{row['new_seed_gain_low']:+.3f}, "
+            f"{row['new_seed_gain_high']:+.3f}]"
+        )
     lines.append(
         f"| {row['controller']} | {row['setting']} | {row['runs']} | "
         f"{_cell(row, 'iqm')} | {_cell(row, 'mean')} | "
         f"{row['run_mean_min']:.3f}-{row['run_mean_max']:.3f} | "
         f"{new_seed} | {improvement} | {row['died_rate']:.1%} | "
-        f"{row['success_rate']:.1%} |")
-  lines += ['', '| controller | setting | seed | d_y m | gain over its CPG m '
-            '| farther / shorter | Died | success |',
-            '| --- | --- | --- | --- | --- | --- | --- | --- |']
+        f"{row['success_rate']:.1%} |"
+    )
+  lines += [
+      '',
+      '| controller | setting | seed | d_y m | gain over its CPG m '
+      '| farther / shorter | Died | success |',
+      '| --- | --- | --- | --- | --- | --- | --- | --- |',
+  ]
   for row in seeds:
-    gain = (f"{_cell(row, 'gain')} | {row['farther']} / {row['shorter']}"
-            if 'gain' in row and row['gain'] == row['gain'] else ' | ')
-    lines.append(f"| {row['controller']} | {row['setting']} | "
-                 f"{row['training_seed']} | {row['d_y']:.3f} | {gain} | "
-                 f"{row['died']} | {row['success']} |")
+    gain = (
+        f"{_cell(row, 'gain')} | {row['farther']} / {row['shorter']}"
+        if 'gain' in row and row['gain'] == row['gain']
+        else ' | '
+    )
+    lines.append(
+        f"| {row['controller']} | {row['setting']} | "
+        f"{row['training_seed']} | {row['d_y']:.3f} | {gain} | "
+        f"{row['died']} | {row['success']} |"
+    )
   return '\n'.join(lines) + '\n'
 
 
-def write(study: str, output_dir: str,
-          resamples: int = RESAMPLES) -> list[dict]:
+def write(
+    study: str, output_dir: str, resamples: int = RESAMPLES
+) -> list[dict]:
   """Writes `OUTPUT_FILES` to `output_dir` from everything `study` holds,
   all or none (intervals from `resamples` bootstrap resamples); returns the
   summary rows."""
   matrices = scores(read_results(study))
   if not matrices:
-    raise ValueError(f'{study!r} holds no measured configuration; run '
-                     'python -m agents.study --config=... first.')
+    raise ValueError(
+        f'{study!r} holds no measured configuration; run '
+        'python -m agents.study --config=... first.'
+    )
   curves = read_curves(study)
   summary, seeds = summarise(matrices, resamples), per_seed(matrices)
   os.makedirs(output_dir, exist_ok=True)
   names = list(OUTPUT_FILES)
   with atomic_files.atomic_paths(
-      [os.path.join(output_dir, name) for name in names]) as temporaries:
+      [os.path.join(output_dir, name) for name in names]
+  ) as temporaries:
     paths = dict(zip(names, temporaries))
     _write_csv(paths[SUMMARY_FILE], summary)
     _write_csv(paths[SEEDS_FILE], seeds)
@@ -427,4 +555,3 @@ def write(study: str, output_dir: str,
     learning_curves_figure(paths[CURVES_FIGURE], curves)
     performance_profiles_figure(paths[PROFILES_FIGURE], matrices, resamples)
   return summary
-

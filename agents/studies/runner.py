@@ -32,12 +32,24 @@ from hexapod_suite import atomic_files
 CURVES = 'curves.csv'
 RESULTS = 'results.csv'
 # The figures of a validation row in curves.csv, after its run's columns.
-CURVE_COLUMNS = ('config', 'seed', 'setting', 'iteration', 'env_steps',
-                 'wall_time_s', 'distance_mean', 'falls')
+CURVE_COLUMNS = (
+    'config',
+    'seed',
+    'setting',
+    'iteration',
+    'env_steps',
+    'wall_time_s',
+    'distance_mean',
+    'falls',
+)
 # 'controller' is the configuration's name, or with '_last' its last
 # iterate where the run selected another; 'seed' is the terrain's.
-RESULT_COLUMNS = ('config', 'training_seed', 'setting',
-                  *episodes.EPISODE_COLUMNS)
+RESULT_COLUMNS = (
+    'config',
+    'training_seed',
+    'setting',
+    *episodes.EPISODE_COLUMNS,
+)
 EPISODE_STEPS = 5000  # The evaluation's 50 s, as Table 2's.
 NUM_TERRAINS = 100
 
@@ -45,6 +57,7 @@ NUM_TERRAINS = 100
 @dataclasses.dataclass(frozen=True)
 class Plan:
   """What a study measures: its settings, terrains and episode length."""
+
   settings: Sequence[str] = tuple(configs.SETTINGS)
   num_terrains: int = NUM_TERRAINS
   steps: int = EPISODE_STEPS
@@ -55,18 +68,24 @@ class Plan:
   def __post_init__(self):
     for name in self.settings:
       if name not in configs.SETTINGS:
-        raise ValueError(f'Unknown setting {name!r}; valid: '
-                         f'{list(configs.SETTINGS)}.')
+        raise ValueError(
+            f'Unknown setting {name!r}; valid: ' f'{list(configs.SETTINGS)}.'
+        )
 
 
 def seed_directory(study: str, config: configs.StudyConfig, seed: int) -> str:
   return os.path.join(study, config.name, f'seed_{seed}')
 
 
-def run(study: str, config: configs.StudyConfig, seeds: Sequence[int],
-        backend, plan: Plan = Plan(),
-        report: Optional[Callable[[str], None]] = None,
-        train_report: Optional[Callable[[dict], None]] = None) -> None:
+def run(
+    study: str,
+    config: configs.StudyConfig,
+    seeds: Sequence[int],
+    backend,
+    plan: Plan = Plan(),
+    report: Optional[Callable[[str], None]] = None,
+    train_report: Optional[Callable[[dict], None]] = None,
+) -> None:
   """Trains and measures `config` for each of `seeds`, going on from what
   `study` already holds, then rewrites the configuration's tables.
 
@@ -79,13 +98,13 @@ def run(study: str, config: configs.StudyConfig, seeds: Sequence[int],
     for seed in seeds:
       directory = seed_directory(study, config, seed)
       if config.trains:
-        _train(config.train_config(seed), directory, backend, report,
-               train_report)
+        _train(
+            config.train_config(seed), directory, backend, report, train_report
+        )
       else:
         os.makedirs(directory, exist_ok=True)
         for setting in plan.settings:
-          _validate_pure_cpg(config, setting, directory, backend, plan,
-                             report)
+          _validate_pure_cpg(config, setting, directory, backend, plan, report)
       for setting in plan.settings:
         _evaluate(config, seed, setting, directory, backend, plan, report)
       # After every seed: a report can read what is done so far.
@@ -101,13 +120,13 @@ def learner(train_config):
   """The training module of a run's configuration: ARS's, or for a
   `PPOConfig` PPO's (which needs the [examples] extra)."""
   if isinstance(train_config, ppo_config.PPOConfig):
-    from agents.ppo import training as ppo_training  # pylint: disable=g-import-not-at-top
+    from agents.ppo import training as ppo_training  # noqa: PLC0415
+
     return ppo_training
   return training
 
 
-def _train(train_config, directory: str, backend, report,
-           train_report) -> None:
+def _train(train_config, directory: str, backend, report, train_report) -> None:
   """The seed's run: started, resumed, or (with its policy written) kept."""
   module = learner(train_config)
   if os.path.exists(os.path.join(directory, module.POLICY)):
@@ -117,8 +136,14 @@ def _train(train_config, directory: str, backend, report,
   _say(report, f"{directory}: {'resuming' if resume else 'training'}")
   # ARS writes its curves for the Rerun viewer; PPO's learner has none.
   options = {'curves': training_curves.write} if module is training else {}
-  module.train(train_config, directory, backend, resume=resume,
-               report=train_report, **options)
+  module.train(
+      train_config,
+      directory,
+      backend,
+      resume=resume,
+      report=train_report,
+      **options,
+  )
 
 
 def validation_setting(config: training.TrainConfig) -> str:
@@ -127,8 +152,10 @@ def validation_setting(config: training.TrainConfig) -> str:
   if config.terrain is None:
     return 'paper' if config.task == 'rough_walk' else config.task
   for name, setting in configs.SETTINGS.items():
-    if (setting.task_kwargs.get('terrain') == config.terrain
-        and setting.difficulty == config.difficulty):
+    if (
+        setting.task_kwargs.get('terrain') == config.terrain
+        and setting.difficulty == config.difficulty
+    ):
       return name
   return f'{config.terrain}@{config.difficulty:g}'
 
@@ -137,8 +164,14 @@ def _validation_path(directory: str, setting: str) -> str:
   return os.path.join(directory, f'validation_{setting}.json')
 
 
-def _validate_pure_cpg(config: configs.StudyConfig, setting_name: str,
-                       directory: str, backend, plan: Plan, report) -> None:
+def _validate_pure_cpg(
+    config: configs.StudyConfig,
+    setting_name: str,
+    directory: str,
+    backend,
+    plan: Plan,
+    report,
+) -> None:
   """The pure CPG on the validation terrains: the line a learner's
   validation curve is read against."""
   path = _validation_path(directory, setting_name)
@@ -146,10 +179,12 @@ def _validate_pure_cpg(config: configs.StudyConfig, setting_name: str,
     return
   _say(report, f'{path}: measuring')
   setting = configs.SETTINGS[setting_name]
-  policy = episodes.controller('cpg', setting.task, config.gait,
-                               setting.task_kwargs)
+  policy = episodes.controller(
+      'cpg', setting.task, config.gait, setting.task_kwargs
+  )
   results = backend.run(
-      validation.specs(policy, plan.cpg_validation, setting.difficulty))
+      validation.specs(policy, plan.cpg_validation, setting.difficulty)
+  )
   row = dict(validation.summary(0, results), env_steps=0, wall_time_s=0.0)
   atomic_files.write_json(path, row)
 
@@ -158,8 +193,15 @@ def _evaluation_path(directory: str, setting: str) -> str:
   return os.path.join(directory, f'evaluation_{setting}.csv')
 
 
-def _evaluate(config: configs.StudyConfig, seed: int, setting_name: str,
-              directory: str, backend, plan: Plan, report) -> None:
+def _evaluate(
+    config: configs.StudyConfig,
+    seed: int,
+    setting_name: str,
+    directory: str,
+    backend,
+    plan: Plan,
+    report,
+) -> None:
   """The seed's policies (or the pure CPG) on the setting's terrains."""
   path = _evaluation_path(directory, setting_name)
   if os.path.exists(path):
@@ -169,19 +211,35 @@ def _evaluate(config: configs.StudyConfig, seed: int, setting_name: str,
   setting = configs.SETTINGS[setting_name]
   controllers = {}
   module = learner(config.train_config(seed)) if config.trains else training
-  for file, suffix in (((module.POLICY, ''), (module.FINAL_POLICY, '_last'))
-                       if config.trains else (('cpg', ''),)):
+  for file, suffix in (
+      ((module.POLICY, ''), (module.FINAL_POLICY, '_last'))
+      if config.trains
+      else (('cpg', ''),)
+  ):
     source = os.path.join(directory, file) if config.trains else 'cpg'
     if config.trains and not os.path.exists(source):
       continue
-    policy = episodes.controller(source, setting.task, config.gait,
-                                 setting.task_kwargs, module.load_policy)
+    policy = episodes.controller(
+        source,
+        setting.task,
+        config.gait,
+        setting.task_kwargs,
+        module.load_policy,
+    )
     controllers[config.name + suffix] = policy
   seeds = evaluation.terrain_seeds(plan.terrain_seed, plan.num_terrains)
-  results = evaluation.evaluate(controllers, seeds, plan.steps, backend,
-                                difficulty=setting.difficulty)
-  rows = [dict(config=config.name, training_seed=seed, setting=setting_name,
-               **result.row) for result in results]
+  results = evaluation.evaluate(
+      controllers, seeds, plan.steps, backend, difficulty=setting.difficulty
+  )
+  rows = [
+      dict(
+          config=config.name,
+          training_seed=seed,
+          setting=setting_name,
+          **result.row,
+      )
+      for result in results
+  ]
   _write_csv(path, RESULT_COLUMNS, rows)
 
 
@@ -193,8 +251,9 @@ def _write_csv(path: str, columns: Sequence[str], rows) -> None:
       writer.writerows(rows)
 
 
-def curve_rows(config: configs.StudyConfig, seed: int,
-               directory: str) -> list[dict]:
+def curve_rows(
+    config: configs.StudyConfig, seed: int, directory: str
+) -> list[dict]:
   """The seed's validation rows as curves.csv holds them (those written so
   far): its run's, or the pure CPG's one row per setting."""
   if not config.trains:
@@ -208,8 +267,14 @@ def curve_rows(config: configs.StudyConfig, seed: int,
     rows = learner(config.train_config(seed)).validations(directory)
     setting = validation_setting(config.train_config(seed))
     rows = [dict(row, setting=setting) for row in rows]
-  return [dict(config=config.name, seed=seed,
-               **{k: row[k] for k in CURVE_COLUMNS[2:]}) for row in rows]
+  return [
+      dict(
+          config=config.name,
+          seed=seed,
+          **{k: row[k] for k in CURVE_COLUMNS[2:]},
+      )
+      for row in rows
+  ]
 
 
 def seeds_in(study: str, config: configs.StudyConfig) -> list[int]:
@@ -217,8 +282,11 @@ def seeds_in(study: str, config: configs.StudyConfig) -> list[int]:
   folder = os.path.join(study, config.name)
   if not os.path.isdir(folder):
     return []
-  return sorted(int(name[len('seed_'):]) for name in os.listdir(folder)
-                if name.startswith('seed_') and name[len('seed_'):].isdigit())
+  return sorted(
+      int(name[len('seed_') :])
+      for name in os.listdir(folder)
+      if name.startswith('seed_') and name[len('seed_') :].isdigit()
+  )
 
 
 def write_tables(study: str, config: configs.StudyConfig, plan: Plan) -> None:
