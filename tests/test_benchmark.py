@@ -8,6 +8,9 @@ import sys
 import numpy as np
 import pytest
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   output = tmp_path / 'benchmark.json'

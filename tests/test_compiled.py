@@ -49,8 +49,8 @@ print(json.dumps({{
     'compiled': sum(sum(s.cache_misses.values()) for s in stats)}}))
 """
 # `total_reward`, called by `transition._step_arrays` in another module.
-_SUM = '(0.0 + weights.balance * terms.balance'
-_SUM_PLUS_1000 = '(1000.0 + weights.balance * terms.balance'
+_SUM = '0.0\n      + weights.balance * terms.balance'
+_SUM_PLUS_1000 = '1000.0\n      + weights.balance * terms.balance'
 
 
 def _copy_package(tmp_path, with_cache=False):
@@ -105,6 +105,7 @@ def _run(root, rhythm_folder):
   return json.loads(done.stdout.splitlines()[-1])
 
 
+@pytest.mark.slow  # Compiles every formula afresh, twice.
 def test_an_edited_formula_in_another_module_is_compiled_afresh(tmp_path):
   root = _copy_package(tmp_path, with_cache=True)
   rhythm_folder = str(tmp_path / 'rhythm')

@@ -19,6 +19,9 @@ from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.recording import rerun_log
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 def _evaluate(*flags):
   return subprocess.run(

@@ -14,6 +14,9 @@ from agents.measuring import evaluation
 from agents.recording import rerun_log
 from hexapod_suite import suite
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 def test_terrain_seeds_are_distinct_and_never_trained_on():
   seeds = evaluation.terrain_seeds(0, 1000)

@@ -9,6 +9,9 @@ import pytest
 
 from agents.backends import factory
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize(
     'program, flag',

@@ -38,6 +38,9 @@ from hexapod_suite import gym_envs
 from hexapod_suite import rewards
 from hexapod_suite import suite
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 _PACKAGE = os.path.dirname(os.path.abspath(hexapod_suite.__file__)) + os.sep
 
 

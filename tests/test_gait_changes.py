@@ -2,9 +2,13 @@
 `agents.gait_report`)."""
 
 import numpy as np
+import pytest
 
 from agents.measuring import gait_changes
 from agents.measuring import gait_selector
+
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
 
 
 def test_the_switching_schedule_passes_every_ordered_pair():

@@ -4,6 +4,11 @@ import json
 import subprocess
 import sys
 
+import pytest
+
+# A real process of the binary: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 def test_the_gait_report_prints_and_writes_both_parts(tmp_path):
   output = tmp_path / 'gaits.json'
@@ -13,6 +18,7 @@ def test_the_gait_report_prints_and_writes_both_parts(tmp_path):
           '-m',
           'agents.gait_report',
           '--tasks=flat_walk',
+          '--switch_points=2',
           '--episodes=1',
           '--seconds=11',
           '--selector_difficulties=0.5',

@@ -10,6 +10,9 @@ import time
 import processes
 import pytest
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture
 def start_trainer(tmp_path):

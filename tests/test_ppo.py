@@ -18,6 +18,9 @@ from agents.ppo import training
 from agents.studies import configs
 from agents.studies import runner
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 _VALIDATION = validation.ValidationConfig(
     every=1, terrains=2, steps=30, select=True
 )

@@ -6,6 +6,9 @@ import signal
 import processes
 import pytest
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 def _named(pids: list[int], *names: str) -> list[int]:
   return [

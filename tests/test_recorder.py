@@ -294,6 +294,7 @@ def test_the_terrain_is_shaded_and_the_foot_paths_grow(rl_cpg_recording):
     }
 
 
+@pytest.mark.slow  # Renders and encodes a video.
 def test_video_writes_a_playable_file_of_every_other_step(tmp_path):
   pytest.importorskip('imageio_ffmpeg')
   from agents.recording import video  # noqa: PLC0415

@@ -8,6 +8,9 @@ import sys
 
 import pytest
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 pytest.importorskip('stable_baselines3')
 
 _EXAMPLE = pathlib.Path(__file__).parents[1] / 'examples' / 'sb3_ppo.py'

@@ -3,7 +3,12 @@
 import subprocess
 import sys
 
+import pytest
+
 from agents.measuring import soak
+
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
 
 
 def test_a_small_soak_breaks_nothing():

@@ -20,6 +20,9 @@ from agents.studies import configs
 from agents.studies import report
 from agents.studies import runner
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 _VALIDATION = validation.ValidationConfig(
     every=1, terrains=2, steps=60, select=True
 )

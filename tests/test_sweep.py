@@ -13,6 +13,9 @@ from agents.measuring import evaluation
 from agents.measuring import statistics
 from agents.measuring import sweep
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 def test_mcnemar_counts_only_discordant_pairs():
   a = np.array([True, True, True, False, True])

@@ -16,6 +16,9 @@ from agents.ars import policies
 from agents.ars import training
 from agents.recording import rerun_log
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 _FLAGS = (
     '--iterations=12',
     '--episode_length=100',

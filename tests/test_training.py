@@ -26,6 +26,9 @@ from agents.recording import rerun_log
 from agents.recording import training_curves
 from hexapod_suite import atomic_files
 
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 _TINY = training.TrainConfig(
     task='rough_walk',
     iterations=2,

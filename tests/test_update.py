@@ -52,6 +52,7 @@ def _lqr_cost(gain, a, b, q, r, starts, horizon):
   return cost / len(starts)
 
 
+@pytest.mark.slow  # Hundreds of ARS iterations.
 def test_ars_solves_a_linear_quadratic_regulator():
   # A discretised double integrator; the optimal static gain is the
   # discrete-time LQR gain K* = -(R + B'PB)^-1 B'PA from the Riccati equation.

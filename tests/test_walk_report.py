@@ -5,7 +5,12 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from agents.ars import policies
+
+# Real processes, training runs or long episodes: not in `-m "not slow"`.
+pytestmark = pytest.mark.slow
 
 
 def test_the_walk_report_summarises_every_controller(tmp_path):
