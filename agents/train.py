@@ -7,7 +7,7 @@ directions, step 0.015, noise 0.05), in worker processes on every core.
     python -m agents.train --action_space=joints --logdir=runs/rl
     python -m agents.train --backend=ray --ray_address=auto --num_workers=64
     python -m agents.train --logdir=runs/rl_cpg --resume
-    python -m agents.train --terrain=mixed --curriculum --iterations=600 \
+    python -m agents.train --terrain=mixed --curriculum --iterations=700 \
         --logdir=runs/rl_cpg_curriculum
     python -m agents.train --terrain=steps --difficulty=0.6
 
