@@ -464,6 +464,28 @@ def new_policy(
   )
 
 
+def zero_policy(
+    task: str,
+    action_space: str,
+    gait: str,
+    task_kwargs: Mapping[str, object] = (),
+) -> LinearPolicy:
+  """`new_policy` for the environment these arguments make, which it builds
+  and closes: where a learner starts."""
+  env = suite.load(
+      suite.DOMAIN,
+      task,
+      task_kwargs={
+          'action_space': action_space,
+          'gait': gait,
+          **dict(task_kwargs),
+      },
+  )
+  policy = new_policy(env, task, action_space, gait, task_kwargs)
+  env.close()
+  return policy
+
+
 def read(path: str) -> LinearPolicy:
   """Reads a policy file; ValueError naming the file and the field unless
   every field is what a policy needs (dtype, shape, range, finite)."""

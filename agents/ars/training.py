@@ -178,19 +178,9 @@ def train(
   if resume and not os.path.exists(checkpoint_path):
     # Before the hold, which would make the folder.
     raise ValueError(_ERR_NO_CHECKPOINT.format(path=checkpoint_path))
-  env = suite.load(
-      suite.DOMAIN,
-      config.task,
-      task_kwargs={
-          'action_space': config.action_space,
-          'gait': config.gait,
-          **config.task_kwargs,
-      },
+  policy = policies.zero_policy(
+      config.task, config.action_space, config.gait, config.task_kwargs
   )
-  policy = policies.new_policy(
-      env, config.task, config.action_space, config.gait, config.task_kwargs
-  )
-  env.close()
   with atomic_files.exclusive_directory(logdir):
     return _run(config, logdir, backend, resume, report, curves, policy)
 

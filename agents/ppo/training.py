@@ -48,7 +48,6 @@ from agents.ppo import mlp_policy
 from agents.ppo import vec_env
 from hexapod_suite import actions
 from hexapod_suite import atomic_files
-from hexapod_suite import suite
 
 CONFIG = 'config.json'
 PROGRESS = 'progress.json'
@@ -103,20 +102,9 @@ def _new_model(config: ppo_config.PPOConfig, venv) -> PPO:
 def template(config: ppo_config.PPOConfig) -> policies.LinearPolicy:
   """Zero weights of the learner's environment: its observation keys and
   its action map (`mlp_policy.make`)."""
-  env = suite.load(
-      suite.DOMAIN,
-      config.task,
-      task_kwargs={
-          'action_space': config.action_space,
-          'gait': config.gait,
-          **config.task_kwargs,
-      },
+  return policies.zero_policy(
+      config.task, config.action_space, config.gait, config.task_kwargs
   )
-  policy = policies.new_policy(
-      env, config.task, config.action_space, config.gait, config.task_kwargs
-  )
-  env.close()
-  return policy
 
 
 def policy_of(
