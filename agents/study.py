@@ -9,8 +9,10 @@ Each seed is the configuration's training run (`agents/studies/configs.py`
 says which command each equals), validated on fixed terrains as it trains,
 then measured on the evaluation's 100 terrains at the paper's setting and
 the ladder's hard one. Everything goes under --study_dir/<config>/; stopped
-at any point, the same command goes on from there. `--report` reads every
-configuration the study holds and writes the cross-seed statistics
+at any point, the same command goes on from there. Each seed measured is
+copied to --archive_dir (`docs/study_runs`, committed), and a seed held
+there is not trained again. `--report` reads every configuration the record
+and the study hold and writes the cross-seed statistics
 (rliable), the learning curves and the performance profiles to
 --output_dir.
 """
@@ -28,6 +30,7 @@ from absl import logging
 
 from agents.cli import backend_flags
 from agents.cli import interrupts
+from agents.studies import archive
 from agents.studies import configs
 from agents.studies import report
 from agents.studies import runner
@@ -52,6 +55,14 @@ _NUM_TERRAINS = flags.DEFINE_integer(
     runner.NUM_TERRAINS,
     'Evaluation terrains per setting.',
     lower_bound=1,
+)
+_ARCHIVE_DIR = flags.DEFINE_string(
+    'archive_dir',
+    archive.ARCHIVE_DIR,
+    "The studies' record: each finished seed's tables, committed. A seed "
+    'it holds is not trained again; --report reads it beside --study_dir. '
+    'Only the default measurement (every setting, 100 terrains, 50 s) is '
+    "recorded; '' records and reads none.",
 )
 _REPORT = flags.DEFINE_bool(
     'report',
@@ -109,7 +120,10 @@ def _print_iteration(figures: dict) -> None:
 def _report() -> None:
   logging.set_verbosity(logging.WARNING)  # rliable logs every estimate.
   try:
-    report.write(_STUDY_DIR.value, _OUTPUT_DIR.value)
+    report.write(
+        [f for f in (_ARCHIVE_DIR.value, _STUDY_DIR.value) if f],
+        _OUTPUT_DIR.value,
+    )
   except ValueError as error:
     sys.exit(f'agents.study: {error}')
   with open(f'{_OUTPUT_DIR.value}/{report.MARKDOWN_FILE}') as f:
@@ -139,16 +153,23 @@ def main(argv):
       'run the same command again to go on (each seed '
       'resumes from its last complete iteration or evaluation).',
   ):
+    options = dict(
+        report=lambda line: print(line, flush=True),
+        train_report=_print_iteration,
+    )
     try:
-      runner.run(
-          _STUDY_DIR.value,
-          config,
-          seeds,
-          backend,
-          plan,
-          report=lambda line: print(line, flush=True),
-          train_report=_print_iteration,
-      )
+      if _ARCHIVE_DIR.value and plan == runner.Plan():
+        archive.run(
+            _ARCHIVE_DIR.value,
+            _STUDY_DIR.value,
+            config,
+            seeds,
+            backend,
+            plan,
+            **options,
+        )
+      else:
+        runner.run(_STUDY_DIR.value, config, seeds, backend, plan, **options)
     except ValueError as error:
       sys.exit(f'agents.study: {error}')
     finally:

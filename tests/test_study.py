@@ -16,6 +16,7 @@ from agents.ars import update
 from agents.ars import validation
 from agents.backends import lanes
 from agents.measuring import evaluation
+from agents.studies import archive
 from agents.studies import configs
 from agents.studies import report
 from agents.studies import runner
@@ -153,11 +154,11 @@ def test_a_finished_study_is_not_run_again(study):
 
 def test_the_report_is_rliable_s_statistics_of_the_runs(tmp_path, study):
   state = np.random.get_state()
-  summary = report.write(str(study), str(tmp_path / 'docs'), resamples=200)
+  summary = report.write([str(study)], str(tmp_path / 'docs'), resamples=200)
   assert np.all(np.random.get_state()[1] == state[1])  # Left as it was.
   for name in report.OUTPUT_FILES:
     assert (tmp_path / 'docs' / name).stat().st_size > 0, name
-  matrices = report.scores(report.read_results(str(study)))
+  matrices = report.scores(report.read_results([str(study)]))
   for row in summary:
     d_y = matrices[(row['controller'], row['setting'])].d_y
     assert row['mean'] == pytest.approx(d_y.mean())
@@ -174,7 +175,7 @@ def test_the_report_is_rliable_s_statistics_of_the_runs(tmp_path, study):
     return [{k: None if v != v else v for k, v in row.items()} for row in rows]
 
   assert comparable(
-      report.write(str(study), str(tmp_path / 'again'), resamples=200)
+      report.write([str(study)], str(tmp_path / 'again'), resamples=200)
   ) == comparable(summary)
   for row in summary:
     runs = matrices[(row['controller'], row['setting'])].d_y.mean(axis=1)
@@ -189,6 +190,60 @@ def test_the_report_is_rliable_s_statistics_of_the_runs(tmp_path, study):
       ('rl_cpg', '1'),
       ('cpg', '0'),
   }
+
+
+def test_the_record_holds_each_stored_seed_as_the_study_does(tmp_path, study):
+  record = str(tmp_path / 'record')
+  for seed in (1, 0):  # In either order, each seed's rows in place.
+    archive.store(record, str(study), _TINY, seed)
+  archive.store(record, str(study), _TINY, 1)  # Again: replaced, not added.
+  for table in (runner.RESULTS, runner.CURVES):
+    assert _read(tmp_path / 'record' / 'rl_cpg' / table) == _read(
+        study / 'rl_cpg' / table
+    ), table
+  assert archive.seeds(record, _TINY) == {0, 1}
+
+
+def test_a_seed_in_the_record_is_not_trained_again(tmp_path, study):
+  record = str(tmp_path / 'record')
+  archive.store(record, str(study), _TINY, 0)
+  lines = []
+  backend = lanes.BatchedBackend(1)
+  try:
+    archive.run(
+        record,
+        str(tmp_path / 'new'),
+        _TINY,
+        [0],
+        backend,
+        _PLAN,
+        report=lines.append,
+    )
+  finally:
+    backend.close()
+  assert lines == [f'rl_cpg seed 0: measured, in {record}']
+  assert not (tmp_path / 'new').exists()
+
+
+def test_each_seed_is_read_from_the_last_folder_holding_it(tmp_path, study):
+  record = tmp_path / 'record'
+  archive.store(str(record), str(study), _TINY, 0)
+  rows = _read(record / 'rl_cpg' / runner.RESULTS)
+  for row in rows:
+    row['d_y'] = '-1.0'
+  with open(record / 'rl_cpg' / runner.RESULTS, 'w', newline='') as f:
+    writer = csv.DictWriter(f, fieldnames=runner.RESULT_COLUMNS)
+    writer.writeheader()
+    writer.writerows(rows)
+  merged = archive.merged_table(
+      [str(record), str(study)], 'rl_cpg', runner.RESULTS
+  )
+  assert merged == _read(study / 'rl_cpg' / runner.RESULTS)
+  merged = archive.merged_table(
+      [str(study), str(record)], 'rl_cpg', runner.RESULTS
+  )
+  assert {r['d_y'] for r in merged if r['training_seed'] == '0'} == {'-1.0'}
+  assert {r['training_seed'] for r in merged} == {'0', '1'}
 
 
 def test_the_improvement_statistic_is_rliable_s_on_every_resample():
@@ -242,13 +297,14 @@ def test_the_study_binary_reports_a_study_it_does_not_hold(tmp_path):
           '--report',
           f'--study_dir={tmp_path}',
           f'--output_dir={tmp_path / "out"}',
+          f'--archive_dir={tmp_path / "record"}',
       ],
       capture_output=True,
       text=True,
       check=False,
   )
   assert done.returncode == 1
-  assert 'holds no measured configuration' in done.stderr
+  assert 'hold no measured configuration' in done.stderr
 
 
 def test_every_configuration_validates_on_the_pure_cpg_s_terrains():

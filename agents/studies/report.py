@@ -31,6 +31,7 @@ import numpy as np
 
 from agents.measuring import evaluation
 from agents.measuring import statistics
+from agents.studies import archive
 from agents.studies import configs
 from agents.studies import runner
 from hexapod_suite import atomic_files
@@ -95,31 +96,29 @@ class Scores:
   success: np.ndarray
 
 
-def _read_tables(study: str, table: str) -> list[dict]:
-  """The rows of `table` (a runner file) of every configuration the study
-  holds."""
-  rows = []
-  for name in configs.CONFIGS:
-    path = os.path.join(study, name, table)
-    if os.path.exists(path):
-      with open(path, newline='') as f:
-        rows += list(csv.DictReader(f))
-  return rows
+def _read_tables(folders: Sequence[str], table: str) -> list[dict]:
+  """The rows of `table` (a runner file) of every configuration, each seed's
+  from the last of `folders` (studies or records) that holds it."""
+  return [
+      row
+      for name in configs.CONFIGS
+      for row in archive.merged_table(folders, name, table)
+  ]
 
 
-def read_results(study: str) -> list[dict]:
-  """Every episode row of every configuration the study holds."""
-  return _read_tables(study, runner.RESULTS)
+def read_results(folders: Sequence[str]) -> list[dict]:
+  """Every episode row of every configuration the folders hold."""
+  return _read_tables(folders, runner.RESULTS)
 
 
-def read_curves(study: str) -> list[dict]:
+def read_curves(folders: Sequence[str]) -> list[dict]:
   """Every validation row, its figures as numbers."""
   return [
       {
           k: (v if k in ('config', 'setting') else float(v))
           for k, v in row.items()
       }
-      for row in _read_tables(study, runner.CURVES)
+      for row in _read_tables(folders, runner.CURVES)
   ]
 
 
@@ -528,18 +527,19 @@ def markdown(summary: Sequence[dict], seeds: Sequence[dict]) -> str:
 
 
 def write(
-    study: str, output_dir: str, resamples: int = RESAMPLES
+    folders: Sequence[str], output_dir: str, resamples: int = RESAMPLES
 ) -> list[dict]:
-  """Writes `OUTPUT_FILES` to `output_dir` from everything `study` holds,
-  all or none (intervals from `resamples` bootstrap resamples); returns the
-  summary rows."""
-  matrices = scores(read_results(study))
+  """Writes `OUTPUT_FILES` to `output_dir` from everything `folders` (studies
+  or records, each seed from the last that holds it) hold, all or none
+  (intervals from `resamples` bootstrap resamples); returns the summary
+  rows."""
+  matrices = scores(read_results(folders))
   if not matrices:
     raise ValueError(
-        f'{study!r} holds no measured configuration; run '
+        f'{", ".join(folders)} hold no measured configuration; run '
         'python -m agents.study --config=... first.'
     )
-  curves = read_curves(study)
+  curves = read_curves(folders)
   summary, seeds = summarise(matrices, resamples), per_seed(matrices)
   os.makedirs(output_dir, exist_ok=True)
   names = list(OUTPUT_FILES)
