@@ -45,6 +45,11 @@ _NONE = int(rewards.Termination.NONE)
 _DIVERGED = int(rewards.Termination.DIVERGED)
 # Whether each termination code is a failure, indexed by the code.
 _IS_FAILURE = np.array([code.is_failure for code in rewards.Termination])
+# Not silently intact: each simulation would need its own damaged fields.
+_ERR_DAMAGE = (
+    'The batched engine does not model leg damage yet; walk damaged '
+    'episodes in the Composer environment (suite.load, --backend=local).'
+)
 _ERR_NO_BATCH = (
     'The batch is made by the first reset(seeds) without ids; ' 'call it first.'
 )
@@ -101,6 +106,8 @@ class BatchedWalk:
         between its steps runs on the calling thread.
     """
     task_kwargs = dict(task_kwargs)
+    if task_kwargs.get('damage'):
+      raise ValueError(_ERR_DAMAGE)
     self._env = suite.load(suite.DOMAIN, task, task_kwargs=task_kwargs)
     self._cpg = task_kwargs.get('action_space', 'cpg') == 'cpg'
     self._nthread = nthread

@@ -16,6 +16,7 @@ import dm_env
 import numpy as np
 
 from hexapod_suite import cpg
+from hexapod_suite import damage as damage_module
 from hexapod_suite import gait_schedules
 from hexapod_suite import rewards
 from hexapod_suite import tasks
@@ -98,6 +99,8 @@ def rough_walk(
     gait: str = 'tripod',
     phase_observation: bool = False,
     gait_schedule: Sequence[tuple[float, str]] = (),
+    damage=None,
+    damage_observation: bool = False,
     max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
     bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
     terrain_size: float = terrain_module.DEFAULT_SIZE,
@@ -118,6 +121,11 @@ def rough_walk(
     gait_schedule: (time s, gait name) pairs, sorted: each episode moves to
       each gait at its time, through a transition (`rhythm`); one at time 0
       replaces `gait` ('cpg' action space only).
+    damage: legs damaged in every episode (`damage`'s module docstring):
+      a dict such as {'leg': 'left_front', 'kind': 'lost', 'at': 7.0}, a
+      list of them, or None (intact).
+    damage_observation: add `damage` (6 legs x `damage.KINDS`, 1 where a
+      damage has struck) to the observation: a robot that is told.
     max_height: peak-to-trough height of the terrain, m.
     bump_size: distance between independent terrain heights, m.
     terrain_size: side of the square terrain, m.
@@ -133,6 +141,8 @@ def rough_walk(
       gait,
       phase_observation,
       gait_schedule,
+      damage,
+      damage_observation,
       reward_config,
       limits,
       environment_kwargs,
@@ -149,6 +159,8 @@ def rough_walk(
       gait,
       phase_observation,
       gait_schedule,
+      damage,
+      damage_observation,
       reward_config,
       limits,
       environment_kwargs,
@@ -162,6 +174,8 @@ def flat_walk(
     gait: str = 'tripod',
     phase_observation: bool = False,
     gait_schedule: Sequence[tuple[float, str]] = (),
+    damage=None,
+    damage_observation: bool = False,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
     environment_kwargs: Optional[Mapping[str, Any]] = None,
@@ -175,6 +189,8 @@ def flat_walk(
       gait,
       phase_observation,
       gait_schedule,
+      damage,
+      damage_observation,
       reward_config,
       limits,
       environment_kwargs,
@@ -187,6 +203,8 @@ def flat_walk(
       gait,
       phase_observation,
       gait_schedule,
+      damage,
+      damage_observation,
       reward_config,
       limits,
       environment_kwargs,
@@ -204,6 +222,8 @@ def terrain_walk(
     gait: str = 'tripod',
     phase_observation: bool = False,
     gait_schedule: Sequence[tuple[float, str]] = (),
+    damage=None,
+    damage_observation: bool = False,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
     environment_kwargs: Optional[Mapping[str, Any]] = None,
@@ -234,6 +254,8 @@ def terrain_walk(
       gait,
       phase_observation,
       gait_schedule,
+      damage,
+      damage_observation,
       reward_config,
       limits,
       environment_kwargs,
@@ -273,6 +295,8 @@ def terrain_walk(
       gait,
       phase_observation,
       gait_schedule,
+      damage,
+      damage_observation,
       reward_config,
       limits,
       environment_kwargs,
@@ -361,6 +385,8 @@ def _check_common(
     gait,
     phase_observation,
     gait_schedule,
+    damage,
+    damage_observation,
     reward_config,
     limits,
     environment_kwargs,
@@ -384,6 +410,8 @@ def _check_common(
   if gait_schedule and action_space != 'cpg':
     raise ValueError(_ERR_SCHEDULE)
   gait_schedules.parse(gait, gait_schedule, tasks.CONTROL_TIMESTEP)
+  damage_module.parse(damage)
+  _check_bool(damage_observation, 'damage_observation')
   for value, name, kind in (
       (reward_config, 'reward_config', 'RewardConfig'),
       (limits, 'limits', 'TerminationLimits'),
@@ -463,6 +491,8 @@ def _environment(
     gait,
     phase_observation,
     gait_schedule,
+    damage,
+    damage_observation,
     reward_config,
     limits,
     environment_kwargs,
@@ -475,6 +505,8 @@ def _environment(
       reward_config=reward_config,
       limits=limits,
       time_limit=time_limit,
+      damage=damage_module.parse(damage),
+      damage_observation=damage_observation,
   )
   options = dict(COMPOSER_OPTIONS, **environment_kwargs)
   # The task ends episodes at its time limit itself (counting steps).

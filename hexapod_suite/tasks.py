@@ -5,13 +5,16 @@ termination from the functions in `observations` and `rewards`; `rough_walk`
 and `flat_walk` differ only in the arena.
 """
 
-from typing import Optional
+from typing import Optional, Sequence
 
 from dm_control import composer
+from dm_control.composer.observation import observable
+import mujoco
 import numpy as np
 
 from hexapod_suite import actions
 from hexapod_suite import arguments
+from hexapod_suite import damage as damage_module
 from hexapod_suite import rewards
 from hexapod_suite import terrain
 from hexapod_suite import transition
@@ -74,6 +77,8 @@ class Walk(composer.Task):
       time_limit: float = DEFAULT_TIME_LIMIT,
       physics_timestep: float = PHYSICS_TIMESTEP,
       control_timestep: float = CONTROL_TIMESTEP,
+      damage: Sequence[damage_module.LegDamage] = (),
+      damage_observation: bool = False,
   ):
     """Builds the task.
 
@@ -85,6 +90,9 @@ class Walk(composer.Task):
       time_limit: episode length in seconds; reaching it is not a failure.
       physics_timestep: MuJoCo step, s.
       control_timestep: agent step, s; a multiple of `physics_timestep`.
+      damage: the legs damaged in every episode (`damage.parse`'s).
+      damage_observation: tell the robot: observe `damage` (6 legs x
+        `damage.KINDS`, 1 where a damage has struck).
     """
     time_limit = check_time_limit(time_limit, control_timestep)
     self._walker = walker
@@ -106,6 +114,30 @@ class Walk(composer.Task):
     self._reward_terms: dict[str, float] = {}
     self._reward = 0.0
     self._termination = rewards.Termination.NONE
+    self._damage = tuple(damage)
+    # This episode's damages (random legs drawn), the step each strikes
+    # before, and whether it has.
+    self._episode_damage: tuple[damage_module.LegDamage, ...] = ()
+    self._strike_steps: list[int] = []
+    self._struck: list[bool] = []
+    self._task_observables = {}
+    if damage_observation:
+      told = observable.Generic(
+          lambda physics: damage_module.observation(
+              self._episode_damage, self._struck
+          ).ravel()
+      )
+      told.enabled = True
+      self._task_observables['damage'] = told
+
+  @property
+  def task_observables(self):
+    return self._task_observables
+
+  @property
+  def damage(self) -> tuple[damage_module.LegDamage, ...]:
+    """The damages of the episode (its random legs drawn), struck or not."""
+    return self._episode_damage
 
   @property
   def root_entity(self):
@@ -164,6 +196,13 @@ class Walk(composer.Task):
     geoms = self._walker.mjcf_model.find_all('geom')
     self._walker_geom_mask[physics.bind(geoms).element_id] = True
     self._rules = self.step_rules(physics)
+    if self._damage:
+      self._leg_parts = damage_module.leg_parts(self._walker, physics)
+      self._intact = {
+          name: np.array(getattr(physics.model, name))
+          for name in damage_module.FIELDS
+      }
+      self._damaged_masses = False
 
   def step_rules(self, physics) -> transition.StepRules:
     """What turns a step's readings into its result in `physics`."""
@@ -178,6 +217,17 @@ class Walk(composer.Task):
   def initialize_episode(self, physics, random_state):
     self._arena.new_terrain(physics, random_state)
     self._walker.reinitialize_pose(physics, random_state)
+    if self._damage:
+      self._restore_intact_model(physics)
+      # Drawn after the terrain and the start: a damaged episode walks the
+      # ground the intact one of its seed walks.
+      self._episode_damage = damage_module.draw(self._damage, random_state)
+      self._strike_steps = [
+          damage_module.strike_step(entry, self.control_timestep)
+          for entry in self._episode_damage
+      ]
+      self._struck = [False] * len(self._episode_damage)
+      self._strike(physics, 0)
     lift = _foot_lift_clearing_ground(
         self._arena,
         self._walker.standing_feet[:, :2],
@@ -218,9 +268,35 @@ class Walk(composer.Task):
         _ERR_PLACEMENT.format(lifts=_MAX_PLACEMENT_LIFTS, depth=depth)
     )
 
+  def _restore_intact_model(self, physics):
+    for name, values in self._intact.items():
+      getattr(physics.model, name)[:] = values
+    if self._damaged_masses:
+      _set_constants(physics)
+      self._damaged_masses = False
+    self._rules = self.step_rules(physics)
+
+  def _strike(self, physics, step: int) -> None:
+    """Applies the damages due before the physics of control step `step`."""
+    fields = {name: getattr(physics.model, name) for name in self._intact}
+    struck, masses = False, False
+    for i, entry in enumerate(self._episode_damage):
+      if not self._struck[i] and self._strike_steps[i] <= step:
+        masses |= damage_module.apply(
+            entry, self._leg_parts[entry.leg], fields, physics.data.qpos
+        )
+        self._struck[i] = struck = True
+    if masses:
+      _set_constants(physics)
+      self._damaged_masses = True
+    if struck:  # The servo constants the torques are read with.
+      self._rules = self.step_rules(physics)
+
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec
     action = actions.checked_action(action, spec.shape)
+    if self._damage and not all(self._struck):
+      self._strike(physics, self._steps)
     # MuJoCo's warning counts, to tell a step that made the state invalid.
     self._warnings = np.array(physics.data.warning.number)
     self._walker.apply_action(
@@ -263,6 +339,12 @@ class Walk(composer.Task):
   def should_terminate_episode(self, physics):
     del physics  # Unused.
     return self._termination != rewards.Termination.NONE
+
+
+def _set_constants(physics) -> None:
+  """The model's constants (subtree masses, inverse weights, ...) after its
+  masses changed, computed on scratch data: the episode's state stays."""
+  mujoco.mj_setConst(physics.model.ptr, mujoco.MjData(physics.model.ptr))
 
 
 def step_count(time_limit: float, control_timestep: float) -> int:
