@@ -33,6 +33,7 @@ import numpy as np
 
 from hexapod_suite import compiled
 from hexapod_suite import cpg
+from hexapod_suite import damage
 from hexapod_suite import heightfield
 from hexapod_suite import rewards
 from hexapod_suite import rhythm
@@ -45,11 +46,6 @@ _NONE = int(rewards.Termination.NONE)
 _DIVERGED = int(rewards.Termination.DIVERGED)
 # Whether each termination code is a failure, indexed by the code.
 _IS_FAILURE = np.array([code.is_failure for code in rewards.Termination])
-# Not silently intact: each simulation would need its own damaged fields.
-_ERR_DAMAGE = (
-    'The batched engine does not model leg damage yet; walk damaged '
-    'episodes in the Composer environment (suite.load, --backend=local).'
-)
 _ERR_NO_BATCH = (
     'The batch is made by the first reset(seeds) without ids; ' 'call it first.'
 )
@@ -106,8 +102,6 @@ class BatchedWalk:
         between its steps runs on the calling thread.
     """
     task_kwargs = dict(task_kwargs)
-    if task_kwargs.get('damage'):
-      raise ValueError(_ERR_DAMAGE)
     self._env = suite.load(suite.DOMAIN, task, task_kwargs=task_kwargs)
     self._cpg = task_kwargs.get('action_space', 'cpg') == 'cpg'
     self._nthread = nthread
@@ -137,6 +131,10 @@ class BatchedWalk:
       hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
       self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
     self._half_size = arena.half_extents if self._heightfield else 1.0
+    # Damage edits each simulation's own model, as the task edits its own.
+    self._damaged = bool(walk.damage_conditions)
+    self._own_models = self._heightfield or self._damaged
+    self._damage_observation = 'damage' in walk.task_observables
     self._phase_observation = False
     if self._cpg:
       wrapper = self._env
@@ -151,8 +149,14 @@ class BatchedWalk:
     # The batch and each episode's state, made for n episodes by the first
     # full `reset` (`_make_batch`).
     self._batch_or_none: Optional[mujoco_batch.Batch] = None
-    # Each simulation's own, on a heightfield (none on flat ground).
+    # Each simulation's own, on a heightfield or with damage (else none).
     self._models: list[mujoco.MjModel] = []
+    # With damage: each episode's damages, the step each strikes before,
+    # whether it has, and its servos' (gain, bias, force range) rows.
+    self._episode_damage: list[tuple[damage.LegDamage, ...]] = []
+    self._strike_steps: list[list[int]] = []
+    self._struck: list[list[bool]] = []
+    self._servo: tuple[np.ndarray, ...] = ()
     self._heights = np.zeros((0, 2, 2))  # Each episode's ground, m.
     self._tops = np.zeros(0)  # The highest point of each one's, m.
     self._top = 0.0  # The highest of the batch, m.
@@ -208,9 +212,13 @@ class BatchedWalk:
       # The heightfield is asset data, shared unless each simulation has a
       # model of its own.
       self._models = (
-          [copy.copy(self._model) for _ in range(n)]
-          if self._heightfield
-          else []
+          [copy.copy(self._model) for _ in range(n)] if self._own_models else []
+      )
+      self._episode_damage = [()] * n
+      self._strike_steps = [[] for _ in range(n)]
+      self._struck = [[] for _ in range(n)]
+      self._servo = tuple(
+          np.repeat(np.asarray(p)[None], n, axis=0) for p in self._rules.servo
       )
       # Flat ground is a heightfield of zeros as far as heights go.
       self._heights = np.zeros(
@@ -285,7 +293,7 @@ class BatchedWalk:
         first.append(self._env.reset().observation)
         first_of[seed, difficulty] = i, first[-1]
         self._copy_composer_episode(i)
-    if self._heightfield:
+    if self._own_models:
       self._batch.set_models(self._models)  # Again after every edit.
     # No ground of the batch is higher.
     self._top = float(self._tops.max())
@@ -313,10 +321,71 @@ class BatchedWalk:
       self._heights[i] = walk.arena.heights
     self._tops[i] = self._heights[i].max()
     self._start[i] = walk.start_position
+    if self._damaged:
+      # The task's model as its reset left it (struck at 0 or intact), and
+      # the constants that follow from it: the compiler's where intact.
+      self._copy_damage_fields(physics.model.ptr, i)
+      self._episode_damage[i] = walk.damage
+      self._strike_steps[i] = [
+          damage.strike_step(entry, self.control_timestep)
+          for entry in walk.damage
+      ]
+      self._struck[i] = list(walk.struck)
+
+  def _copy_damage_fields(self, model: mujoco.MjModel, i: int) -> None:
+    own = self._models[i]
+    for name in damage.FIELDS:
+      getattr(own, name)[:] = getattr(model, name)
+    damage.set_constants(own)
+    self._read_servo(i)
+
+  def _read_servo(self, i: int) -> None:
+    """Episode i's servo rows, from its own model."""
+    own, actuators = self._models[i], self._layout.actuators
+    gain, bias, force_range = self._servo
+    gain[i] = own.actuator_gainprm[actuators, 0]
+    bias[i] = own.actuator_biasprm[actuators, :3]
+    force_range[i] = own.actuator_forcerange[actuators]
+
+  def _strike(self, ids: np.ndarray) -> None:
+    """Applies the damages of episodes `ids` due before this step's
+    physics, as the task does before its own."""
+    edited = []
+    for i in ids:
+      pending = [
+          k
+          for k, struck in enumerate(self._struck[i])
+          if not struck and self._strike_steps[i][k] <= self.steps[i]
+      ]
+      if not pending:
+        continue
+      own = self._models[i]
+      fields = {name: getattr(own, name) for name in damage.FIELDS}
+      qpos = np.array(self._state['qpos'][i])
+      masses = False
+      for k in pending:
+        entry = self._episode_damage[i][k]
+        masses |= damage.apply(
+            entry, self._task.leg_parts[entry.leg], fields, qpos
+        )
+        self._struck[i][k] = True
+      if masses:
+        damage.set_constants(own)
+      self._read_servo(i)
+      edited.append(i)
+    if edited:
+      self._batch.set_models(self._models)
+      # As the task does: the step goes on from the damaged model's stages.
+      self._batch.forward(edited)
 
   def _copy_episode(self, source: int, i: int) -> None:
     for rows in self._state.values():
       rows[i] = rows[source]
+    if self._damaged:
+      self._copy_damage_fields(self._models[source], i)
+      self._episode_damage[i] = self._episode_damage[source]
+      self._strike_steps[i] = list(self._strike_steps[source])
+      self._struck[i] = list(self._struck[source])
     if self._heightfield:
       self._models[i].hfield_data[self._hfield] = self._models[
           source
@@ -404,6 +473,12 @@ class BatchedWalk:
     ids = self.running
     # While every episode runs (most steps), whole rows: views, not copies.
     rows = rows_index(ids, self.n)
+    rules = self._rules
+    if self._damaged:
+      self._strike(ids)
+      rules = dataclasses.replace(
+          rules, servo=tuple(p[rows] for p in self._servo)
+      )
     targets = self.joint_targets(actions, rows)
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
@@ -415,7 +490,7 @@ class BatchedWalk:
     # Every simulation's ground, then the running ones' (indexing the
     # terrains first would copy them).
     result = transition.step_result(
-        self._rules,
+        rules,
         # A copy: the batch rewrites its outputs at its next call.
         np.array(self._batch.bind('sensordata')[rows]),
         self._state['qpos'][_cells(rows, layout.servo_angles)],
@@ -437,6 +512,15 @@ class BatchedWalk:
     self.diverged[rows] = code == _DIVERGED
     self._running = ids[code == _NONE]
     observation = result.observation
+    if self._damage_observation:
+      observation['damage'] = np.stack(
+          [
+              damage.observation(
+                  self._episode_damage[i], self._struck[i]
+              ).ravel()
+              for i in ids
+          ]
+      )
     if self._phase_observation:
       phases = cpg.phase_observation(*self._rhythm_at(rows))
       observation[wrappers.PHASE_OBSERVATION] = np.broadcast_to(

@@ -39,6 +39,7 @@ import dataclasses
 import math
 from typing import Any, Mapping, MutableMapping, Optional, Sequence, cast
 
+import mujoco
 import numpy as np
 
 from hexapod_suite import arguments
@@ -337,6 +338,13 @@ def apply(
     fields['body_inertia'][parts.tibia] *= kept**3
     return True
   return False
+
+
+def set_constants(model: mujoco.MjModel) -> None:
+  """The model's constants (subtree masses, inverse weights, ...) after its
+  masses changed, computed on scratch data, so that the episode's own state
+  goes on. On the intact masses they are the compiler's, bit for bit."""
+  mujoco.mj_setConst(model, mujoco.MjData(model))
 
 
 def observation(

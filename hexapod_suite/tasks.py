@@ -9,7 +9,6 @@ from typing import Optional, Sequence
 
 from dm_control import composer
 from dm_control.composer.observation import observable
-import mujoco
 import numpy as np
 
 from hexapod_suite import actions
@@ -138,6 +137,21 @@ class Walk(composer.Task):
   def damage(self) -> tuple[damage_module.LegDamage, ...]:
     """The damages of the episode (its random legs drawn), struck or not."""
     return self._episode_damage
+
+  @property
+  def damage_conditions(self) -> tuple[damage_module.LegDamage, ...]:
+    """The damages every episode is given (random legs not drawn)."""
+    return self._damage
+
+  @property
+  def struck(self) -> tuple[bool, ...]:
+    """Whether each of `damage` has struck yet."""
+    return tuple(self._struck)
+
+  @property
+  def leg_parts(self) -> dict[str, damage_module.LegParts]:
+    """Each leg's place in the compiled model (a task with damage only)."""
+    return self._leg_parts
 
   @property
   def root_entity(self):
@@ -291,6 +305,9 @@ class Walk(composer.Task):
       self._damaged_masses = True
     if struck:  # The servo constants the torques are read with.
       self._rules = self.step_rules(physics)
+      # The step would go on from the positions' stage of the last one
+      # (dm_control's mj_step2 then mj_step1), computed on the intact model.
+      physics.forward()
 
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec
@@ -342,9 +359,7 @@ class Walk(composer.Task):
 
 
 def _set_constants(physics) -> None:
-  """The model's constants (subtree masses, inverse weights, ...) after its
-  masses changed, computed on scratch data: the episode's state stays."""
-  mujoco.mj_setConst(physics.model.ptr, mujoco.MjData(physics.model.ptr))
+  damage_module.set_constants(physics.model.ptr)
 
 
 def step_count(time_limit: float, control_timestep: float) -> int:

@@ -225,11 +225,45 @@ def test_a_told_robot_observes_which_leg_has_which_damage_once_struck():
   assert not any(key.endswith('damage') for key in untold[0])
 
 
-def test_the_batched_engine_refuses_damage_it_does_not_model():
-  with pytest.raises(ValueError, match='does not model leg damage'):
-    batched.BatchedWalk(
-        'flat_walk', {'damage': {'leg': _LEG, 'kind': 'lost'}}, nthread=1
-    )
+_KINDS = {
+    'lost': {},
+    'passive': {},
+    'locked': {'joint': 'knee'},
+    'weak': {'k': 0.3},
+    'short': {'fraction': 0.3},
+}
+
+
+@pytest.mark.parametrize('kind', sorted(_KINDS))
+@pytest.mark.parametrize('task, at', [('flat_walk', 0.0), ('rough_walk', 0.4)])
+def test_the_batched_engine_walks_damage_as_the_composer_task(kind, task, at):
+  spec = [
+      dict(leg='random', kind=kind, at=at, **_KINDS[kind]),
+      {'leg': 'left_front', 'kind': 'weak', 'k': 0.5, 'at': 0.7},
+  ]
+  kwargs = {'damage': spec, 'damage_observation': True, 'time_limit': 1.0}
+  seeds = (4, 5, 4)  # A seed met again is copied, damage and all.
+  actions = np.random.default_rng(0).uniform(-0.5, 0.5, (100, len(seeds), 7))
+  engine = batched.BatchedWalk(task, kwargs, nthread=1)
+  first, steps = engine.reset(seeds), []
+  while len(engine.running):
+    steps.append(engine.step(actions[len(steps), engine.running]))
+  for i, seed in enumerate(seeds):
+    env = suite.load('hexapod', task, task_kwargs=dict(kwargs, random=seed))
+    time_step = env.reset()
+    for key, value in time_step.observation.items():
+      np.testing.assert_array_equal(first[key][i], value, err_msg=key)
+    for k, result in enumerate(steps):
+      if i not in result.ids:
+        break
+      row = list(result.ids).index(i)
+      time_step = env.step(actions[k, i])
+      for key, value in time_step.observation.items():
+        np.testing.assert_array_equal(
+            result.observation[key][row], value, err_msg=f'{key}, step {k}'
+        )
+      assert result.reward[row] == time_step.reward
+    assert time_step.last() and all(env.task.struck)
 
 
 def test_mujoco_constants_follow_a_lost_leg_s_masses_in_mid_walk():
@@ -253,3 +287,29 @@ def test_mujoco_constants_follow_a_lost_leg_s_masses_in_mid_walk():
   assert env.physics.bind(torso).subtreemass < intact_mass - 0.19
   assert env.physics.data.time == pytest.approx(time + 0.01)
   assert env.physics.bind(torso).xpos[2] == pytest.approx(height, abs=0.01)
+
+
+def test_gymnasium_environments_walk_the_damaged_robot():
+  gym_envs = pytest.importorskip('hexapod_suite.gym_envs')
+  from hexapod_suite import gym_vector  # noqa: PLC0415  Gymnasium's extra.
+
+  spec = {'leg': _LEG, 'kind': 'passive'}
+  kwargs = {'damage': spec, 'damage_observation': True, 'time_limit': 0.5}
+  single = gym_envs.HexapodEnv('flat_walk', **kwargs)
+  vector = gym_vector.HexapodVectorEnv(2, 'flat_walk', **kwargs)
+  observation, _ = single.reset(seed=3)
+  observations, _ = vector.reset(seed=[3, 4])
+  np.testing.assert_array_equal(observations[0], observation)
+  for _ in range(20):
+    action = single.action_space.sample()
+    observation, reward, *_ = single.step(action)
+    observations, rewards, *_ = vector.step(np.stack([action, action]))
+    np.testing.assert_array_equal(observations[0], observation)
+    assert rewards[0] == reward
+  # The entries flattened in sorted order: 'damage' comes first.
+  assert single.observation_keys[0] == 'damage'
+  told = observation[: 6 * len(damage.KINDS)].reshape(6, -1)
+  assert told[kinematics.LEG_NAMES.index(_LEG), damage.KINDS.index('passive')]
+  assert told.sum() == 1
+  single.close()
+  vector.close()
