@@ -10,13 +10,18 @@ evaluation.rrd to --output_dir.
     python -m agents.evaluate --terrain=steps --difficulty=0.6 \
         --controllers=rl_cpg_curriculum,cpg,rl --output_dir=/tmp/steps
     python -m agents.evaluate --sweep --num_terrains=50 --output_dir=/tmp/sweep
+    python -m agents.evaluate --robustness --num_terrains=50 --steps=3000 \
+        --output_dir=/tmp/robustness
 
 A learned controller is a shipped policy (agents/trained/NAME.npz) by
 default; --policy=NAME=PATH walks another policy in its place.
 --terrain walks a family of `terrain_walk` at --difficulty; --sweep walks
 every family x --sweep_difficulties x controller (default: the pure
 tripod, tetrapod and wave CPGs and the shipped RL-CPG) and writes
-difficulty_sweep.csv / .png / .json.
+difficulty_sweep.csv / .png / .json. --robustness walks every controller
+with each damage of --conditions and intact, at each of --settings, and
+writes robustness.csv / .md / .png / .json: the share of its own intact
+distance each keeps.
 """
 
 import contextlib
@@ -31,6 +36,8 @@ from agents.cli import backend_flags
 from agents.cli import environment_flags
 from agents.cli import interrupts
 from agents.measuring import evaluation
+from agents.measuring import robustness
+from agents.measuring import settings
 from agents.measuring import sweep
 from hexapod_suite import atomic_files
 from hexapod_suite import tasks
@@ -63,6 +70,24 @@ _SWEEP_DIFFICULTIES = flags.DEFINE_list(
 )
 _FAMILIES = flags.DEFINE_list(
     'families', list(sweep.FAMILIES), 'Terrain families of --sweep.'
+)
+_ROBUSTNESS = flags.DEFINE_bool(
+    'robustness',
+    False,
+    'Every controller damaged (--conditions) at every --settings, against '
+    'itself intact, on the same terrains; writes robustness.csv / .md / '
+    '.png / .json (default controllers: the pure gaits and the shipped '
+    'RL-CPGs).',
+)
+_CONDITIONS = flags.DEFINE_list(
+    'conditions',
+    list(robustness.CONDITIONS),
+    'Damage conditions of --robustness (intact is always walked).',
+)
+_SETTINGS = flags.DEFINE_list(
+    'settings',
+    list(settings.SETTINGS),
+    "Settings of --robustness: the paper's ground, the hard ladder.",
 )
 _NUM_TERRAINS = flags.DEFINE_integer(
     'num_terrains', 100, 'Random terrains.', lower_bound=1
@@ -99,6 +124,17 @@ flags.register_validator(
     f'{list(evaluation.ALL_CONTROLLERS)}.',
 )
 
+flags.register_validator(
+    'conditions',
+    lambda names: set(names) <= set(robustness.CONDITIONS),
+    message=f'--conditions must name conditions among '
+    f'{list(robustness.CONDITIONS)}.',
+)
+flags.register_validator(
+    'settings',
+    lambda names: bool(names) and set(names) <= set(settings.SETTINGS),
+    message=f'--settings must name settings among {list(settings.SETTINGS)}.',
+)
 flags.register_validator(
     'families',
     lambda names: set(names) <= set(sweep.FAMILIES),
@@ -158,6 +194,34 @@ def _hold_output_dir(stack: contextlib.ExitStack) -> None:
     sys.exit(f'agents.evaluate: --output_dir: {error}')
 
 
+def _walk(stack: contextlib.ExitStack, run) -> tuple[list, float]:
+  """`run(backend)`'s rows on the flags' backend, with --output_dir held
+  first, and the minutes it took; exits on a ValueError."""
+  _hold_output_dir(stack)
+  backend = backend_flags.make_backend()
+  start = time.perf_counter()
+  try:
+    rows = run(backend)
+  except ValueError as error:
+    sys.exit(f'agents.evaluate: {error}')
+  finally:
+    backend.close()
+  return rows, (time.perf_counter() - start) / 60
+
+
+def _config(names, seeds, minutes: float, **more) -> dict:
+  """What a sweep or a robustness table was run with, for its JSON."""
+  return {
+      'controllers': list(names),
+      **more,
+      'num_terrains': len(seeds),
+      'steps': _STEPS.value,
+      'seed': _SEED.value,
+      'terrain_seeds': [int(s) for s in seeds],
+      'wall_minutes': minutes,
+  }
+
+
 def _run_sweep(seeds, stack: contextlib.ExitStack) -> None:
   names = (
       _CONTROLLERS.value if _CONTROLLERS.present else list(sweep.CALIBRATION)
@@ -169,38 +233,62 @@ def _run_sweep(seeds, stack: contextlib.ExitStack) -> None:
   except ValueError as error:
     sys.exit(f'agents.evaluate: --sweep_difficulties: {error}')
   policy_paths = _policy_paths()
-  _hold_output_dir(stack)
-  backend = backend_flags.make_backend()
-  start = time.perf_counter()
-  try:
-    rows = sweep.run(
-        names,
-        _FAMILIES.value,
-        difficulties,
-        seeds,
-        _STEPS.value,
-        backend,
-        policy_paths,
-        progress=_Progress(),
-    )
-  except ValueError as error:
-    sys.exit(f'agents.evaluate: {error}')
-  finally:
-    backend.close()
-  minutes = (time.perf_counter() - start) / 60
+  rows, minutes = _walk(
+      stack,
+      lambda backend: sweep.run(
+          names,
+          _FAMILIES.value,
+          difficulties,
+          seeds,
+          _STEPS.value,
+          backend,
+          policy_paths,
+          progress=_Progress(),
+      ),
+  )
   summary = sweep.summarise(rows, np.random.RandomState(_SEED.value))
-  config = {
-      'controllers': names,
-      'families': _FAMILIES.value,
-      'difficulties': difficulties,
-      'num_terrains': len(seeds),
-      'steps': _STEPS.value,
-      'seed': _SEED.value,
-      'terrain_seeds': [int(s) for s in seeds],
-      'wall_minutes': minutes,
-  }
+  config = _config(
+      names,
+      seeds,
+      minutes,
+      families=_FAMILIES.value,
+      difficulties=difficulties,
+  )
   sweep.write_outputs(_OUTPUT_DIR.value, rows, summary, config)
   print(sweep.markdown(summary, names))
+  print(
+      f'{len(rows)} episodes in {minutes:.1f} min; results in '
+      f'{_OUTPUT_DIR.value}'
+  )
+
+
+def _run_robustness(seeds, stack: contextlib.ExitStack) -> None:
+  names = (
+      _CONTROLLERS.value
+      if _CONTROLLERS.present
+      else list(robustness.CONTROLLERS)
+  )
+  policy_paths = _policy_paths()
+  conditions = robustness.check_conditions(_CONDITIONS.value)
+  rows, minutes = _walk(
+      stack,
+      lambda backend: robustness.run(
+          names,
+          conditions,
+          _SETTINGS.value,
+          seeds,
+          _STEPS.value,
+          backend,
+          policy_paths,
+          progress=_Progress(),
+      ),
+  )
+  summary = robustness.summarise(rows, np.random.RandomState(_SEED.value))
+  config = _config(
+      names, seeds, minutes, conditions=conditions, settings=_SETTINGS.value
+  )
+  robustness.write_outputs(_OUTPUT_DIR.value, rows, summary, config, names)
+  print(robustness.markdown(summary, names))
   print(
       f'{len(rows)} episodes in {minutes:.1f} min; results in '
       f'{_OUTPUT_DIR.value}'
@@ -228,6 +316,9 @@ def _evaluate(stack: contextlib.ExitStack) -> None:
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
   if _SWEEP.value:
     _run_sweep(seeds, stack)
+    return
+  if _ROBUSTNESS.value:
+    _run_robustness(seeds, stack)
     return
   task = environment_flags.task()
   # The difficulty goes with each episode, not the environment, so that

@@ -188,6 +188,47 @@ def evaluate(
   return backend.run(jobs, progress=progress)
 
 
+def walk_cells(
+    cells: Sequence[
+        tuple[
+            Mapping[str, object],
+            Mapping[str, policies.LinearPolicy],
+            Optional[float],
+        ]
+    ],
+    seeds: Sequence[int],
+    steps: int,
+    backend,
+    progress: Optional[Callable[[int, int], None]] = None,
+) -> list[dict]:
+  """Many evaluations in one run of the backend: each cell (its fields,
+  its controllers, its difficulty) on every terrain seed. One row per
+  episode: its figures, the cell's fields and its success."""
+  jobs, fields = [], []
+  for cell, controllers, difficulty in cells:
+    for name, policy in controllers.items():
+      for index, seed in enumerate(seeds):
+        jobs.append(
+            episodes.EpisodeJob(
+                name, policy, index, int(seed), steps, difficulty
+            )
+        )
+        fields.append(cell)
+  results = backend.run(jobs, progress=progress)
+  return [
+      dict(result.row, **cell, success=succeeded(result.row))
+      for result, cell in zip(results, fields)
+  ]
+
+
+def write_table(path: str, columns: Sequence[str], rows) -> None:
+  """`rows` (dicts) as a CSV of `columns`; other keys are left out."""
+  with open(path, 'w', newline='') as f:
+    writer = csv.DictWriter(f, fieldnames=columns, extrasaction='ignore')
+    writer.writeheader()
+    writer.writerows(rows)
+
+
 def succeeded(row: Mapping) -> bool:
   """Whether an episode's row (`episodes.EPISODE_COLUMNS`) is a success."""
   return bool(

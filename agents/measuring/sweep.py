@@ -72,7 +72,7 @@ def run(
 ) -> list[dict]:
   """Every controller on every seed of every (family, difficulty): one row
   per episode, `evaluation`'s figures plus family, difficulty, success."""
-  jobs, cells = [], []
+  cells = []
   for family in families:
     controllers = evaluation.make_controllers(
         controller_names,
@@ -82,24 +82,9 @@ def run(
         {'terrain': family},
     )
     for difficulty in difficulties:
-      for name, policy in controllers.items():
-        for index, seed in enumerate(seeds):
-          jobs.append(
-              episodes.EpisodeJob(
-                  name, policy, index, int(seed), steps, float(difficulty)
-              )
-          )
-          cells.append((family, float(difficulty)))
-  results = backend.run(jobs, progress=progress)
-  return [
-      dict(
-          result.row,
-          family=family,
-          difficulty=difficulty,
-          success=evaluation.succeeded(result.row),
-      )
-      for result, (family, difficulty) in zip(results, cells)
-  ]
+      cell = {'family': family, 'difficulty': float(difficulty)}
+      cells.append((cell, controllers, float(difficulty)))
+  return evaluation.walk_cells(cells, seeds, steps, backend, progress)
 
 
 def summarise(
@@ -172,8 +157,8 @@ def write_outputs(
           for name in (JSON_FILE, EPISODES_FILE, CSV_FILE, FIGURE_FILE)
       ]
   ) as (json_path, episodes_path, cells_path, figure_path):
-    _write_csv(episodes_path, _EPISODE_COLUMNS, rows)
-    _write_csv(
+    evaluation.write_table(episodes_path, _EPISODE_COLUMNS, rows)
+    evaluation.write_table(
         cells_path,
         _CELL_COLUMNS,
         [dict(e, terminations=json.dumps(e['terminations'])) for e in summary],
@@ -236,11 +221,3 @@ def markdown(summary: Sequence[dict], controllers: Sequence[str]) -> str:
         )
       lines.append('| ' + ' | '.join(row) + ' |')
   return '\n'.join(lines[1:]) + '\n'
-
-
-def _write_csv(path, columns, rows) -> None:
-  with open(path, 'w', newline='') as f:
-    writer = csv.DictWriter(f, fieldnames=columns, extrasaction='ignore')
-    writer.writeheader()
-    for row in rows:
-      writer.writerow(row)

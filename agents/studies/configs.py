@@ -9,28 +9,17 @@ mixed families at difficulty 0.5).
 """
 
 import dataclasses
-from typing import Callable, Mapping, Optional
+from typing import Callable, Optional
 
 from agents.ars import training
 from agents.ars import update
 from agents.ars import validation
+from agents.measuring import settings
 from agents.ppo import config as ppo_config
 
-
-@dataclasses.dataclass(frozen=True)
-class Setting:
-  """Where a policy is measured: a task, its keyword arguments, and the
-  terrain difficulty of each episode (None: the task's own)."""
-
-  task: str
-  task_kwargs: Mapping[str, object]
-  difficulty: Optional[float]
-
-
-SETTINGS = {
-    'paper': Setting('rough_walk', {}, None),
-    'hard': Setting('terrain_walk', {'terrain': 'mixed'}, 0.5),
-}
+# The settings every seed is measured at (`measuring/settings.py`).
+Setting = settings.Setting
+SETTINGS = settings.SETTINGS
 
 
 @dataclasses.dataclass(frozen=True)

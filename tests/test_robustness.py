@@ -1,0 +1,85 @@
+"""The robustness table: controllers damaged against themselves intact."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.backends import lanes
+from agents.measuring import evaluation
+from agents.measuring import robustness
+from hexapod_suite import damage
+
+_STEPS = 200
+_CONTROLLERS = ('cpg_tripod', 'rl_cpg')
+
+
+@pytest.fixture(scope='module')
+def rows():
+  backend = lanes.BatchedBackend(1)
+  try:
+    return robustness.run(
+        _CONTROLLERS,
+        ['lost_middle', 'weak_front'],
+        ['paper'],
+        evaluation.terrain_seeds(0, 3),
+        _STEPS,
+        backend,
+    )
+  finally:
+    backend.close()
+
+
+def test_intact_is_the_evaluation_s_walk_on_the_same_terrains(rows):
+  seeds = evaluation.terrain_seeds(0, 3)
+  controllers = evaluation.make_controllers(
+      ['cpg_tripod'], 'rough_walk', 'tripod', {}
+  )
+  backend = lanes.BatchedBackend(1)
+  try:
+    alone = evaluation.evaluate(controllers, seeds, _STEPS, backend)
+  finally:
+    backend.close()
+  intact = [
+      r
+      for r in rows
+      if r['condition'] == robustness.INTACT and r['controller'] == 'cpg_tripod'
+  ]
+  assert [r['d_y'] for r in intact] == [a.row['d_y'] for a in alone]
+
+
+def test_a_lost_middle_leg_costs_the_tripod_most_of_its_distance(rows):
+  summary = robustness.summarise(rows, np.random.RandomState(0))
+  cells = {(e['condition'], e['controller']): e for e in summary}
+  lost = cells['lost_middle', 'cpg_tripod']
+  assert lost['kept'] < 0.6
+  assert lost['kept_low'] <= lost['kept'] <= lost['kept_high']
+  intact = cells[robustness.INTACT, 'cpg_tripod']
+  assert lost['kept'] == pytest.approx(lost['d_y'] / intact['d_y'])
+  assert lost['difference'] == pytest.approx(lost['d_y'] - intact['d_y'])
+  assert intact['kept'] == 1.0 and intact['difference'] == 0.0
+  assert len(summary) == 3 * len(_CONTROLLERS)
+
+
+def test_the_outputs_are_written_and_name_each_condition_s_damage(
+    rows, tmp_path
+):
+  summary = robustness.summarise(rows, np.random.RandomState(0))
+  robustness.write_outputs(str(tmp_path), rows, summary, {}, _CONTROLLERS)
+  with open(tmp_path / robustness.JSON_FILE) as f:
+    written = json.load(f)
+  assert written['conditions']['lost_middle'] == [
+      {'leg': 'right_middle', 'kind': 'lost', 'at': 0.0}
+  ]
+  table = (tmp_path / robustness.MARKDOWN_FILE).read_text()
+  assert '| lost_middle |' in table
+  assert (tmp_path / robustness.FIGURE_FILE).stat().st_size > 0
+
+
+def test_conditions_start_intact_and_unknown_ones_are_refused():
+  assert robustness.check_conditions(['lost_rear']) == ['intact', 'lost_rear']
+  with pytest.raises(ValueError, match='melted'):
+    robustness.check_conditions(['melted'])
+  # Every damaged leg of every condition is one the suite accepts.
+  for spec in robustness.CONDITIONS.values():
+    damage.parse(list(spec))
