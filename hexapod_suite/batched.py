@@ -35,6 +35,7 @@ from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import damage
 from hexapod_suite import heightfield
+from hexapod_suite import reflex
 from hexapod_suite import rewards
 from hexapod_suite import rhythm
 from hexapod_suite import suite
@@ -136,10 +137,12 @@ class BatchedWalk:
     self._own_models = self._heightfield or self._damaged
     self._damage_observation = 'damage' in walk.task_observables
     self._phase_observation = False
+    self._damage_reflex = False
     if self._cpg:
       wrapper = self._env
       self._hopf, self._mapping = wrapper.hopf, wrapper.mapping
       self._phase_observation = wrapper.phase_observation
+      self._damage_reflex = wrapper.damage_reflex
       self._episode_rhythm = wrapper.rhythm
       self._rhythm = self._episode_rhythm.states(self.step_limit)
     # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
@@ -157,6 +160,10 @@ class BatchedWalk:
     self._strike_steps: list[list[int]] = []
     self._struck: list[list[bool]] = []
     self._servo: tuple[np.ndarray, ...] = ()
+    # The damage reflex's state of each episode, and the steps each had
+    # taken when it first found a leg (-1: not yet).
+    self._reflex = reflex.initial_state((0,))
+    self.reflex_fired_at = np.zeros(0, int)
     self._heights = np.zeros((0, 2, 2))  # Each episode's ground, m.
     self._tops = np.zeros(0)  # The highest point of each one's, m.
     self._top = 0.0  # The highest of the batch, m.
@@ -220,6 +227,8 @@ class BatchedWalk:
       self._servo = tuple(
           np.repeat(np.asarray(p)[None], n, axis=0) for p in self._rules.servo
       )
+      self._reflex = reflex.initial_state((n,))
+      self.reflex_fired_at = np.full(n, -1)
       # Flat ground is a heightfield of zeros as far as heights go.
       self._heights = np.zeros(
           (n,)
@@ -303,6 +312,9 @@ class BatchedWalk:
     for i in ids:
       self._switched.pop(int(i), None)
     self.diverged[ids] = False
+    for field in self._reflex:
+      field[ids] = 0
+    self.reflex_fired_at[ids] = -1
     self._running = np.union1d(self._running, ids)
     # Whether every episode started at the same time, and so has taken as
     # many steps as any other still running.
@@ -479,6 +491,8 @@ class BatchedWalk:
       rules = dataclasses.replace(
           rules, servo=tuple(p[rows] for p in self._servo)
       )
+    if self._damage_reflex:  # As the wrapper reads it, before the step.
+      in_stance = self._rhythm_at(rows)[1] + self._hopf.offset_y >= 0
     targets = self.joint_targets(actions, rows)
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
@@ -512,6 +526,8 @@ class BatchedWalk:
     self.diverged[rows] = code == _DIVERGED
     self._running = ids[code == _NONE]
     observation = result.observation
+    if self._damage_reflex:
+      self._sense(ids, rows, observation, in_stance)
     if self._damage_observation:
       observation['damage'] = np.stack(
           [
@@ -527,6 +543,28 @@ class BatchedWalk:
           phases, (len(ids), phases.shape[-1])
       ).copy()
     return Step(ids, observation, reward, terms, code)
+
+  @property
+  def legs_found(self) -> np.ndarray:
+    """(n, 6) the legs the damage reflex has found in each episode."""
+    return self._reflex.found.copy()
+
+  def _sense(self, ids, rows, observation, in_stance) -> None:
+    """The damage reflex's step for episodes `ids`, as the wrapper's: an
+    episode's first leg found changes its gait."""
+    state, found_now = reflex.update(
+        reflex.ReflexState(*(field[rows] for field in self._reflex)),
+        observation[reflex.CONTACTS],
+        observation[reflex.TORQUES],
+        in_stance,
+    )
+    for field, value in zip(self._reflex, state):
+      field[rows] = value
+    first = found_now.any(axis=-1) & (self.reflex_fired_at[rows] < 0)
+    for k in np.flatnonzero(first):
+      i = ids[k]
+      self.reflex_fired_at[i] = self.steps[i]
+      self.set_gait(reflex.gait_after(found_now[k]), ids=[i])
 
   def _step_physics(
       self, ids: np.ndarray, rows: np.ndarray | slice

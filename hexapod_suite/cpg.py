@@ -75,14 +75,41 @@ GAITS = {
     'wave': Gait('wave', 5 / 6, (2 / 6, 5 / 6, 4 / 6, 3 / 6, 0, 1 / 6)),
 }
 
+# Gaits for five legs, one for each leg lost (or passive): three phases at
+# the tetrapod's duty factor, two diagonal pairs and one leg swinging in
+# turn, so that the stance legs always surround the torso. The tetrapod
+# itself falls over without its left front or right rear leg (it keeps 12%
+# and 9% of its walk without them). Each is the best of the 42 such tables
+# that pass that static test, walked by the pure CPG on validation terrains
+# (docs/decisions/five-leg-gaits.md). The lost leg's own onset is only kept
+# for the ring coupling. Onsets in ring order: RF, LF, LM, LR, RR, RM.
+_FIVE_LEG_ONSETS = {
+    'right_front': (0, 0, 2 / 3, 0, 1 / 3, 2 / 3),
+    'left_front': (0, 1 / 3, 2 / 3, 1 / 3, 0, 2 / 3),
+    'left_middle': (0, 1 / 3, 1 / 3, 0, 2 / 3, 1 / 3),
+    'left_rear': (0, 2 / 3, 1 / 3, 0, 0, 1 / 3),
+    'right_rear': (0, 2 / 3, 1 / 3, 0, 1 / 3, 2 / 3),
+    'right_middle': (0, 2 / 3, 1 / 3, 0, 2 / 3, 1 / 3),
+}
+FIVE_LEG_GAITS = {
+    leg: Gait(f'without_{leg}', 2 / 3, onsets)
+    for leg, onsets in _FIVE_LEG_ONSETS.items()
+}
+# Every gait by name: the six-legged ones and those for five legs.
+_ALL_GAITS = {
+    **GAITS,
+    **{five.name: five for five in FIVE_LEG_GAITS.values()},
+}
+
 _ERR_GAIT = 'Unknown gait {name!r}; valid gaits: {valid}.'
 
 
 def gait(name: str) -> Gait:
-  """The gait called `name`; ValueError naming the valid ones otherwise."""
-  if name not in GAITS:
-    raise ValueError(_ERR_GAIT.format(name=name, valid=sorted(GAITS)))
-  return GAITS[name]
+  """The gait called `name` (of `GAITS` or `FIVE_LEG_GAITS`); ValueError
+  naming the valid ones otherwise."""
+  if name not in _ALL_GAITS:
+    raise ValueError(_ERR_GAIT.format(name=name, valid=sorted(_ALL_GAITS)))
+  return _ALL_GAITS[name]
 
 
 @dataclasses.dataclass(frozen=True)

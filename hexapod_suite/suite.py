@@ -39,6 +39,9 @@ _ERR_SCHEDULE = (
     "gait_schedule needs action_space='cpg': only the CPG "
     'action space has gaits.'
 )
+_ERR_REFLEX = (
+    "damage_reflex needs action_space='cpg': the reflex changes the gait."
+)
 _ERR_STRING = '{name} must be a string, got {value!r}.'
 _ERR_BOOL = '{name} must be a bool, got {value!r}.'
 _ERR_POSITIVE_INT = '{name} must be a positive int, got {value!r}.'
@@ -101,6 +104,7 @@ def rough_walk(
     gait_schedule: Sequence[tuple[float, str]] = (),
     damage=None,
     damage_observation: bool = False,
+    damage_reflex: bool = False,
     max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
     bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
     terrain_size: float = terrain_module.DEFAULT_SIZE,
@@ -126,6 +130,8 @@ def rough_walk(
       list of them, or None (intact).
     damage_observation: add `damage` (6 legs x `damage.KINDS`, 1 where a
       damage has struck) to the observation: a robot that is told.
+    damage_reflex: find a lost or passive leg from the observation and move
+      to the gait that walks without it (`reflex`; 'cpg' action space only).
     max_height: peak-to-trough height of the terrain, m.
     bump_size: distance between independent terrain heights, m.
     terrain_size: side of the square terrain, m.
@@ -143,6 +149,7 @@ def rough_walk(
       gait_schedule,
       damage,
       damage_observation,
+      damage_reflex,
       reward_config,
       limits,
       environment_kwargs,
@@ -161,6 +168,7 @@ def rough_walk(
       gait_schedule,
       damage,
       damage_observation,
+      damage_reflex,
       reward_config,
       limits,
       environment_kwargs,
@@ -176,6 +184,7 @@ def flat_walk(
     gait_schedule: Sequence[tuple[float, str]] = (),
     damage=None,
     damage_observation: bool = False,
+    damage_reflex: bool = False,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
     environment_kwargs: Optional[Mapping[str, Any]] = None,
@@ -191,6 +200,7 @@ def flat_walk(
       gait_schedule,
       damage,
       damage_observation,
+      damage_reflex,
       reward_config,
       limits,
       environment_kwargs,
@@ -205,6 +215,7 @@ def flat_walk(
       gait_schedule,
       damage,
       damage_observation,
+      damage_reflex,
       reward_config,
       limits,
       environment_kwargs,
@@ -224,6 +235,7 @@ def terrain_walk(
     gait_schedule: Sequence[tuple[float, str]] = (),
     damage=None,
     damage_observation: bool = False,
+    damage_reflex: bool = False,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
     environment_kwargs: Optional[Mapping[str, Any]] = None,
@@ -256,6 +268,7 @@ def terrain_walk(
       gait_schedule,
       damage,
       damage_observation,
+      damage_reflex,
       reward_config,
       limits,
       environment_kwargs,
@@ -297,6 +310,7 @@ def terrain_walk(
       gait_schedule,
       damage,
       damage_observation,
+      damage_reflex,
       reward_config,
       limits,
       environment_kwargs,
@@ -387,6 +401,7 @@ def _check_common(
     gait_schedule,
     damage,
     damage_observation,
+    damage_reflex,
     reward_config,
     limits,
     environment_kwargs,
@@ -412,6 +427,9 @@ def _check_common(
   gait_schedules.parse(gait, gait_schedule, tasks.CONTROL_TIMESTEP)
   damage_module.parse(damage)
   _check_bool(damage_observation, 'damage_observation')
+  _check_bool(damage_reflex, 'damage_reflex')
+  if damage_reflex and action_space != 'cpg':
+    raise ValueError(_ERR_REFLEX)
   for value, name, kind in (
       (reward_config, 'reward_config', 'RewardConfig'),
       (limits, 'limits', 'TerminationLimits'),
@@ -493,6 +511,7 @@ def _environment(
     gait_schedule,
     damage,
     damage_observation,
+    damage_reflex,
     reward_config,
     limits,
     environment_kwargs,
@@ -518,6 +537,7 @@ def _environment(
       gait=gait,
       phase_observation=phase_observation,
       gait_schedule=gait_schedule,
+      damage_reflex=damage_reflex,
   )
 
 

@@ -7,7 +7,7 @@ joint targets of the inner environment. The zero action is the pure CPG gait.
 """
 
 import collections
-from typing import NamedTuple, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 import dm_env
 from dm_env import specs
@@ -18,6 +18,7 @@ from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import gait_schedules
 from hexapod_suite import kinematics
+from hexapod_suite import reflex
 from hexapod_suite import rhythm
 from hexapod_suite import terrain
 
@@ -93,6 +94,7 @@ class CPGAction(dm_env.Environment):
       mapping: MappingParameters = MappingParameters(),
       phase_observation: bool = False,
       gait_schedule: Sequence[tuple[float, str]] = (),
+      damage_reflex: bool = False,
   ):
     """Wraps `env`.
 
@@ -104,6 +106,8 @@ class CPGAction(dm_env.Environment):
       phase_observation: whether to add `cpg/phases`, (sin, cos) per leg.
       gait_schedule: (time s, gait name) pairs: the gait changes to each at
         its time of every episode (`gait_schedules.parse`).
+      damage_reflex: find a lost or passive leg from the observation and
+        move to the gait that walks without it (`reflex`).
     """
     self._env = env
     self._hopf = hopf
@@ -129,6 +133,9 @@ class CPGAction(dm_env.Environment):
     self._steps = 0
     self._joint_targets = walker.standing_joint_angles
     self._reset_next_step = True
+    self._damage_reflex = damage_reflex
+    self._reflex = reflex.initial_state()
+    self._reflex_fired_at: Optional[int] = None
 
   @property
   def gait(self) -> cpg.Gait:
@@ -146,6 +153,21 @@ class CPGAction(dm_env.Environment):
     (`rhythm`); what is left of this episode's schedule is dropped. The
     next episode starts on the schedule again."""
     self._rhythm = self._rhythm.switched(self._steps, cpg.gait(name))
+
+  @property
+  def damage_reflex(self) -> bool:
+    return self._damage_reflex
+
+  @property
+  def legs_found(self) -> np.ndarray:
+    """(6,) the legs the reflex has found lost or passive this episode."""
+    return self._reflex.found.copy()
+
+  @property
+  def reflex_fired_at(self) -> Optional[int]:
+    """The control steps taken when the reflex first found a leg (and
+    changed the gait), or None."""
+    return self._reflex_fired_at
 
   @property
   def hopf(self) -> cpg.HopfParameters:
@@ -173,17 +195,34 @@ class CPGAction(dm_env.Environment):
     self._steps = 0
     self._rhythm = self._episode_rhythm
     self._reset_next_step = False
+    self._reflex = reflex.initial_state()
+    self._reflex_fired_at = None
     return self._observe(self._env.reset())
 
   def step(self, action) -> dm_env.TimeStep:
     if self._reset_next_step:
       return self.reset()
     action = actions.checked_action(action, (ACTION_SIZE,), 'a CPG action')
+    in_stance = self.cpg_outputs[1] >= 0
     self._joint_targets = self.joint_targets_for(action)
     time_step = self._env.step(self._joint_targets)
     self._steps += 1
     self._reset_next_step = time_step.last()
+    if self._damage_reflex:
+      self._sense(time_step.observation, in_stance)
     return self._observe(time_step)
+
+  def _sense(self, observation, in_stance: np.ndarray) -> None:
+    """The reflex's step: on the first leg found, the gait changes."""
+    self._reflex, found_now = reflex.update(
+        self._reflex,
+        observation[reflex.CONTACTS],
+        observation[reflex.TORQUES],
+        in_stance,
+    )
+    if found_now.any() and self._reflex_fired_at is None:
+      self._reflex_fired_at = self._steps
+      self.set_gait(reflex.gait_after(found_now))
 
   def _state(self) -> tuple[np.ndarray, np.ndarray]:
     """The oscillators' offset-free state (x, y) (6,) after `_steps` steps."""

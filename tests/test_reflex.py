@@ -1,0 +1,128 @@
+"""The damage reflex: it finds a lost or passive leg and changes the gait."""
+
+import numpy as np
+import pytest
+
+from hexapod_suite import batched
+from hexapod_suite import cpg
+from hexapod_suite import kinematics
+from hexapod_suite import suite
+
+_DT = 0.01
+
+
+def _walk(task_kwargs, steps, seed=101, task='rough_walk'):
+  env = suite.load(
+      'hexapod',
+      task,
+      task_kwargs=dict(task_kwargs, random=seed, damage_reflex=True),
+  )
+  env.reset()
+  for _ in range(steps):
+    if env.step(np.zeros(7)).last():
+      break
+  return env
+
+
+@pytest.mark.parametrize('kind', ['lost', 'passive'])
+@pytest.mark.parametrize('leg', kinematics.LEG_NAMES)
+@pytest.mark.parametrize('at', [0.0, 3.37])
+def test_a_lost_or_passive_leg_is_found_within_a_second(kind, leg, at):
+  env = _walk({'damage': {'leg': leg, 'kind': kind, 'at': at}}, 500)
+  assert env.reflex_fired_at is not None
+  delay = env.reflex_fired_at * _DT - at
+  assert 0 < delay <= 1.0
+  found = np.flatnonzero(env.legs_found)
+  assert kinematics.LEG_NAMES.index(leg) in found
+  assert env.gait.name == cpg.FIVE_LEG_GAITS[leg].name  # Found first.
+
+
+def test_an_intact_robot_walks_its_gait_without_a_false_alarm():
+  for seed in (101, 102, 103):
+    env = _walk({}, 3000, seed=seed)
+    assert env.reflex_fired_at is None and env.gait.name == 'tripod'
+
+
+def test_the_reflex_needs_the_cpg_action_space():
+  with pytest.raises(ValueError, match='damage_reflex'):
+    suite.load(
+        'hexapod',
+        'flat_walk',
+        task_kwargs={'damage_reflex': True, 'action_space': 'joints'},
+    )
+
+
+@pytest.mark.parametrize('task', ['rough_walk', 'flat_walk'])
+def test_the_batched_engine_fires_as_the_wrapper_does(task):
+  kwargs = {
+      'damage': [
+          {'leg': 'random', 'kind': 'lost', 'at': 0.5},
+          {'leg': 'random', 'kind': 'passive', 'at': 2.0},
+      ],
+      'damage_reflex': True,
+      'phase_observation': True,
+      'time_limit': 3.0,
+  }
+  seeds = (7, 8)
+  actions = np.random.default_rng(1).uniform(-0.3, 0.3, (300, 2, 7))
+  engine = batched.BatchedWalk(task, kwargs, nthread=1)
+  engine.reset(seeds)
+  steps = []
+  while len(engine.running):
+    steps.append(engine.step(actions[len(steps), engine.running]))
+  for i, seed in enumerate(seeds):
+    env = suite.load('hexapod', task, task_kwargs=dict(kwargs, random=seed))
+    env.reset()
+    for k, result in enumerate(steps):
+      if i not in result.ids:
+        break
+      row = list(result.ids).index(i)
+      time_step = env.step(actions[k, i])
+      for key, value in time_step.observation.items():
+        np.testing.assert_array_equal(
+            result.observation[key][row], value, err_msg=f'{key}, step {k}'
+        )
+      assert result.reward[row] == time_step.reward
+    assert env.reflex_fired_at == engine.reflex_fired_at[i] > 0
+    np.testing.assert_array_equal(env.legs_found, engine.legs_found[i])
+
+
+@pytest.mark.parametrize('leg', kinematics.LEG_NAMES)
+def test_each_five_leg_gait_keeps_the_torso_among_its_stance_feet(leg):
+  spatial = pytest.importorskip('scipy.spatial')
+  gait = cpg.FIVE_LEG_GAITS[leg]
+  lost = kinematics.LEG_NAMES.index(leg)
+  feet = suite.load('hexapod', 'flat_walk').task.walker.standing_feet[:, :2]
+  onsets = np.asarray(gait.swing_onsets)
+  swing = 1 - gait.duty_factor
+  for start in sorted(set(np.delete(onsets, lost))):
+    # Half way through this phase's swings: who is in stance.
+    t = start + swing / 2
+    swinging = (t - onsets) % 1.0 < swing
+    stance = [k for k in range(6) if k != lost and not swinging[k]]
+    assert len(stance) >= 3
+    hull = spatial.ConvexHull(feet[stance])
+    assert np.all(hull.equations[:, 2] <= 1e-3), (leg, stance)
+
+
+@pytest.mark.parametrize('leg', ['left_front', 'right_rear', 'right_middle'])
+def test_a_five_leg_gait_walks_where_the_tripod_and_tetrapod_cannot(leg):
+  def distance(gait):
+    env = suite.load(
+        'hexapod',
+        'rough_walk',
+        task_kwargs={
+            'random': 11,
+            'gait': gait,
+            'damage': {'leg': leg, 'kind': 'lost'},
+        },
+    )
+    env.reset()
+    for _ in range(1500):
+      env.step(np.zeros(7))
+    torso = env.physics.bind(env.task.walker.root_body).xpos
+    return torso[1] - env.task.start_position[1]
+
+  five = distance(cpg.FIVE_LEG_GAITS[leg].name)
+  assert five > 0.4  # In 15 s; the intact tetrapod walks ~0.75 m.
+  assert five > 2 * distance('tripod')
