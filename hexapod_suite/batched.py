@@ -85,6 +85,9 @@ class BatchedWalk:
     steps: (n,) control steps each episode has taken since its reset.
     diverged: (n,) whether each episode's simulation diverged.
     mass: the robot's mass, kg.
+    reflex_fired_at: (n,) with `damage_reflex`, the steps each episode had
+      taken when the reflex first found a leg, -1 before.
+    reflex_first_leg: (n,) that leg (ring index), -1 before.
   """
 
   def __init__(
@@ -164,6 +167,7 @@ class BatchedWalk:
     # taken when it first found a leg (-1: not yet).
     self._reflex = reflex.initial_state((0,))
     self.reflex_fired_at = np.zeros(0, int)
+    self.reflex_first_leg = np.zeros(0, int)
     self._heights = np.zeros((0, 2, 2))  # Each episode's ground, m.
     self._tops = np.zeros(0)  # The highest point of each one's, m.
     self._top = 0.0  # The highest of the batch, m.
@@ -229,6 +233,7 @@ class BatchedWalk:
       )
       self._reflex = reflex.initial_state((n,))
       self.reflex_fired_at = np.full(n, -1)
+      self.reflex_first_leg = np.full(n, -1)
       # Flat ground is a heightfield of zeros as far as heights go.
       self._heights = np.zeros(
           (n,)
@@ -315,6 +320,7 @@ class BatchedWalk:
     for field in self._reflex:
       field[ids] = 0
     self.reflex_fired_at[ids] = -1
+    self.reflex_first_leg[ids] = -1
     self._running = np.union1d(self._running, ids)
     # Whether every episode started at the same time, and so has taken as
     # many steps as any other still running.
@@ -564,6 +570,7 @@ class BatchedWalk:
     for k in np.flatnonzero(first):
       i = ids[k]
       self.reflex_fired_at[i] = self.steps[i]
+      self.reflex_first_leg[i] = reflex.first_leg(found_now[k])
       self.set_gait(reflex.gait_after(found_now[k]), ids=[i])
 
   def _step_physics(

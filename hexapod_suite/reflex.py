@@ -88,9 +88,12 @@ def update(
   )
 
 
+def first_leg(found_now: Sequence[bool] | np.ndarray) -> int:
+  """Of the legs `found_now` (6,), the first in ring order."""
+  return int(np.flatnonzero(found_now)[0])
+
+
 def gait_after(found_now: Sequence[bool] | np.ndarray) -> str:
   """The gait to walk once the legs `found_now` (6,) are the first found:
-  the five-leg gait without the first of them in ring order
-  (`cpg.FIVE_LEG_GAITS`)."""
-  first = int(np.flatnonzero(found_now)[0])
-  return cpg.FIVE_LEG_GAITS[kinematics.LEG_NAMES[first]].name
+  the five-leg gait without `first_leg` of them (`cpg.FIVE_LEG_GAITS`)."""
+  return cpg.FIVE_LEG_GAITS[kinematics.LEG_NAMES[first_leg(found_now)]].name

@@ -136,6 +136,7 @@ class CPGAction(dm_env.Environment):
     self._damage_reflex = damage_reflex
     self._reflex = reflex.initial_state()
     self._reflex_fired_at: Optional[int] = None
+    self._reflex_first_leg: Optional[int] = None
 
   @property
   def gait(self) -> cpg.Gait:
@@ -170,6 +171,12 @@ class CPGAction(dm_env.Environment):
     return self._reflex_fired_at
 
   @property
+  def reflex_first_leg(self) -> Optional[int]:
+    """The leg (ring index) the reflex found first, which chose the gait,
+    or None."""
+    return self._reflex_first_leg
+
+  @property
   def hopf(self) -> cpg.HopfParameters:
     return self._hopf
 
@@ -196,7 +203,7 @@ class CPGAction(dm_env.Environment):
     self._rhythm = self._episode_rhythm
     self._reset_next_step = False
     self._reflex = reflex.initial_state()
-    self._reflex_fired_at = None
+    self._reflex_fired_at = self._reflex_first_leg = None
     return self._observe(self._env.reset())
 
   def step(self, action) -> dm_env.TimeStep:
@@ -222,6 +229,7 @@ class CPGAction(dm_env.Environment):
     )
     if found_now.any() and self._reflex_fired_at is None:
       self._reflex_fired_at = self._steps
+      self._reflex_first_leg = reflex.first_leg(found_now)
       self.set_gait(reflex.gait_after(found_now))
 
   def _state(self) -> tuple[np.ndarray, np.ndarray]:

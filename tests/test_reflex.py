@@ -34,7 +34,8 @@ def test_a_lost_or_passive_leg_is_found_within_a_second(kind, leg, at):
   assert 0 < delay <= 1.0
   found = np.flatnonzero(env.legs_found)
   assert kinematics.LEG_NAMES.index(leg) in found
-  assert env.gait.name == cpg.FIVE_LEG_GAITS[leg].name  # Found first.
+  assert env.reflex_first_leg == kinematics.LEG_NAMES.index(leg)
+  assert env.gait.name == cpg.FIVE_LEG_GAITS[leg].name
 
 
 def test_an_intact_robot_walks_its_gait_without_a_false_alarm():
@@ -85,6 +86,7 @@ def test_the_batched_engine_fires_as_the_wrapper_does(task):
       assert result.reward[row] == time_step.reward
     assert env.reflex_fired_at == engine.reflex_fired_at[i] > 0
     np.testing.assert_array_equal(env.legs_found, engine.legs_found[i])
+    assert env.reflex_first_leg == engine.reflex_first_leg[i]
 
 
 @pytest.mark.parametrize('leg', kinematics.LEG_NAMES)

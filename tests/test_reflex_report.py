@@ -1,0 +1,32 @@
+"""The reflex's delay and false-alarm figures, from short walks."""
+
+import numpy as np
+
+from agents.measuring import evaluation
+from agents.measuring import reflex_checks
+from hexapod_suite import kinematics
+
+_SEEDS = evaluation.terrain_seeds(0, 2)
+
+
+def test_every_leg_lost_or_passive_is_found_and_named():
+  rows = reflex_checks.delays('cpg_tripod', _SEEDS, 1200)
+  assert len(rows) == 6 * len(reflex_checks.KINDS) * 2
+  assert {r['leg'] for r in rows} == set(kinematics.LEG_NAMES)
+  for row in rows:
+    assert row['missed'] == 0 and row['right_leg'] == row['episodes']
+    assert 0 < row['delay_mean_s'] <= row['delay_max_s'] <= 1.0
+
+
+def test_false_alarms_are_counted_per_family_and_difficulty():
+  rows = reflex_checks.false_alarms(
+      'cpg_tripod', ['rugged'], _SEEDS, 500, difficulties=(0.0,)
+  )
+  (row,) = rows
+  assert (row['family'], row['difficulty'], row['episodes']) == (
+      'rugged',
+      0.0,
+      2,
+  )
+  assert row['fired'] == 0 and np.isnan(row['first_fire_s'])
+  assert row['fired_low'] == 0.0 < row['fired_high']
