@@ -27,6 +27,17 @@ class EpisodeHashTest(absltest.TestCase):
     }
     self.assertLen(hashes, 3)
 
+  def test_the_physics_is_the_one_every_figure_was_measured_with(self):
+    for (task, kwargs), recorded in zip(
+        episode_hash.CONFIGURATIONS, episode_hash.RECORDED
+    ):
+      self.assertEqual(
+          episode_hash.episode_hash(task, kwargs, 'composer'),
+          recorded,
+          f'{task} {kwargs}: another MuJoCo, or a change that moves the '
+          'trajectories; every figure in docs/ needs measuring again.',
+      )
+
   def test_an_unknown_engine_is_refused(self):
     with self.assertRaisesRegex(ValueError, 'batched'):
       episode_hash.episode_hash('rough_walk', {}, 'gpu', steps=1)

@@ -28,6 +28,14 @@ CONFIGURATIONS = (
 )
 STEPS = 300
 ENGINES = ('composer', 'batched')
+# CONFIGURATIONS' hashes (seed 0, STEPS) on the pinned MuJoCo, as every
+# figure in docs/ was measured: another physics moves them
+# (docs/decisions/pinned-physics.md).
+RECORDED = (
+    'c725cb445247ea5ada29a8ac49bc739cc15ced7082f77f77800a560df366ed26',
+    '61295740c3a7775080b66b3946c09e8407720bbbb6ea0dd211ac2ca94f785c87',
+    '24f2b6d26ddff4eb2546ffcbba3744695cddf6b14493e2266f6edffc1ec8262a',
+)
 
 
 def _actions(spec, steps: int, seed: int) -> np.ndarray:
