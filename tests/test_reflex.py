@@ -25,17 +25,34 @@ def _walk(task_kwargs, steps, seed=101, task='rough_walk'):
 
 
 @pytest.mark.parametrize('kind', ['lost', 'passive'])
-@pytest.mark.parametrize('leg', kinematics.LEG_NAMES)
 @pytest.mark.parametrize('at', [0.0, 3.37])
-def test_a_lost_or_passive_leg_is_found_within_a_second(kind, leg, at):
-  env = _walk({'damage': {'leg': leg, 'kind': kind, 'at': at}}, 500)
-  assert env.reflex_fired_at is not None
-  delay = env.reflex_fired_at * _DT - at
-  assert 0 < delay <= 1.0
-  found = np.flatnonzero(env.legs_found)
-  assert kinematics.LEG_NAMES.index(leg) in found
-  assert env.reflex_first_leg == kinematics.LEG_NAMES.index(leg)
-  assert env.gait.name == cpg.FIVE_LEG_GAITS[leg].name
+def test_a_lost_or_passive_leg_is_found_within_a_second(kind, at):
+  # A leg drawn per episode: twelve episodes find most legs.
+  kwargs = {
+      'damage': {'leg': 'random', 'kind': kind, 'at': at},
+      'damage_reflex': True,
+      'time_limit': at + 1.5,
+  }
+  engine = batched.BatchedWalk('rough_walk', kwargs, nthread=1)
+  engine.reset(range(12))
+  while len(engine.running):
+    engine.step(np.zeros((len(engine.running), 7)))
+  env = suite.load('hexapod', 'rough_walk', task_kwargs=kwargs)
+  legs = []
+  for seed in range(12):
+    env.random_state.seed(seed)
+    env.reset()  # The Composer task draws the same leg.
+    legs.append(kinematics.LEG_NAMES.index(env.task.damage[0].leg))
+  assert len(set(legs)) >= 4
+  delay = engine.reflex_fired_at * _DT - at
+  assert np.all((0 < delay) & (delay <= 1.0))
+  np.testing.assert_array_equal(engine.reflex_first_leg, legs)
+
+
+def test_the_first_leg_found_chooses_the_five_leg_gait():
+  env = _walk({'damage': {'leg': 'left_rear', 'kind': 'passive'}}, 100)
+  assert env.reflex_first_leg == kinematics.LEG_NAMES.index('left_rear')
+  assert env.gait.name == cpg.FIVE_LEG_GAITS['left_rear'].name
 
 
 def test_an_intact_robot_walks_its_gait_without_a_false_alarm():

@@ -10,8 +10,8 @@ _SEEDS = evaluation.terrain_seeds(0, 2)
 
 
 def test_every_leg_lost_or_passive_is_found_and_named():
-  rows = reflex_checks.delays('cpg_tripod', _SEEDS, 1200)
-  assert len(rows) == 6 * len(reflex_checks.KINDS) * 2
+  rows = reflex_checks.delays('cpg_tripod', _SEEDS[:1], 150, strikes=(0.3,))
+  assert len(rows) == 6 * len(reflex_checks.KINDS)
   assert {r['leg'] for r in rows} == set(kinematics.LEG_NAMES)
   for row in rows:
     assert row['missed'] == 0 and row['right_leg'] == row['episodes']

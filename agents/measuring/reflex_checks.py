@@ -57,6 +57,7 @@ def delays(
     seeds: Sequence[int],
     steps: int,
     policy_paths: Optional[Mapping[str, str]] = None,
+    strikes: Sequence[float] = STRIKES,
 ) -> list[dict]:
   """Per leg, kind and strike time: the reflex's delay (mean, max, s) over
   the episodes it fired in, how many it missed, and how many times the leg
@@ -64,7 +65,7 @@ def delays(
   rows = []
   for leg in kinematics.LEG_NAMES:
     for kind in KINDS:
-      for at in STRIKES:
+      for at in strikes:
         # LegDamages, not dicts: engines are keyed by their task keywords.
         damage = damage_module.parse({'leg': leg, 'kind': kind, 'at': at})
         fired, first = _walk(
