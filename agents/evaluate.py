@@ -119,9 +119,12 @@ _ERR_POLICY_TWICE = (
 
 flags.register_validator(
     'controllers',
-    lambda names: bool(names) and set(names) <= set(evaluation.ALL_CONTROLLERS),
+    lambda names: bool(names)
+    and {n.removesuffix('+' + robustness.REFLEX) for n in names}
+    <= set(evaluation.ALL_CONTROLLERS),
     message=f'--controllers must name controllers among '
-    f'{list(evaluation.ALL_CONTROLLERS)}.',
+    f'{list(evaluation.ALL_CONTROLLERS)} (with --robustness, each also '
+    f'+{robustness.REFLEX}).',
 )
 
 flags.register_validator(

@@ -20,7 +20,7 @@ def rows():
   try:
     return robustness.run(
         _CONTROLLERS,
-        ['lost_middle', 'weak_front'],
+        ['lost_right_middle', 'weak_right_front'],
         ['paper'],
         evaluation.terrain_seeds(0, 3),
         _STEPS,
@@ -51,7 +51,7 @@ def test_intact_is_the_evaluation_s_walk_on_the_same_terrains(rows):
 def test_a_lost_middle_leg_costs_the_tripod_most_of_its_distance(rows):
   summary = robustness.summarise(rows, np.random.RandomState(0))
   cells = {(e['condition'], e['controller']): e for e in summary}
-  lost = cells['lost_middle', 'cpg_tripod']
+  lost = cells['lost_right_middle', 'cpg_tripod']
   assert lost['kept'] < 0.6
   assert lost['kept_low'] <= lost['kept'] <= lost['kept_high']
   intact = cells[robustness.INTACT, 'cpg_tripod']
@@ -68,18 +68,50 @@ def test_the_outputs_are_written_and_name_each_condition_s_damage(
   robustness.write_outputs(str(tmp_path), rows, summary, {}, _CONTROLLERS)
   with open(tmp_path / robustness.JSON_FILE) as f:
     written = json.load(f)
-  assert written['conditions']['lost_middle'] == [
+  assert written['conditions']['lost_right_middle'] == [
       {'leg': 'right_middle', 'kind': 'lost', 'at': 0.0}
   ]
   table = (tmp_path / robustness.MARKDOWN_FILE).read_text()
-  assert '| lost_middle |' in table
+  assert '| lost_right_middle |' in table
   assert (tmp_path / robustness.FIGURE_FILE).stat().st_size > 0
 
 
 def test_conditions_start_intact_and_unknown_ones_are_refused():
-  assert robustness.check_conditions(['lost_rear']) == ['intact', 'lost_rear']
+  assert robustness.check_conditions(['lost_left_rear']) == [
+      'intact',
+      'lost_left_rear',
+  ]
   with pytest.raises(ValueError, match='melted'):
     robustness.check_conditions(['melted'])
   # Every damaged leg of every condition is one the suite accepts.
   for spec in robustness.CONDITIONS.values():
     damage.parse(list(spec))
+
+
+def test_a_controller_with_the_reflex_walks_its_five_leg_gait(rows):
+  backend = lanes.BatchedBackend(1)
+  try:
+    reflexive = robustness.run(
+        ['cpg_tripod+reflex'],
+        ['lost_right_middle'],
+        ['paper'],
+        evaluation.terrain_seeds(0, 3),
+        _STEPS,
+        backend,
+    )
+  finally:
+    backend.close()
+  plain = {
+      (r['condition'], r['terrain']): r['d_y']
+      for r in rows
+      if r['controller'] == 'cpg_tripod'
+  }
+  for row in reflexive:
+    key = (row['condition'], row['terrain'])
+    if row['condition'] == robustness.INTACT:  # Nothing to find.
+      assert row['d_y'] == plain[key]
+    else:
+      assert row['d_y'] != plain[key]
+  assert robustness.base_controller('rl_cpg+reflex') == ('rl_cpg', True)
+  with pytest.raises(ValueError, match='suffix'):
+    robustness.base_controller('rl_cpg+magic')

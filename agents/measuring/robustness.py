@@ -8,8 +8,9 @@ keeps (ratio of means, with a bootstrap interval over terrains), the paired
 difference from intact with its Wilcoxon test, and Died and success with
 exact McNemar tests against intact.
 
-The legs damaged are the right side's front, middle and rear: the robot is
-left-right symmetric, so the left side's would repeat them.
+Every leg is damaged in turn: the robot is left-right symmetric but its
+gaits are not (the tetrapod keeps 97% of its walk without its right front
+leg and 12% without its left front one, on validation terrains).
 """
 
 import collections
@@ -29,9 +30,9 @@ from agents.measuring import settings as settings_module
 from agents.measuring import statistics
 from hexapod_suite import atomic_files
 from hexapod_suite import damage
+from hexapod_suite import kinematics
 
 INTACT = 'intact'
-LEGS = {'front': 'right_front', 'middle': 'right_middle', 'rear': 'right_rear'}
 # Mid-walk damage strikes this far into an episode, s: a third of the
 # 30 s episodes the robustness table walks.
 MID_WALK = 10.0
@@ -39,12 +40,17 @@ STEPS = 3000  # 30 s, as the probes that first measured damage walked.
 # The parameters of the kinds that take one.
 _PARAMETERS = {'weak': {'k': 0.5}, 'short': {'fraction': 0.5}}
 _KINDS = ('lost', 'passive', 'locked', 'weak', 'short')
-# The controllers of the table: every pure gait and the shipped RL-CPGs.
+# A controller's suffix that turns on the damage reflex (`reflex`).
+REFLEX = 'reflex'
+# The controllers of the table: every pure gait, the tripod with the
+# reflex, and the shipped RL-CPGs, the tripod's with the reflex too.
 CONTROLLERS = (
     'cpg_tripod',
+    'cpg_tripod+reflex',
     'cpg_tetrapod',
     'cpg_wave',
     'rl_cpg',
+    'rl_cpg+reflex',
     'rl_cpg_curriculum',
 )
 
@@ -52,9 +58,9 @@ CONTROLLERS = (
 def _conditions() -> dict[str, tuple[dict, ...]]:
   conditions: dict[str, tuple[dict, ...]] = {INTACT: ()}
   for kind in _KINDS:
-    for position, leg in LEGS.items():
+    for leg in kinematics.LEG_NAMES:
       for suffix, at in (('', 0.0), ('_mid_walk', MID_WALK)):
-        conditions[f'{kind}_{position}{suffix}'] = (
+        conditions[f'{kind}_{leg}{suffix}'] = (
             dict(leg=leg, kind=kind, at=at, **_PARAMETERS.get(kind, {})),
         )
   # Two legs that are not ring neighbours: a quadruped remains.
@@ -99,6 +105,15 @@ _CELL_COLUMNS = (
 )
 
 
+def base_controller(name: str) -> tuple[str, bool]:
+  """A controller of the table and whether it walks with the damage
+  reflex: 'cpg_tripod+reflex' is the pure tripod with `damage_reflex`."""
+  base, plus, suffix = name.partition('+')
+  if plus and suffix != REFLEX:
+    raise ValueError(f'{name!r}: the only suffix is +{REFLEX}.')
+  return base, bool(plus)
+
+
 def check_conditions(names: Sequence[str]) -> list[str]:
   """`names` with the intact condition first (every other is read against
   it); ValueError naming an unknown one."""
@@ -131,9 +146,18 @@ def run(
       if CONDITIONS[condition]:
         # LegDamages, not dicts: engines are keyed by their task keywords.
         kwargs['damage'] = damage.parse(CONDITIONS[condition])
-      controllers = evaluation.make_controllers(
-          controller_names, setting.task, 'tripod', policy_paths or {}, kwargs
-      )
+      controllers = {}
+      for name in controller_names:
+        base, reflexive = base_controller(name)
+        (policy,) = evaluation.make_controllers(
+            [base],
+            setting.task,
+            'tripod',
+            policy_paths or {},
+            dict(kwargs, damage_reflex=True) if reflexive else kwargs,
+        ).values()
+        policy.metadata = dict(policy.metadata, name=name)
+        controllers[name] = policy
       cell = {'setting': setting_name, 'condition': condition}
       cells.append((cell, controllers, setting.difficulty))
   return evaluation.walk_cells(cells, seeds, steps, backend, progress)
