@@ -12,7 +12,9 @@ foot forward: that half is the swing, and `kinematics.map_to_feet` lifts the
 foot in it.
 """
 
+import contextlib
 import dataclasses
+from typing import Iterator
 
 import numpy as np
 
@@ -81,15 +83,16 @@ GAITS = {
 # itself falls over without its left front or right rear leg (it keeps 12%
 # and 9% of its walk without them). Each is the best of the 42 such tables
 # that pass that static test, walked by the pure CPG on validation terrains
-# (docs/decisions/five-leg-gaits.md). The lost leg's own onset is only kept
-# for the ring coupling. Onsets in ring order: RF, LF, LM, LR, RR, RM.
+# (docs/decisions/five-leg-gaits.md, `python -m agents.five_leg_search`).
+# The lost leg's own onset, 0, only enters the ring coupling. Onsets in
+# ring order: RF, LF, LM, LR, RR, RM.
 _FIVE_LEG_ONSETS = {
     'right_front': (0, 0, 2 / 3, 0, 1 / 3, 2 / 3),
-    'left_front': (0, 1 / 3, 2 / 3, 1 / 3, 0, 2 / 3),
-    'left_middle': (0, 1 / 3, 1 / 3, 0, 2 / 3, 1 / 3),
+    'left_front': (0, 0, 2 / 3, 1 / 3, 0, 2 / 3),
+    'left_middle': (0, 1 / 3, 0, 0, 2 / 3, 1 / 3),
     'left_rear': (0, 2 / 3, 1 / 3, 0, 0, 1 / 3),
-    'right_rear': (0, 2 / 3, 1 / 3, 0, 1 / 3, 2 / 3),
-    'right_middle': (0, 2 / 3, 1 / 3, 0, 2 / 3, 1 / 3),
+    'right_rear': (0, 2 / 3, 1 / 3, 0, 0, 2 / 3),
+    'right_middle': (0, 2 / 3, 1 / 3, 0, 2 / 3, 0),
 }
 FIVE_LEG_GAITS = {
     leg: Gait(f'without_{leg}', 2 / 3, onsets)
@@ -102,14 +105,28 @@ _ALL_GAITS = {
 }
 
 _ERR_GAIT = 'Unknown gait {name!r}; valid gaits: {valid}.'
+_ERR_TAKEN = 'A gait called {name!r} is registered already.'
 
 
 def gait(name: str) -> Gait:
-  """The gait called `name` (of `GAITS` or `FIVE_LEG_GAITS`); ValueError
-  naming the valid ones otherwise."""
+  """The gait called `name` (of `GAITS`, `FIVE_LEG_GAITS` or `registered`);
+  ValueError naming the valid ones otherwise."""
   if name not in _ALL_GAITS:
     raise ValueError(_ERR_GAIT.format(name=name, valid=sorted(_ALL_GAITS)))
   return _ALL_GAITS[name]
+
+
+@contextlib.contextmanager
+def registered(new: Gait) -> Iterator[Gait]:
+  """A gait of your own, known by its name (to `gait=`, `set_gait` and
+  the batched engine) within the block: how a search tries candidates."""
+  if new.name in _ALL_GAITS:
+    raise ValueError(_ERR_TAKEN.format(name=new.name))
+  _ALL_GAITS[new.name] = new
+  try:
+    yield new
+  finally:
+    del _ALL_GAITS[new.name]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from agents.measuring import five_leg_gaits
 from hexapod_suite import batched
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
@@ -145,3 +146,19 @@ def test_a_five_leg_gait_walks_where_the_tripod_and_tetrapod_cannot(leg):
   five = distance(cpg.FIVE_LEG_GAITS[leg].name)
   assert five > 0.4  # In 15 s; the intact tetrapod walks ~0.75 m.
   assert five > 2 * distance('tripod')
+
+
+def test_the_shipped_five_leg_gaits_are_candidates_of_their_search():
+  feet = suite.load('hexapod', 'flat_walk').task.walker.standing_feet[:, :2]
+  for lost, leg in enumerate(kinematics.LEG_NAMES):
+    found = five_leg_gaits.candidates(lost, feet)
+    assert len(found) == 14
+    shipped = tuple(round(o, 6) for o in cpg.FIVE_LEG_GAITS[leg].swing_onsets)
+    assert shipped in found, leg
+  gait = cpg.Gait('candidate', 2 / 3, found[0])
+  assert five_leg_gaits.walk(gait, leg, 'lost', 'paper', [1], 0.1) != 0.0
+  with pytest.raises(ValueError, match="Unknown gait 'candidate'"):
+    cpg.gait('candidate')  # Known only while it walked.
+  with pytest.raises(ValueError, match='registered already'):
+    with cpg.registered(cpg.Gait('tripod', 0.5, (0,) * 6)):
+      pass

@@ -1,0 +1,48 @@
+r"""The search behind `cpg.FIVE_LEG_GAITS`, for each leg lost.
+
+    python -m agents.five_leg_search --legs=right_middle
+
+Prints, per leg, the winning onsets and the finalists' distances (the pure
+CPG, 8 validation terrains x 20 s), beside the tetrapod's and the shipped
+five-leg gait's (`agents/measuring/five_leg_gaits.py`).
+"""
+
+from absl import app
+from absl import flags
+
+from agents.measuring import five_leg_gaits
+from hexapod_suite import cpg
+from hexapod_suite import kinematics
+
+_LEGS = flags.DEFINE_list(
+    'legs', list(kinematics.LEG_NAMES), 'The legs lost, one search each.'
+)
+_NUM_TERRAINS = flags.DEFINE_integer(
+    'num_terrains', 8, 'Validation terrains.', lower_bound=1
+)
+
+
+def main(argv):
+  del argv  # Unused.
+  for leg in _LEGS.value:
+    rows = five_leg_gaits.search(leg, _NUM_TERRAINS.value)
+    print(f'{leg}: {len(rows)} candidates pass the static test')
+    for row in rows[:8]:
+      shipped = (
+          ' (shipped)'
+          if tuple(row['onsets'])
+          == tuple(round(o, 6) for o in cpg.FIVE_LEG_GAITS[leg].swing_onsets)
+          else ''
+      )
+      onsets = ', '.join(f'{3 * o:.0f}/3' for o in row['onsets'])
+      print(
+          f"  ({onsets}): score {row['score']:.3f} m; lost "
+          f"{row['lost_paper']:.3f} / {row['lost_hard']:.3f}, passive "
+          f"{row['passive_paper']:.3f} / {row['passive_hard']:.3f} m "
+          f'(paper / hard){shipped}'
+      )
+    print(flush=True)
+
+
+if __name__ == '__main__':
+  app.run(main)
