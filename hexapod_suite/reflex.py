@@ -6,15 +6,15 @@ It reads what the paper's observation already holds, each control step:
   of its |tau| stay below `PASSIVE_TORQUE` for `PASSIVE_STEPS` steps. An
   intact leg's largest |tau| never fell below 0.004 N m in a step of any
   gait on the ladder;
-- a **lost** leg never touches the ground and holds no weight: its foot
-  has no contact for `LOST_STANCE_STEPS` steps in which its oscillator is
-  in stance (y >= 0), counted since its last contact, and its knee's mean
-  |tau| over those steps is below `LOST_KNEE_TORQUE`. One tripod stance is
-  40 steps, so a lost leg is found within about 0.8 s. An intact foot goes
-  as long without ground over a step's edge or a hole; there its knee
-  still carries the shank (median 0.16 N m, against a stump's 0.04), which
-  halved such false alarms on design terrains (11 of 24 hard episodes to
-  6) and missed no lost leg of 18.
+- a **lost** leg never touches the ground: its foot has no contact for
+  `LOST_STANCE_STEPS` steps in which its oscillator is in stance (y >= 0),
+  counted since its last contact. One tripod stance is 40 steps, so a lost
+  leg is found within about 0.8 s. An intact foot can go as long without
+  ground over a step's edge or a hole: on the ladder's harder half the
+  reflex fires on intact robots too (docs/damage.md). Gating it on the
+  knee's mean torque (a stump carries no shank) halved the pure CPG's false
+  alarms on design terrains but hid every lost leg from `rl_cpg`, whose
+  actions keep the stump's servos working; it is not used.
 
 When it finds a leg it moves the CPG to the five-leg gait without that leg
 (`gait_after`, `cpg.FIVE_LEG_GAITS`), through a transition, as `set_gait`
@@ -36,28 +36,21 @@ TORQUES = 'walker/joint_torques'
 PASSIVE_TORQUE = 0.005  # N m.
 PASSIVE_STEPS = 10  # 0.1 s.
 LOST_STANCE_STEPS = 36  # Stance steps without contact: 0.36 s of stance.
-LOST_KNEE_TORQUE = 0.15  # N m, the mean over those steps.
-_KNEE = 1  # Of a leg's servos: hip, knee, ankle.
 
 
 class ReflexState(NamedTuple):
-  """Per episode and leg, (..., 6): the steps each sign has lasted, the
-  knee's |tau| summed over the stance steps without contact, and whether
-  the reflex has found the leg."""
+  """Per episode and leg, (..., 6): the steps each sign has lasted, and
+  whether the reflex has found the leg."""
 
   quiet_steps: np.ndarray
   stance_without_contact: np.ndarray
-  knee_torque: np.ndarray
   found: np.ndarray
 
 
 def initial_state(batch_shape: tuple[int, ...] = ()) -> ReflexState:
   shape = batch_shape + (len(kinematics.LEG_NAMES),)
   return ReflexState(
-      np.zeros(shape, int),
-      np.zeros(shape, int),
-      np.zeros(shape),
-      np.zeros(shape, bool),
+      np.zeros(shape, int), np.zeros(shape, int), np.zeros(shape, bool)
   )
 
 
@@ -76,22 +69,23 @@ def update(
     in_stance: (..., 6) whether each oscillator was in stance (y >= 0) at
       the step.
   """
-  per_leg = np.abs(np.reshape(torques, np.shape(torques)[:-1] + (-1, 3)))
-  quiet = np.all(per_leg < PASSIVE_TORQUE, axis=-1)
+  quiet = np.all(
+      np.abs(np.reshape(torques, np.shape(torques)[:-1] + (-1, 3)))
+      < PASSIVE_TORQUE,
+      axis=-1,
+  )
   quiet_steps = np.where(quiet, state.quiet_steps + 1, 0)
   touching = np.asarray(contacts) > 0.5
-  stance = np.asarray(in_stance, bool)
-  missing = np.where(touching, 0, state.stance_without_contact + stance)
-  knee = np.where(
-      touching, 0.0, state.knee_torque + stance * per_leg[..., _KNEE]
+  missing = np.where(
+      touching,
+      0,
+      state.stance_without_contact + np.asarray(in_stance, int),
   )
-  weightless = knee < LOST_KNEE_TORQUE * np.maximum(missing, 1)
   found_now = ~state.found & (
-      (quiet_steps >= PASSIVE_STEPS)
-      | ((missing >= LOST_STANCE_STEPS) & weightless)
+      (quiet_steps >= PASSIVE_STEPS) | (missing >= LOST_STANCE_STEPS)
   )
   return (
-      ReflexState(quiet_steps, missing, knee, state.found | found_now),
+      ReflexState(quiet_steps, missing, state.found | found_now),
       found_now,
   )
 

@@ -1,6 +1,7 @@
 """The reflex's delay and false-alarm figures, from short walks."""
 
 import numpy as np
+import pytest
 
 from agents.measuring import evaluation
 from agents.measuring import reflex_checks
