@@ -10,8 +10,11 @@ from hexapod_suite import kinematics
 _SEEDS = evaluation.terrain_seeds(0, 2)
 
 
-def test_every_leg_lost_or_passive_is_found_and_named():
-  rows = reflex_checks.delays('cpg_tripod', _SEEDS[:1], 150, strikes=(0.3,))
+@pytest.mark.parametrize('controller', ['cpg_tripod', 'rl_cpg'])
+def test_every_leg_lost_or_passive_is_found_and_named(controller):
+  # A learned policy's actions keep a stump's servos working: it is still
+  # found.
+  rows = reflex_checks.delays(controller, _SEEDS[:1], 150, strikes=(0.3,))
   assert len(rows) == 6 * len(reflex_checks.KINDS)
   assert {r['leg'] for r in rows} == set(kinematics.LEG_NAMES)
   for row in rows:
