@@ -267,8 +267,8 @@ def figure(path: str, summary: Sequence[dict]) -> None:
       1,
       squeeze=False,
       figsize=(
-          max(8.0, 0.45 * len(conditions) * len(controllers) / 2),
-          4.2 * len(setting_names),
+          min(18.0, max(8.0, 0.55 * len(conditions))),
+          4.8 * len(setting_names),
       ),
   )
   width = 0.8 / max(len(controllers), 1)
