@@ -111,7 +111,7 @@ def test_unknown_names_are_refused(args, message):
             'flat_walk',
             {'gait': 'gallop'},
             "Unknown gait 'gallop'; valid gaits: "
-            "\\['tetrapod', 'tripod', 'wave'\\]",
+            "\\['tetrapod', 'tripod', 'wave', 'without_left_front',",
         ),
         ('rough_walk', {'gait': 'trot', 'action_space': 'joints'}, "'trot'"),
         (
