@@ -1,9 +1,9 @@
 """Leg damage: each kind does to the simulated robot what it says."""
 
+import engines
 import numpy as np
 import pytest
 
-from hexapod_suite import batched
 from hexapod_suite import damage
 from hexapod_suite import kinematics
 from hexapod_suite import suite
@@ -244,26 +244,10 @@ def test_the_batched_engine_walks_damage_as_the_composer_task(kind, task, at):
   kwargs = {'damage': spec, 'damage_observation': True, 'time_limit': 1.0}
   seeds = (4, 5, 4)  # A seed met again is copied, damage and all.
   actions = np.random.default_rng(0).uniform(-0.5, 0.5, (100, len(seeds), 7))
-  engine = batched.BatchedWalk(task, kwargs, nthread=1)
-  first, steps = engine.reset(seeds), []
-  while len(engine.running):
-    steps.append(engine.step(actions[len(steps), engine.running]))
-  for i, seed in enumerate(seeds):
-    env = suite.load('hexapod', task, task_kwargs=dict(kwargs, random=seed))
-    time_step = env.reset()
-    for key, value in time_step.observation.items():
-      np.testing.assert_array_equal(first[key][i], value, err_msg=key)
-    for k, result in enumerate(steps):
-      if i not in result.ids:
-        break
-      row = list(result.ids).index(i)
-      time_step = env.step(actions[k, i])
-      for key, value in time_step.observation.items():
-        np.testing.assert_array_equal(
-            result.observation[key][row], value, err_msg=f'{key}, step {k}'
-        )
-      assert result.reward[row] == time_step.reward
-    assert time_step.last() and all(env.task.struck)
+  _, envs = engines.walk_both(task, kwargs, seeds, actions)
+  for env in envs:  # Each walked to its end, every damage struck.
+    assert env.task.termination_reason is not None
+    assert all(env.task.struck)
 
 
 def test_mujoco_constants_follow_a_lost_leg_s_masses_in_mid_walk():

@@ -1,5 +1,6 @@
 """The damage reflex: it finds a lost or passive leg and changes the gait."""
 
+import engines
 import numpy as np
 import pytest
 
@@ -84,24 +85,8 @@ def test_the_batched_engine_fires_as_the_wrapper_does(task):
   }
   seeds = (7, 8)
   actions = np.random.default_rng(1).uniform(-0.3, 0.3, (300, 2, 7))
-  engine = batched.BatchedWalk(task, kwargs, nthread=1)
-  engine.reset(seeds)
-  steps = []
-  while len(engine.running):
-    steps.append(engine.step(actions[len(steps), engine.running]))
-  for i, seed in enumerate(seeds):
-    env = suite.load('hexapod', task, task_kwargs=dict(kwargs, random=seed))
-    env.reset()
-    for k, result in enumerate(steps):
-      if i not in result.ids:
-        break
-      row = list(result.ids).index(i)
-      time_step = env.step(actions[k, i])
-      for key, value in time_step.observation.items():
-        np.testing.assert_array_equal(
-            result.observation[key][row], value, err_msg=f'{key}, step {k}'
-        )
-      assert result.reward[row] == time_step.reward
+  engine, envs = engines.walk_both(task, kwargs, seeds, actions)
+  for i, env in enumerate(envs):
     assert env.reflex_fired_at == engine.reflex_fired_at[i] > 0
     np.testing.assert_array_equal(env.legs_found, engine.legs_found[i])
     assert env.reflex_first_leg == engine.reflex_first_leg[i]

@@ -14,13 +14,12 @@ _STEPS = 200
 _CONTROLLERS = ('cpg_tripod', 'rl_cpg')
 
 
-@pytest.fixture(scope='module')
-def rows():
+def _run(controllers, conditions):
   backend = lanes.BatchedBackend(1)
   try:
     return robustness.run(
-        _CONTROLLERS,
-        ['lost_right_middle', 'weak_right_front'],
+        controllers,
+        conditions,
         ['paper'],
         evaluation.terrain_seeds(0, 3),
         _STEPS,
@@ -28,6 +27,11 @@ def rows():
     )
   finally:
     backend.close()
+
+
+@pytest.fixture(scope='module')
+def rows():
+  return _run(_CONTROLLERS, ['lost_right_middle', 'weak_right_front'])
 
 
 def test_intact_is_the_evaluation_s_walk_on_the_same_terrains(rows):
@@ -89,18 +93,7 @@ def test_conditions_start_intact_and_unknown_ones_are_refused():
 
 
 def test_a_controller_with_the_reflex_walks_its_five_leg_gait(rows):
-  backend = lanes.BatchedBackend(1)
-  try:
-    reflexive = robustness.run(
-        ['cpg_tripod+reflex'],
-        ['lost_right_middle'],
-        ['paper'],
-        evaluation.terrain_seeds(0, 3),
-        _STEPS,
-        backend,
-    )
-  finally:
-    backend.close()
+  reflexive = _run(['cpg_tripod+reflex'], ['lost_right_middle'])
   plain = {
       (r['condition'], r['terrain']): r['d_y']
       for r in rows
