@@ -365,3 +365,24 @@ def test_sample_efficiency_of_each_finished_run_against_its_cpg():
   assert run['steps_to_1.02_cpg'] == 800  # 5.1 m first passed at 800.
   assert run['steps_to_0.9_cpg'] == 0
   assert run['plateau_env_steps'] == 800  # 90% of the 0.2 m gain.
+
+
+def test_the_committed_record_holds_the_committed_seed_table_s_runs():
+  """docs/study_runs/ and docs/study_seeds.csv were measured apart; each
+  seed both hold has the same mean distance to the last bit."""
+  root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+  docs = os.path.join(root, 'docs')
+  matrices = report.scores(
+      report.read_results([os.path.join(docs, 'study_runs')])
+  )
+  table = {
+      (r['controller'], r['setting'], int(r['training_seed'])): float(r['d_y'])
+      for r in _read(os.path.join(docs, report.SEEDS_FILE))
+  }
+  both = 0
+  for (name, setting), score in matrices.items():
+    for i, seed in enumerate(score.seeds):
+      if (name, setting, seed) in table:
+        assert score.d_y[i].mean() == table[name, setting, seed]
+        both += 1
+  assert both >= 4  # The pure CPG and rl_cpg's seed 0 at both settings.
