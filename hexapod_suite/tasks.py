@@ -286,7 +286,7 @@ class Walk(composer.Task):
     for name, values in self._intact.items():
       getattr(physics.model, name)[:] = values
     if self._damaged_masses:
-      _set_constants(physics)
+      damage_module.set_constants(physics.model.ptr)
       self._damaged_masses = False
     self._rules = self.step_rules(physics)
 
@@ -301,7 +301,7 @@ class Walk(composer.Task):
         )
         self._struck[i] = struck = True
     if masses:
-      _set_constants(physics)
+      damage_module.set_constants(physics.model.ptr)
       self._damaged_masses = True
     if struck:  # The servo constants the torques are read with.
       self._rules = self.step_rules(physics)
@@ -356,10 +356,6 @@ class Walk(composer.Task):
   def should_terminate_episode(self, physics):
     del physics  # Unused.
     return self._termination != rewards.Termination.NONE
-
-
-def _set_constants(physics) -> None:
-  damage_module.set_constants(physics.model.ptr)
 
 
 def step_count(time_limit: float, control_timestep: float) -> int:
