@@ -27,8 +27,10 @@ kinds are resibots' four (`leg_removal`, `passive_joint`, `blocked_joint`,
   place, the tibia's mass and its inertia scaled).
 
 `locked`, `passive` and `weak` take an optional `joint` ('hip', 'knee',
-'ankle'); without it the whole leg. The robot is not told: the observation
-stays the paper's, read from the damaged robot's sensors.
+'ankle'); without it the whole leg. A `RandomDamage` ({'kinds': [...],
+'probability': p, 'at': [low, high]}) draws a kind, a leg and a time per
+episode, or spares it, for training under damage. The robot is not told:
+the observation stays the paper's, read from the damaged robot's sensors.
 
 The edits are of model fields (`FIELDS`), so that either engine applies
 them to its own copy: the Composer task to its `physics.model`, the batched
@@ -90,6 +92,8 @@ _ERR_TYPE = (
     '"lost", "at": 7.0}}, a LegDamage, or a list of them; got {value!r}.'
 )
 _ERR_RANDOM = 'damage: {count} legs drawn at random, but only {free} are free.'
+_RANDOM_KEYS = ('kinds', 'probability', 'at', 'k', 'fraction')
+_ERR_RANDOM_KEYS = 'damage: a random damage takes no {names}; it takes {valid}.'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,23 +184,105 @@ class LegDamage:
     return (kinematics.JOINT_NAMES.index(self.joint),)
 
 
-def parse(damage) -> tuple[LegDamage, ...]:
+@dataclasses.dataclass(frozen=True)
+class RandomDamage:
+  """A damage drawn per episode: with `probability`, one of `kinds` on a
+  leg no other entry takes, striking at a time drawn uniformly from `at`.
+
+  As a dict: {'kinds': ['lost', 'passive'], 'probability': 0.5, 'at':
+  [0.0, 20.0]}; `k` and `fraction` as for `LegDamage`, needed where
+  `kinds` holds 'weak' or 'short'. Every episode draws the same four
+  numbers (the coin, the leg, the kind, the time), struck or not, so that
+  the draws of one episode do not depend on the last one's outcome.
+  """
+
+  kinds: tuple[str, ...]
+  probability: float = 1.0
+  at: tuple[float, float] = (0.0, 0.0)
+  k: Optional[float] = None
+  fraction: Optional[float] = None
+
+  def __post_init__(self):
+    kinds = (self.kinds,) if isinstance(self.kinds, str) else self.kinds
+    if not isinstance(kinds, (list, tuple)) or not kinds:
+      raise ValueError(f'damage kinds must be a list of kinds; got {kinds!r}.')
+    object.__setattr__(self, 'kinds', tuple(kinds))
+    for kind in self.kinds:
+      # The kind's own checks, with a leg and its parameter.
+      LegDamage(
+          kinematics.LEG_NAMES[0],
+          kind,
+          k=self.k if kind == 'weak' else None,
+          fraction=self.fraction if kind == 'short' else None,
+      )
+    object.__setattr__(
+        self,
+        'probability',
+        arguments.checked_real(
+            self.probability,
+            'damage probability',
+            'in [0, 1]',
+            lambda p: 0 <= p <= 1,
+        ),
+    )
+    times = self.at if isinstance(self.at, (list, tuple)) else (self.at,) * 2
+    if len(times) != 2:
+      raise ValueError(f'damage at must be [low, high] s; got {self.at!r}.')
+    low, high = (
+        arguments.checked_real(
+            t, 'damage at', 'a time >= 0 s', lambda t: t >= 0
+        )
+        for t in times
+    )
+    if high < low:
+      raise ValueError(f'damage at must be [low, high] s; got {self.at!r}.')
+    object.__setattr__(self, 'at', (low, high))
+
+  def draw(
+      self, random_state: np.random.RandomState, free: list[str]
+  ) -> Optional[LegDamage]:
+    """This episode's damage, its leg taken from `free`; None when the
+    coin spares it."""
+    coin = random_state.uniform()
+    index = random_state.randint(len(free))
+    kind = self.kinds[random_state.randint(len(self.kinds))]
+    at = random_state.uniform(*self.at)
+    if coin >= self.probability:
+      return None
+    return LegDamage(
+        free.pop(index),
+        kind,
+        at=at,
+        k=self.k if kind == 'weak' else None,
+        fraction=self.fraction if kind == 'short' else None,
+    )
+
+
+def parse(damage) -> tuple[LegDamage | RandomDamage, ...]:
   """`damage` as `LegDamage`s: None, a dict of `LegDamage`'s fields, a
   `LegDamage`, or a list or tuple of those; ValueError naming what is
   wrong, TypeError for anything else."""
   if damage is None:
     return ()
-  if isinstance(damage, (Mapping, LegDamage)):
+  if isinstance(damage, (Mapping, LegDamage, RandomDamage)):
     damage = [damage]
   if not isinstance(damage, (list, tuple)):
     raise TypeError(_ERR_TYPE.format(value=damage))
-  parsed = []
+  parsed: list[LegDamage | RandomDamage] = []
   for entry in damage:
-    if isinstance(entry, LegDamage):
+    if isinstance(entry, (LegDamage, RandomDamage)):
       parsed.append(entry)
       continue
     if not isinstance(entry, Mapping):
       raise TypeError(_ERR_TYPE.format(value=entry))
+    if 'kinds' in entry:
+      unknown = sorted(set(entry) - set(_RANDOM_KEYS))
+      if unknown:
+        raise ValueError(
+            _ERR_RANDOM_KEYS.format(names=unknown, valid=list(_RANDOM_KEYS))
+        )
+      parsed.append(RandomDamage(**entry))
+      continue
     for name in ('leg', 'kind'):
       if name not in entry:
         raise ValueError(f'damage: every entry needs {name!r}; got {entry!r}.')
@@ -209,25 +295,40 @@ def parse(damage) -> tuple[LegDamage, ...]:
           _ERR_KEYS.format(kind=kind, names=unknown, valid=list(_KEYS[kind]))
       )
     parsed.append(LegDamage(**entry))
-  random_legs = sum(d.leg == RANDOM_LEG for d in parsed)
-  free = len(kinematics.LEG_NAMES) - len(
-      {d.leg for d in parsed if d.leg != RANDOM_LEG}
-  )
+  random_legs = sum(_random_leg(d) for d in parsed)
+  free = len(kinematics.LEG_NAMES) - len(_named_legs(parsed))
   if random_legs > free:
     raise ValueError(_ERR_RANDOM.format(count=random_legs, free=free))
   return tuple(parsed)
 
 
+def _random_leg(entry: LegDamage | RandomDamage) -> bool:
+  return isinstance(entry, RandomDamage) or entry.leg == RANDOM_LEG
+
+
+def _named_legs(damages: Sequence[LegDamage | RandomDamage]) -> set[str]:
+  return {
+      d.leg for d in damages if isinstance(d, LegDamage) and d.leg != RANDOM_LEG
+  }
+
+
 def draw(
-    damages: Sequence[LegDamage], random_state: np.random.RandomState
+    damages: Sequence[LegDamage | RandomDamage],
+    random_state: np.random.RandomState,
 ) -> tuple[LegDamage, ...]:
   """The episode's damages: each 'random' leg drawn from the legs no other
-  entry names, a different one for each; named ones as they are. Draws
-  nothing from `random_state` where no leg is random."""
-  named = {d.leg for d in damages if d.leg != RANDOM_LEG}
+  entry names, a different one for each; each `RandomDamage` drawn (or
+  spared); named ones as they are. Draws nothing from `random_state` where
+  no leg is random."""
+  named = _named_legs(damages)
   free = [leg for leg in kinematics.LEG_NAMES if leg not in named]
   episode = []
   for entry in damages:
+    if isinstance(entry, RandomDamage):
+      drawn = entry.draw(random_state, free)
+      if drawn is not None:
+        episode.append(drawn)
+      continue
     if entry.leg == RANDOM_LEG:
       leg = free.pop(random_state.randint(len(free)))
       entry = dataclasses.replace(entry, leg=leg)

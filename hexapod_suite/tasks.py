@@ -76,7 +76,9 @@ class Walk(composer.Task):
       time_limit: float = DEFAULT_TIME_LIMIT,
       physics_timestep: float = PHYSICS_TIMESTEP,
       control_timestep: float = CONTROL_TIMESTEP,
-      damage: Sequence[damage_module.LegDamage] = (),
+      damage: Sequence[
+          damage_module.LegDamage | damage_module.RandomDamage
+      ] = (),
       damage_observation: bool = False,
   ):
     """Builds the task.
@@ -139,8 +141,10 @@ class Walk(composer.Task):
     return self._episode_damage
 
   @property
-  def damage_conditions(self) -> tuple[damage_module.LegDamage, ...]:
-    """The damages every episode is given (random legs not drawn)."""
+  def damage_conditions(
+      self,
+  ) -> tuple[damage_module.LegDamage | damage_module.RandomDamage, ...]:
+    """The damages every episode is given (random ones not drawn)."""
     return self._damage
 
   @property

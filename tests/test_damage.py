@@ -297,3 +297,50 @@ def test_gymnasium_environments_walk_the_damaged_robot():
   assert told.sum() == 1
   single.close()
   vector.close()
+
+
+_RANDOM = {'kinds': ['lost', 'passive'], 'probability': 0.6, 'at': [0.0, 0.8]}
+
+
+def test_a_random_damage_is_drawn_per_episode_on_the_intact_ground():
+  env = suite.load('hexapod', 'rough_walk', task_kwargs={'damage': _RANDOM})
+  intact = suite.load('hexapod', 'rough_walk')
+  drawn = []
+  for seed in range(20):
+    for walk in (env, intact):
+      walk.random_state.seed(seed)
+      walk.reset()
+    np.testing.assert_array_equal(
+        env.task.arena.heights, intact.task.arena.heights
+    )
+    drawn.append(env.task.damage)
+  struck = [d[0] for d in drawn if d]
+  assert 5 < len(struck) < 20  # Some episodes are spared.
+  assert {d.kind for d in struck} == {'lost', 'passive'}
+  assert len({d.leg for d in struck}) >= 4
+  assert all(0.0 <= d.at <= 0.8 for d in struck)
+  assert len({d.at for d in struck}) == len(struck)
+
+
+@pytest.mark.parametrize(
+    'spec, match',
+    [
+        ({'kinds': []}, 'kinds'),
+        ({'kinds': ['melted']}, "unknown kind 'melted'"),
+        ({'kinds': ['weak']}, "needs 'k'"),
+        ({'kinds': ['lost'], 'probability': 1.5}, 'probability'),
+        ({'kinds': ['lost'], 'at': [2.0, 1.0]}, 'low, high'),
+        ({'kinds': ['lost'], 'leg': 'left_front'}, "no \\['leg'\\]"),
+    ],
+)
+def test_a_bad_random_damage_is_refused_naming_it(spec, match):
+  with pytest.raises(ValueError, match=match):
+    suite.load('hexapod', 'flat_walk', task_kwargs={'damage': spec})
+
+
+def test_the_batched_engine_draws_random_damage_as_the_composer_task():
+  kwargs = {'damage': [_RANDOM, _RANDOM], 'time_limit': 1.0}
+  seeds = tuple(range(6))
+  actions = np.random.default_rng(2).uniform(-0.5, 0.5, (100, len(seeds), 7))
+  _, envs = engines.walk_both('rough_walk', kwargs, seeds, actions)
+  assert sum(len(env.task.damage) for env in envs) > 2
