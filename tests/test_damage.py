@@ -4,6 +4,7 @@ import engines
 import numpy as np
 import pytest
 
+from hexapod_suite import batched
 from hexapod_suite import damage
 from hexapod_suite import kinematics
 from hexapod_suite import suite
@@ -344,3 +345,37 @@ def test_the_batched_engine_draws_random_damage_as_the_composer_task():
   actions = np.random.default_rng(2).uniform(-0.5, 0.5, (100, len(seeds), 7))
   _, envs = engines.walk_both('rough_walk', kwargs, seeds, actions)
   assert sum(len(env.task.damage) for env in envs) > 2
+
+
+@pytest.mark.parametrize('action_space', ['cpg', 'joints'])
+def test_random_damage_under_extreme_actions_stays_finite(action_space):
+  spec = {
+      'kinds': list(damage.KINDS),
+      'probability': 0.9,
+      'at': [0.0, 0.5],
+      'k': 0.3,
+      'fraction': 0.4,
+  }
+  engine = batched.BatchedWalk(
+      'terrain_walk',
+      {
+          'terrain': 'mixed',
+          'difficulty': 1.0,
+          'action_space': action_space,
+          'damage': [spec, spec],
+          'time_limit': 1.0,
+      },
+      nthread=1,
+  )
+  engine.reset(range(16))
+  rng = np.random.default_rng(0)
+  spec_ = engine.action_spec()
+  while len(engine.running):
+    scale = 1e3 if rng.uniform() < 0.5 else 1.0
+    actions = scale * rng.uniform(
+        spec_.minimum, spec_.maximum, (len(engine.running),) + spec_.shape
+    )
+    step = engine.step(actions)
+    for value in step.observation.values():
+      assert np.all(np.isfinite(value))
+    assert np.all(np.isfinite(step.reward))
