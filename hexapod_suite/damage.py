@@ -39,7 +39,7 @@ engine to each simulation's row of the batch's expanded fields.
 
 import dataclasses
 import math
-from typing import Any, Mapping, MutableMapping, Optional, Sequence, cast
+from typing import Mapping, MutableMapping, Optional, Sequence, cast
 
 import mujoco
 import numpy as np
@@ -458,11 +458,3 @@ def observation(
     if done:
       told[kinematics.LEG_NAMES.index(entry.leg), KINDS.index(entry.kind)] = 1
   return told
-
-
-def describe(episode: Sequence[LegDamage]) -> list[dict[str, Any]]:
-  """The episode's damages as dicts (for logs and tables)."""
-  return [
-      {k: v for k, v in dataclasses.asdict(entry).items() if v is not None}
-      for entry in episode
-  ]
