@@ -296,22 +296,29 @@ class Walk(composer.Task):
 
   def _strike(self, physics, step: int) -> None:
     """Applies the damages due before the physics of control step `step`."""
+    due = [
+        i
+        for i, done in enumerate(self._struck)
+        if not done and self._strike_steps[i] <= step
+    ]
+    if not due:  # Most steps before a mid-walk strike.
+      return
     fields = {name: getattr(physics.model, name) for name in self._intact}
-    struck, masses = False, False
-    for i, entry in enumerate(self._episode_damage):
-      if not self._struck[i] and self._strike_steps[i] <= step:
-        masses |= damage_module.apply(
-            entry, self._leg_parts[entry.leg], fields, physics.data.qpos
-        )
-        self._struck[i] = struck = True
+    masses = False
+    for i in due:
+      entry = self._episode_damage[i]
+      masses |= damage_module.apply(
+          entry, self._leg_parts[entry.leg], fields, physics.data.qpos
+      )
+      self._struck[i] = True
     if masses:
       damage_module.set_constants(physics.model.ptr)
       self._damaged_masses = True
-    if struck:  # The servo constants the torques are read with.
-      self._rules = self.step_rules(physics)
-      # The step would go on from the positions' stage of the last one
-      # (dm_control's mj_step2 then mj_step1), computed on the intact model.
-      physics.forward()
+    # The servo constants the torques are read with.
+    self._rules = self.step_rules(physics)
+    # The step would go on from the positions' stage of the last one
+    # (dm_control's mj_step2 then mj_step1), computed on the intact model.
+    physics.forward()
 
   def before_step(self, physics, action, random_state):
     spec = self._walker.action_spec
