@@ -35,10 +35,12 @@ from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import damage
 from hexapod_suite import heightfield
+from hexapod_suite import randomization
 from hexapod_suite import reflex
 from hexapod_suite import rewards
 from hexapod_suite import rhythm
 from hexapod_suite import suite
+from hexapod_suite import tasks
 from hexapod_suite import terrain
 from hexapod_suite import transition
 from hexapod_suite import wrappers
@@ -135,9 +137,18 @@ class BatchedWalk:
       hfield = physics.bind(arena.mjcf_model.find('hfield', 'terrain'))
       self._hfield = slice(hfield.adr, hfield.adr + hfield.nrow * hfield.ncol)
     self._half_size = arena.half_extents if self._heightfield else 1.0
-    # Damage edits each simulation's own model, as the task edits its own.
+    # Damage and dynamics edit each simulation's own model, as the task
+    # edits its own.
     self._damaged = bool(walk.damage_conditions)
-    self._own_models = self._heightfield or self._damaged
+    self._randomized = walk.randomization is not None
+    self._edits_model = walk.edits_model
+    self._own_models = self._heightfield or self._edits_model
+    self._noise = (
+        walk.randomization.observation_noise if self._randomized else 0.0
+    )
+    if self._randomized:
+      root = walk.model_parts.root_velocity
+      self._root_velocity = slice(root.start, root.start + 2)  # x, y.
     self._damage_observation = 'damage' in walk.task_observables
     self._phase_observation = False
     self._damage_reflex = False
@@ -163,6 +174,11 @@ class BatchedWalk:
     self._strike_steps: list[list[int]] = []
     self._struck: list[list[bool]] = []
     self._servo: tuple[np.ndarray, ...] = ()
+    # With randomisation: each episode's dynamics, the joint targets on
+    # their way to its servos, and its noise's generator.
+    self._dynamics: list[randomization.Dynamics] = []
+    self._in_flight: list[list[np.ndarray]] = []
+    self._noise_random: list[np.random.RandomState] = []
     # The damage reflex's state of each episode, and the steps each had
     # taken when it first found a leg (-1: not yet).
     self._reflex = reflex.initial_state((0,))
@@ -228,6 +244,9 @@ class BatchedWalk:
       self._episode_damage = [()] * n
       self._strike_steps = [[] for _ in range(n)]
       self._struck = [[] for _ in range(n)]
+      self._dynamics = [randomization.Dynamics()] * n
+      self._in_flight = [[] for _ in range(n)]
+      self._noise_random = [np.random.RandomState(0) for _ in range(n)]
       self._servo = tuple(
           np.repeat(np.asarray(p)[None], n, axis=0) for p in self._rules.servo
       )
@@ -339,10 +358,16 @@ class BatchedWalk:
       self._heights[i] = walk.arena.heights
     self._tops[i] = self._heights[i].max()
     self._start[i] = walk.start_position
+    if self._edits_model:
+      # The task's model as its reset left it (its dynamics, struck at 0,
+      # or intact), and the constants that follow from it: the compiler's
+      # where intact.
+      self._copy_model_fields(physics.model.ptr, i)
+    if self._randomized:
+      self._dynamics[i] = walk.dynamics
+      self._in_flight[i] = list(walk.in_flight)
+      self._noise_random[i].set_state(walk.noise_random_state.get_state())
     if self._damaged:
-      # The task's model as its reset left it (struck at 0 or intact), and
-      # the constants that follow from it: the compiler's where intact.
-      self._copy_damage_fields(physics.model.ptr, i)
       self._episode_damage[i] = walk.damage
       self._strike_steps[i] = [
           damage.strike_step(entry, self.control_timestep)
@@ -350,9 +375,9 @@ class BatchedWalk:
       ]
       self._struck[i] = list(walk.struck)
 
-  def _copy_damage_fields(self, model: mujoco.MjModel, i: int) -> None:
+  def _copy_model_fields(self, model: mujoco.MjModel, i: int) -> None:
     own = self._models[i]
-    for name in damage.FIELDS:
+    for name in tasks.EPISODE_FIELDS:
       getattr(own, name)[:] = getattr(model, name)
     damage.set_constants(own)
     self._read_servo(i)
@@ -378,7 +403,7 @@ class BatchedWalk:
       if not pending:
         continue
       own = self._models[i]
-      fields = {name: getattr(own, name) for name in damage.FIELDS}
+      fields = {name: getattr(own, name) for name in tasks.EPISODE_FIELDS}
       qpos = np.array(self._state['qpos'][i])
       masses = False
       for k in pending:
@@ -396,11 +421,52 @@ class BatchedWalk:
       # As the task does: the step goes on from the damaged model's stages.
       self._batch.forward(edited)
 
+  def _push(self, ids: np.ndarray) -> None:
+    """Adds the pushes due before this step's physics, as the task does."""
+    pushed = []
+    for i in ids:
+      velocity = randomization.push_at(self._dynamics[i], self.steps[i])
+      if velocity is not None:
+        self._state['qvel'][i, self._root_velocity] += velocity
+        pushed.append(i)
+    if pushed:
+      self._batch.forward(pushed)
+
+  def _add_noise(self, ids: np.ndarray, observation: dict) -> None:
+    """Each episode's sensor noise, from its own generator, as the
+    Composer environment adds it."""
+    for key in randomization.NOISE_SCALES:
+      observation[key] = np.array(observation[key], dtype=float)
+    for k, i in enumerate(ids):
+      row = randomization.noisy(
+          {key: observation[key][k] for key in randomization.NOISE_SCALES},
+          self._noise,
+          self._noise_random[i],
+      )
+      for key in randomization.NOISE_SCALES:
+        observation[key][k] = row[key]
+
+  def _arriving(self, ids: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """The joint targets that reach the servos this step: each episode's
+    sent `latency` steps ago."""
+    arriving = np.array(targets)
+    for k, i in enumerate(ids):
+      in_flight = self._in_flight[i]
+      if in_flight:
+        in_flight.append(np.array(targets[k]))
+        arriving[k] = in_flight.pop(0)
+    return arriving
+
   def _copy_episode(self, source: int, i: int) -> None:
     for rows in self._state.values():
       rows[i] = rows[source]
+    if self._edits_model:
+      self._copy_model_fields(self._models[source], i)
+    if self._randomized:
+      self._dynamics[i] = self._dynamics[source]
+      self._in_flight[i] = list(self._in_flight[source])
+      self._noise_random[i].set_state(self._noise_random[source].get_state())
     if self._damaged:
-      self._copy_damage_fields(self._models[source], i)
       self._episode_damage[i] = self._episode_damage[source]
       self._strike_steps[i] = list(self._strike_steps[source])
       self._struck[i] = list(self._struck[source])
@@ -494,12 +560,17 @@ class BatchedWalk:
     rules = self._rules
     if self._damaged:
       self._strike(ids)
+    if self._edits_model:
       rules = dataclasses.replace(
           rules, servo=tuple(p[rows] for p in self._servo)
       )
+    if self._randomized:
+      self._push(ids)
     if self._damage_reflex:  # As the wrapper reads it, before the step.
       in_stance = self._rhythm_at(rows)[1] + self._hopf.offset_y >= 0
     targets = self.joint_targets(actions, rows)
+    if self._randomized:
+      targets = self._arriving(ids, targets)
     layout = self._layout
     self._state['ctrl'][_cells(rows, layout.actuators)] = targets
     clock = self._state['time']
@@ -532,6 +603,8 @@ class BatchedWalk:
     self.diverged[rows] = code == _DIVERGED
     self._running = ids[code == _NONE]
     observation = result.observation
+    if self._noise:
+      self._add_noise(ids, observation)
     if self._damage_reflex:
       self._sense(ids, rows, observation, in_stance)
     if self._damage_observation:

@@ -18,6 +18,7 @@ import numpy as np
 from hexapod_suite import cpg
 from hexapod_suite import damage as damage_module
 from hexapod_suite import gait_schedules
+from hexapod_suite import randomization as randomization_module
 from hexapod_suite import rewards
 from hexapod_suite import tasks
 from hexapod_suite import terrain as terrain_module
@@ -105,6 +106,7 @@ def rough_walk(
     damage=None,
     damage_observation: bool = False,
     damage_reflex: bool = False,
+    randomization=None,
     max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
     bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
     terrain_size: float = terrain_module.DEFAULT_SIZE,
@@ -132,6 +134,9 @@ def rough_walk(
       damage has struck) to the observation: a robot that is told.
     damage_reflex: find a lost or passive leg from the observation and move
       to the gait that walks without it (`reflex`; 'cpg' action space only).
+    randomization: the dynamics drawn per episode (`randomization`'s module
+      docstring), e.g. {'friction': [0.3, 1.25], 'latency': [0, 0.04]}, or
+      None: the model's.
     max_height: peak-to-trough height of the terrain, m.
     bump_size: distance between independent terrain heights, m.
     terrain_size: side of the square terrain, m.
@@ -150,6 +155,7 @@ def rough_walk(
       damage,
       damage_observation,
       damage_reflex,
+      randomization,
       reward_config,
       limits,
       environment_kwargs,
@@ -169,6 +175,7 @@ def rough_walk(
       damage,
       damage_observation,
       damage_reflex,
+      randomization,
       reward_config,
       limits,
       environment_kwargs,
@@ -185,6 +192,7 @@ def flat_walk(
     damage=None,
     damage_observation: bool = False,
     damage_reflex: bool = False,
+    randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
     environment_kwargs: Optional[Mapping[str, Any]] = None,
@@ -201,6 +209,7 @@ def flat_walk(
       damage,
       damage_observation,
       damage_reflex,
+      randomization,
       reward_config,
       limits,
       environment_kwargs,
@@ -216,6 +225,7 @@ def flat_walk(
       damage,
       damage_observation,
       damage_reflex,
+      randomization,
       reward_config,
       limits,
       environment_kwargs,
@@ -236,6 +246,7 @@ def terrain_walk(
     damage=None,
     damage_observation: bool = False,
     damage_reflex: bool = False,
+    randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
     environment_kwargs: Optional[Mapping[str, Any]] = None,
@@ -269,6 +280,7 @@ def terrain_walk(
       damage,
       damage_observation,
       damage_reflex,
+      randomization,
       reward_config,
       limits,
       environment_kwargs,
@@ -311,6 +323,7 @@ def terrain_walk(
       damage,
       damage_observation,
       damage_reflex,
+      randomization,
       reward_config,
       limits,
       environment_kwargs,
@@ -402,6 +415,7 @@ def _check_common(
     damage,
     damage_observation,
     damage_reflex,
+    randomization,
     reward_config,
     limits,
     environment_kwargs,
@@ -428,6 +442,7 @@ def _check_common(
   damage_module.parse(damage)
   _check_bool(damage_observation, 'damage_observation')
   _check_bool(damage_reflex, 'damage_reflex')
+  randomization_module.parse(randomization)
   if damage_reflex and action_space != 'cpg':
     raise ValueError(_ERR_REFLEX)
   for value, name, kind in (
@@ -512,12 +527,14 @@ def _environment(
     damage,
     damage_observation,
     damage_reflex,
+    randomization,
     reward_config,
     limits,
     environment_kwargs,
 ) -> dm_env.Environment:
   """The task's environment; the arguments are checked (`_check_common`)."""
   environment_kwargs = dict(environment_kwargs or {})
+  randomization = randomization_module.parse(randomization)
   task = tasks.Walk(
       walker.Hexapod(),
       arena,
@@ -526,10 +543,15 @@ def _environment(
       time_limit=time_limit,
       damage=damage_module.parse(damage),
       damage_observation=damage_observation,
+      randomization=randomization,
   )
   options = dict(COMPOSER_OPTIONS, **environment_kwargs)
   # The task ends episodes at its time limit itself (counting steps).
   env = composer.Environment(task, random_state=random, **options)
+  if randomization and randomization.observation_noise:
+    env = randomization_module.NoisyObservation(
+        env, randomization.observation_noise
+    )
   if action_space == 'joints':
     return env
   return wrappers.CPGAction(

@@ -8,12 +8,14 @@ and `flat_walk` differ only in the arena.
 from typing import Optional, Sequence
 
 from dm_control import composer
+from dm_control import mjcf
 from dm_control.composer.observation import observable
 import numpy as np
 
 from hexapod_suite import actions
 from hexapod_suite import arguments
 from hexapod_suite import damage as damage_module
+from hexapod_suite import randomization as randomization_module
 from hexapod_suite import rewards
 from hexapod_suite import terrain
 from hexapod_suite import transition
@@ -42,6 +44,11 @@ _MAX_PLACEMENT_LIFTS = 5
 # 100 us and 160 bytes a step, 36 s and 58 MB at this limit, then cached on
 # disk); unbounded, inf was an OverflowError and 1e9 s would fill the memory.
 MAX_TIME_LIMIT = 3600.0
+# Every model field an episode may edit (its damage, its dynamics): restored
+# at every reset, and copied by the batched engine into an episode's model.
+EPISODE_FIELDS = tuple(
+    dict.fromkeys(damage_module.FIELDS + randomization_module.FIELDS)
+)
 
 _ERR_PLACEMENT = (
     'Could not place the walker on the terrain without '
@@ -80,6 +87,7 @@ class Walk(composer.Task):
           damage_module.LegDamage | damage_module.RandomDamage
       ] = (),
       damage_observation: bool = False,
+      randomization: Optional[randomization_module.Randomization] = None,
   ):
     """Builds the task.
 
@@ -94,6 +102,8 @@ class Walk(composer.Task):
       damage: the legs damaged in every episode (`damage.parse`'s).
       damage_observation: tell the robot: observe `damage` (6 legs x
         `damage.KINDS`, 1 where a damage has struck).
+      randomization: the dynamics drawn per episode (`randomization`), or
+        None: the model's.
     """
     time_limit = check_time_limit(time_limit, control_timestep)
     self._walker = walker
@@ -121,6 +131,14 @@ class Walk(composer.Task):
     self._episode_damage: tuple[damage_module.LegDamage, ...] = ()
     self._strike_steps: list[int] = []
     self._struck: list[bool] = []
+    self._randomization = randomization
+    self._dynamics = randomization_module.Dynamics()
+    self._edits_model = bool(self._damage) or bool(
+        randomization and randomization.edits_model
+    )
+    # The joint targets still on their way to the servos (`latency`).
+    self._in_flight: list[np.ndarray] = []
+    self.noise_random_state = np.random.RandomState(0)
     self._task_observables = {}
     if damage_observation:
       told = observable.Generic(
@@ -146,6 +164,31 @@ class Walk(composer.Task):
   ) -> tuple[damage_module.LegDamage | damage_module.RandomDamage, ...]:
     """The damages every episode is given (random ones not drawn)."""
     return self._damage
+
+  @property
+  def randomization(self) -> Optional[randomization_module.Randomization]:
+    return self._randomization
+
+  @property
+  def edits_model(self) -> bool:
+    """Whether an episode edits the model (`EPISODE_FIELDS`): a damage,
+    or dynamics drawn into it."""
+    return self._edits_model
+
+  @property
+  def model_parts(self) -> randomization_module.ModelParts:
+    """Where the randomised quantities live (a randomised task only)."""
+    return self._model_parts
+
+  @property
+  def in_flight(self) -> tuple[np.ndarray, ...]:
+    """The joint targets sent and not yet at the servos, oldest first."""
+    return tuple(self._in_flight)
+
+  @property
+  def dynamics(self) -> randomization_module.Dynamics:
+    """What the episode's randomisation drew (the model's without one)."""
+    return self._dynamics
 
   @property
   def struck(self) -> tuple[bool, ...]:
@@ -216,11 +259,31 @@ class Walk(composer.Task):
     self._rules = self.step_rules(physics)
     if self._damage:
       self._leg_parts = damage_module.leg_parts(self._walker, physics)
+    if self._randomization:
+      self._model_parts = self.randomization_parts(physics)
+    if self._edits_model:
       self._intact = {
           name: np.array(getattr(physics.model, name))
-          for name in damage_module.FIELDS
+          for name in EPISODE_FIELDS
       }
-      self._damaged_masses = False
+      self._edited_masses = False
+
+  def randomization_parts(self, physics) -> randomization_module.ModelParts:
+    """Where the randomised quantities live in `physics`'s model."""
+    geoms = self._walker.mjcf_model.find_all('geom') + list(
+        self._arena.ground_geoms
+    )
+    torso = physics.bind(self._walker.root_body)
+    # The free joint is the attachment frame's, above the torso.
+    root = physics.bind(mjcf.get_frame_freejoint(self._walker.mjcf_model))
+    return randomization_module.ModelParts(
+        torso=int(torso.element_id),
+        contact_geoms=np.sort(physics.bind(geoms).element_id),
+        actuators=np.asarray(
+            physics.bind(self._walker.actuators).element_id, int
+        ),
+        root_velocity=slice(int(root.dofadr), int(root.dofadr) + 3),
+    )
 
   def step_rules(self, physics) -> transition.StepRules:
     """What turns a step's readings into its result in `physics`."""
@@ -235,8 +298,9 @@ class Walk(composer.Task):
   def initialize_episode(self, physics, random_state):
     self._arena.new_terrain(physics, random_state)
     self._walker.reinitialize_pose(physics, random_state)
-    if self._damage:
+    if self._edits_model:
       self._restore_intact_model(physics)
+    if self._damage:
       # Drawn after the terrain and the start: a damaged episode walks the
       # ground the intact one of its seed walks.
       self._episode_damage = damage_module.draw(self._damage, random_state)
@@ -245,6 +309,16 @@ class Walk(composer.Task):
           for entry in self._episode_damage
       ]
       self._struck = [False] * len(self._episode_damage)
+    if self._randomization:
+      # Then the dynamics: the robot as built, before a damage strikes it.
+      self._dynamics = randomization_module.draw(
+          self._randomization,
+          random_state,
+          self.control_timestep,
+          self._step_limit,
+      )
+      self._randomize(physics)
+    if self._damage:
       self._strike(physics, 0)
     lift = _foot_lift_clearing_ground(
         self._arena,
@@ -262,6 +336,10 @@ class Walk(composer.Task):
     self._termination = rewards.Termination.NONE
     self._steps = 0
     self._warnings = np.array(physics.data.warning.number)
+    self._in_flight = [
+        np.array(self._walker.standing_joint_angles)
+    ] * self._dynamics.latency_steps
+    self.noise_random_state.seed(self._dynamics.noise_seed)
 
   def _lift_out_of_the_ground(self, physics):
     """Raises the walker until MuJoCo's collider finds no penetration.
@@ -289,9 +367,17 @@ class Walk(composer.Task):
   def _restore_intact_model(self, physics):
     for name, values in self._intact.items():
       getattr(physics.model, name)[:] = values
-    if self._damaged_masses:
+    if self._edited_masses:
       damage_module.set_constants(physics.model.ptr)
-      self._damaged_masses = False
+      self._edited_masses = False
+    self._rules = self.step_rules(physics)
+
+  def _randomize(self, physics) -> None:
+    """Gives the (intact) model the episode's dynamics."""
+    fields = {name: getattr(physics.model, name) for name in EPISODE_FIELDS}
+    if randomization_module.apply(self._dynamics, self._model_parts, fields):
+      damage_module.set_constants(physics.model.ptr)
+      self._edited_masses = True
     self._rules = self.step_rules(physics)
 
   def _strike(self, physics, step: int) -> None:
@@ -303,7 +389,7 @@ class Walk(composer.Task):
     ]
     if not due:  # Most steps before a mid-walk strike.
       return
-    fields = {name: getattr(physics.model, name) for name in self._intact}
+    fields = {name: getattr(physics.model, name) for name in EPISODE_FIELDS}
     masses = False
     for i in due:
       entry = self._episode_damage[i]
@@ -313,7 +399,7 @@ class Walk(composer.Task):
       self._struck[i] = True
     if masses:
       damage_module.set_constants(physics.model.ptr)
-      self._damaged_masses = True
+      self._edited_masses = True
     # The servo constants the torques are read with.
     self._rules = self.step_rules(physics)
     # The step would go on from the positions' stage of the last one
@@ -325,13 +411,24 @@ class Walk(composer.Task):
     action = actions.checked_action(action, spec.shape)
     if self._damage and not all(self._struck):
       self._strike(physics, self._steps)
+    if self._dynamics.pushes:
+      self._push(physics)
     # MuJoCo's warning counts, to tell a step that made the state invalid.
     self._warnings = np.array(physics.data.warning.number)
-    self._walker.apply_action(
-        physics,
-        np.minimum(np.maximum(action, spec.minimum), spec.maximum),
-        random_state,
-    )
+    action = np.minimum(np.maximum(action, spec.minimum), spec.maximum)
+    if self._in_flight:  # The target sent `latency` steps ago arrives.
+      self._in_flight.append(action)
+      action = self._in_flight.pop(0)
+    self._walker.apply_action(physics, action, random_state)
+
+  def _push(self, physics) -> None:
+    """Adds the push due before this step's physics to the torso."""
+    velocity = randomization_module.push_at(self._dynamics, self._steps)
+    if velocity is None:
+      return
+    physics.data.qvel[self._model_parts.root_velocity][:2] += velocity
+    # As after a strike: the step goes on from the new velocity's stages.
+    physics.forward()
 
   def after_step(self, physics, random_state):
     del random_state  # Unused.
