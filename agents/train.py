@@ -10,13 +10,18 @@ directions, step 0.015, noise 0.05), in worker processes on every core.
     python -m agents.train --terrain=mixed --curriculum --iterations=700 \
         --logdir=runs/rl_cpg_curriculum
     python -m agents.train --terrain=steps --difficulty=0.6
+    python -m agents.train --damage_reflex \
+        --train_damage='{"kinds": ["lost", "passive"], "probability": 0.5}'
 
 --terrain picks a family of the `terrain_walk` task (and that task);
 --curriculum walks each direction at a level that rises with its progress,
 --uniform_difficulty at a random difficulty (agents/curriculum.py).
+--train_damage damages the training episodes only; --damage_reflex is saved
+with the policy, which walks with it wherever it is loaded.
 """
 
 import dataclasses
+import json
 import os
 import sys
 
@@ -108,6 +113,27 @@ _SELECT = flags.DEFINE_bool(
     'policy.npz is the iterate that walked farthest on the validation '
     'terrains (the last one goes to final_policy.npz).',
 )
+_DAMAGE_REFLEX = flags.DEFINE_bool(
+    'damage_reflex',
+    _DEFAULTS.damage_reflex,
+    "The damage reflex in the policy's own environment (saved with it): a "
+    'lost or passive leg found moves the CPG to a gait for five legs.',
+)
+_TRAIN_DAMAGE = flags.DEFINE_string(
+    'train_damage',
+    None,
+    'Damage that the training episodes (and validations) walk and the '
+    "saved policy's environment does not, as the task's damage keyword in "
+    'JSON, e.g. \'{"kinds": ["lost", "passive"], "probability": 0.5, '
+    '"at": [0, 20]}\'.',
+)
+_TRAIN_RANDOMIZATION = flags.DEFINE_string(
+    'train_randomization',
+    None,
+    'Dynamics drawn per training episode (and validation), as the task\'s '
+    'randomization keyword in JSON, e.g. \'{"friction": [0.3, 1.25], '
+    '"latency": [0, 0.04]}\'.',
+)
 _LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
 _RESUME = flags.DEFINE_bool(
     'resume', False, 'Continue the run in --logdir from its checkpoint.'
@@ -154,6 +180,22 @@ def _print_progress(figures: dict) -> None:
   )
 
 
+def _conditions() -> dict:
+  """--train_damage and --train_randomization as `TrainConfig.conditions`."""
+  conditions = {}
+  for name, flag in (
+      ('damage', _TRAIN_DAMAGE),
+      ('randomization', _TRAIN_RANDOMIZATION),
+  ):
+    if flag.value is None:
+      continue
+    try:
+      conditions[name] = json.loads(flag.value)
+    except json.JSONDecodeError as error:
+      raise ValueError(f'--{flag.name} is not JSON: {error}.') from None
+  return conditions
+
+
 def main(argv):
   del argv  # Unused.
   if environment_flags.GAIT_SCHEDULE.value:
@@ -195,8 +237,10 @@ def main(argv):
             select=_SELECT.value
             and (_VALIDATE_EVERY.value > 0 or _SELECT.present),
         ),
+        damage_reflex=_DAMAGE_REFLEX.value,
+        conditions=_conditions(),
     )
-  except ValueError as error:
+  except (ValueError, TypeError) as error:
     sys.exit(f'agents.train: {error}')
   backend = backend_flags.make_backend()
   # The checkpoint is replaced whole after each iteration: a resume goes on

@@ -225,6 +225,11 @@ def test_a_truncated_checkpoint_is_refused(tmp_path):
         ({'action_space': 'joints'}, 'action_space'),
         ({'task': 'flat_walk'}, 'task'),
         ({'gait': 'wave'}, 'gait'),
+        ({'damage_reflex': True}, 'damage_reflex'),
+        (
+            {'conditions': {'damage': {'leg': 'left_rear', 'kind': 'lost'}}},
+            'conditions',
+        ),
     ],
 )
 def test_a_checkpoint_of_another_run_is_refused(tmp_path, change, field):
@@ -242,6 +247,10 @@ def test_a_checkpoint_of_another_run_is_refused(tmp_path, change, field):
         (['--iterations=-1'], 'iterations'),
         (['--num_directions=4', '--top_directions=5'], 'top_directions'),
         (['--backend=slurm'], 'backend'),
+        (['--train_damage={"leg": 1'], 'train_damage'),
+        (['--train_damage={"leg": "tail", "kind": "lost"}'], 'tail'),
+        (['--damage_reflex', '--action_space=joints'], 'damage_reflex'),
+        (['--train_randomization={"mass": [0, 1]}'], 'mass'),
     ],
 )
 def test_bad_flags_exit_nonzero_naming_the_flag(tmp_path, flags, name):
@@ -477,6 +486,12 @@ def test_repeatedly_killed_workers_leave_the_weights_unchanged(
         ({'normalize_observations': 'yes'}, 'normalize_observations'),
         ({'hyperparameters': {'num_directions': 8}}, 'hyperparameters'),
         ({'task': ['rough_walk']}, 'task'),
+        ({'damage_reflex': 1}, 'damage_reflex'),
+        ({'damage_reflex': True, 'action_space': 'joints'}, 'damage_reflex'),
+        ({'conditions': {'payload': 1.0}}, 'payload'),
+        ({'conditions': {'randomization': {'latency': [1, 0]}}}, 'latency'),
+        ({'conditions': {'damage': {'leg': 'tail', 'kind': 'lost'}}}, 'tail'),
+        ({'conditions': [('damage', None)]}, 'conditions'),
     ],
 )
 def test_a_config_that_could_not_run_is_refused_naming_the_field(kwargs, name):
@@ -731,3 +746,77 @@ def test_a_checkpoint_that_is_a_directory_is_refused(tmp_path):
     _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
   with pytest.raises(ValueError, match='already holds a run'):
     _train(tmp_path, 'run', local.LocalBackend(1))
+
+
+# A leg lost at a time drawn per episode, half the episodes spared: the
+# training's episodes differ from one another, as training under damage
+# wants them.
+_UNDER_DAMAGE = training.TrainConfig(
+    **{
+        **_TINY.__dict__,
+        'damage_reflex': True,
+        'conditions': {
+            'damage': {'kinds': ['lost'], 'probability': 0.5, 'at': [0, 0.2]}
+        },
+    }
+)
+
+
+@pytest.fixture(scope='module')
+def damage_reference(tmp_path_factory):
+  """A tiny run under damage on one local worker, and its directory."""
+  run = tmp_path_factory.mktemp('damage')
+  policy = _train(run, 'run', local.LocalBackend(1), config=_UNDER_DAMAGE)
+  return policy, run / 'run'
+
+
+def test_training_under_damage_walks_damaged_rollouts_and_saves_a_whole_robot(
+    damage_reference, reference
+):
+  policy, run = damage_reference
+  # The policy's own environment: the reflex, and no damage.
+  assert policy.task_kwargs == (('damage_reflex', True),)
+  saved = policies.load(str(run / training.POLICY))
+  assert saved.task_kwargs == policy.task_kwargs
+  _, specs = training.iteration_rollouts(_UNDER_DAMAGE, policy, 0, 2**20)
+  assert all(
+      dict(spec.policy.task_kwargs)['damage']
+      == _UNDER_DAMAGE.condition_kwargs['damage']
+      for spec in specs
+  )
+  # The same seed and directions as the intact run, walked on the damaged
+  # robot: other returns, so other weights.
+  assert not np.array_equal(policy.weights, reference.weights)
+
+
+def test_training_under_damage_is_the_same_on_every_backend_and_resumes(
+    tmp_path, damage_reference
+):
+  reference, _ = damage_reference
+  policy = _train(
+      tmp_path, 'batched', lanes.BatchedBackend(2), config=_UNDER_DAMAGE
+  )
+  np.testing.assert_array_equal(policy.weights, reference.weights)
+  first = training.TrainConfig(**{**_UNDER_DAMAGE.__dict__, 'iterations': 1})
+  _train(tmp_path, 'resumed', local.LocalBackend(2), config=first)
+  resumed = _train(
+      tmp_path,
+      'resumed',
+      lanes.BatchedBackend(1),
+      config=_UNDER_DAMAGE,
+      resume=True,
+  )
+  np.testing.assert_array_equal(resumed.weights, reference.weights)
+
+
+def test_a_checkpoint_from_before_the_damage_fields_resumes(tmp_path):
+  first = training.TrainConfig(**{**_TINY.__dict__, 'iterations': 1})
+  _train(tmp_path, 'run', local.LocalBackend(1), config=first)
+  fields = _checkpoint_fields(tmp_path / 'run')
+  config = json.loads(str(fields['config']))
+  del config['damage_reflex'], config['conditions']
+  fields['config'] = np.array(json.dumps(config))
+  _write_fields(tmp_path / 'run', fields)
+  resumed = _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
+  whole = _train(tmp_path, 'whole', local.LocalBackend(1))
+  np.testing.assert_array_equal(resumed.weights, whole.weights)

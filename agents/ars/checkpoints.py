@@ -49,7 +49,12 @@ _MUST_MATCH = (
     'validation_terrains',
     'validation_steps',
     'validation_select',
+    'damage_reflex',
+    'conditions',
 )
+# What a run written before these fields existed ran with: an older
+# checkpoint of version 2 resumes as the run it was.
+_LATER_FIELDS = {'damage_reflex': False, 'conditions': {}}
 # What a version-1 run whose configuration lacks a field ran with.
 _V1_CONFIG = {
     'task': 'rough_walk',
@@ -200,7 +205,7 @@ def _read_fields(path, fields, config, policy) -> State:
   def lacks(field):
     return version == 1 and field not in fields
 
-  saved = fields.json('config', dict)
+  saved = {**_LATER_FIELDS, **fields.json('config', dict)}
   if version == 1:
     saved = {**_V1_CONFIG, **saved}
   _check_same_run(path, saved, config)

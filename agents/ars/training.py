@@ -12,9 +12,10 @@ first check to the last write.
 """
 
 import dataclasses
+import json
 import os
 import time
-from typing import Callable, Optional, Sequence
+from typing import Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -28,6 +29,8 @@ from agents.ars import validation
 from hexapod_suite import arguments
 from hexapod_suite import atomic_files
 from hexapod_suite import cpg
+from hexapod_suite import damage
+from hexapod_suite import randomization
 from hexapod_suite import suite
 from hexapod_suite import tasks
 from hexapod_suite import terrain
@@ -50,6 +53,9 @@ _ERR_EXISTS = (
 )
 _ERR_NO_CHECKPOINT = 'Nothing to resume: {path!r} does not exist.'
 _ERR_HYPERPARAMETERS = 'hyperparameters must be an update.ARSConfig, got {!r}.'
+# Training's own task keywords (`TrainConfig.conditions`), each read as the
+# task reads it: what the robot meets in training, not what it is.
+CONDITIONS = {'damage': damage.parse, 'randomization': randomization.parse}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +76,14 @@ class TrainConfig:
   schedule: str = 'fixed'
   # Validation episodes during training, and whether they pick the policy.
   validation: 'validation.ValidationConfig' = validation.ValidationConfig()
+  # The damage reflex in the policy's own environment (`cpg` only): saved
+  # with the policy, which then walks with it wherever it is loaded.
+  damage_reflex: bool = False
+  # Task keywords of `CONDITIONS` that training's rollouts and validations
+  # walk and the saved policy's environment does not, e.g. {'damage':
+  # {'kinds': ['lost'], 'probability': 0.5, 'at': [0, 20]}}: a policy
+  # trained under damage is evaluated on the robot it will meet.
+  conditions: Mapping[str, object] = dataclasses.field(default_factory=dict)
 
   def __post_init__(self):
     """Refuses a run that could not go through, before anything is written."""
@@ -105,6 +119,15 @@ class TrainConfig:
           f'{list(suite.ACTION_SPACES)}.'
       )
     curriculum.check_schedule(self.schedule)
+    if not isinstance(self.damage_reflex, bool):
+      raise TypeError(
+          f'damage_reflex must be a bool, got {self.damage_reflex!r}.'
+      )
+    if self.damage_reflex and self.action_space != 'cpg':
+      raise ValueError(
+          "damage_reflex needs action_space='cpg': the reflex changes the gait."
+      )
+    self._check_conditions()
     # Checked with or without a terrain: the checkpoint compares it.
     terrain.check_difficulty(self.difficulty)
     if (self.terrain is None) != (self.task != 'terrain_walk'):
@@ -121,19 +144,48 @@ class TrainConfig:
           'family (terrain_walk).'
       )
 
+  def _check_conditions(self) -> None:
+    """Reads every condition as the task will; keeps them as JSON holds
+    them, which is how config.json and the checkpoint compare them."""
+    if not isinstance(self.conditions, Mapping):
+      raise TypeError(f'conditions must be a dict, got {self.conditions!r}.')
+    unknown = sorted(set(self.conditions) - set(CONDITIONS))
+    if unknown:
+      raise ValueError(
+          f'Unknown training conditions {unknown}; valid: {list(CONDITIONS)}.'
+      )
+    for name, value in self.conditions.items():
+      CONDITIONS[name](value)
+    object.__setattr__(
+        self, 'conditions', json.loads(json.dumps(dict(self.conditions)))
+    )
+
   @property
   def task_kwargs(self) -> dict:
-    """The task's keyword arguments beyond action space and gait."""
-    if self.terrain is None:
-      return {}
-    return {'terrain': self.terrain, 'difficulty': self.difficulty}
+    """The task's keyword arguments beyond action space and gait: the
+    policy's own environment."""
+    kwargs = {}
+    if self.terrain is not None:
+      kwargs.update(terrain=self.terrain, difficulty=self.difficulty)
+    if self.damage_reflex:
+      kwargs['damage_reflex'] = True
+    return kwargs
+
+  @property
+  def condition_kwargs(self) -> dict:
+    """`conditions` as task keywords (hashable: engines are keyed by
+    them)."""
+    return {
+        name: CONDITIONS[name](value) for name, value in self.conditions.items()
+    }
 
   def to_json(self) -> dict:
     return dataclasses.asdict(self)
 
   def flat(self) -> dict:
     """The fields in one level (hyperparameters' by their names,
-    validation's prefixed), as the checkpoint holds them."""
+    validation's prefixed; conditions as one JSON value), as the
+    checkpoint holds them."""
     flat = {
         k: v
         for k, v in self.to_json().items()
@@ -292,7 +344,9 @@ def _validate(config, policy, state, backend) -> None:
   )
   difficulty = config.difficulty if config.terrain is not None else None
   results = backend.run(
-      validation.specs(current, config.validation, difficulty)
+      validation.specs(
+          conditioned(config, current), config.validation, difficulty
+      )
   )
   row = validation.summary(state.next_iteration, results)
   row['env_steps'] = state.history[-1]['env_steps'] if state.history else 0
@@ -360,8 +414,10 @@ def iteration_rollouts(
 ) -> tuple[np.ndarray, list[rollouts.RolloutSpec]]:
   """Iteration `iteration`'s noise offsets (N,) and its 2N rollouts of
   `policy`: each direction with both signs, on the direction's terrain (at
-  its difficulty, (N,), where the task has one)."""
+  its difficulty, (N,), where the task has one), under the run's
+  conditions."""
   hyper = config.hyperparameters
+  policy = conditioned(config, policy)
   offsets, terrains = update.iteration_plan(
       config.seed,
       iteration,
@@ -387,6 +443,21 @@ def iteration_rollouts(
       for sign in (1, -1)
   ]
   return offsets, specs
+
+
+def conditioned(
+    config: TrainConfig, policy: policies.LinearPolicy
+) -> policies.LinearPolicy:
+  """`policy` in training's environment: its own task keywords and the
+  run's conditions."""
+  if not config.conditions:
+    return policy
+  return dataclasses.replace(
+      policy,
+      task_kwargs=policies.task_kwargs_tuple(
+          {**dict(policy.task_kwargs), **config.condition_kwargs}
+      ),
+  )
 
 
 def _with(policy, weights, stats, normalize):
