@@ -2,9 +2,9 @@ r"""The search behind `cpg.FIVE_LEG_GAITS`, for each leg lost.
 
     python -m agents.five_leg_search --legs=right_middle
 
-Prints, per leg, the winning onsets and the finalists' distances (the pure
-CPG, 8 validation terrains x 20 s), beside the tetrapod's and the shipped
-five-leg gait's (`agents/measuring/five_leg_gaits.py`).
+Prints, per leg, the finalists of both families (three and five phases),
+best first, with their distances (the pure CPG, 8 validation terrains x
+20 s; `agents/measuring/five_leg_gaits.py`), the shipped one marked.
 """
 
 from absl import app
@@ -28,15 +28,18 @@ def main(argv):
     rows = five_leg_gaits.search(leg, _NUM_TERRAINS.value)
     print(f'{leg}: {len(rows)} candidates pass the static test')
     for row in rows[:8]:
+      shipped_gait = cpg.FIVE_LEG_GAITS[leg]
       shipped = (
           ' (shipped)'
           if tuple(row['onsets'])
-          == tuple(round(o, 6) for o in cpg.FIVE_LEG_GAITS[leg].swing_onsets)
+          == tuple(round(o, 6) for o in shipped_gait.swing_onsets)
+          and row['duty_factor'] == shipped_gait.duty_factor
           else ''
       )
-      onsets = ', '.join(f'{3 * o:.0f}/3' for o in row['onsets'])
+      phases = 3 if row['duty_factor'] == five_leg_gaits.THREE_PHASE_DUTY else 5
+      onsets = ', '.join(f'{phases * o:.0f}/{phases}' for o in row['onsets'])
       print(
-          f"  ({onsets}): score {row['score']:.3f} m; lost "
+          f"  duty {row['duty_factor']:.3g} ({onsets}): score {row['score']:.3f} m; lost "
           f"{row['lost_paper']:.3f} / {row['lost_hard']:.3f}, passive "
           f"{row['passive_paper']:.3f} / {row['passive_hard']:.3f} m "
           f'(paper / hard){shipped}'

@@ -77,25 +77,29 @@ GAITS = {
     'wave': Gait('wave', 5 / 6, (2 / 6, 5 / 6, 4 / 6, 3 / 6, 0, 1 / 6)),
 }
 
-# Gaits for five legs, one for each leg lost (or passive): three phases at
-# the tetrapod's duty factor, two diagonal pairs and one leg swinging in
-# turn, so that the stance legs always surround the torso. The tetrapod
-# itself falls over without its left front or right rear leg (it keeps 12%
-# and 9% of its walk without them). Each is the best of the 42 such tables
-# that pass that static test, walked by the pure CPG on validation terrains
+# Gaits for five legs, one for each leg lost (or passive, or locked): five
+# phases at duty factor 3/5. The five legs swing in a cyclic order, a fifth
+# of a cycle apart, each for two fifths, so that two legs next in the order
+# swing together and the three others, standing, surround the torso. A
+# swing lasts as long as in every gait, so stance lasts 1.5 swings (the
+# tetrapod's, 2): the walk is faster than any three-phase table at 2/3 (the
+# first ones shipped: 0.75-0.95 m against 1.09-1.37 m in 20 s with the leg
+# lost). Each is the best of the 16 tables that pass that static test,
+# walked by the pure CPG on validation terrains
 # (docs/decisions/five-leg-gaits.md, `python -m agents.five_leg_search`).
 # The lost leg's own onset, 0, only enters the ring coupling. Onsets in
 # ring order: RF, LF, LM, LR, RR, RM.
+_FIVE_LEG_DUTY = 3 / 5
 _FIVE_LEG_ONSETS = {
-    'right_front': (0, 0, 2 / 3, 0, 1 / 3, 2 / 3),
-    'left_front': (0, 0, 2 / 3, 1 / 3, 0, 2 / 3),
-    'left_middle': (0, 1 / 3, 0, 0, 2 / 3, 1 / 3),
-    'left_rear': (0, 2 / 3, 1 / 3, 0, 0, 1 / 3),
-    'right_rear': (0, 2 / 3, 1 / 3, 0, 0, 2 / 3),
-    'right_middle': (0, 2 / 3, 1 / 3, 0, 2 / 3, 0),
+    'right_front': (0, 0, 3 / 5, 1 / 5, 4 / 5, 2 / 5),
+    'left_front': (0, 0, 2 / 5, 4 / 5, 1 / 5, 3 / 5),
+    'left_middle': (0, 2 / 5, 0, 4 / 5, 1 / 5, 3 / 5),
+    'left_rear': (0, 2 / 5, 4 / 5, 0, 1 / 5, 3 / 5),
+    'right_rear': (0, 3 / 5, 1 / 5, 4 / 5, 0, 2 / 5),
+    'right_middle': (0, 2 / 5, 4 / 5, 1 / 5, 3 / 5, 0),
 }
 FIVE_LEG_GAITS = {
-    leg: Gait(f'without_{leg}', 2 / 3, onsets)
+    leg: Gait(f'without_{leg}', _FIVE_LEG_DUTY, onsets)
     for leg, onsets in _FIVE_LEG_ONSETS.items()
 }
 # Every gait by name: the six-legged ones and those for five legs.

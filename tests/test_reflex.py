@@ -1,4 +1,5 @@
-"""The damage reflex: it finds a lost or passive leg and changes the gait."""
+"""The damage reflex: it finds a lost, passive or locked leg and changes the
+gait."""
 
 import engines
 import numpy as np
@@ -26,9 +27,9 @@ def _walk(task_kwargs, steps, seed=101, task='rough_walk'):
   return env
 
 
-@pytest.mark.parametrize('kind', ['lost', 'passive'])
+@pytest.mark.parametrize('kind', ['lost', 'passive', 'locked'])
 @pytest.mark.parametrize('at', [0.0, 3.37])
-def test_a_lost_or_passive_leg_is_found_within_a_second(kind, at):
+def test_a_lost_passive_or_locked_leg_is_found_within_a_second(kind, at):
   # A leg drawn per episode: twelve episodes find most legs.
   kwargs = {
       'damage': {'leg': 'random', 'kind': kind, 'at': at},
@@ -78,6 +79,7 @@ def test_the_batched_engine_fires_as_the_wrapper_does(task):
       'damage': [
           {'leg': 'random', 'kind': 'lost', 'at': 0.5},
           {'leg': 'random', 'kind': 'passive', 'at': 2.0},
+          {'leg': 'random', 'kind': 'locked', 'at': 1.0},
       ],
       'damage_reflex': True,
       'phase_observation': True,
@@ -100,9 +102,10 @@ def test_each_five_leg_gait_keeps_the_torso_among_its_stance_feet(leg):
   feet = suite.load('hexapod', 'flat_walk').task.walker.standing_feet[:, :2]
   onsets = np.asarray(gait.swing_onsets)
   swing = 1 - gait.duty_factor
-  for start in sorted(set(np.delete(onsets, lost))):
-    # Half way through this phase's swings: who is in stance.
-    t = start + swing / 2
+  starts = sorted(set(np.delete(onsets, lost)))
+  for start, end in zip(starts, starts[1:] + [starts[0] + 1]):
+    # Half way between two onsets, where the same legs swing: who stands.
+    t = (start + end) / 2
     swinging = (t - onsets) % 1.0 < swing
     stance = [k for k in range(6) if k != lost and not swinging[k]]
     assert len(stance) >= 3
@@ -136,11 +139,15 @@ def test_a_five_leg_gait_walks_where_the_tripod_and_tetrapod_cannot(leg):
 def test_the_shipped_five_leg_gaits_are_candidates_of_their_search():
   feet = suite.load('hexapod', 'flat_walk').task.walker.standing_feet[:, :2]
   for lost, leg in enumerate(kinematics.LEG_NAMES):
+    assert len(five_leg_gaits.three_phase(lost, feet)) == 14
+    # A cyclic order and its reverse, for every leg.
+    assert len(five_leg_gaits.five_phase(lost, feet)) == 2
     found = five_leg_gaits.candidates(lost, feet)
-    assert len(found) == 14
-    shipped = tuple(round(o, 6) for o in cpg.FIVE_LEG_GAITS[leg].swing_onsets)
-    assert shipped in found, leg
-  gait = cpg.Gait('candidate', 2 / 3, found[0])
+    shipped = cpg.FIVE_LEG_GAITS[leg]
+    onsets = tuple(round(o, 6) for o in shipped.swing_onsets)
+    assert (shipped.duty_factor, onsets) in found, leg
+  duty, onsets = found[0]
+  gait = cpg.Gait('candidate', duty, onsets)
   assert five_leg_gaits.walk(gait, leg, 'lost', 'paper', [1], 0.1) != 0.0
   with pytest.raises(ValueError, match="Unknown gait 'candidate'"):
     cpg.gait('candidate')  # Known only while it walked.

@@ -1,14 +1,21 @@
-"""The search that chose `cpg.FIVE_LEG_GAITS`: three-phase gaits for five
-legs, ranked by how far the pure CPG walks them on validation terrains.
+"""The search that chose `cpg.FIVE_LEG_GAITS`: gaits for five legs, ranked
+by how far the pure CPG walks them on validation terrains.
 
-For a lost leg, a candidate splits the five others into two pairs and one
-leg that swing in turn, each for a third of the cycle (the tetrapod's duty
-factor, 2/3). It passes the static test if at the middle of every phase the
-stance feet of the standing pose surround the torso's centre (within 1 mm:
-the hexagon puts the centre on the diagonals, and the tetrapod walks with
-it there). The survivors walk with the leg lost on the paper's ground; the
-best `finalists` also passive there and lost and passive at the hard
-setting, and the best mean of those four distances wins.
+For a lost leg, a candidate is one of two families:
+- three phases (`THREE_PHASE_DUTY`, the tetrapod's 2/3): the five other
+  legs split into two pairs and one leg that swing in turn, each for a
+  third of the cycle;
+- five phases (`FIVE_PHASE_DUTY`, 3/5): the five legs swing in a cyclic
+  order, a fifth of a cycle apart, each for two fifths, so that two legs
+  next in the order swing together and three stand. Every swing lasts as
+  long in every gait (`cpg.HopfParameters.swing_frequency`), so stance
+  lasts 1.5 swings rather than 2 and the walk is a third faster.
+It passes the static test if at the middle of every phase the stance feet
+of the standing pose surround the torso's centre (within 1 mm: the hexagon
+puts the centre on the diagonals, and the tetrapod walks with it there).
+The survivors walk with the leg lost on the paper's ground; the best
+`finalists` also passive there and lost and passive at the hard setting,
+and the best mean of those four distances wins.
 """
 
 import itertools
@@ -24,13 +31,43 @@ from hexapod_suite import cpg
 from hexapod_suite import kinematics
 from hexapod_suite import walker as walker_module
 
-DUTY_FACTOR = 2 / 3
+THREE_PHASE_DUTY = 2 / 3
+FIVE_PHASE_DUTY = 3 / 5
 TOLERANCE = 1e-3  # m: how far outside the stance polygon the centre may be.
 
 
-def candidates(lost: int, feet: np.ndarray) -> list[tuple[float, ...]]:
-  """The onsets (6,) of every three-phase table without leg `lost` (ring
-  index) that passes the static test with the standing `feet` (6, 2)."""
+def candidates(
+    lost: int, feet: np.ndarray
+) -> list[tuple[float, tuple[float, ...]]]:
+  """(duty factor, onsets (6,)) of every table of both families without
+  leg `lost` (ring index) that passes the static test with the standing
+  `feet` (6, 2)."""
+  return [(THREE_PHASE_DUTY, o) for o in three_phase(lost, feet)] + [
+      (FIVE_PHASE_DUTY, o) for o in five_phase(lost, feet)
+  ]
+
+
+def five_phase(lost: int, feet: np.ndarray) -> list[tuple[float, ...]]:
+  """The onsets (6,) of every five-phase table without leg `lost` that
+  passes the static test: the two legs next in the order swing together."""
+  legs = [leg for leg in range(cpg.NUM_LEGS) if leg != lost]
+  found = []
+  for rest in itertools.permutations(legs[1:]):
+    order = (legs[0],) + rest
+    swinging = [(order[k], order[(k + 1) % 5]) for k in range(5)]
+    if all(
+        _surrounds(feet, [leg for leg in legs if leg not in pair])
+        for pair in swinging
+    ):
+      onsets = np.zeros(cpg.NUM_LEGS)
+      onsets[list(order)] = np.arange(5) / 5
+      found.append(tuple(np.round(onsets, 6)))
+  return sorted(found)
+
+
+def three_phase(lost: int, feet: np.ndarray) -> list[tuple[float, ...]]:
+  """The onsets (6,) of every three-phase table without leg `lost` that
+  passes the static test."""
   legs = [leg for leg in range(cpg.NUM_LEGS) if leg != lost]
   found = set()
   for single in legs:
@@ -92,18 +129,19 @@ def search(
   seeds = [int(s) for s in validation.terrain_seeds(num_terrains)]
   lost = kinematics.LEG_NAMES.index(leg)
   rows = []
-  for k, onsets in enumerate(candidates(lost, feet)):
-    gait = cpg.Gait(f'candidate_{leg}_{k}', DUTY_FACTOR, onsets)
+  for k, (duty, onsets) in enumerate(candidates(lost, feet)):
+    gait = cpg.Gait(f'candidate_{leg}_{k}', duty, onsets)
     rows.append(
         {
             'leg': leg,
+            'duty_factor': duty,
             'onsets': onsets,
             'lost_paper': walk(gait, leg, 'lost', 'paper', seeds, seconds),
         }
     )
   rows.sort(key=lambda row: -row['lost_paper'])
   for k, row in enumerate(rows[:finalists]):
-    gait = cpg.Gait(f'finalist_{leg}_{k}', DUTY_FACTOR, row['onsets'])
+    gait = cpg.Gait(f'finalist_{leg}_{k}', row['duty_factor'], row['onsets'])
     row['passive_paper'] = walk(gait, leg, 'passive', 'paper', seeds, seconds)
     row['lost_hard'] = walk(gait, leg, 'lost', 'hard', seeds, seconds)
     row['passive_hard'] = walk(gait, leg, 'passive', 'hard', seeds, seconds)
