@@ -82,7 +82,8 @@ _ROBUSTNESS = flags.DEFINE_bool(
 _CONDITIONS = flags.DEFINE_list(
     'conditions',
     list(robustness.CONDITIONS),
-    'Damage conditions of --robustness (intact is always walked).',
+    'Conditions of --robustness: damage and randomisation (intact is always '
+    'walked).',
 )
 _SETTINGS = flags.DEFINE_list(
     'settings',

@@ -39,7 +39,8 @@ def main(argv):
       phases = 3 if row['duty_factor'] == five_leg_gaits.THREE_PHASE_DUTY else 5
       onsets = ', '.join(f'{phases * o:.0f}/{phases}' for o in row['onsets'])
       print(
-          f"  duty {row['duty_factor']:.3g} ({onsets}): score {row['score']:.3f} m; lost "
+          f"  duty {row['duty_factor']:.3g} ({onsets}): score "
+          f"{row['score']:.3f} m; lost "
           f"{row['lost_paper']:.3f} / {row['lost_hard']:.3f}, passive "
           f"{row['passive_paper']:.3f} / {row['passive_hard']:.3f} m "
           f'(paper / hard){shipped}'

@@ -130,7 +130,7 @@ _TRAIN_DAMAGE = flags.DEFINE_string(
 _TRAIN_RANDOMIZATION = flags.DEFINE_string(
     'train_randomization',
     None,
-    'Dynamics drawn per training episode (and validation), as the task\'s '
+    "Dynamics drawn per training episode (and validation), as the task's "
     'randomization keyword in JSON, e.g. \'{"friction": [0.3, 1.25], '
     '"latency": [0, 0.04]}\'.',
 )

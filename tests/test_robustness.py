@@ -8,7 +8,7 @@ import pytest
 from agents.backends import lanes
 from agents.measuring import evaluation
 from agents.measuring import robustness
-from hexapod_suite import damage
+from hexapod_suite import randomization
 
 _STEPS = 200
 _CONTROLLERS = ('cpg_tripod', 'rl_cpg')
@@ -72,9 +72,9 @@ def test_the_outputs_are_written_and_name_each_condition_s_damage(
   robustness.write_outputs(str(tmp_path), rows, summary, {}, _CONTROLLERS)
   with open(tmp_path / robustness.JSON_FILE) as f:
     written = json.load(f)
-  assert written['conditions']['lost_right_middle'] == [
-      {'leg': 'right_middle', 'kind': 'lost', 'at': 0.0}
-  ]
+  assert written['conditions']['lost_right_middle'] == {
+      'damage': [{'leg': 'right_middle', 'kind': 'lost', 'at': 0.0}]
+  }
   table = (tmp_path / robustness.MARKDOWN_FILE).read_text()
   assert '| lost_right_middle |' in table
   assert (tmp_path / robustness.FIGURE_FILE).stat().st_size > 0
@@ -87,9 +87,12 @@ def test_conditions_start_intact_and_unknown_ones_are_refused():
   ]
   with pytest.raises(ValueError, match='melted'):
     robustness.check_conditions(['melted'])
-  # Every damaged leg of every condition is one the suite accepts.
-  for spec in robustness.CONDITIONS.values():
-    damage.parse(list(spec))
+  # Every condition's keywords are ones the suite reads, and at least two
+  # strengths of each randomisation are among them.
+  for name in robustness.CONDITIONS:
+    robustness.condition_kwargs(name)
+  for option in randomization.RANGES + ('observation_noise',):
+    assert len(robustness.RANDOMIZATION_STRENGTHS[option]) >= 2
 
 
 def test_a_controller_with_the_reflex_walks_its_five_leg_gait(rows):
@@ -108,3 +111,14 @@ def test_a_controller_with_the_reflex_walks_its_five_leg_gait(rows):
   assert robustness.base_controller('rl_cpg+reflex') == ('rl_cpg', True)
   with pytest.raises(ValueError, match='suffix'):
     robustness.base_controller('rl_cpg+magic')
+
+
+def test_a_randomization_condition_walks_its_dynamics_on_the_same_terrains():
+  walked = _run(['cpg_tripod'], ['payload_5', 'observation_noise_4'])
+  by = {(r['condition'], r['terrain']): r['d_y'] for r in walked}
+  terrains = {r['terrain'] for r in walked}
+  for terrain in terrains:
+    # 5 kg on a 2.4 kg robot changes its walk; noise does not change the
+    # pure CPG's, which does not read its observation.
+    assert by['payload_5', terrain] != by[robustness.INTACT, terrain]
+    assert by['observation_noise_4', terrain] == by[robustness.INTACT, terrain]

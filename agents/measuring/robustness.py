@@ -1,12 +1,12 @@
-"""Robustness: each controller damaged, against itself intact.
+"""Robustness: each controller damaged or randomised, against itself intact.
 
-A condition is a set of task keywords (`damage`) that every controller
-walks with, on the same terrains from the same start as it walks intact,
-at each setting (`settings.SETTINGS`). Per (setting, condition, controller)
-the report gives the distance, the share of its own intact distance it
-keeps (ratio of means, with a bootstrap interval over terrains), the paired
-difference from intact with its Wilcoxon test, and Died and success with
-exact McNemar tests against intact.
+A condition is a set of task keywords (`damage`, `randomization`) that
+every controller walks with, on the same terrains from the same start as
+it walks intact, at each setting (`settings.SETTINGS`). Per (setting,
+condition, controller) the report gives the distance, the share of its own
+intact distance it keeps (ratio of means, with a bootstrap interval over
+terrains), the paired difference from intact with its Wilcoxon test, and
+Died and success with exact McNemar tests against intact.
 
 Every leg is damaged in turn: the robot is left-right symmetric but its
 gaits are not (the tetrapod keeps 97% of its walk without its right front
@@ -31,6 +31,7 @@ from agents.measuring import statistics
 from hexapod_suite import atomic_files
 from hexapod_suite import damage
 from hexapod_suite import kinematics
+from hexapod_suite import randomization
 
 INTACT = 'intact'
 # Mid-walk damage strikes this far into an episode, s: a third of the
@@ -55,26 +56,63 @@ CONTROLLERS = (
 )
 
 
-def _conditions() -> dict[str, tuple[dict, ...]]:
-  conditions: dict[str, tuple[dict, ...]] = {INTACT: ()}
+# Each randomisation's strengths, every episode at the same value: from
+# about legged_gym's range to past where the pure tripod loses distance
+# (friction: the contacts' coefficient; payload, kg; com_shift, m; gains
+# and force limits, x; latency, s; push, m/s every 5 s; observation noise,
+# x legged_gym's scales).
+RANDOMIZATION_STRENGTHS = {
+    'friction': (0.5, 0.1, 0.02, 0.005),
+    'payload': (1.0, 2.5, 5.0),
+    'com_shift': (0.02, 0.04, 0.06),
+    'servo_gain': (0.6, 0.3, 0.15),
+    'force_limit': (0.6, 0.3, 0.15),
+    'latency': (0.02, 0.04, 0.08),
+    'push': (0.5, 1.0, 2.0),
+    'observation_noise': (1.0, 2.0, 4.0),
+}
+
+
+def _conditions() -> dict[str, dict]:
+  conditions: dict[str, dict] = {INTACT: {}}
   for kind in _KINDS:
     for leg in kinematics.LEG_NAMES:
       for suffix, at in (('', 0.0), ('_mid_walk', MID_WALK)):
-        conditions[f'{kind}_{leg}{suffix}'] = (
-            dict(leg=leg, kind=kind, at=at, **_PARAMETERS.get(kind, {})),
-        )
+        conditions[f'{kind}_{leg}{suffix}'] = {
+            'damage': [
+                dict(leg=leg, kind=kind, at=at, **_PARAMETERS.get(kind, {}))
+            ]
+        }
   # Two legs that are not ring neighbours: a quadruped remains.
-  conditions['lost_both_middle'] = tuple(
-      {'leg': leg, 'kind': 'lost'} for leg in ('left_middle', 'right_middle')
-  )
-  conditions['lost_front_and_opposite_rear'] = tuple(
-      {'leg': leg, 'kind': 'lost'} for leg in ('right_front', 'left_rear')
-  )
+  conditions['lost_both_middle'] = {
+      'damage': [
+          {'leg': leg, 'kind': 'lost'}
+          for leg in ('left_middle', 'right_middle')
+      ]
+  }
+  conditions['lost_front_and_opposite_rear'] = {
+      'damage': [
+          {'leg': leg, 'kind': 'lost'} for leg in ('right_front', 'left_rear')
+      ]
+  }
+  for name, strengths in RANDOMIZATION_STRENGTHS.items():
+    for strength in strengths:
+      value = strength if name == 'observation_noise' else [strength] * 2
+      conditions[f'{name}_{strength:g}'] = {'randomization': {name: value}}
   return conditions
 
 
-# Each condition's `damage` task keyword.
+# Each condition's task keywords, as JSON holds them.
 CONDITIONS = _conditions()
+# How each keyword is read: as engines are keyed, hashable.
+_PARSERS = {'damage': damage.parse, 'randomization': randomization.parse}
+
+
+def condition_kwargs(name: str) -> dict:
+  """Condition `name`'s task keywords, parsed."""
+  return {key: _PARSERS[key](value) for key, value in CONDITIONS[name].items()}
+
+
 CSV_FILE = 'robustness.csv'
 EPISODES_FILE = 'robustness_episodes.csv'
 JSON_FILE = 'robustness.json'
@@ -142,10 +180,7 @@ def run(
   for setting_name in setting_names:
     setting = settings_module.SETTINGS[setting_name]
     for condition in check_conditions(conditions):
-      kwargs = dict(setting.task_kwargs)
-      if CONDITIONS[condition]:
-        # LegDamages, not dicts: engines are keyed by their task keywords.
-        kwargs['damage'] = damage.parse(CONDITIONS[condition])
+      kwargs = dict(setting.task_kwargs, **condition_kwargs(condition))
       controllers = {}
       for name in controller_names:
         base, reflexive = base_controller(name)
@@ -324,7 +359,7 @@ def write_outputs(
           {
               'config': config,
               'conditions': {
-                  name: list(CONDITIONS[name])
+                  name: CONDITIONS[name]
                   for name in dict.fromkeys(e['condition'] for e in summary)
               },
               'cells': summary,
