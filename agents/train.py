@@ -119,6 +119,11 @@ _DAMAGE_REFLEX = flags.DEFINE_bool(
     "The damage reflex in the policy's own environment (saved with it): a "
     'lost or passive leg found moves the CPG to a gait for five legs.',
 )
+_REFLEX_OBSERVATION = flags.DEFINE_bool(
+    'reflex_observation',
+    _DEFAULTS.reflex_observation,
+    'With --damage_reflex, the policy observes the legs the reflex found.',
+)
 _TRAIN_DAMAGE = flags.DEFINE_string(
     'train_damage',
     None,
@@ -238,6 +243,7 @@ def main(argv):
             and (_VALIDATE_EVERY.value > 0 or _SELECT.present),
         ),
         damage_reflex=_DAMAGE_REFLEX.value,
+        reflex_observation=_REFLEX_OBSERVATION.value,
         conditions=_conditions(),
     )
   except (ValueError, TypeError) as error:

@@ -152,11 +152,13 @@ class BatchedWalk:
     self._damage_observation = 'damage' in walk.task_observables
     self._phase_observation = False
     self._damage_reflex = False
+    self._reflex_observation = False
     if self._cpg:
       wrapper = self._env
       self._hopf, self._mapping = wrapper.hopf, wrapper.mapping
       self._phase_observation = wrapper.phase_observation
       self._damage_reflex = wrapper.damage_reflex
+      self._reflex_observation = wrapper.reflex_observation
       self._episode_rhythm = wrapper.rhythm
       self._rhythm = self._episode_rhythm.states(self.step_limit)
     # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
@@ -607,6 +609,10 @@ class BatchedWalk:
       self._add_noise(ids, observation)
     if self._damage_reflex:
       self._sense(ids, rows, observation, in_stance)
+    if self._reflex_observation:
+      observation[wrappers.LEGS_FOUND_OBSERVATION] = self._reflex.found[
+          ids
+      ].astype(float)
     if self._damage_observation:
       observation['damage'] = np.stack(
           [

@@ -106,6 +106,7 @@ def rough_walk(
     damage=None,
     damage_observation: bool = False,
     damage_reflex: bool = False,
+    reflex_observation: bool = False,
     randomization=None,
     max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
     bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
@@ -134,6 +135,8 @@ def rough_walk(
       damage has struck) to the observation: a robot that is told.
     damage_reflex: find a lost or passive leg from the observation and move
       to the gait that walks without it (`reflex`; 'cpg' action space only).
+    reflex_observation: with `damage_reflex`, observe `reflex/legs_found`,
+      1 for each leg the reflex has found.
     randomization: the dynamics drawn per episode (`randomization`'s module
       docstring), e.g. {'friction': [0.3, 1.25], 'latency': [0, 0.04]}, or
       None: the model's.
@@ -155,6 +158,7 @@ def rough_walk(
       damage,
       damage_observation,
       damage_reflex,
+      reflex_observation,
       randomization,
       reward_config,
       limits,
@@ -175,6 +179,7 @@ def rough_walk(
       damage,
       damage_observation,
       damage_reflex,
+      reflex_observation,
       randomization,
       reward_config,
       limits,
@@ -192,6 +197,7 @@ def flat_walk(
     damage=None,
     damage_observation: bool = False,
     damage_reflex: bool = False,
+    reflex_observation: bool = False,
     randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
@@ -209,6 +215,7 @@ def flat_walk(
       damage,
       damage_observation,
       damage_reflex,
+      reflex_observation,
       randomization,
       reward_config,
       limits,
@@ -225,6 +232,7 @@ def flat_walk(
       damage,
       damage_observation,
       damage_reflex,
+      reflex_observation,
       randomization,
       reward_config,
       limits,
@@ -246,6 +254,7 @@ def terrain_walk(
     damage=None,
     damage_observation: bool = False,
     damage_reflex: bool = False,
+    reflex_observation: bool = False,
     randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
@@ -280,6 +289,7 @@ def terrain_walk(
       damage,
       damage_observation,
       damage_reflex,
+      reflex_observation,
       randomization,
       reward_config,
       limits,
@@ -323,6 +333,7 @@ def terrain_walk(
       damage,
       damage_observation,
       damage_reflex,
+      reflex_observation,
       randomization,
       reward_config,
       limits,
@@ -415,6 +426,7 @@ def _check_common(
     damage,
     damage_observation,
     damage_reflex,
+    reflex_observation,
     randomization,
     reward_config,
     limits,
@@ -442,6 +454,9 @@ def _check_common(
   damage_module.parse(damage)
   _check_bool(damage_observation, 'damage_observation')
   _check_bool(damage_reflex, 'damage_reflex')
+  _check_bool(reflex_observation, 'reflex_observation')
+  if reflex_observation and not damage_reflex:
+    raise ValueError('reflex_observation needs damage_reflex=True.')
   randomization_module.parse(randomization)
   if damage_reflex and action_space != 'cpg':
     raise ValueError(_ERR_REFLEX)
@@ -527,6 +542,7 @@ def _environment(
     damage,
     damage_observation,
     damage_reflex,
+    reflex_observation,
     randomization,
     reward_config,
     limits,
@@ -560,6 +576,7 @@ def _environment(
       phase_observation=phase_observation,
       gait_schedule=gait_schedule,
       damage_reflex=damage_reflex,
+      reflex_observation=reflex_observation,
   )
 
 

@@ -23,6 +23,8 @@ from hexapod_suite import rhythm
 from hexapod_suite import terrain
 
 PHASE_OBSERVATION = 'cpg/phases'
+# The legs the damage reflex has found, 1 each (`reflex_observation`).
+LEGS_FOUND_OBSERVATION = 'reflex/legs_found'
 ACTION_SIZE = 7
 
 
@@ -95,6 +97,7 @@ class CPGAction(dm_env.Environment):
       phase_observation: bool = False,
       gait_schedule: Sequence[tuple[float, str]] = (),
       damage_reflex: bool = False,
+      reflex_observation: bool = False,
   ):
     """Wraps `env`.
 
@@ -106,8 +109,11 @@ class CPGAction(dm_env.Environment):
       phase_observation: whether to add `cpg/phases`, (sin, cos) per leg.
       gait_schedule: (time s, gait name) pairs: the gait changes to each at
         its time of every episode (`gait_schedules.parse`).
-      damage_reflex: find a lost or passive leg from the observation and
-        move to the gait that walks without it (`reflex`).
+      damage_reflex: find a lost, passive or locked leg from the
+        observation and move to the gait that walks without it (`reflex`).
+      reflex_observation: with `damage_reflex`, add `reflex/legs_found`,
+        1 for each leg the reflex has found: what the robot's own senses
+        found, for a policy that acts on it.
     """
     self._env = env
     self._hopf = hopf
@@ -134,6 +140,7 @@ class CPGAction(dm_env.Environment):
     self._joint_targets = walker.standing_joint_angles
     self._reset_next_step = True
     self._damage_reflex = damage_reflex
+    self._reflex_observation = reflex_observation
     self._reflex = reflex.initial_state()
     self._reflex_fired_at: Optional[int] = None
     self._reflex_first_leg: Optional[int] = None
@@ -158,6 +165,10 @@ class CPGAction(dm_env.Environment):
   @property
   def damage_reflex(self) -> bool:
     return self._damage_reflex
+
+  @property
+  def reflex_observation(self) -> bool:
+    return self._reflex_observation
 
   @property
   def legs_found(self) -> np.ndarray:
@@ -247,27 +258,32 @@ class CPGAction(dm_env.Environment):
     )
 
   def _observe(self, time_step: dm_env.TimeStep) -> dm_env.TimeStep:
-    if not self._phase_observation:
+    if not (self._phase_observation or self._reflex_observation):
       return time_step
     observation = collections.OrderedDict(time_step.observation)
-    observation[PHASE_OBSERVATION] = cpg.phase_observation(*self._state())
+    if self._phase_observation:
+      observation[PHASE_OBSERVATION] = cpg.phase_observation(*self._state())
+    if self._reflex_observation:
+      observation[LEGS_FOUND_OBSERVATION] = self._reflex.found.astype(float)
     return time_step._replace(observation=observation)
 
   def action_spec(self):
     return self._action_spec
 
   def observation_spec(self):
-    spec = self._env.observation_spec()
-    if not self._phase_observation:
-      return spec
-    spec = collections.OrderedDict(spec)
-    spec[PHASE_OBSERVATION] = specs.BoundedArray(
-        shape=(2 * cpg.NUM_LEGS,),
-        dtype=float,
-        minimum=-1.0,
-        maximum=1.0,
-        name=PHASE_OBSERVATION,
-    )
+    spec = collections.OrderedDict(self._env.observation_spec())
+    for name, size, wanted in (
+        (PHASE_OBSERVATION, 2 * cpg.NUM_LEGS, self._phase_observation),
+        (LEGS_FOUND_OBSERVATION, cpg.NUM_LEGS, self._reflex_observation),
+    ):
+      if wanted:
+        spec[name] = specs.BoundedArray(
+            shape=(size,),
+            dtype=float,
+            minimum=0.0 if name == LEGS_FOUND_OBSERVATION else -1.0,
+            maximum=1.0,
+            name=name,
+        )
     return spec
 
   def reward_spec(self):

@@ -154,3 +154,23 @@ def test_the_shipped_five_leg_gaits_are_candidates_of_their_search():
   with pytest.raises(ValueError, match='registered already'):
     with cpg.registered(cpg.Gait('tripod', 0.5, (0,) * 6)):
       pass
+
+
+def test_a_policy_may_observe_the_legs_the_reflex_found_in_both_engines():
+  kwargs = {
+      'damage': {'leg': 'random', 'kind': 'passive', 'at': 0.3},
+      'damage_reflex': True,
+      'reflex_observation': True,
+      'time_limit': 1.0,
+  }
+  actions = np.random.default_rng(2).uniform(-0.3, 0.3, (100, 2, 7))
+  # Every observation equal in both engines, the legs found among them.
+  engine, envs = engines.walk_both('rough_walk', kwargs, (3, 4), actions)
+  for i, env in enumerate(envs):
+    assert 'reflex/legs_found' in env.observation_spec()
+    np.testing.assert_array_equal(env.legs_found, engine.legs_found[i])
+    assert env.legs_found.sum() == 1
+  first = envs[0].reset().observation['reflex/legs_found']
+  np.testing.assert_array_equal(first, np.zeros(6))
+  with pytest.raises(ValueError, match='reflex_observation'):
+    suite.load('hexapod', 'flat_walk', task_kwargs={'reflex_observation': True})

@@ -487,6 +487,7 @@ def test_repeatedly_killed_workers_leave_the_weights_unchanged(
         ({'hyperparameters': {'num_directions': 8}}, 'hyperparameters'),
         ({'task': ['rough_walk']}, 'task'),
         ({'damage_reflex': 1}, 'damage_reflex'),
+        ({'reflex_observation': True}, 'reflex_observation'),
         ({'damage_reflex': True, 'action_space': 'joints'}, 'damage_reflex'),
         ({'conditions': {'payload': 1.0}}, 'payload'),
         ({'conditions': {'randomization': {'latency': [1, 0]}}}, 'latency'),
@@ -815,6 +816,7 @@ def test_a_checkpoint_from_before_the_damage_fields_resumes(tmp_path):
   fields = _checkpoint_fields(tmp_path / 'run')
   config = json.loads(str(fields['config']))
   del config['damage_reflex'], config['conditions']
+  del config['reflex_observation']
   fields['config'] = np.array(json.dumps(config))
   _write_fields(tmp_path / 'run', fields)
   resumed = _train(tmp_path, 'run', local.LocalBackend(1), resume=True)

@@ -50,11 +50,16 @@ _MUST_MATCH = (
     'validation_steps',
     'validation_select',
     'damage_reflex',
+    'reflex_observation',
     'conditions',
 )
 # What a run written before these fields existed ran with: an older
 # checkpoint of version 2 resumes as the run it was.
-_LATER_FIELDS = {'damage_reflex': False, 'conditions': {}}
+_LATER_FIELDS = {
+    'damage_reflex': False,
+    'reflex_observation': False,
+    'conditions': {},
+}
 # What a version-1 run whose configuration lacks a field ran with.
 _V1_CONFIG = {
     'task': 'rough_walk',

@@ -79,6 +79,9 @@ class TrainConfig:
   # The damage reflex in the policy's own environment (`cpg` only): saved
   # with the policy, which then walks with it wherever it is loaded.
   damage_reflex: bool = False
+  # With it, the policy observes the legs the reflex found (its biases for
+  # each damaged leg are then its own weights).
+  reflex_observation: bool = False
   # Task keywords of `CONDITIONS` that training's rollouts and validations
   # walk and the saved policy's environment does not, e.g. {'damage':
   # {'kinds': ['lost'], 'probability': 0.5, 'at': [0, 20]}}: a policy
@@ -119,10 +122,11 @@ class TrainConfig:
           f'{list(suite.ACTION_SPACES)}.'
       )
     curriculum.check_schedule(self.schedule)
-    if not isinstance(self.damage_reflex, bool):
-      raise TypeError(
-          f'damage_reflex must be a bool, got {self.damage_reflex!r}.'
-      )
+    for name in ('damage_reflex', 'reflex_observation'):
+      if not isinstance(getattr(self, name), bool):
+        raise TypeError(f'{name} must be a bool, got {getattr(self, name)!r}.')
+    if self.reflex_observation and not self.damage_reflex:
+      raise ValueError('reflex_observation needs damage_reflex.')
     if self.damage_reflex and self.action_space != 'cpg':
       raise ValueError(
           "damage_reflex needs action_space='cpg': the reflex changes the gait."
@@ -169,6 +173,8 @@ class TrainConfig:
       kwargs.update(terrain=self.terrain, difficulty=self.difficulty)
     if self.damage_reflex:
       kwargs['damage_reflex'] = True
+    if self.reflex_observation:
+      kwargs['reflex_observation'] = True
     return kwargs
 
   @property
