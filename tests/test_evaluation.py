@@ -80,6 +80,32 @@ def test_a_learned_controller_refuses_a_policy_that_does_not_fit():
     evaluation.make_controllers(['ppo'], 'rough_walk', 'tripod', {})
 
 
+def test_a_policy_trained_with_the_reflex_walks_with_it_on_any_ground(
+    tmp_path,
+):
+  trained = policies.zero_policy(
+      'rough_walk',
+      'cpg',
+      'tripod',
+      {'damage_reflex': True, 'reflex_observation': True},
+  )
+  trained.save(str(tmp_path / 'robust.npz'))
+  (policy,) = evaluation.make_controllers(
+      ['rl_cpg'],
+      'terrain_walk',
+      'tripod',
+      {'rl_cpg': str(tmp_path / 'robust.npz')},
+      {'terrain': 'steps', 'difficulty': 0.5},
+  ).values()
+  assert dict(policy.task_kwargs) == {
+      'terrain': 'steps',
+      'difficulty': 0.5,
+      'damage_reflex': True,
+      'reflex_observation': True,
+  }
+  assert 'reflex/legs_found' in policy.observation_keys
+
+
 def test_results_do_not_depend_on_the_backend_or_the_workers():
   controllers = evaluation.make_controllers(
       ['cpg', 'rl_cpg', 'rl'],

@@ -47,6 +47,9 @@ SHIPPED = {
     if extension == '.npz'
 }
 _FORMAT_VERSION = 1
+# The task keywords that belong to a policy's controller, not to its ground:
+# it keeps them wherever it is walked (`own_task_kwargs`).
+OWN_TASK_KWARGS = ('damage_reflex', 'reflex_observation')
 
 _ERR_UNKNOWN = (
     'No policy {name!r}: neither a file nor one of the shipped '
@@ -423,6 +426,16 @@ def write_npz_atomically(path: str, **arrays) -> None:
   with atomic_files.atomic_path(path) as temporary:
     with open(temporary, 'wb') as f:
       np.savez(f, **arrays)
+
+
+def own_task_kwargs(policy: 'LinearPolicy') -> dict[str, object]:
+  """The policy's task keywords of `OWN_TASK_KWARGS`: a policy trained with
+  the damage reflex walks with it on any ground."""
+  return {
+      name: value
+      for name, value in policy.task_kwargs
+      if name in OWN_TASK_KWARGS
+  }
 
 
 def task_kwargs_tuple(

@@ -46,15 +46,19 @@ def controller(
   """The pure CPG ('cpg') of `gait` or a trained policy (read by `load`),
   acting on `task` with `task_kwargs` (whatever it was trained on).
 
-  A trained policy keeps the gait it was trained with. ValueError if there
-  is no such policy or it does not fit the task.
+  A trained policy keeps the gait it was trained with, and its own task
+  keywords (`policies.own_task_kwargs`: the damage reflex). ValueError if
+  there is no such policy or it does not fit the task.
   """
   if name_or_path == 'cpg':
     return pure_cpg(task, gait, task_kwargs)
+  trained = load(name_or_path)
   policy = dataclasses.replace(
-      load(name_or_path),
+      trained,
       task=task,
-      task_kwargs=policies.task_kwargs_tuple(task_kwargs),
+      task_kwargs=policies.task_kwargs_tuple(
+          {**dict(task_kwargs), **policies.own_task_kwargs(trained)}
+      ),
   )
   policy.make_environment().close()  # Checks observation and action.
   policy.metadata = dict(policy.metadata, name=name_or_path)
