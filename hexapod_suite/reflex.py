@@ -1,4 +1,4 @@
-"""A reflex that finds a lost, passive or locked leg from the robot's senses.
+"""A reflex that finds a lost or passive leg from the robot's own senses.
 
 It reads what the paper's observation already holds, each control step:
 
@@ -14,12 +14,7 @@ It reads what the paper's observation already holds, each control step:
   reflex fires on intact robots too (docs/damage.md). Gating it on the
   knee's mean torque (a stump carries no shank) halved the pure CPG's false
   alarms on design terrains but hid every lost leg from `rl_cpg`, whose
-  actions keep the stump's servos working; it is not used;
-- a **locked** joint does not follow its target, and its servo pushes
-  against it: one of the leg's |tau| stays above `LOCKED_TORQUE` for
-  `LOCKED_STEPS` steps. The pure CPG's intact servos never passed 2 N m in
-  a step of any gait on the paper's ground; a locked joint's pass 3 N m for
-  30-60 steps at a time (docs/damage.md).
+  actions keep the stump's servos working; it is not used.
 
 When it finds a leg it moves the CPG to the five-leg gait without that leg
 (`gait_after`, `cpg.FIVE_LEG_GAITS`), through a transition, as `set_gait`
@@ -41,8 +36,6 @@ TORQUES = 'walker/joint_torques'
 PASSIVE_TORQUE = 0.005  # N m.
 PASSIVE_STEPS = 10  # 0.1 s.
 LOST_STANCE_STEPS = 36  # Stance steps without contact: 0.36 s of stance.
-LOCKED_TORQUE = 3.0  # N m: 3/4 of a servo's 4 N m.
-LOCKED_STEPS = 20  # 0.2 s.
 
 
 class ReflexState(NamedTuple):
@@ -51,17 +44,13 @@ class ReflexState(NamedTuple):
 
   quiet_steps: np.ndarray
   stance_without_contact: np.ndarray
-  strained_steps: np.ndarray
   found: np.ndarray
 
 
 def initial_state(batch_shape: tuple[int, ...] = ()) -> ReflexState:
   shape = batch_shape + (len(kinematics.LEG_NAMES),)
   return ReflexState(
-      np.zeros(shape, int),
-      np.zeros(shape, int),
-      np.zeros(shape, int),
-      np.zeros(shape, bool),
+      np.zeros(shape, int), np.zeros(shape, int), np.zeros(shape, bool)
   )
 
 
@@ -80,13 +69,12 @@ def update(
     in_stance: (..., 6) whether each oscillator was in stance (y >= 0) at
       the step.
   """
-  per_leg = np.abs(np.reshape(torques, np.shape(torques)[:-1] + (-1, 3)))
-  quiet_steps = np.where(
-      np.all(per_leg < PASSIVE_TORQUE, axis=-1), state.quiet_steps + 1, 0
+  quiet = np.all(
+      np.abs(np.reshape(torques, np.shape(torques)[:-1] + (-1, 3)))
+      < PASSIVE_TORQUE,
+      axis=-1,
   )
-  strained_steps = np.where(
-      np.any(per_leg > LOCKED_TORQUE, axis=-1), state.strained_steps + 1, 0
-  )
+  quiet_steps = np.where(quiet, state.quiet_steps + 1, 0)
   touching = np.asarray(contacts) > 0.5
   missing = np.where(
       touching,
@@ -94,14 +82,10 @@ def update(
       state.stance_without_contact + np.asarray(in_stance, int),
   )
   found_now = ~state.found & (
-      (quiet_steps >= PASSIVE_STEPS)
-      | (missing >= LOST_STANCE_STEPS)
-      | (strained_steps >= LOCKED_STEPS)
+      (quiet_steps >= PASSIVE_STEPS) | (missing >= LOST_STANCE_STEPS)
   )
   return (
-      ReflexState(
-          quiet_steps, missing, strained_steps, state.found | found_now
-      ),
+      ReflexState(quiet_steps, missing, state.found | found_now),
       found_now,
   )
 

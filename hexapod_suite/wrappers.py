@@ -109,8 +109,8 @@ class CPGAction(dm_env.Environment):
       phase_observation: whether to add `cpg/phases`, (sin, cos) per leg.
       gait_schedule: (time s, gait name) pairs: the gait changes to each at
         its time of every episode (`gait_schedules.parse`).
-      damage_reflex: find a lost, passive or locked leg from the
-        observation and move to the gait that walks without it (`reflex`).
+      damage_reflex: find a lost or passive leg from the observation and
+        move to the gait that walks without it (`reflex`).
       reflex_observation: with `damage_reflex`, add `reflex/legs_found`,
         1 for each leg the reflex has found: what the robot's own senses
         found, for a policy that acts on it.

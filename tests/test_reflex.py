@@ -1,5 +1,4 @@
-"""The damage reflex: it finds a lost, passive or locked leg and changes the
-gait."""
+"""The damage reflex: it finds a lost or passive leg and changes the gait."""
 
 import engines
 import numpy as np
@@ -27,9 +26,9 @@ def _walk(task_kwargs, steps, seed=101, task='rough_walk'):
   return env
 
 
-@pytest.mark.parametrize('kind', ['lost', 'passive', 'locked'])
+@pytest.mark.parametrize('kind', ['lost', 'passive'])
 @pytest.mark.parametrize('at', [0.0, 3.37])
-def test_a_lost_passive_or_locked_leg_is_found_within_a_second(kind, at):
+def test_a_lost_or_passive_leg_is_found_within_a_second(kind, at):
   # A leg drawn per episode: twelve episodes find most legs.
   kwargs = {
       'damage': {'leg': 'random', 'kind': kind, 'at': at},
@@ -79,7 +78,6 @@ def test_the_batched_engine_fires_as_the_wrapper_does(task):
       'damage': [
           {'leg': 'random', 'kind': 'lost', 'at': 0.5},
           {'leg': 'random', 'kind': 'passive', 'at': 2.0},
-          {'leg': 'random', 'kind': 'locked', 'at': 1.0},
       ],
       'damage_reflex': True,
       'phase_observation': True,
