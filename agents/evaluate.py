@@ -317,6 +317,12 @@ def _evaluate(stack: contextlib.ExitStack) -> None:
         'agents.evaluate: --gait_schedule is not evaluated; '
         'python -m agents.gait_report measures gait changes.'
     )
+  if environment_flags.DAMAGE.value or environment_flags.DAMAGE_REFLEX.value:
+    sys.exit(
+        'agents.evaluate: --damage and --damage_reflex are not evaluated '
+        'alone; --robustness walks every damage against intact, and '
+        '--controllers=NAME+reflex adds the reflex there.'
+    )
   seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
   if _SWEEP.value:
     _run_sweep(seeds, stack)

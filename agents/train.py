@@ -113,12 +113,6 @@ _SELECT = flags.DEFINE_bool(
     'policy.npz is the iterate that walked farthest on the validation '
     'terrains (the last one goes to final_policy.npz).',
 )
-_DAMAGE_REFLEX = flags.DEFINE_bool(
-    'damage_reflex',
-    _DEFAULTS.damage_reflex,
-    "The damage reflex in the policy's own environment (saved with it): a "
-    'lost or passive leg found moves the CPG to a gait for five legs.',
-)
 _REFLEX_OBSERVATION = flags.DEFINE_bool(
     'reflex_observation',
     _DEFAULTS.reflex_observation,
@@ -203,6 +197,12 @@ def _conditions() -> dict:
 
 def main(argv):
   del argv  # Unused.
+  if environment_flags.DAMAGE.value is not None:
+    sys.exit(
+        'agents.train: --damage is for walking (record, evaluate, explore); '
+        "training's damage is --train_damage, which the saved policy does "
+        'not keep.'
+    )
   if environment_flags.GAIT_SCHEDULE.value:
     sys.exit(
         'agents.train: --gait_schedule is for walking (record, explore, '
@@ -242,7 +242,7 @@ def main(argv):
             select=_SELECT.value
             and (_VALIDATE_EVERY.value > 0 or _SELECT.present),
         ),
-        damage_reflex=_DAMAGE_REFLEX.value,
+        damage_reflex=environment_flags.DAMAGE_REFLEX.value,
         reflex_observation=_REFLEX_OBSERVATION.value,
         conditions=_conditions(),
     )

@@ -318,3 +318,38 @@ def test_video_writes_a_playable_file_of_every_other_step(tmp_path):
       f'--video={tmp_path / "f.mp4"}',
   )
   assert bad.returncode != 0 and 'does not divide' in bad.stderr
+
+
+def test_a_damaged_leg_is_coloured_from_its_strike_and_the_reflex_logged(
+    tmp_path,
+):
+  path = str(tmp_path / 'damaged.rrd')
+  result = _run(
+      'agents.record',
+      '--controller=cpg',
+      '--steps=100',
+      '--seed=2',
+      '--damage={"leg": "right_middle", "kind": "passive", "at": 0.3}',
+      '--damage_reflex',
+      f'--output={path}',
+  )
+  assert result.returncode == 0, result.stderr
+  events = rerun_log.read_columns(path, recorder.REFLEX_EVENTS)
+  steps = list(events['step'])
+  texts = [str(t) for t in events['TextLog:text']]
+  assert steps[0] == 30 and 'right_middle passive' in texts[0]
+  # Found 0.1 s later, on its own senses: the five-leg gait without it.
+  assert steps[1] == 40 and 'without_right_middle' in texts[1]
+  rr = pytest.importorskip('rerun')
+  overlays = {
+      chunk.entity_path.lstrip('/')
+      for chunk in rr.chunk.RrdReader(path).stream()
+      if chunk.entity_path.endswith('/damage')
+  }
+  assert overlays and all('right_middle' in entity for entity in overlays)
+  for entity in overlays:
+    assert list(rerun_log.read_columns(path, entity)['step']) == [30]
+  bad = _run(
+      'agents.record', '--controller=cpg', '--damage={"leg"', '--steps=5'
+  )
+  assert bad.returncode != 0 and '--damage' in bad.stderr

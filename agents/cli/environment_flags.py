@@ -1,10 +1,12 @@
 """The flags that choose the environment, defined once for every binary:
 `--task --gait`, `--terrain --difficulty` (a family of `terrain_walk` and
-its difficulty, which override --task), and `--gait_schedule`.
+its difficulty, which override --task), `--gait_schedule`, and `--damage
+--damage_reflex`.
 
 Defined on import; import it only from a binary (absl flags are global).
 """
 
+import json
 from typing import Optional
 
 from absl import flags
@@ -46,6 +48,30 @@ DIFFICULTY = finite_flags.define(
 )
 
 
+DAMAGE = flags.DEFINE_string(
+    'damage',
+    None,
+    'Legs damaged in every episode, as the damage task keyword in JSON, '
+    'e.g. \'{"leg": "right_middle", "kind": "passive", "at": 5}\'.',
+)
+DAMAGE_REFLEX = flags.DEFINE_bool(
+    'damage_reflex',
+    False,
+    'The damage reflex: a lost or passive leg found moves the CPG to a gait '
+    'for five legs (a policy trained with it walks with it anyway).',
+)
+
+
+def damage():
+  """--damage read from JSON (None without it); ValueError if it is not."""
+  if DAMAGE.value is None:
+    return None
+  try:
+    return json.loads(DAMAGE.value)
+  except json.JSONDecodeError as error:
+    raise ValueError(f'--damage is not JSON: {error}.') from None
+
+
 def task() -> str:
   """terrain_walk with --terrain, else --task."""
   return 'terrain_walk' if TERRAIN.value else TASK.value
@@ -67,13 +93,17 @@ def gait_schedule() -> tuple[tuple[float, str], ...]:
 
 
 def task_kwargs() -> dict:
-  """The family and difficulty for the task (with --terrain), and the gait
-  schedule (with --gait_schedule)."""
+  """The family and difficulty for the task (with --terrain), the gait
+  schedule (with --gait_schedule), the damage and the reflex."""
   kwargs = {}
   if TERRAIN.value:
     kwargs.update(terrain=TERRAIN.value, difficulty=DIFFICULTY.value)
   if GAIT_SCHEDULE.value:
     kwargs['gait_schedule'] = gait_schedule()
+  if DAMAGE.value is not None:
+    kwargs['damage'] = damage()
+  if DAMAGE_REFLEX.value:
+    kwargs['damage_reflex'] = True
   return kwargs
 
 

@@ -42,6 +42,10 @@ FOOT_RADIUS = 0.012
 TRAIL_RADIUS = 0.003
 CONTACT_RADIUS = 0.016
 CONTACT_COLOUR = (230, 40, 40)
+# A damaged leg's parts are drawn again in this colour from the step its
+# damage strikes (`damage_path`), and the reflex's find is a text event.
+DAMAGE_COLOUR = (255, 0, 200, 200)
+REFLEX_EVENTS = 'reflex'
 # Where the 3D view's eye starts: behind, right of and above the robot,
 # which starts at the origin facing +y (m).
 EYE_POSITION = (0.8, -0.9, 0.6)
@@ -60,9 +64,12 @@ def _xyzw(wxyz: np.ndarray) -> np.ndarray:
   return np.roll(wxyz, -1, axis=-1)
 
 
-def _shape(model: mujoco.MjModel, geom: int):
-  """The geom as a Rerun archetype in its own frame, None if not drawable."""
-  size, colour = model.geom_size[geom], model.geom_rgba[geom]
+def _shape(model: mujoco.MjModel, geom: int, colour=None):
+  """The geom as a Rerun archetype in its own frame (in `colour`, or its
+  own), None if not drawable."""
+  size = model.geom_size[geom]
+  if colour is None:
+    colour = model.geom_rgba[geom]
   kind = model.geom_type[geom]
   if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
     # Rerun's capsules start at their origin; MuJoCo's are centred.
@@ -120,14 +127,18 @@ class _Robot:
     # In actuator order, beside the joint targets.
     self.qpos = np.array(physics.bind(walker.servo_joints).qposadr)
     self.joint_names = [j.name for j in walker.servo_joints]
+    self.body_name = dict(zip(self.bodies, self.body_names))
+
+  def geom_path(self, model: mujoco.MjModel, geom: int) -> str:
+    return f'{ROBOT}/{self.body_name[model.geom_bodyid[geom]]}/geom{geom}'
 
   def log_shapes(self, log: rerun_log.RunLog, model: mujoco.MjModel) -> None:
-    for body, name in zip(self.bodies, self.body_names):
+    for body in self.bodies:
       for geom in self.geoms[model.geom_bodyid[self.geoms] == body]:
         shape = _shape(model, geom)
         if shape is None:
           continue
-        path = f'{ROBOT}/{name}/geom{geom}'
+        path = self.geom_path(model, geom)
         log.log_static(
             path,
             rr.Transform3D(
@@ -136,6 +147,11 @@ class _Robot:
             ),
         )
         log.log_static(f'{path}/shape', shape)
+
+
+def damage_path(geom_path: str) -> str:
+  """Where a damaged geom's overlay is drawn: under the geom's frame."""
+  return f'{geom_path}/damage'
 
 
 def _descends(model, body: int, root: int) -> bool:
@@ -249,6 +265,14 @@ class _Episode(driver.Observer):
         [physics.bind(geom).element_id for geom in env.task.arena.ground_geoms]
     ] = True
     self._frames = frames
+    task = env.task
+    self._leg_parts = task.leg_parts if task.damage_conditions else {}
+    # (step, leg, kind) of each damage struck, and (step, text) of the
+    # reflex's find: the damage struck at reset is the first.
+    self.strikes: list[tuple[int, str, str]] = []
+    self.reflex_events: list[tuple[int, str]] = []
+    self._struck = [False] * len(task.damage)
+    self._note_damage(0)
     self._cpg = None
     self.poses, self.cameras, self.feet = [], [], []
     self.contacts = []  # The ground contacts' points (k, 3) of each step.
@@ -280,9 +304,26 @@ class _Episode(driver.Observer):
         ]
     )
     self.stance.append(result.observation['walker/foot_contacts'][0] > 0)
+    # A damage strikes before a step's physics: at the frame it starts from.
+    self._note_damage(len(self.feet) - 2)
     for group, values in self._step_series(actions[0], result).items():
       self.series[group].append(values)
     self._frames(len(self.feet) - 1)
+
+  def _note_damage(self, step: int) -> None:
+    """Keeps the damages struck and the reflex's find by `step`."""
+    task = self._env.task
+    for i, struck in enumerate(task.struck):
+      if struck and not self._struck[i]:
+        entry = task.damage[i]
+        self.strikes.append((step, entry.leg, entry.kind))
+        self._struck[i] = True
+    fired = getattr(self._env, 'reflex_fired_at', None)
+    if fired is not None and not self.reflex_events:
+      leg = kinematics.LEG_NAMES[self._env.reflex_first_leg]
+      self.reflex_events.append(
+          (fired, f'reflex: {leg} found; gait {self._env.gait.name}')
+      )
 
   def _step_series(self, action: np.ndarray, result) -> dict:
     """This step's values of each group of `_series_paths`."""
@@ -311,6 +352,27 @@ class _Episode(driver.Observer):
     self._send_contacts(log, steps[1:], seconds[1:])
     self._send_gait(log, steps[1:], seconds[1:])
     self._send_series(log, steps[1:], seconds[1:])
+    self._send_damage(log, timestep)
+
+  def _send_damage(self, log, timestep: float) -> None:
+    """Each damaged leg in `DAMAGE_COLOUR` from its strike on, and the
+    reflex's find."""
+    for step, leg, kind in self.strikes:
+      for geom in self._leg_parts[leg].geoms:
+        shape = _shape(self._model, geom, DAMAGE_COLOUR)
+        if shape is not None:
+          path = damage_path(self._robot.geom_path(self._model, geom))
+          log.log_at(step, step * timestep, path, shape)
+      log.log_at(
+          step,
+          step * timestep,
+          REFLEX_EVENTS,
+          rr.TextLog(f'damage: {leg} {kind}', level='WARN'),
+      )
+    for step, text in self.reflex_events:
+      log.log_at(
+          step, step * timestep, REFLEX_EVENTS, rr.TextLog(text, level='INFO')
+      )
 
   def _send_bodies(self, log, steps, seconds) -> None:
     translations = np.array([p for p, _ in self.poses])
@@ -521,6 +583,11 @@ def blueprint(policy: policies.LinearPolicy) -> rrb.Blueprint:
       rrb.TimeSeriesView(origin='velocity', name='Body velocity'),
       rrb.TimeSeriesView(origin='action', name='Action'),
   ]
+  walked = dict(policy.task_kwargs)
+  if walked.get('damage') or walked.get('damage_reflex'):
+    series.append(
+        rrb.TextLogView(origin=REFLEX_EVENTS, name='Damage and the reflex')
+    )
   return rrb.Blueprint(
       rrb.Horizontal(scene_view(), rrb.Grid(*series), column_shares=[2, 3]),
       rrb.TimePanel(timeline='step', state='collapsed', play_state='playing'),
