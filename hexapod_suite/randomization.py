@@ -35,6 +35,7 @@ import dm_env
 import numpy as np
 
 from hexapod_suite import arguments
+from hexapod_suite import environment_wrapper
 
 # legged_gym's noise scales (`legged_robot_config.py`, noise_level 1) for
 # the sensors this robot has; attitude takes gravity's. Foot contacts are
@@ -295,7 +296,7 @@ def noisy(
   return noisy_observation
 
 
-class NoisyObservation(dm_env.Environment):
+class NoisyObservation(environment_wrapper.Wrapper):
   """A task's environment whose observations carry the sensors' noise.
 
   The noise comes from the task's generator (`Walk.noise_random_state`),
@@ -305,7 +306,7 @@ class NoisyObservation(dm_env.Environment):
   """
 
   def __init__(self, env: dm_env.Environment, strength: float):
-    self._env = env
+    super().__init__(env)
     self._strength = strength
 
   def _noisy(self, time_step: dm_env.TimeStep) -> dm_env.TimeStep:
@@ -320,21 +321,3 @@ class NoisyObservation(dm_env.Environment):
 
   def step(self, action) -> dm_env.TimeStep:
     return self._noisy(self._env.step(action))
-
-  def action_spec(self):
-    return self._env.action_spec()
-
-  def observation_spec(self):
-    return self._env.observation_spec()
-
-  def reward_spec(self):
-    return self._env.reward_spec()
-
-  def discount_spec(self):
-    return self._env.discount_spec()
-
-  def close(self):
-    return self._env.close()
-
-  def __getattr__(self, name):
-    return getattr(self._env, name)

@@ -16,6 +16,7 @@ import numpy as np
 from hexapod_suite import actions
 from hexapod_suite import compiled
 from hexapod_suite import cpg
+from hexapod_suite import environment_wrapper
 from hexapod_suite import gait_schedules
 from hexapod_suite import kinematics
 from hexapod_suite import reflex
@@ -85,7 +86,7 @@ def joint_targets(
   return angles.reshape(angles.shape[:-2] + (-1,))
 
 
-class CPGAction(dm_env.Environment):
+class CPGAction(environment_wrapper.Wrapper):
   """Drives a hexapod environment with the CPG; forwards `.physics`, `.task`."""
 
   def __init__(
@@ -115,7 +116,7 @@ class CPGAction(dm_env.Environment):
         1 for each leg the reflex has found: what the robot's own senses
         found, for a policy that acts on it.
     """
-    self._env = env
+    super().__init__(env)
     self._hopf = hopf
     self._mapping = mapping
     self._phase_observation = phase_observation
@@ -285,15 +286,3 @@ class CPGAction(dm_env.Environment):
             name=name,
         )
     return spec
-
-  def reward_spec(self):
-    return self._env.reward_spec()
-
-  def discount_spec(self):
-    return self._env.discount_spec()
-
-  def close(self):
-    return self._env.close()
-
-  def __getattr__(self, name):
-    return getattr(self._env, name)
