@@ -51,6 +51,18 @@ def _train(tmp_path, name, backend, config=_TINY, resume=False):
     backend.close()
 
 
+def _train_then_resume(tmp_path, config, first_iterations):
+  """`config`'s run: its first iterations on two local workers, the rest
+  resumed on the batched engine."""
+  first = training.TrainConfig(
+      **{**config.__dict__, 'iterations': first_iterations}
+  )
+  _train(tmp_path, 'resumed', local.LocalBackend(2), config=first)
+  return _train(
+      tmp_path, 'resumed', lanes.BatchedBackend(1), config=config, resume=True
+  )
+
+
 @pytest.fixture(scope='module')
 def reference(tmp_path_factory):
   """The tiny run on one local worker: what every other way must give."""
@@ -317,15 +329,7 @@ def test_a_curriculum_run_is_the_same_on_every_backend_and_resumes(
   np.testing.assert_array_equal(
       _levels(tmp_path / 'batched'), _levels(reference_run)
   )
-  first = training.TrainConfig(**{**_CURRICULUM.__dict__, 'iterations': 2})
-  _train(tmp_path, 'resumed', local.LocalBackend(2), config=first)
-  resumed = _train(
-      tmp_path,
-      'resumed',
-      lanes.BatchedBackend(1),
-      config=_CURRICULUM,
-      resume=True,
-  )
+  resumed = _train_then_resume(tmp_path, _CURRICULUM, first_iterations=2)
   np.testing.assert_array_equal(resumed.weights, reference.weights)
 
 
@@ -798,15 +802,7 @@ def test_training_under_damage_is_the_same_on_every_backend_and_resumes(
       tmp_path, 'batched', lanes.BatchedBackend(2), config=_UNDER_DAMAGE
   )
   np.testing.assert_array_equal(policy.weights, reference.weights)
-  first = training.TrainConfig(**{**_UNDER_DAMAGE.__dict__, 'iterations': 1})
-  _train(tmp_path, 'resumed', local.LocalBackend(2), config=first)
-  resumed = _train(
-      tmp_path,
-      'resumed',
-      lanes.BatchedBackend(1),
-      config=_UNDER_DAMAGE,
-      resume=True,
-  )
+  resumed = _train_then_resume(tmp_path, _UNDER_DAMAGE, first_iterations=1)
   np.testing.assert_array_equal(resumed.weights, reference.weights)
 
 
