@@ -160,11 +160,9 @@ class BatchedWalk:
       self._damage_reflex = wrapper.damage_reflex
       self._reflex_observation = wrapper.reflex_observation
       self._episode_rhythm = wrapper.rhythm
-      self._rhythm = self._episode_rhythm.states(self.step_limit)
+      self._rhythm = self._rows(self._episode_rhythm)
     # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
-    self._switched: dict[
-        int, tuple[rhythm.Rhythm, tuple[np.ndarray, np.ndarray]]
-    ] = {}
+    self._switched: dict[int, tuple[rhythm.Rhythm, _RhythmRows]] = {}
     # The batch and each episode's state, made for n episodes by the first
     # full `reset` (`_make_batch`).
     self._batch_or_none: Optional[mujoco_batch.Batch] = None
@@ -508,7 +506,7 @@ class BatchedWalk:
     low, high = self._joint_limits
     if not self._cpg:
       return np.minimum(np.maximum(np.asarray(actions, float), low), high)
-    x, y = self._rhythm_at(rows)
+    x, y, stride_scale = self._rhythm_at(rows)
     return _cpg_joint_targets(
         actions,
         x,
@@ -518,23 +516,46 @@ class BatchedWalk:
         self._standing_feet,
         self._walker.leg_geometry,
         self._mapping,
+        stride_scale,
+        self._body_lift(rows, x.ndim),
         low,
         high,
     )
 
-  def _rhythm_at(self, rows) -> tuple[np.ndarray, np.ndarray]:
-    """The oscillator states of episodes `rows`, at their step counts."""
+  def _rows(self, rhythm_: rhythm.Rhythm) -> '_RhythmRows':
+    return _RhythmRows(
+        *rhythm_.states(self.step_limit),
+        rhythm_.stride_scales(np.arange(self.step_limit + 1))[:, None],
+    )
+
+  def _rhythm_at(self, rows) -> '_RhythmRows':
+    """The oscillator states (..., 6) and stride scales (..., 1) of
+    episodes `rows` at their step counts: one row where it serves all."""
     if self._in_step and not self._switched:
       # Started together on one rhythm (most batches): one row serves.
       step = self.steps[rows[0] if isinstance(rows, np.ndarray) else 0]
-      return self._rhythm[0][step], self._rhythm[1][step]
+      return _RhythmRows(*(column[step] for column in self._rhythm))
     steps = self.steps[rows]
-    x, y = self._rhythm[0][steps], self._rhythm[1][steps]
+    own = _RhythmRows(*(column[steps] for column in self._rhythm))
     for k, i in enumerate(np.arange(self.n)[rows]):
       if i in self._switched:
-        _, (own_x, own_y) = self._switched[i]
-        x[k], y[k] = own_x[steps[k]], own_y[steps[k]]
-    return x, y
+        for column, switched in zip(own, self._switched[i][1]):
+          column[k] = switched[steps[k]]
+    return own
+
+  def _body_lift(self, rows, ndim: int) -> np.ndarray:
+    """The damage reflex's lift of episodes `rows` (`reflex.body_lift`),
+    with as many dimensions as their oscillator states."""
+    if ndim == 1:  # No episode's gait has changed: none fired.
+      return _NO_LIFT
+    fired_at = self.reflex_fired_at[rows]
+    if not self._damage_reflex or (fired_at < 0).all():
+      return np.zeros((len(fired_at), cpg.NUM_LEGS))
+    return reflex.body_lift(
+        self._reflex.found_still[rows],
+        self.reflex_first_leg[rows],
+        np.where(fired_at < 0, -1, self.steps[rows] - fired_at),
+    )
 
   def set_gait(self, name: str, ids: Optional[Sequence[int]] = None) -> None:
     """Moves episodes `ids` (None: all running) to gait `name` from their
@@ -546,7 +567,7 @@ class BatchedWalk:
     for i in self.running if ids is None else np.asarray(ids, int):
       own, _ = self._switched.get(int(i), (self._episode_rhythm, None))
       switched = own.switched(int(self.steps[i]), gait_)
-      self._switched[int(i)] = (switched, switched.states(self.step_limit))
+      self._switched[int(i)] = (switched, self._rows(switched))
 
   def step(self, actions: np.ndarray) -> Step:
     """Advances the running episodes by one control step.
@@ -569,7 +590,7 @@ class BatchedWalk:
     if self._randomized:
       self._push(ids)
     if self._damage_reflex:  # As the wrapper reads it, before the step.
-      in_stance = self._rhythm_at(rows)[1] + self._hopf.offset_y >= 0
+      in_stance = self._rhythm_at(rows).y + self._hopf.offset_y >= 0
     targets = self.joint_targets(actions, rows)
     if self._randomized:
       targets = self._arriving(ids, targets)
@@ -623,7 +644,7 @@ class BatchedWalk:
           ]
       )
     if self._phase_observation:
-      phases = cpg.phase_observation(*self._rhythm_at(rows))
+      phases = cpg.phase_observation(*self._rhythm_at(rows)[:2])
       observation[wrappers.PHASE_OBSERVATION] = np.broadcast_to(
           phases, (len(ids), phases.shape[-1])
       ).copy()
@@ -637,11 +658,14 @@ class BatchedWalk:
   def _sense(self, ids, rows, observation, in_stance) -> None:
     """The damage reflex's step for episodes `ids`, as the wrapper's: an
     episode's first leg found changes its gait."""
+    layout = self._layout
     state, found_now = reflex.update(
         reflex.ReflexState(*(field[rows] for field in self._reflex)),
         observation[reflex.CONTACTS],
         observation[reflex.TORQUES],
         in_stance,
+        self._state['qpos'][_cells(rows, layout.servo_angles)],
+        self._state['ctrl'][_cells(rows, layout.actuators)],
     )
     for field, value in zip(self._reflex, state):
       field[rows] = value
@@ -674,15 +698,39 @@ class BatchedWalk:
     self._batch_or_none = None
 
 
+class _RhythmRows(NamedTuple):
+  """An episode's rhythm rows, or their rows at some steps."""
+
+  x: np.ndarray
+  y: np.ndarray
+  stride_scale: np.ndarray
+
+
+_NO_LIFT = np.zeros(cpg.NUM_LEGS)
+
+
 @compiled.formula
 def _cpg_joint_targets(
-    actions, x, y, offset_x, offset_y, feet, geometry, mapping, low, high
+    actions,
+    x,
+    y,
+    offset_x,
+    offset_y,
+    feet,
+    geometry,
+    mapping,
+    stride_scale,
+    body_lift,
+    low,
+    high,
 ):
   """`wrappers.joint_targets` at the network's outputs, clipped to the
   joint ranges: one compiled call after MuJoCo's step has filled the
   caches (`transition._step_arrays`)."""
   x, y = cpg.output_signals(x, y, offset_x, offset_y)
-  targets = wrappers.joint_targets(actions, x, y, feet, geometry, mapping)
+  targets = wrappers.joint_targets(
+      actions, x, y, feet, geometry, mapping, stride_scale, body_lift
+  )
   return np.minimum(np.maximum(targets, low), high)
 
 

@@ -32,11 +32,15 @@ class Gait:
     duty_factor: epsilon of Table 1, the fraction of the cycle in stance.
     swing_onsets: (6,) when each leg starts its swing, as a fraction of the
       cycle after leg 0's, legs in ring order.
+    stride_scale: the stride of Eq. 5 (k0) as a multiple of the mapping's;
+      a gait reached by a transition moves to it over one of its cycles
+      (`rhythm.Rhythm.stride_scales`).
   """
 
   name: str
   duty_factor: float
   swing_onsets: tuple[float, ...]
+  stride_scale: float = 1.0
 
   @property
   def phases(self) -> np.ndarray:
@@ -90,6 +94,12 @@ GAITS = {
 # The lost leg's own onset, 0, only enters the ring coupling. Onsets in
 # ring order: RF, LF, LM, LR, RR, RM.
 _FIVE_LEG_DUTY = 3 / 5
+# Their strides are 1.5 times the tripod's, so that the body keeps the
+# tripod's speed (a stride per stance, and a stance lasts 1.5 swings, the
+# tripod's 1): with the tripod's stride the pure CPG walked 62% of the
+# tripod's distance on five legs, with this one 86-92% with a leg lost and
+# its heading held (docs/damage.md).
+_FIVE_LEG_STRIDE_SCALE = 1.5
 _FIVE_LEG_ONSETS = {
     'right_front': (0, 0, 3 / 5, 1 / 5, 4 / 5, 2 / 5),
     'left_front': (0, 0, 2 / 5, 4 / 5, 1 / 5, 3 / 5),
@@ -99,7 +109,9 @@ _FIVE_LEG_ONSETS = {
     'right_middle': (0, 2 / 5, 4 / 5, 1 / 5, 3 / 5, 0),
 }
 FIVE_LEG_GAITS = {
-    leg: Gait(f'without_{leg}', _FIVE_LEG_DUTY, onsets)
+    leg: Gait(
+        f'without_{leg}', _FIVE_LEG_DUTY, onsets, _FIVE_LEG_STRIDE_SCALE
+    )
     for leg, onsets in _FIVE_LEG_ONSETS.items()
 }
 # Every gait by name: the six-legged ones and those for five legs.

@@ -190,6 +190,24 @@ class Rhythm:
     """(steps + 1,) whether a transition is under way after 0..steps steps."""
     return self.table(steps).stage[:, 1] > 0
 
+  def stride_scales(self, steps: np.ndarray) -> np.ndarray:
+    """Each of `steps`' `cpg.Gait.stride_scale`, an array of their shape:
+    after a switch it moves linearly to the new gait's over one of its
+    cycles, so that no foot target jumps."""
+    steps = np.asarray(steps)
+    first = self._schedule[0][1].stride_scale
+    scales = np.full(steps.shape, first)
+    start, ramp, low, high = 0, 1, first, first
+    for switch, gait_ in self._schedule[1:]:
+      low = low + (high - low) * min((switch - start) / ramp, 1.0)
+      start, high = switch, gait_.stride_scale
+      ramp = max(1, round(cycle_period(gait_, self._params) / self._dt))
+      since = steps - start
+      scales = np.where(
+          since >= 0, low + (high - low) * np.minimum(since / ramp, 1.0), scales
+      )
+    return scales
+
   def switched(self, step: int, gait_: cpg.Gait) -> 'Rhythm':
     """This rhythm up to `step`, then a transition to `gait_` (which
     replaces the rest of the schedule); its first rows are this one's."""

@@ -195,13 +195,22 @@ class Hexapod(legacy_base.Walker):
         model.actuator_forcerange[actuators],
     )
 
+  def servo_angles(self, physics) -> np.ndarray:
+    """The 18 angles of the joints the servos drive, actuator order, rad:
+    what their encoders read (a view into MjData)."""
+    return physics.data.qpos[self.layout(physics).servo_angles]
+
+  def servo_targets(self, physics) -> np.ndarray:
+    """The 18 targets the servos hold, rad (a view into MjData)."""
+    return physics.data.ctrl[self.layout(physics).actuators]
+
   def servo_torques(self, physics) -> np.ndarray:
     """tau: the 18 servo torques at this instant, N m (see
     `observations.servo_torques`)."""
     layout, data = self.layout(physics), physics.data
     return observations.servo_torques(
-        data.ctrl[layout.actuators],
-        data.qpos[layout.servo_angles],
+        self.servo_targets(physics),
+        self.servo_angles(physics),
         data.sensordata[layout.joint_velocities],
         *self.servo_parameters(physics),
     )

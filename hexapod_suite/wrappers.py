@@ -27,6 +27,7 @@ PHASE_OBSERVATION = 'cpg/phases'
 # The legs the damage reflex has found, 1 each (`reflex_observation`).
 LEGS_FOUND_OBSERVATION = 'reflex/legs_found'
 ACTION_SIZE = 7
+_NO_LIFT = np.zeros(cpg.NUM_LEGS)
 
 
 class MappingParameters(NamedTuple):
@@ -64,10 +65,17 @@ def joint_targets(
     nominal_feet: np.ndarray,
     geometry: kinematics.LegGeometry,
     mapping: MappingParameters,
+    stride_scale: np.ndarray,
+    body_lift: np.ndarray,
 ) -> np.ndarray:
   """RL-CPG actions (..., 7) at oscillator outputs (..., 6) to joint targets
   (..., 18): Eq. 5 with the action's stride difference and heights, then IK.
   Actions are clipped to the action spec's [-1, 1] first.
+
+  `stride_scale` (..., 1) multiplies the stride (the gait's,
+  `rhythm.Rhythm.stride_scales`), and `body_lift` (..., 6), m, is added to
+  each foot's compensation (the damage reflex's, `reflex.body_lift`); 1 and
+  0 leave the paper's mapping as it is, bit for bit.
   """
   action = np.minimum(np.maximum(action, -1.0), 1.0)
   turn, heights = action[..., :1], action[..., 1:]
@@ -76,10 +84,12 @@ def joint_targets(
       x,
       y,
       nominal_feet,
-      stride=mapping.stride * (1 + mapping.turning_gain * turn * side),
+      stride=mapping.stride
+      * stride_scale
+      * (1 + mapping.turning_gain * turn * side),
       lift=mapping.lift,
       stance_depth=mapping.stance_depth,
-      compensation=mapping.max_compensation * heights,
+      compensation=mapping.max_compensation * heights + body_lift,
       stride_direction=mapping.stride_direction,
   )
   angles = kinematics.inverse_kinematics(geometry, feet)
@@ -110,8 +120,8 @@ class CPGAction(environment_wrapper.Wrapper):
       phase_observation: whether to add `cpg/phases`, (sin, cos) per leg.
       gait_schedule: (time s, gait name) pairs: the gait changes to each at
         its time of every episode (`gait_schedules.parse`).
-      damage_reflex: find a lost or passive leg from the observation and
-        move to the gait that walks without it (`reflex`).
+      damage_reflex: find a lost, passive or locked leg from the robot's
+        own senses and move to the gait that walks without it (`reflex`).
       reflex_observation: with `damage_reflex`, add `reflex/legs_found`,
         1 for each leg the reflex has found: what the robot's own senses
         found, for a policy that acts on it.
@@ -233,11 +243,14 @@ class CPGAction(environment_wrapper.Wrapper):
 
   def _sense(self, observation, in_stance: np.ndarray) -> None:
     """The reflex's step: on the first leg found, the gait changes."""
+    walker, physics = self._env.task.walker, self._env.physics
     self._reflex, found_now = reflex.update(
         self._reflex,
         observation[reflex.CONTACTS],
         observation[reflex.TORQUES],
         in_stance,
+        walker.servo_angles(physics),
+        walker.servo_targets(physics),
     )
     if found_now.any() and self._reflex_fired_at is None:
       self._reflex_fired_at = self._steps
@@ -255,7 +268,23 @@ class CPGAction(environment_wrapper.Wrapper):
     """
     x, y = self.cpg_outputs
     return joint_targets(
-        action, x, y, self._nominal_feet, self._geometry, self._mapping
+        action,
+        x,
+        y,
+        self._nominal_feet,
+        self._geometry,
+        self._mapping,
+        self._rhythm.stride_scales(np.array([self._steps])),
+        self._body_lift(),
+    )
+
+  def _body_lift(self) -> np.ndarray:
+    if self._reflex_fired_at is None:
+      return _NO_LIFT
+    return reflex.body_lift(
+        self._reflex.found_still,
+        np.array(self._reflex_first_leg),
+        np.array(self._steps - self._reflex_fired_at),
     )
 
   def _observe(self, time_step: dm_env.TimeStep) -> dm_env.TimeStep:

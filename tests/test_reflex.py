@@ -1,4 +1,5 @@
-"""The damage reflex: it finds a lost or passive leg and changes the gait."""
+"""The damage reflex: it finds a lost, passive or locked leg and changes
+the gait."""
 
 import engines
 import numpy as np
@@ -8,6 +9,7 @@ from agents.measuring import five_leg_gaits
 from hexapod_suite import batched
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
+from hexapod_suite import rhythm
 from hexapod_suite import suite
 
 _DT = 0.01
@@ -26,9 +28,9 @@ def _walk(task_kwargs, steps, seed=101, task='rough_walk'):
   return env
 
 
-@pytest.mark.parametrize('kind', ['lost', 'passive'])
+@pytest.mark.parametrize('kind', ['lost', 'passive', 'locked'])
 @pytest.mark.parametrize('at', [0.0, 3.37])
-def test_a_lost_or_passive_leg_is_found_within_a_second(kind, at):
+def test_a_lost_passive_or_locked_leg_is_found_within_a_second(kind, at):
   # A leg drawn per episode: twelve episodes find most legs.
   kwargs = {
       'damage': {'leg': 'random', 'kind': kind, 'at': at},
@@ -72,11 +74,51 @@ def test_the_reflex_needs_the_cpg_action_space():
     )
 
 
+def test_a_locked_leg_is_lifted_off_the_ground_by_the_other_five():
+  def foot_down_and_lift(reflexive):
+    env = suite.load(
+        'hexapod',
+        'flat_walk',
+        task_kwargs={
+            'random': 5,
+            'damage': {'leg': 'left_rear', 'kind': 'locked'},
+            'damage_reflex': reflexive,
+        },
+    )
+    env.reset()
+    down = []
+    for _ in range(400):
+      down.append(env.step(np.zeros(7)).observation['walker/foot_contacts'])
+    return np.mean(down[-200:], axis=0), env
+
+  left_rear = kinematics.LEG_NAMES.index('left_rear')
+  locked_down, _ = foot_down_and_lift(False)
+  lifted_down, env = foot_down_and_lift(True)
+  assert env.reflex_first_leg == left_rear
+  assert locked_down[left_rear] > 0.9  # It stands, and drags.
+  assert lifted_down[left_rear] < 0.3  # 0.19: as the torso rocks.
+  assert env.gait.stride_scale == 1.5
+
+
+def test_a_gait_reached_by_a_switch_moves_to_its_stride_over_a_cycle():
+  five = cpg.FIVE_LEG_GAITS['right_middle']
+  env = suite.load('hexapod', 'flat_walk')
+  env.reset()
+  for _ in range(30):
+    env.step(np.zeros(7))
+  env.set_gait(five.name)
+  cycle = int(round(rhythm.cycle_period(five, env.hopf) / _DT))
+  scales = env.rhythm.stride_scales(np.arange(30 + cycle + 20))
+  np.testing.assert_array_equal(scales[:31], 1.0)
+  assert np.all(np.diff(scales[30 : 31 + cycle]) > 0)
+  np.testing.assert_array_equal(scales[30 + cycle :], 1.5)
+
+
 @pytest.mark.parametrize('task', ['rough_walk', 'flat_walk'])
 def test_the_batched_engine_fires_as_the_wrapper_does(task):
   kwargs = {
       'damage': [
-          {'leg': 'random', 'kind': 'lost', 'at': 0.5},
+          {'leg': 'random', 'kind': 'locked', 'at': 0.5},
           {'leg': 'random', 'kind': 'passive', 'at': 2.0},
       ],
       'damage_reflex': True,

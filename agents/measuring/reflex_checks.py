@@ -1,7 +1,7 @@
 """How fast the damage reflex finds a damaged leg, and how often it fires
 on an intact robot.
 
-- **Delay**: each leg lost or passive, struck at reset and in mid-walk, on
+- **Delay**: each leg lost, passive or locked, struck at reset and in mid-walk, on
   the paper's ground: the time from the strike to the reflex's first find,
   and whether the leg it found first is the damaged one.
 - **False alarms**: the intact robot on every family of the ladder at each
@@ -21,7 +21,7 @@ from hexapod_suite import damage as damage_module
 from hexapod_suite import kinematics
 from hexapod_suite import tasks
 
-KINDS = ('lost', 'passive')
+KINDS = ('lost', 'passive', 'locked')
 # Strike times, s: at reset, and in mid-walk at a time no gait's cycle
 # divides evenly.
 STRIKES = (0.0, 10.37)
