@@ -32,6 +32,7 @@ from absl import app
 from absl import flags
 import numpy as np
 
+from agents.ars import validation
 from agents.cli import backend_flags
 from agents.cli import environment_flags
 from agents.cli import interrupts
@@ -101,6 +102,14 @@ _SEED = flags.DEFINE_integer(
 )
 _OUTPUT_DIR = flags.DEFINE_string(
     'output_dir', 'evaluation', 'Where the results go.'
+)
+_VALIDATION_TERRAINS = flags.DEFINE_bool(
+    'validation_terrains',
+    False,
+    "Walk --num_terrains of training's validation terrains "
+    "(agents.ars.validation.terrain_seeds) instead of the evaluation's: "
+    "for choosing between controllers, so "
+    "that the evaluation's terrains stay unseen until a choice is measured.",
 )
 _SCENES = flags.DEFINE_bool(
     'scenes',
@@ -323,7 +332,11 @@ def _evaluate(stack: contextlib.ExitStack) -> None:
         'alone; --robustness walks every damage against intact, and '
         '--controllers=NAME+reflex adds the reflex there.'
     )
-  seeds = evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
+  seeds = (
+      validation.terrain_seeds(_NUM_TERRAINS.value)
+      if _VALIDATION_TERRAINS.value
+      else evaluation.terrain_seeds(_SEED.value, _NUM_TERRAINS.value)
+  )
   if _SWEEP.value:
     _run_sweep(seeds, stack)
     return

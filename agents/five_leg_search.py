@@ -1,10 +1,14 @@
 r"""The search behind `cpg.FIVE_LEG_GAITS`, for each leg lost.
 
     python -m agents.five_leg_search --legs=right_middle
+    python -m agents.five_leg_search --responses
 
 Prints, per leg, the finalists of both families (three and five phases),
 best first, with their distances (the pure CPG, 8 validation terrains x
 20 s; `agents/measuring/five_leg_gaits.py`), the shipped one marked.
+--responses prints instead the shipped gaits' distances with a leg lost,
+passive or locked at each stride scale, with and without the lift for a
+locked leg and the heading held (6 validation terrains x 30 s).
 """
 
 from absl import app
@@ -20,10 +24,25 @@ _LEGS = flags.DEFINE_list(
 _NUM_TERRAINS = flags.DEFINE_integer(
     'num_terrains', 8, 'Validation terrains.', lower_bound=1
 )
+_RESPONSES = flags.DEFINE_bool(
+    'responses', False, "The reflex's stride and lift, not the search."
+)
 
 
 def main(argv):
   del argv  # Unused.
+  if _RESPONSES.value:
+    for row in five_leg_gaits.responses(_NUM_TERRAINS.value):
+      print(
+          f"{row['kind']}: stride x{row['stride_scale']:g}, lift "
+          f"{100 * row['lift']:g} cm, heading "
+          f"{'held' if row['heading_held'] else 'free'}: mean "
+          f"{row['mean']:.3f} m, lowest leg {row['lowest']:.3f} m, failed "
+          f"{row['failed']} of {row['episodes']} (intact tripod "
+          f"{row['intact_tripod']:.3f} m)",
+          flush=True,
+      )
+    return
   for leg in _LEGS.value:
     rows = five_leg_gaits.search(leg, _NUM_TERRAINS.value)
     print(f'{leg}: {len(rows)} candidates pass the static test')

@@ -12,12 +12,17 @@ directions, step 0.015, noise 0.05), in worker processes on every core.
     python -m agents.train --terrain=steps --difficulty=0.6
     python -m agents.train --damage_reflex \
         --train_damage='{"kinds": ["lost", "passive"], "probability": 0.5}'
+    python -m agents.train --damage_reflex --intact_policy=rl_cpg \
+        --train_damage='{"kinds": ["lost", "passive", "locked"], \
+        "probability": 1, "at": [0, 8]}' --logdir=runs/rl_cpg_robust
 
 --terrain picks a family of the `terrain_walk` task (and that task);
 --curriculum walks each direction at a level that rises with its progress,
 --uniform_difficulty at a random difficulty (agents/curriculum.py).
 --train_damage damages the training episodes only; --damage_reflex is saved
-with the policy, which walks with it wherever it is loaded.
+with the policy, which walks with it wherever it is loaded. --intact_policy
+also writes switched_policy.npz: that policy until the reflex finds a leg,
+the trained one from then on (`policies.switched_on_damage`).
 """
 
 import dataclasses
@@ -28,6 +33,7 @@ import sys
 from absl import app
 from absl import flags
 
+from agents.ars import policies
 from agents.ars import training
 from agents.ars import validation
 from agents.cli import backend_flags
@@ -133,7 +139,16 @@ _TRAIN_RANDOMIZATION = flags.DEFINE_string(
     'randomization keyword in JSON, e.g. \'{"friction": [0.3, 1.25], '
     '"latency": [0, 0.04]}\'.',
 )
+_INTACT_POLICY = flags.DEFINE_string(
+    'intact_policy',
+    None,
+    'With --damage_reflex: a shipped policy or file that walks until the '
+    'reflex finds a leg; the run trains the policy that walks from then '
+    'on, and writes both as one, switched_policy.npz.',
+)
 _LOGDIR = flags.DEFINE_string('logdir', 'runs/rl_cpg', 'Run directory.')
+SWITCHED_POLICY = 'switched_policy.npz'
+
 _RESUME = flags.DEFINE_bool(
     'resume', False, 'Continue the run in --logdir from its checkpoint.'
 )
@@ -246,6 +261,13 @@ def main(argv):
         reflex_observation=_REFLEX_OBSERVATION.value,
         conditions=_conditions(),
     )
+    intact = (
+        None
+        if _INTACT_POLICY.value is None
+        else policies.load(_INTACT_POLICY.value)
+    )
+    if intact is not None and not config.damage_reflex:
+      raise ValueError('--intact_policy needs --damage_reflex.')
   except (ValueError, TypeError) as error:
     sys.exit(f'agents.train: {error}')
   backend = backend_flags.make_backend()
@@ -271,6 +293,15 @@ def main(argv):
     finally:
       backend.close()
   print(f'policy written to {os.path.join(_LOGDIR.value, training.POLICY)}')
+  if intact is not None:
+    path = os.path.join(_LOGDIR.value, SWITCHED_POLICY)
+    try:
+      policies.switched_on_damage(
+          intact, policies.read(os.path.join(_LOGDIR.value, training.POLICY))
+      ).save(path)
+    except ValueError as error:
+      sys.exit(f'agents.train: {error}')
+    print(f'{_INTACT_POLICY.value} until the reflex finds a leg: {path}')
 
 
 if __name__ == '__main__':

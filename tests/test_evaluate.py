@@ -15,6 +15,7 @@ import processes
 import pytest
 
 from agents.ars import policies
+from agents.ars import validation
 from agents.measuring import episodes
 from agents.measuring import evaluation
 from agents.recording import rerun_log
@@ -259,3 +260,20 @@ def test_a_file_size_limit_is_one_line_and_leaves_no_partial_outputs(tmp_path):
   assert 'File too large' in last
   assert os.listdir(output) == ['results.csv']
   assert (output / 'results.csv').read_text() == 'an earlier run'
+
+
+def test_validation_terrains_are_for_choosing_and_say_so(tmp_path):
+  result = _evaluate(
+      '--validation_terrains',
+      '--num_terrains=2',
+      '--steps=20',
+      '--controllers=cpg',
+      '--noscenes',
+      '--num_workers=1',
+      f'--output_dir={tmp_path}',
+  )
+  assert result.returncode == 0, result.stderr
+  with open(tmp_path / 'summary.json') as f:
+    seeds = json.load(f)['config']['terrain_seeds']
+  assert seeds == [int(s) for s in validation.terrain_seeds(2)]
+  assert not set(seeds) & set(evaluation.terrain_seeds(0, 100))

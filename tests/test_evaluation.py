@@ -1,5 +1,6 @@
 """The evaluation harness: the same ground for every controller, any backend."""
 
+import dataclasses
 import functools
 
 import faults
@@ -12,6 +13,7 @@ from agents.backends import lanes
 from agents.backends import local
 from agents.measuring import evaluation
 from agents.recording import rerun_log
+from hexapod_suite import damage
 from hexapod_suite import suite
 
 # Real processes, training runs or long episodes: not in `-m "not slow"`.
@@ -185,3 +187,28 @@ def test_without_scenes_the_evaluation_recording_has_no_3d_views(tmp_path):
   }
   assert not scene_paths['without']
   assert f'{evaluation.SCENES}/cpg/world/terrain' in scene_paths['with']
+
+
+def test_a_policy_switched_on_damage_walks_alike_on_every_backend(tmp_path):
+  intact = policies.load('rl_cpg')
+  branch = dataclasses.replace(
+      intact,
+      weights=-0.5 * intact.weights,
+      task_kwargs=(('damage_reflex', True),),
+  )
+  policies.switched_on_damage(intact, branch).save(str(tmp_path / 's.npz'))
+  controllers = evaluation.make_controllers(
+      ['rl_cpg'],
+      'rough_walk',
+      'tripod',
+      {'rl_cpg': str(tmp_path / 's.npz')},
+      {'damage': damage.parse({'leg': 'random', 'kind': 'locked', 'at': 0.3})},
+  )
+  seeds = evaluation.terrain_seeds(2, 4)
+  rows = []
+  for backend in (local.LocalBackend(1), lanes.BatchedBackend(1)):
+    rows.append(
+        [r.row for r in evaluation.evaluate(controllers, seeds, 150, backend)]
+    )
+    backend.close()
+  assert rows[0] == rows[1]

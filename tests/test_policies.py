@@ -1,5 +1,6 @@
 """Policy files: save, load, refuse, act in the environment."""
 
+import dataclasses
 import io
 import zipfile
 
@@ -340,3 +341,57 @@ def test_shipped_policies_read_as_the_very_arrays_they_hold(name):
       np.testing.assert_array_equal(getattr(policy, field), data[field])
   assert policy.control_timestep == tasks.CONTROL_TIMESTEP
   assert policy.action_time_constant == actions.ACTION_TIME_CONSTANT
+
+
+def _walked_actions(policy, task_kwargs, steps):
+  env = policy.make_environment(random=3, **task_kwargs)
+  time_step, taken = env.reset(), []
+  policy.reset()
+  for _ in range(steps):
+    taken.append(policy(time_step))
+    time_step = env.step(taken[-1])
+  return np.array(taken), env
+
+
+def test_a_policy_switched_on_damage_acts_as_the_intact_one_until_a_leg_is_found(
+    tmp_path,
+):
+  intact = policies.load('rl_cpg')
+  damaged = dataclasses.replace(
+      intact,
+      weights=-0.5 * intact.weights,
+      task_kwargs=(('damage_reflex', True),),
+  )
+  switched = policies.switched_on_damage(intact, damaged)
+  switched.save(tmp_path / 'switched.npz')
+  switched = policies.read(str(tmp_path / 'switched.npz'))
+  assert dict(switched.task_kwargs) == {
+      'damage_reflex': True,
+      'reflex_observation': True,
+  }
+  # Intact, the very actions of the intact policy.
+  alone, _ = _walked_actions(intact, {'damage_reflex': True}, 300)
+  both, _ = _walked_actions(switched, {}, 300)
+  np.testing.assert_array_equal(both, alone)
+  # Damaged, the same until the reflex finds the leg, then others.
+  struck = {'damage': {'leg': 'left_front', 'kind': 'lost', 'at': 1.0}}
+  alone, _ = _walked_actions(intact, dict(struck, damage_reflex=True), 300)
+  both, env = _walked_actions(switched, struck, 300)
+  fired = env.reflex_fired_at
+  assert fired is not None and 100 < fired < 300
+  np.testing.assert_array_equal(both[:fired], alone[:fired])
+  assert not np.allclose(both[fired + 1 :], alone[fired + 1 :])
+
+
+def test_only_policies_of_one_environment_switch_on_damage():
+  intact = policies.load('rl_cpg')
+  with pytest.raises(ValueError, match='damage_reflex'):
+    policies.switched_on_damage(intact, intact)
+  with pytest.raises(ValueError, match='gait'):
+    policies.switched_on_damage(
+        intact,
+        dataclasses.replace(
+            policies.load('rl_cpg_wave'),
+            task_kwargs=(('damage_reflex', True),),
+        ),
+    )

@@ -7,6 +7,8 @@ concatenated) to an action:
 
 so that zero weights give the pure CPG gait (RL-CPG) or the standing pose
 (joint space), then low-passes it over the episode (`actions.ActionFilter`).
+A policy switched on damage (`switched_on_damage`) has a second W, mean and
+std, which act from the step the damage reflex has found a leg on.
 Saved as `.npz` of plain arrays and strings, never pickles; read back field
 by field (`NpzFields`), each checked before use, since a wrong number in a
 policy file acts without an error (a zero control step freezes the filter
@@ -30,6 +32,7 @@ from hexapod_suite import compiled
 from hexapod_suite import cpg
 from hexapod_suite import suite
 from hexapod_suite import tasks
+from hexapod_suite import wrappers
 
 # The trained policies that ship with the package: every .npz of
 # agents/trained, named by its stem, so that shipping a policy is adding its
@@ -78,6 +81,9 @@ class LinearPolicy:
     task_kwargs: the task's other keyword arguments, (name, value) pairs
       (`terrain_walk`'s terrain family and difficulty).
     metadata: free-form facts (iterations, seed, returns), JSON-serialisable.
+    damaged_weights, damaged_obs_mean, damaged_obs_std: None, or the W and
+      normaliser that act once the reflex has found a leg (the last key is
+      then `wrappers.LEGS_FOUND_OBSERVATION`; `switched_on_damage`).
   """
 
   weights: np.ndarray
@@ -96,6 +102,9 @@ class LinearPolicy:
   _filter: Optional[actions.ActionFilter] = dataclasses.field(
       default=None, repr=False, compare=False
   )
+  damaged_weights: Optional[np.ndarray] = None
+  damaged_obs_mean: Optional[np.ndarray] = None
+  damaged_obs_std: Optional[np.ndarray] = None
 
   @property
   def observation_size(self) -> int:
@@ -112,15 +121,38 @@ class LinearPolicy:
 
     Batched alike: observations (..., o) and weights (..., a, o) give
     actions (..., a), each row the very numbers it would get alone
-    (`linear_action`).
+    (`linear_action`). Switched on damage, `weights` are those before the
+    reflex finds a leg, and rows where it has get the damaged branch's.
     """
-    return linear_action(
-        np.asarray(observation, float),
-        self.weights if weights is None else weights,
+    observation = np.asarray(observation, float)
+    weights = self.weights if weights is None else np.asarray(weights)
+    action = linear_action(
+        observation,
+        weights,
         self.obs_mean,
         self.obs_std,
         self.action_offset,
         self.action_scale,
+    )
+    if self.damaged_weights is None:
+      return action
+    found = observation[..., -cpg.NUM_LEGS :].any(axis=-1, keepdims=True)
+    if not found.any():
+      return action
+    return np.where(
+        found,
+        linear_action(
+            observation,
+            # As many rows as `weights`: one compiled signature serves.
+            np.ascontiguousarray(
+                np.broadcast_to(self.damaged_weights, weights.shape)
+            ),
+            self.damaged_obs_mean,
+            self.damaged_obs_std,
+            self.action_offset,
+            self.action_scale,
+        ),
+        action,
     )
 
   def flatten(
@@ -213,7 +245,75 @@ class LinearPolicy:
         metadata=json.dumps(dict(self.metadata)),
         action_time_constant=self.action_time_constant,
         control_timestep=self.control_timestep,
+        **(
+            {}
+            if self.damaged_weights is None
+            else {
+                'damaged_weights': self.damaged_weights,
+                'damaged_obs_mean': self.damaged_obs_mean,
+                'damaged_obs_std': self.damaged_obs_std,
+            }
+        ),
     )
+
+
+def switched_on_damage(
+    intact: LinearPolicy, damaged: LinearPolicy
+) -> LinearPolicy:
+  """`intact` until the damage reflex finds a leg, `damaged` from then on.
+
+  Until a leg is found the actions are `intact`'s, bit for bit: both
+  branches observe the legs found too, through weights of zero. Both must
+  act on the same observation keys and action map; the policy walks with
+  `damaged`'s environment keywords, and the reflex observation for its
+  switch.
+  """
+  for field in (
+      'observation_keys',
+      'action_offset',
+      'action_scale',
+      'task',
+      'action_space',
+      'gait',
+      'action_time_constant',
+      'control_timestep',
+  ):
+    if not np.array_equal(getattr(intact, field), getattr(damaged, field)):
+      raise ValueError(
+          f'The two policies differ in {field}: {getattr(intact, field)!r} '
+          f'and {getattr(damaged, field)!r}.'
+      )
+  own = dict(damaged.task_kwargs)
+  if not own.get('damage_reflex') or own.get('reflex_observation'):
+    raise ValueError(
+        'The damaged branch must walk with damage_reflex and without '
+        'reflex_observation, which the switch adds.'
+    )
+  switch = np.zeros((intact.action_size, cpg.NUM_LEGS))
+
+  def padded(weights):
+    return np.concatenate([weights, switch], axis=-1)
+
+  def mean(policy):
+    return np.concatenate([policy.obs_mean, np.zeros(cpg.NUM_LEGS)])
+
+  def std(policy):
+    return np.concatenate([policy.obs_std, np.ones(cpg.NUM_LEGS)])
+
+  return dataclasses.replace(
+      intact,
+      weights=padded(intact.weights),
+      obs_mean=mean(intact),
+      obs_std=std(intact),
+      observation_keys=intact.observation_keys
+      + (wrappers.LEGS_FOUND_OBSERVATION,),
+      task_kwargs=task_kwargs_tuple(dict(own, reflex_observation=True)),
+      metadata={'intact': intact.metadata, 'damaged': damaged.metadata},
+      damaged_weights=padded(damaged.weights),
+      damaged_obs_mean=mean(damaged),
+      damaged_obs_std=std(damaged),
+      _filter=None,
+  )
 
 
 @compiled.formula
@@ -553,6 +653,21 @@ def read(path: str) -> LinearPolicy:
           action_time_constant=fields.real('action_time_constant', at_least=0),
           control_timestep=control_timestep,
       )
+      if 'damaged_weights' in fields:
+        if keys[-1] != wrappers.LEGS_FOUND_OBSERVATION:
+          raise FieldError(
+              'observation_keys',
+              'a policy switched on damage observes '
+              f'{wrappers.LEGS_FOUND_OBSERVATION!r} last',
+          )
+        policy = dataclasses.replace(
+            policy,
+            damaged_weights=fields.reals('damaged_weights', weights.shape),
+            damaged_obs_mean=fields.reals('damaged_obs_mean', (size,)),
+            damaged_obs_std=fields.reals(
+                'damaged_obs_std', (size,), above=0
+            ),
+        )
   except NPZ_READ_ERRORS as error:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error
   return policy

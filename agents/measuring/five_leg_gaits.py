@@ -16,10 +16,16 @@ puts the centre on the diagonals, and the tetrapod walks with it there).
 The survivors walk with the leg lost on the paper's ground; the best
 `finalists` also passive there and lost and passive at the hard setting,
 and the best mean of those four distances wins.
+
+`responses` measures the reflex's two other parts the same way, on the
+shipped gaits: their stride (`cpg.Gait.stride_scale`) and the lift for a
+locked leg (`reflex.LOCKED_LIFT`), with the heading held by a
+proportional turn (as a policy holds it) or not.
 """
 
+import dataclasses
 import itertools
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 from scipy import spatial
@@ -29,7 +35,9 @@ from agents.measuring import settings as settings_module
 from hexapod_suite import batched
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
+from hexapod_suite import reflex
 from hexapod_suite import walker as walker_module
+from hexapod_suite import wrappers
 
 THREE_PHASE_DUTY = 2 / 3
 FIVE_PHASE_DUTY = 3 / 5
@@ -92,6 +100,13 @@ def _surrounds(feet: np.ndarray, stance: Sequence[int]) -> bool:
   return bool(np.all(hull.equations[:, 2] <= TOLERANCE))
 
 
+# The turn per radian of heading off +y that holds the heading in
+# `responses` (the action's turn saturates at 0.5 rad).
+HEADING_GAIN = 2.0
+_STRIDE_SCALES = (1.0, 1.25, 1.5)
+_LIFTS = (0.0, reflex.LOCKED_LIFT)
+
+
 def walk(
     gait: cpg.Gait,
     leg: str,
@@ -101,24 +116,90 @@ def walk(
     seconds: float,
 ) -> float:
   """The pure CPG's mean distance, m, walking `gait` with `leg` damaged."""
+  return float(episodes(gait, leg, kind, setting, seeds, seconds)[0].mean())
+
+
+def episodes(
+    gait: cpg.Gait,
+    leg: Optional[str],
+    kind: Optional[str],
+    setting: str,
+    seeds: Sequence[int],
+    seconds: float,
+    lift: float = 0.0,
+    hold_heading: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+  """(distances, whether each failed), (len(seeds),) each, of the CPG
+  walking `gait` with `leg` damaged (None: intact), the other feet reaching
+  `lift` m lower, and its heading held by `HEADING_GAIN` or not."""
   chosen = settings_module.SETTINGS[setting]
+  damage = {} if kind is None else {'damage': {'leg': leg, 'kind': kind}}
   with cpg.registered(gait):
     engine = batched.BatchedWalk(
         chosen.task,
         dict(
-            chosen.task_kwargs,
-            gait=gait.name,
-            time_limit=seconds,
-            damage={'leg': leg, 'kind': kind},
+            chosen.task_kwargs, gait=gait.name, time_limit=seconds, **damage
         ),
         nthread=1,
     )
-    engine.reset(list(seeds), [chosen.difficulty] * len(seeds))
+    observations = engine.reset(
+        list(seeds), [chosen.difficulty] * len(seeds)
+    )
+    action = np.zeros(7)
+    action[1:] = -lift / wrappers.MappingParameters().max_compensation
+    if leg is not None:
+      action[1 + kinematics.LEG_NAMES.index(leg)] = 0.0
+    heading = observations['walker/attitude'][:, 2].copy()
     while len(engine.running):
-      engine.step(np.zeros((len(engine.running), 7)))
-    distance = float(engine.forward_distances.mean())
+      actions = np.tile(action, (len(engine.running), 1))
+      if hold_heading:
+        actions[:, 0] = np.clip(-HEADING_GAIN * heading[engine.running], -1, 1)
+      step = engine.step(actions)
+      heading[step.ids] = step.observation['walker/attitude'][:, 2]
+    result = engine.forward_distances.copy(), engine.failed.copy()
     engine.close()
-  return distance
+  return result
+
+
+def responses(
+    num_terrains: int = 6, seconds: float = 30.0, setting: str = 'paper'
+) -> list[dict]:
+  """For each kind (lost, passive, locked at reset), stride scale, lift and
+  heading held or not: the shipped five-leg gaits' distances over the six
+  legs on validation terrains (mean and lowest of the legs' means, m) and
+  their failures, with the intact tripod's distance beside them."""
+  seeds = [int(s) for s in validation.terrain_seeds(num_terrains)]
+  tripod = dataclasses.replace(cpg.gait('tripod'), name='probe_tripod')
+  intact = episodes(tripod, None, None, setting, seeds, seconds)[0]
+  rows = []
+  for kind in ('lost', 'passive', 'locked'):
+    for scale, lift, held in itertools.product(
+        _STRIDE_SCALES, _LIFTS, (False, True)
+    ):
+      means, failures = [], 0
+      for leg, shipped in cpg.FIVE_LEG_GAITS.items():
+        gait = dataclasses.replace(
+            shipped, name=f'probe_{leg}', stride_scale=scale
+        )
+        distances, failed = episodes(
+            gait, leg, kind, setting, seeds, seconds, lift, held
+        )
+        means.append(distances.mean())
+        failures += int(failed.sum())
+      rows.append(
+          {
+              'kind': kind,
+              'stride_scale': scale,
+              'lift': lift,
+              'heading_held': held,
+              'mean': float(np.mean(means)),
+              'lowest': float(np.min(means)),
+              'failed': failures,
+              'episodes': len(means) * len(seeds),
+              'intact_tripod': float(intact.mean()),
+          }
+      )
+  return rows
 
 
 def search(

@@ -44,7 +44,8 @@ _KINDS = ('lost', 'passive', 'locked', 'weak', 'short')
 # A controller's suffix that turns on the damage reflex (`reflex`).
 REFLEX = 'reflex'
 # The controllers of the table: every pure gait, the tripod with the
-# reflex, and the shipped RL-CPGs, the tripod's with the reflex too.
+# reflex, and the shipped RL-CPGs, the tripod's with the reflex too, and
+# the one trained for damage (which has the reflex of its own).
 CONTROLLERS = (
     'cpg_tripod',
     'cpg_tripod+reflex',
@@ -53,6 +54,7 @@ CONTROLLERS = (
     'rl_cpg',
     'rl_cpg+reflex',
     'rl_cpg_curriculum',
+    'rl_cpg_robust',
 )
 
 
