@@ -108,7 +108,7 @@ _VALIDATION_TERRAINS = flags.DEFINE_bool(
     False,
     "Walk --num_terrains of training's validation terrains "
     "(agents.ars.validation.terrain_seeds) instead of the evaluation's: "
-    "for choosing between controllers, so "
+    'for choosing between controllers, so '
     "that the evaluation's terrains stay unseen until a choice is measured.",
 )
 _SCENES = flags.DEFINE_bool(

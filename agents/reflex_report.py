@@ -3,9 +3,9 @@ r"""The damage reflex's delay and false alarms, as tables and CSVs.
     python -m agents.reflex_report --num_terrains=20 --output_dir=/tmp/reflex
 
 Each controller walks with `damage_reflex=True`: every leg lost, passive or
-locked at reset and 10.37 s in, on the paper's ground (the delay to the first find
-and whether the right leg was found), and intact on every family of the
-ladder at difficulties 0-1 (the share of episodes with any find: a false
+locked at reset and 10.37 s in, on the paper's ground (the delay to the
+first find and whether the right leg was found), and intact on every family
+of the ladder at difficulties 0-1 (the share of episodes with any find: a false
 alarm). Writes reflex_delays.csv, reflex_false_alarms.csv and reflex.md.
 """
 

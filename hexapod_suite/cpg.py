@@ -109,9 +109,7 @@ _FIVE_LEG_ONSETS = {
     'right_middle': (0, 2 / 5, 4 / 5, 1 / 5, 3 / 5, 0),
 }
 FIVE_LEG_GAITS = {
-    leg: Gait(
-        f'without_{leg}', _FIVE_LEG_DUTY, onsets, _FIVE_LEG_STRIDE_SCALE
-    )
+    leg: Gait(f'without_{leg}', _FIVE_LEG_DUTY, onsets, _FIVE_LEG_STRIDE_SCALE)
     for leg, onsets in _FIVE_LEG_ONSETS.items()
 }
 # Every gait by name: the six-legged ones and those for five legs.

@@ -353,7 +353,7 @@ def _walked_actions(policy, task_kwargs, steps):
   return np.array(taken), env
 
 
-def test_a_policy_switched_on_damage_acts_as_the_intact_one_until_a_leg_is_found(
+def test_a_policy_switched_on_damage_acts_as_intact_until_a_leg_is_found(
     tmp_path,
 ):
   intact = policies.load('rl_cpg')

@@ -664,9 +664,7 @@ def read(path: str) -> LinearPolicy:
             policy,
             damaged_weights=fields.reals('damaged_weights', weights.shape),
             damaged_obs_mean=fields.reals('damaged_obs_mean', (size,)),
-            damaged_obs_std=fields.reals(
-                'damaged_obs_std', (size,), above=0
-            ),
+            damaged_obs_std=fields.reals('damaged_obs_std', (size,), above=0),
         )
   except NPZ_READ_ERRORS as error:
     raise ValueError(_ERR_CORRUPT.format(path=path, error=error)) from error

@@ -137,14 +137,10 @@ def episodes(
   with cpg.registered(gait):
     engine = batched.BatchedWalk(
         chosen.task,
-        dict(
-            chosen.task_kwargs, gait=gait.name, time_limit=seconds, **damage
-        ),
+        dict(chosen.task_kwargs, gait=gait.name, time_limit=seconds, **damage),
         nthread=1,
     )
-    observations = engine.reset(
-        list(seeds), [chosen.difficulty] * len(seeds)
-    )
+    observations = engine.reset(list(seeds), [chosen.difficulty] * len(seeds))
     action = np.zeros(7)
     action[1:] = -lift / wrappers.MappingParameters().max_compensation
     if leg is not None:

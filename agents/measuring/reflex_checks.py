@@ -1,9 +1,9 @@
 """How fast the damage reflex finds a damaged leg, and how often it fires
 on an intact robot.
 
-- **Delay**: each leg lost, passive or locked, struck at reset and in mid-walk, on
-  the paper's ground: the time from the strike to the reflex's first find,
-  and whether the leg it found first is the damaged one.
+- **Delay**: each leg lost, passive or locked, struck at reset and in
+  mid-walk, on the paper's ground: the time from the strike to the reflex's
+  first find, and whether the leg it found first is the damaged one.
 - **False alarms**: the intact robot on every family of the ladder at each
   difficulty: the share of episodes in which the reflex fired at all.
 
