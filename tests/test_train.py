@@ -240,3 +240,51 @@ def test_the_default_command_validates_and_keeps_the_farthest_iterate(tmp_path):
   kept = policies.read(str(run / training.POLICY))
   best = max(rows, key=lambda row: row['distance_mean'])
   assert kept.metadata['selected_iteration'] == best['iteration']
+
+
+def test_a_run_with_an_intact_policy_writes_the_pair_switched_on_damage(
+    tmp_path,
+):
+  run = tmp_path / 'run'
+  result = subprocess.run(
+      [
+          sys.executable,
+          '-m',
+          'agents.train',
+          f'--logdir={run}',
+          '--iterations=1',
+          '--episode_length=20',
+          '--num_directions=1',
+          '--top_directions=1',
+          '--num_workers=1',
+          '--validate_every=0',
+          '--damage_reflex',
+          '--intact_policy=rl_cpg',
+          '--train_damage={"kinds": ["locked"], "probability": 1}',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=600,
+  )
+  assert result.returncode == 0, result.stderr
+  trained = policies.read(str(run / training.POLICY))
+  switched = policies.read(str(run / 'switched_policy.npz'))
+  intact = policies.load('rl_cpg')
+  np.testing.assert_array_equal(switched.weights[:, :-6], intact.weights)
+  np.testing.assert_array_equal(
+      switched.damaged_weights[:, :-6], trained.weights
+  )
+  refused = subprocess.run(
+      [
+          sys.executable,
+          '-m',
+          'agents.train',
+          f'--logdir={tmp_path / "other"}',
+          '--intact_policy=rl_cpg',
+      ],
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
+  assert refused.returncode != 0 and 'damage_reflex' in refused.stderr
+  assert not (tmp_path / 'other').exists()
