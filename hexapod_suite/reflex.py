@@ -39,6 +39,7 @@ import numpy as np
 
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
+from hexapod_suite import terrain
 
 # The observation entries it reads.
 CONTACTS = 'walker/foot_contacts'
@@ -50,10 +51,10 @@ STILL_STEPS = 40  # 0.4 s: a tripod's stance, a third of a wave's.
 STILL_RATIO = 0.1
 STILL_COMMAND = 0.05  # rad.
 # How much lower the other feet reach once a locked leg is found, m: the
-# rugged ground's height variation (`terrain.DEFAULT_MAX_HEIGHT`), the
-# compensation of a full action. Pure five-leg gaits walked 2.6 times as far
-# with it (validation terrains, heading held; docs/damage.md).
-LOCKED_LIFT = 0.03
+# rugged ground's height variation, the compensation of a full action. Pure
+# five-leg gaits walked 1.7 times as far with it (validation terrains,
+# heading held; docs/damage.md).
+LOCKED_LIFT = terrain.DEFAULT_MAX_HEIGHT
 LIFT_STEPS = 100  # The lift is reached over 1 s, a five-leg gait's cycle.
 
 
