@@ -1,7 +1,9 @@
-r"""The search behind `cpg.FIVE_LEG_GAITS`, for each leg lost.
+r"""The search behind `cpg.FIVE_LEG_GAITS`, for each leg lost, and behind
+`cpg.FOUR_LEG_GAITS`, for each pair of legs lost.
 
     python -m agents.five_leg_search --legs=right_middle
     python -m agents.five_leg_search --responses
+    python -m agents.five_leg_search --four_legs
 
 Prints, per leg, the finalists of both families (three and five phases),
 best first, with their distances (the pure CPG, 8 validation terrains x
@@ -9,12 +11,17 @@ best first, with their distances (the pure CPG, 8 validation terrains x
 --responses prints instead the shipped gaits' distances with a leg lost,
 passive or locked at each stride scale, with and without the lift for a
 locked leg and the heading held (6 validation terrains x 30 s).
+--four_legs prints, per pair lost, the six crawls with their distances
+(heading held, 8 validation terrains x 20 s;
+`agents/measuring/four_leg_gaits.py`), then each winner at every stride
+scale against the five-leg gaits without either leg (30 s).
 """
 
 from absl import app
 from absl import flags
 
 from agents.measuring import five_leg_gaits
+from agents.measuring import four_leg_gaits
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
 
@@ -27,10 +34,52 @@ _NUM_TERRAINS = flags.DEFINE_integer(
 _RESPONSES = flags.DEFINE_bool(
     'responses', False, "The reflex's stride and lift, not the search."
 )
+_FOUR_LEGS = flags.DEFINE_bool(
+    'four_legs', False, 'The search for two legs lost, not for one.'
+)
+
+
+def _quarters(onsets) -> str:
+  return ', '.join(f'{4 * o:.0f}/4' for o in onsets)
+
+
+def _four_legs(num_terrains: int) -> None:
+  winners = []
+  for lost in four_leg_gaits.pairs():
+    rows = four_leg_gaits.search(lost, num_terrains)
+    stable = sum(row['static'] for row in rows)
+    print(f"{' + '.join(rows[0]['legs'])}: {stable} of 6 pass the static test")
+    for row in rows:
+      unstable = '' if row['static'] else ' unstable'
+      print(
+          f"  ({_quarters(row['onsets'])}){unstable}: score "
+          f"{row['score']:.3f} m; lost {row['paper']:.3f} / "
+          f"{row['hard']:.3f} m (paper / hard)",
+          flush=True,
+      )
+    best = rows[0]
+    winners.append(
+        (lost, cpg.Gait('winner', four_leg_gaits.DUTY, best['onsets']))
+    )
+  for row in four_leg_gaits.strides(winners, num_terrains):
+    scales = ', '.join(
+        f'x{scale:g} {row[scale]:.3f}' for scale in four_leg_gaits.STRIDE_SCALES
+    )
+    fives = ', '.join(
+        f"without {name} {row[f'without_{name}']:.3f}" for name in row['legs']
+    )
+    print(
+        f"{' + '.join(row['legs'])}: five-leg gaits {fives} m; crawl "
+        f'{scales} m',
+        flush=True,
+    )
 
 
 def main(argv):
   del argv  # Unused.
+  if _FOUR_LEGS.value:
+    _four_legs(_NUM_TERRAINS.value)
+    return
   if _RESPONSES.value:
     for row in five_leg_gaits.responses(_NUM_TERRAINS.value):
       print(

@@ -657,7 +657,7 @@ class BatchedWalk:
 
   def _sense(self, ids, rows, observation, in_stance) -> None:
     """The damage reflex's step for episodes `ids`, as the wrapper's: an
-    episode's first leg found changes its gait."""
+    episode's first leg found and its second change its gait."""
     layout = self._layout
     state, found_now = reflex.update(
         reflex.ReflexState(*(field[rows] for field in self._reflex)),
@@ -669,12 +669,14 @@ class BatchedWalk:
     )
     for field, value in zip(self._reflex, state):
       field[rows] = value
-    first = found_now.any(axis=-1) & (self.reflex_fired_at[rows] < 0)
-    for k in np.flatnonzero(first):
+    for k in np.flatnonzero(found_now.any(axis=-1)):
       i = ids[k]
-      self.reflex_fired_at[i] = self.steps[i]
-      self.reflex_first_leg[i] = reflex.first_leg(found_now[k])
-      self.set_gait(reflex.gait_after(found_now[k]), ids=[i])
+      if self.reflex_fired_at[i] < 0:
+        self.reflex_fired_at[i] = self.steps[i]
+        self.reflex_first_leg[i] = reflex.first_leg(found_now[k])
+      gait = reflex.gait_after(state.found[k])
+      if gait is not None:
+        self.set_gait(gait, ids=[i])
 
   def _step_physics(
       self, ids: np.ndarray, rows: np.ndarray | slice

@@ -112,10 +112,50 @@ FIVE_LEG_GAITS = {
     leg: Gait(f'without_{leg}', _FIVE_LEG_DUTY, onsets, _FIVE_LEG_STRIDE_SCALE)
     for leg, onsets in _FIVE_LEG_ONSETS.items()
 }
-# Every gait by name: the six-legged ones and those for five legs.
+# Gaits for four legs, one for each pair lost: crawls, four phases at duty
+# factor 3/4, the only table with three feet always down. The legs swing
+# one at a time, a quarter of a cycle apart, and a stance lasts three
+# swings, so the stride is three times the tripod's: the tripod's speed.
+# Only the pairs of opposite legs leave orders whose stance feet always
+# surround the torso; for the others each is the order that walked
+# farthest anyway. Each is the best of its six orders, walked by the pure
+# CPG with both legs lost and its heading held on validation terrains
+# (docs/decisions/five-leg-gaits.md, `python -m agents.five_leg_search
+# --four_legs`). The lost legs' onsets, 0, only enter the ring coupling.
+# Onsets in quarters, ring order: RF, LF, LM, LR, RR, RM.
+_FOUR_LEG_DUTY = 3 / 4
+_FOUR_LEG_STRIDE_SCALE = 3.0
+_FOUR_LEG_QUARTERS = {
+    ('right_front', 'left_front'): (0, 0, 0, 2, 1, 3),
+    ('right_front', 'left_middle'): (0, 0, 0, 3, 1, 2),
+    ('right_front', 'left_rear'): (0, 0, 3, 0, 1, 2),
+    ('right_front', 'right_rear'): (0, 0, 2, 3, 0, 1),
+    ('right_front', 'right_middle'): (0, 0, 1, 2, 3, 0),
+    ('left_front', 'left_middle'): (0, 0, 0, 3, 1, 2),
+    ('left_front', 'left_rear'): (0, 0, 1, 0, 3, 2),
+    ('left_front', 'right_rear'): (0, 0, 2, 1, 0, 3),
+    ('left_front', 'right_middle'): (0, 0, 2, 1, 3, 0),
+    ('left_middle', 'left_rear'): (0, 3, 0, 0, 2, 1),
+    ('left_middle', 'right_rear'): (0, 2, 0, 1, 0, 3),
+    ('left_middle', 'right_middle'): (0, 2, 0, 1, 3, 0),
+    ('left_rear', 'right_rear'): (0, 1, 2, 0, 0, 3),
+    ('left_rear', 'right_middle'): (0, 2, 1, 0, 3, 0),
+    ('right_rear', 'right_middle'): (0, 1, 2, 3, 0, 0),
+}
+FOUR_LEG_GAITS = {
+    pair: Gait(
+        f'without_{pair[0]}_and_{pair[1]}',
+        _FOUR_LEG_DUTY,
+        tuple(q / 4 for q in quarters),
+        _FOUR_LEG_STRIDE_SCALE,
+    )
+    for pair, quarters in _FOUR_LEG_QUARTERS.items()
+}
+# Every gait by name: the six-legged ones and those for five and four legs.
 _ALL_GAITS = {
     **GAITS,
     **{five.name: five for five in FIVE_LEG_GAITS.values()},
+    **{four.name: four for four in FOUR_LEG_GAITS.values()},
 }
 
 _ERR_GAIT = 'Unknown gait {name!r}; valid gaits: {valid}.'
@@ -123,8 +163,8 @@ _ERR_TAKEN = 'A gait called {name!r} is registered already.'
 
 
 def gait(name: str) -> Gait:
-  """The gait called `name` (of `GAITS`, `FIVE_LEG_GAITS` or `registered`);
-  ValueError naming the valid ones otherwise."""
+  """The gait called `name` (of `GAITS`, `FIVE_LEG_GAITS`, `FOUR_LEG_GAITS`
+  or `registered`); ValueError naming the valid ones otherwise."""
   if name not in _ALL_GAITS:
     raise ValueError(_ERR_GAIT.format(name=name, valid=sorted(_ALL_GAITS)))
   return _ALL_GAITS[name]

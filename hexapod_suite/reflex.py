@@ -26,14 +26,15 @@ targets, each control step:
 
 When it finds a leg it moves the CPG to the five-leg gait without that leg
 (`gait_after`, `cpg.FIVE_LEG_GAITS`), through a transition, as `set_gait`
-does; a second leg found later leaves that gait as it is. A locked leg
+does; when it has found a second, to the four-leg gait without both
+(`cpg.FOUR_LEG_GAITS`); a third leaves the gait as it is. A locked leg
 still stands where it locked, and its foot drags: the other five feet
 reach `LOCKED_LIFT` lower (`body_lift`), which lifts the torso and that
 foot off the ground. Both engines call `update` with their own arrays,
 (..., 6) per leg, so that they fire at the same step.
 """
 
-from typing import NamedTuple, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -191,7 +192,14 @@ def first_leg(found_now: Sequence[bool] | np.ndarray) -> int:
   return int(np.flatnonzero(found_now)[0])
 
 
-def gait_after(found_now: Sequence[bool] | np.ndarray) -> str:
-  """The gait to walk once the legs `found_now` (6,) are the first found:
-  the five-leg gait without `first_leg` of them (`cpg.FIVE_LEG_GAITS`)."""
-  return cpg.FIVE_LEG_GAITS[kinematics.LEG_NAMES[first_leg(found_now)]].name
+def gait_after(found: Sequence[bool] | np.ndarray) -> Optional[str]:
+  """The gait to walk once the legs `found` (6,) are all the reflex has
+  found: the five-leg gait without one, the four-leg gait without two
+  (`cpg.FIVE_LEG_GAITS`, `cpg.FOUR_LEG_GAITS`); None for more, where the
+  gait stays."""
+  legs = tuple(kinematics.LEG_NAMES[leg] for leg in np.flatnonzero(found))
+  if len(legs) == 1:
+    return cpg.FIVE_LEG_GAITS[legs[0]].name
+  if len(legs) == 2:
+    return cpg.FOUR_LEG_GAITS[legs].name
+  return None

@@ -183,7 +183,8 @@ class CPGAction(environment_wrapper.Wrapper):
 
   @property
   def legs_found(self) -> np.ndarray:
-    """(6,) the legs the reflex has found lost or passive this episode."""
+    """(6,) the legs the reflex has found lost, passive or locked this
+    episode."""
     return self._reflex.found.copy()
 
   @property
@@ -242,7 +243,8 @@ class CPGAction(environment_wrapper.Wrapper):
     return self._observe(time_step)
 
   def _sense(self, observation, in_stance: np.ndarray) -> None:
-    """The reflex's step: on the first leg found, the gait changes."""
+    """The reflex's step: on the first leg found and on the second, the
+    gait changes (`reflex.gait_after`)."""
     walker, physics = self._env.task.walker, self._env.physics
     self._reflex, found_now = reflex.update(
         self._reflex,
@@ -252,10 +254,14 @@ class CPGAction(environment_wrapper.Wrapper):
         walker.servo_angles(physics),
         walker.servo_targets(physics),
     )
-    if found_now.any() and self._reflex_fired_at is None:
+    if not found_now.any():
+      return
+    if self._reflex_fired_at is None:
       self._reflex_fired_at = self._steps
       self._reflex_first_leg = reflex.first_leg(found_now)
-      self.set_gait(reflex.gait_after(found_now))
+    gait = reflex.gait_after(self._reflex.found)
+    if gait is not None:
+      self.set_gait(gait)
 
   def _state(self) -> tuple[np.ndarray, np.ndarray]:
     """The oscillators' offset-free state (x, y) (6,) after `_steps` steps."""

@@ -329,26 +329,35 @@ def test_a_damaged_leg_is_coloured_from_its_strike_and_the_reflex_logged(
       '--controller=cpg',
       '--steps=100',
       '--seed=2',
-      '--damage={"leg": "right_middle", "kind": "passive", "at": 0.3}',
+      '--damage=[{"leg": "right_middle", "kind": "passive", "at": 0.3}, '
+      '{"leg": "left_front", "kind": "passive", "at": 0.6}]',
       '--damage_reflex',
       f'--output={path}',
   )
   assert result.returncode == 0, result.stderr
   events = rerun_log.read_columns(path, recorder.REFLEX_EVENTS)
   steps = list(events['step'])
-  texts = [str(t) for t in events['TextLog:text']]
+  texts = [str(t[0]) for t in events['TextLog:text']]
   assert steps[0] == 30 and 'right_middle passive' in texts[0]
   # Found 0.1 s later, on its own senses: the five-leg gait without it.
-  assert steps[1] == 40 and 'without_right_middle' in texts[1]
+  assert steps[1] == 40 and texts[1].endswith('gait without_right_middle')
+  # The second, and the four-leg gait without both.
+  assert steps[2] == 60 and 'left_front passive' in texts[2]
+  assert steps[3] == 70 and texts[3].endswith(
+      'gait without_left_front_and_right_middle'
+  )
   rr = pytest.importorskip('rerun')
   overlays = {
       chunk.entity_path.lstrip('/')
       for chunk in rr.chunk.RrdReader(path).stream()
       if chunk.entity_path.endswith('/damage')
   }
-  assert overlays and all('right_middle' in entity for entity in overlays)
+  assert overlays and all(
+      'right_middle' in entity or 'left_front' in entity for entity in overlays
+  )
   for entity in overlays:
-    assert list(rerun_log.read_columns(path, entity)['step']) == [30]
+    struck = 30 if 'right_middle' in entity else 60
+    assert list(rerun_log.read_columns(path, entity)['step']) == [struck]
   bad = _run(
       'agents.record', '--controller=cpg', '--damage={"leg"', '--steps=5'
   )

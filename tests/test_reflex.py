@@ -1,11 +1,14 @@
 """The damage reflex: it finds a lost, passive or locked leg and changes
 the gait."""
 
+import dataclasses
+
 import engines
 import numpy as np
 import pytest
 
 from agents.measuring import five_leg_gaits
+from agents.measuring import four_leg_gaits
 from hexapod_suite import batched
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
@@ -54,7 +57,8 @@ def test_a_lost_passive_or_locked_leg_is_found_within_a_second(kind, at):
 
 
 def test_the_first_leg_found_chooses_the_five_leg_gait():
-  env = _walk({'damage': {'leg': 'left_rear', 'kind': 'passive'}}, 100)
+  # Passive: found after PASSIVE_STEPS, before any other leg.
+  env = _walk({'damage': {'leg': 'left_rear', 'kind': 'passive'}}, 20)
   assert env.reflex_first_leg == kinematics.LEG_NAMES.index('left_rear')
   assert env.gait.name == cpg.FIVE_LEG_GAITS['left_rear'].name
 
@@ -86,18 +90,19 @@ def test_a_locked_leg_is_lifted_off_the_ground_by_the_other_five():
         },
     )
     env.reset()
-    down = []
+    down, gaits = [], set()
     for _ in range(400):
       down.append(env.step(np.zeros(7)).observation['walker/foot_contacts'])
-    return np.mean(down[-200:], axis=0), env
+      gaits.add(env.gait.name)
+    return np.mean(down[-200:], axis=0), env, gaits
 
   left_rear = kinematics.LEG_NAMES.index('left_rear')
-  locked_down, _ = foot_down_and_lift(False)
-  lifted_down, env = foot_down_and_lift(True)
+  locked_down, _, _ = foot_down_and_lift(False)
+  lifted_down, env, gaits = foot_down_and_lift(True)
   assert env.reflex_first_leg == left_rear
   assert locked_down[left_rear] > 0.9  # It stands, and drags.
   assert lifted_down[left_rear] < 0.3  # 0.19: as the torso rocks.
-  assert env.gait.stride_scale == 1.5
+  assert cpg.FIVE_LEG_GAITS['left_rear'].name in gaits
 
 
 def test_a_gait_reached_by_a_switch_moves_to_its_stride_over_a_cycle():
@@ -214,3 +219,53 @@ def test_a_policy_may_observe_the_legs_the_reflex_found_in_both_engines():
   np.testing.assert_array_equal(first, np.zeros(6))
   with pytest.raises(ValueError, match='reflex_observation'):
     suite.load('hexapod', 'flat_walk', task_kwargs={'reflex_observation': True})
+
+
+def test_a_second_leg_found_chooses_the_four_leg_gait_without_both():
+  pair = ('left_front', 'right_rear')
+  env = _walk(
+      {
+          'damage': [
+              {'leg': pair[0], 'kind': 'passive'},
+              {'leg': pair[1], 'kind': 'passive', 'at': 1.0},
+          ]
+      },
+      150,
+  )
+  found = [kinematics.LEG_NAMES[k] for k in np.flatnonzero(env.legs_found)]
+  assert tuple(found) == pair
+  assert env.reflex_first_leg == kinematics.LEG_NAMES.index(pair[0])
+  assert env.gait.name == cpg.FOUR_LEG_GAITS[pair].name
+  assert env.gait.stride_scale == 3.0
+
+
+def test_the_shipped_four_leg_gaits_are_candidates_of_their_search():
+  feet = five_leg_gaits.standing_feet()
+  opposite = {(0, 3), (1, 4), (2, 5)}  # Ring indices.
+  for lost in four_leg_gaits.pairs():
+    found = four_leg_gaits.candidates(lost, feet)
+    # Only opposite legs lost leave orders with the torso always among
+    # the three stance feet: a crawl of every order.
+    assert [stable for _, stable in found] == [lost in opposite] * 6, lost
+    names = tuple(kinematics.LEG_NAMES[leg] for leg in lost)
+    shipped = cpg.FOUR_LEG_GAITS[names]
+    onsets = tuple(round(o, 6) for o in shipped.swing_onsets)
+    assert onsets in [onsets for onsets, _ in found], names
+    # One leg at a time: the four legs' onsets are the four quarters.
+    legs = [leg for leg in range(6) if leg not in lost]
+    assert sorted(4 * np.asarray(onsets)[legs]) == [0, 1, 2, 3]
+
+
+def test_a_crawl_walks_where_a_five_leg_gait_cannot_with_both_middles_lost():
+  pair = ('left_middle', 'right_middle')
+
+  def distance(gait):
+    probe = dataclasses.replace(gait, name=f'probe_{gait.name}')
+    distances, _ = five_leg_gaits.episodes(
+        probe, pair, 'lost', 'paper', [11], 15.0, hold_heading=True
+    )
+    return distances[0]
+
+  crawl = distance(cpg.FOUR_LEG_GAITS[pair])
+  assert crawl > 0.8  # In 15 s; the intact tripod walks ~1.5 m.
+  assert crawl > 1.3 * distance(cpg.FIVE_LEG_GAITS[pair[0]])

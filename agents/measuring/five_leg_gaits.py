@@ -64,7 +64,7 @@ def five_phase(lost: int, feet: np.ndarray) -> list[tuple[float, ...]]:
     order = (legs[0],) + rest
     swinging = [(order[k], order[(k + 1) % 5]) for k in range(5)]
     if all(
-        _surrounds(feet, [leg for leg in legs if leg not in pair])
+        surrounds(feet, [leg for leg in legs if leg not in pair])
         for pair in swinging
     ):
       onsets = np.zeros(cpg.NUM_LEGS)
@@ -88,14 +88,14 @@ def three_phase(lost: int, feet: np.ndarray) -> list[tuple[float, ...]]:
           onsets[list(group)] = phase / 3
         onsets = (onsets - onsets[legs[0]]) % 1.0
         onsets[lost] = 0.0  # Its own onset only sets the ring coupling.
-        if all(
-            _surrounds(feet, [k for k in legs if k not in g]) for g in order
-        ):
+        if all(surrounds(feet, [k for k in legs if k not in g]) for g in order):
           found.add(tuple(np.round(onsets, 6)))
   return sorted(found)
 
 
-def _surrounds(feet: np.ndarray, stance: Sequence[int]) -> bool:
+def surrounds(feet: np.ndarray, stance: Sequence[int]) -> bool:
+  """Whether the `stance` feet of the standing `feet` (6, 2) surround the
+  torso's centre, within `TOLERANCE`."""
   hull = spatial.ConvexHull(feet[list(stance)])
   return bool(np.all(hull.equations[:, 2] <= TOLERANCE))
 
@@ -121,7 +121,7 @@ def walk(
 
 def episodes(
     gait: cpg.Gait,
-    leg: Optional[str],
+    leg: Optional[str | tuple[str, ...]],
     kind: Optional[str],
     setting: str,
     seeds: Sequence[int],
@@ -130,10 +130,16 @@ def episodes(
     hold_heading: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
   """(distances, whether each failed), (len(seeds),) each, of the CPG
-  walking `gait` with `leg` damaged (None: intact), the other feet reaching
-  `lift` m lower, and its heading held by `HEADING_GAIN` or not."""
+  walking `gait` with `leg` (or a tuple of legs) damaged (None: intact),
+  the other feet reaching `lift` m lower, and its heading held by
+  `HEADING_GAIN` or not."""
   chosen = settings_module.SETTINGS[setting]
-  damage = {} if kind is None else {'damage': {'leg': leg, 'kind': kind}}
+  legs = () if leg is None else (leg,) if isinstance(leg, str) else leg
+  damage = (
+      {}
+      if kind is None
+      else {'damage': [{'leg': name, 'kind': kind} for name in legs]}
+  )
   with cpg.registered(gait):
     engine = batched.BatchedWalk(
         chosen.task,
@@ -143,8 +149,8 @@ def episodes(
     observations = engine.reset(list(seeds), [chosen.difficulty] * len(seeds))
     action = np.zeros(7)
     action[1:] = -lift / wrappers.MappingParameters().max_compensation
-    if leg is not None:
-      action[1 + kinematics.LEG_NAMES.index(leg)] = 0.0
+    for name in legs:
+      action[1 + kinematics.LEG_NAMES.index(name)] = 0.0
     heading = observations['walker/attitude'][:, 2].copy()
     while len(engine.running):
       actions = np.tile(action, (len(engine.running), 1))
@@ -202,7 +208,7 @@ def search(
     leg: str, num_terrains: int = 8, seconds: float = 20.0, finalists: int = 8
 ) -> list[dict]:
   """Every candidate without `leg`, best first, with its distances."""
-  feet = walker_module.standing_feet(_geometry())[:, :2]
+  feet = standing_feet()
   seeds = [int(s) for s in validation.terrain_seeds(num_terrains)]
   lost = kinematics.LEG_NAMES.index(leg)
   rows = []
@@ -240,5 +246,8 @@ def search(
   )
 
 
-def _geometry() -> kinematics.LegGeometry:
-  return walker_module.Hexapod().leg_geometry
+def standing_feet() -> np.ndarray:
+  """(6, 2) the standing pose's feet in the torso's plane, m."""
+  return walker_module.standing_feet(walker_module.Hexapod().leg_geometry)[
+      :, :2
+  ]

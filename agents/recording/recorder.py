@@ -267,10 +267,11 @@ class _Episode(driver.Observer):
     self._frames = frames
     task = env.task
     self._leg_parts = task.leg_parts if task.damage_conditions else {}
-    # (step, leg, kind) of each damage struck, and (step, text) of the
-    # reflex's find: the damage struck at reset is the first.
+    # (step, leg, kind) of each damage struck, and (step, text) of each of
+    # the reflex's finds: the damage struck at reset is the first.
     self.strikes: list[tuple[int, str, str]] = []
     self.reflex_events: list[tuple[int, str]] = []
+    self._legs_logged: list[int] = []
     self._struck = [False] * len(task.damage)
     self._note_damage(0)
     self._cpg = None
@@ -319,11 +320,26 @@ class _Episode(driver.Observer):
         self.strikes.append((step, entry.leg, entry.kind))
         self._struck[i] = True
     fired = getattr(self._env, 'reflex_fired_at', None)
-    if fired is not None and not self.reflex_events:
+    if fired is None:
+      return
+    found = np.flatnonzero(self._env.legs_found)
+    if not self.reflex_events:
       leg = kinematics.LEG_NAMES[self._env.reflex_first_leg]
       self.reflex_events.append(
           (fired, f'reflex: {leg} found; gait {self._env.gait.name}')
       )
+      self._legs_logged.append(self._env.reflex_first_leg)
+    for leg in found:
+      if leg not in self._legs_logged:
+        # Found in this step: at the frame it ends on.
+        self.reflex_events.append(
+            (
+                step + 1,
+                f'reflex: {kinematics.LEG_NAMES[leg]} found; gait '
+                f'{self._env.gait.name}',
+            )
+        )
+        self._legs_logged.append(int(leg))
 
   def _step_series(self, action: np.ndarray, result) -> dict:
     """This step's values of each group of `_series_paths`."""
