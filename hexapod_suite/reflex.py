@@ -10,10 +10,11 @@ targets, each control step:
   gait on the ladder;
 - a **lost** leg never touches the ground: its foot has no contact for
   `LOST_STANCE_STEPS` steps in which its oscillator is in stance (y >= 0),
-  counted since its last contact. One tripod stance is 40 steps, so a lost
-  leg is found within about 0.8 s. An intact foot can go as long without
-  ground over a step's edge or a hole: on the ladder's harder half the
-  reflex fires on intact robots too (docs/damage.md). Gating it on the
+  counted since its last contact (a second leg: `SECOND_LOST_STANCE_STEPS`).
+  One tripod stance is 40 steps, so a lost leg is found within about 0.8 s.
+  An intact foot can go as long without ground over a step's edge or a
+  hole: on the ladder's harder half the reflex fires on intact robots too
+  (docs/damage.md). Gating it on the
   knee's mean torque (a stump carries no shank) halved the pure CPG's false
   alarms on design terrains but hid every lost leg from `rl_cpg`, whose
   actions keep the stump's servos working; it is not used;
@@ -48,6 +49,11 @@ TORQUES = 'walker/joint_torques'
 PASSIVE_TORQUE = 0.005  # N m.
 PASSIVE_STEPS = 10  # 0.1 s.
 LOST_STANCE_STEPS = 36  # Stance steps without contact: 0.36 s of stance.
+# Once a leg is found, a second is lost only after three times as many: on
+# a damaged robot the torso tilts towards the damaged corner and the
+# diagonal foot hangs, for up to 90 stance steps on the paper's ground
+# (validation terrains, every leg lost, passive or locked, 30 s).
+SECOND_LOST_STANCE_STEPS = 3 * LOST_STANCE_STEPS
 STILL_STEPS = 40  # 0.4 s: a tripod's stance, a third of a wave's.
 STILL_RATIO = 0.1
 STILL_COMMAND = 0.05  # rad.
@@ -121,8 +127,13 @@ def update(
   )
   history = _recorded(state, angles, targets)
   still = _standing_still(*history)
+  lost_after = np.where(
+      state.found.any(axis=-1, keepdims=True),
+      SECOND_LOST_STANCE_STEPS,
+      LOST_STANCE_STEPS,
+  )
   found_now = ~state.found & (
-      (quiet_steps >= PASSIVE_STEPS) | (missing >= LOST_STANCE_STEPS) | still
+      (quiet_steps >= PASSIVE_STEPS) | (missing >= lost_after) | still
   )
   return (
       ReflexState(

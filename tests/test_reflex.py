@@ -269,3 +269,26 @@ def test_a_crawl_walks_where_a_five_leg_gait_cannot_with_both_middles_lost():
   crawl = distance(cpg.FOUR_LEG_GAITS[pair])
   assert crawl > 0.8  # In 15 s; the intact tripod walks ~1.5 m.
   assert crawl > 1.3 * distance(cpg.FIVE_LEG_GAITS[pair[0]])
+
+
+def test_one_damaged_leg_is_not_taken_for_two_and_two_lost_are_found():
+  def walk(damage, seconds):
+    engine = batched.BatchedWalk(
+        'rough_walk',
+        {'damage': damage, 'damage_reflex': True, 'time_limit': seconds},
+        nthread=1,
+    )
+    engine.reset(range(4))
+    while len(engine.running):
+      engine.step(np.zeros((len(engine.running), 7)))
+    return engine
+
+  # Its diagonal foot hangs for more than the lost test's 36 stance steps
+  # as the torso tilts; a second leg needs three times as many.
+  one = walk({'leg': 'left_rear', 'kind': 'passive'}, 30.0)
+  np.testing.assert_array_equal(one.legs_found.sum(axis=-1), 1)
+  middles = ('left_middle', 'right_middle')
+  two = walk([{'leg': leg, 'kind': 'lost'} for leg in middles], 2.5)
+  found = np.zeros(6, bool)
+  found[[kinematics.LEG_NAMES.index(leg) for leg in middles]] = True
+  np.testing.assert_array_equal(two.legs_found, np.tile(found, (4, 1)))
