@@ -105,14 +105,13 @@ def _print_iteration(figures: dict) -> None:
   done = figures['iteration'] + 1
   if done % 10 and done != figures['iterations']:
     return
-  validated = (
-      ''
-      if 'validation_distance' not in figures
-      else f", validation {figures['validation_distance']:.3f} m"
-  )
+  parts = []
+  if 'return_mean' in figures:
+    parts.append(f"return {figures['return_mean']:.1f}")
+  if 'validation_distance' in figures:
+    parts.append(f"validation {figures['validation_distance']:.3f} m")
   print(
-      f"  iteration {done}/{figures['iterations']}: return "
-      f"{figures['return_mean']:.1f}{validated}",
+      f"  iteration {done}/{figures['iterations']}: {', '.join(parts)}",
       flush=True,
   )
 

@@ -125,7 +125,17 @@ def test_the_study_runner_trains_and_measures_ppo(tmp_path, backend):
       train_config=lambda seed: _tiny(iterations=2, seed=seed),
   )
   plan = runner.Plan(num_terrains=2, steps=30, cpg_validation=_VALIDATION)
-  runner.run(str(tmp_path), config, [0], backend, plan)
+  reported = []
+  runner.run(
+      str(tmp_path), config, [0], backend, plan, train_report=reported.append
+  )
+  # The figures ARS reports too, which `python -m agents.study` prints.
+  assert [(r['iteration'], r['iterations']) for r in reported] == [
+      (-1, 2),
+      (0, 2),
+      (1, 2),
+  ]
+  assert all(r['validation_distance'] > -1 for r in reported)
   with open(tmp_path / 'ppo_cpg' / runner.RESULTS) as f:
     lines = f.read().splitlines()
   assert len(lines) == 1 + 2 * 2 * 2  # Selected and last, 2 settings.

@@ -309,7 +309,13 @@ def train(
       policy.save(os.path.join(directory, _BEST))
     progress['validations'] = rows
     if report is not None:
-      report(row)
+      report(
+          {
+              'iteration': done - 1,
+              'iterations': config.iterations,
+              'validation_distance': row['distance_mean'],
+          }
+      )
 
   if checks.enabled and not progress['validations']:
     validate_and_keep(0)

@@ -91,6 +91,9 @@ def run(
 
   The configuration's folder is held by this process throughout
   (`atomic_files.exclusive_directory`; another study of it is refused).
+  Every learner calls `train_report` with the same figures: `iteration`
+  (the last one done, from 0), `iterations`, and where it has them
+  `return_mean` and `validation_distance`.
   """
   seeds = [0] if not config.trains else list(seeds)
   folder = os.path.join(study, config.name)
