@@ -254,6 +254,13 @@ def test_the_shipped_four_leg_gaits_are_candidates_of_their_search():
     # One leg at a time: the four legs' onsets are the four quarters.
     legs = [leg for leg in range(6) if leg not in lost]
     assert sorted(4 * np.asarray(onsets)[legs]) == [0, 1, 2, 3]
+  # The search walks each of a pair's orders, then the winner's strides.
+  rows = four_leg_gaits.search((2, 5), num_terrains=1, seconds=0.1)
+  assert len(rows) == 6 and all(row['static'] for row in rows)
+  best = cpg.Gait('best', four_leg_gaits.DUTY, rows[0]['onsets'])
+  (strides,) = four_leg_gaits.strides([((2, 5), best)], 1, 0.1)
+  assert set(four_leg_gaits.STRIDE_SCALES) < set(strides)
+  assert 'without_left_middle' in strides and 'without_right_middle' in strides
 
 
 def test_a_crawl_walks_where_a_five_leg_gait_cannot_with_both_middles_lost():

@@ -17,6 +17,7 @@ the five-leg gaits without either leg, which the reflex walked before
 crawls existed.
 """
 
+import dataclasses
 import itertools
 from typing import Sequence
 
@@ -97,7 +98,7 @@ def strides(
     row: dict = {'legs': names}
     for name in names:
       five = cpg.FIVE_LEG_GAITS[name]
-      probe = cpg.Gait(f'probe_{five.name}', *_fields(five))
+      probe = dataclasses.replace(five, name=f'probe_{five.name}')
       row[f'without_{name}'] = _walked(probe, names, seeds, seconds)
     for scale in STRIDE_SCALES:
       probe = cpg.Gait(
@@ -106,10 +107,6 @@ def strides(
       row[scale] = _walked(probe, names, seeds, seconds)
     rows.append(row)
   return rows
-
-
-def _fields(gait: cpg.Gait) -> tuple:
-  return gait.duty_factor, gait.swing_onsets, gait.stride_scale
 
 
 def _walked(
