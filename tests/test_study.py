@@ -275,6 +275,18 @@ def test_sample_efficiency_reads_the_first_validation_past_each_line():
   assert np.isnan(report.steps_to(curve, 6.0)[0])
 
 
+def test_every_controller_has_its_own_line_in_both_figures():
+  names = list(configs.CONFIGS)
+  styles = {
+      n: (str(report._style(n)['color']), report._style(n)['linestyle'])
+      for n in names
+  }
+  assert len(set(styles.values())) == len(names)
+  assert report._style('rl_cpg_last') == report._style('rl_cpg')
+  for name, config in configs.CONFIGS.items():
+    assert (styles[name][0] == 'k') == (not config.trains)
+
+
 @pytest.mark.parametrize(
     'text, seeds', [('0-4', [0, 1, 2, 3, 4]), ('3', [3]), ('1,5-6', [1, 5, 6])]
 )

@@ -362,16 +362,42 @@ def _setting_axes(settings: Sequence[str]):
       1,
       max(len(settings), 1),
       squeeze=False,
-      figsize=(6.5 * max(len(settings), 1), 4.5),
+      figsize=(6.5 * max(len(settings), 1), 6.0),
   )
   for axis, setting in zip(axes[0], settings):
     axis.set_title(f'{setting} setting')
   return figure, axes[0]
 
 
+# A pure CPG is black, one dash pattern per gait; a learner has one colour
+# in every figure, from its place among the learners (tab10 holds them
+# all), so the two figures and every report read alike.
+_GAIT_DASHES = {'tripod': '--', 'tetrapod': ':', 'wave': '-.'}
+
+
+def _style(name: str) -> dict:
+  """Line properties of controller `name` (a config, or its `_last`)."""
+  base = name.removesuffix('_last')
+  config = configs.config(base)
+  if not config.trains:
+    return {'color': 'k', 'linestyle': _GAIT_DASHES[config.gait]}
+  learners = [n for n, c in configs.CONFIGS.items() if c.trains]
+  return {
+      'color': plt.get_cmap('tab10')(learners.index(base) % 10),
+      'linestyle': '-',
+  }
+
+
 def _save(figure, path: str, axes) -> None:
+  # Below each panel, so that no entry hides a curve.
   for axis in axes:
-    axis.legend(fontsize=7)
+    axis.legend(
+        fontsize=7,
+        loc='upper center',
+        bbox_to_anchor=(0.5, -0.15),
+        ncol=2,
+        frameon=False,
+    )
   figure.tight_layout()
   figure.savefig(path, dpi=120)
   plt.close(figure)
@@ -387,15 +413,19 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
   figure, axes = _setting_axes(settings)
   for axis, setting in zip(axes, settings):
     rows = [r for r in curves if r['setting'] == setting]
+    # A pure CPG's line only where a learner of its gait has a curve.
+    gaits = {
+        configs.config(r['config']).gait
+        for r in rows
+        if configs.config(r['config']).trains
+    }
+    rows = [r for r in rows if configs.config(r['config']).gait in gaits]
     for name in dict.fromkeys(r['config'] for r in rows):
       mine = [r for r in rows if r['config'] == name]
       if not configs.config(name).trains:
+        pure = mine[0]['distance_mean']
         axis.axhline(
-            mine[0]['distance_mean'],
-            linestyle='--',
-            color='k',
-            linewidth=1,
-            label=f'{name} (pure)',
+            pure, linewidth=1, label=f'{name}: {pure:.2f} m', **_style(name)
         )
         continue
       # Seeds validate at the same iterations; their env steps differ a
@@ -417,16 +447,18 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
         continue
       steps = [p[0] for p in points]
       values = [p[1] for p in points]
-      (line,) = axis.plot(
+      style = _style(name)
+      axis.plot(
           steps,
           [np.mean(v) for v in values],
           label=f'{name} ({seeds} seeds: mean, range)',
+          **style,
       )
       axis.fill_between(
           steps,
           [min(v) for v in values],
           [max(v) for v in values],
-          color=line.get_color(),
+          color=style['color'],
           alpha=0.2,
       )
     axis.set_xscale('log')
@@ -457,12 +489,13 @@ def performance_profiles_figure(
           chosen, TAUS, reps=max(resamples // 5, 1)
       )
     for name in chosen:
-      (line,) = axis.plot(TAUS, profiles[name], label=name)
+      style = _style(name)
+      axis.plot(TAUS, profiles[name], label=name, **style)
       axis.fill_between(
           TAUS,
           bands[name][0],
           bands[name][1],
-          color=line.get_color(),
+          color=style['color'],
           alpha=0.2,
       )
     axis.set_xlabel('tau: distance d_y, m')
