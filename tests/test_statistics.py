@@ -49,3 +49,14 @@ def test_a_new_draw_lands_in_the_prediction_interval_95_times_in_100():
   # Binomial sd at 0.95 over 4000 trials: 0.0034.
   assert abs(inside / trials - 0.95) < 0.012
   assert np.isnan(statistics.prediction_interval([5.0])).all()
+
+
+def test_the_mean_interval_covers_the_mean_95_times_in_100():
+  rng = np.random.default_rng(1)
+  trials = 4000
+  inside = 0
+  for _ in range(trials):
+    low, high = statistics.mean_interval(rng.normal(5.0, 0.1, size=3))
+    inside += low <= 5.0 <= high
+  assert abs(inside / trials - 0.95) < 0.012
+  assert np.isnan(statistics.mean_interval([5.0])).all()

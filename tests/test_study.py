@@ -275,6 +275,26 @@ def test_sample_efficiency_reads_the_first_validation_past_each_line():
   assert np.isnan(report.steps_to(curve, 6.0)[0])
 
 
+def test_sample_efficiency_over_seeds_counts_the_runs_that_never_get_there():
+  def run(seed, steps):
+    row = {'controller': 'ars_joints', 'setting': 'paper'}
+    row['training_seed'] = seed
+    for column in ('steps_to_0.45_cpg', 'steps_to_0.9_cpg'):
+      row[column] = steps
+    row['steps_to_1.02_cpg'] = row['plateau_env_steps'] = float('nan')
+    return row
+
+  (summary,) = report.efficiency_summary(
+      [run(0, 100.0), run(1, 300.0), run(2, float('nan'))]
+  )
+  assert summary['runs'] == 3 and summary['steps_to_0.45_cpg_runs'] == 2
+  assert summary['steps_to_0.45_cpg'] == 200.0
+  assert summary['steps_to_0.45_cpg_low'] == 0.0  # t(1) is wide: cut at 0.
+  assert summary['steps_to_0.45_cpg_high'] > 300.0
+  assert summary['steps_to_1.02_cpg_runs'] == 0
+  assert np.isnan(summary['steps_to_1.02_cpg'])
+
+
 def test_every_controller_has_its_own_line_in_both_figures():
   names = list(configs.CONFIGS)
   styles = {

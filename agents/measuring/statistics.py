@@ -104,12 +104,11 @@ def proportion_interval(
   return float(interval.low), float(interval.high)
 
 
-def prediction_interval(
-    values: np.ndarray, confidence: float = CONFIDENCE
+def _t_interval(
+    values: np.ndarray, confidence: float, new_draws: int
 ) -> tuple[float, float]:
-  """Where one more draw from the population of `values` falls, under a
-  normal model: mean +- t * s * sqrt(1 + 1/n). Across training seeds it is
-  the interval a new seed's figure should land in (NaN below 2 values)."""
+  """mean +- t * s * sqrt(new_draws + 1/n), under a normal model (NaN
+  below 2 values)."""
   values = np.asarray(values, float)
   n = len(values)
   if n < 2:
@@ -117,6 +116,24 @@ def prediction_interval(
   half = (
       stats.t.ppf(0.5 + confidence / 2, n - 1)
       * values.std(ddof=1)
-      * np.sqrt(1 + 1 / n)
+      * np.sqrt(new_draws + 1 / n)
   )
   return float(values.mean() - half), float(values.mean() + half)
+
+
+def prediction_interval(
+    values: np.ndarray, confidence: float = CONFIDENCE
+) -> tuple[float, float]:
+  """Where one more draw from the population of `values` falls: mean +- t *
+  s * sqrt(1 + 1/n). Across training seeds it is the interval a new seed's
+  figure should land in."""
+  return _t_interval(values, confidence, new_draws=1)
+
+
+def mean_interval(
+    values: np.ndarray, confidence: float = CONFIDENCE
+) -> tuple[float, float]:
+  """Student's t interval of the population mean of `values`: mean +- t *
+  s / sqrt(n). Over a few training seeds, where a bootstrap has too few
+  values to resample."""
+  return _t_interval(values, confidence, new_draws=0)

@@ -348,6 +348,46 @@ def sample_efficiency(curves: Sequence[dict]) -> list[dict]:
   return out
 
 
+def _efficiency_columns() -> list[str]:
+  return [f'steps_to_{f:g}_cpg' for f in THRESHOLDS] + ['plateau_env_steps']
+
+
+def efficiency_summary(efficiency: Sequence[dict]) -> list[dict]:
+  """Per learner and setting, over its runs (`sample_efficiency`'s rows):
+  for each line and the plateau, how many runs reach it, and the mean of
+  their env steps with its t interval (`statistics.mean_interval`, cut at
+  0, where env steps start). The mean is of the runs that reach it; the
+  count says how many do not."""
+  groups = {}
+  for row in efficiency:
+    groups.setdefault((row['controller'], row['setting']), []).append(row)
+  out = []
+  for (name, setting), rows in sorted(groups.items()):
+    summary = {'controller': name, 'setting': setting, 'runs': len(rows)}
+    for column in _efficiency_columns():
+      reached = [r[column] for r in rows if not np.isnan(r[column])]
+      summary[f'{column}_runs'] = len(reached)
+      summary[column] = float(np.mean(reached)) if reached else float('nan')
+      low, high = statistics.mean_interval(reached)
+      summary[f'{column}_low'], summary[f'{column}_high'] = max(low, 0.0), high
+    out.append(summary)
+  return out
+
+
+def _millions(row: dict, column: str) -> str:
+  """'k of n: mean [low, high] M' env steps, or what of it there is."""
+  reached = f"{row[f'{column}_runs']} of {row['runs']}"
+  if not row[f'{column}_runs']:
+    return reached
+  text = f'{reached}: {row[column] / 1e6:.1f}'
+  if not np.isnan(row[f'{column}_low']):
+    text += (
+        f" [{row[f'{column}_low'] / 1e6:.1f}, "
+        f"{row[f'{column}_high'] / 1e6:.1f}]"
+    )
+  return text + ' M'
+
+
 def _write_csv(path: str, rows: Sequence[dict]) -> None:
   columns = list(dict.fromkeys(k for row in rows for k in row))
   with open(path, 'w', newline='') as f:
@@ -510,7 +550,11 @@ def _cell(row: dict, name: str, spec: str = '.3f') -> str:
   )
 
 
-def markdown(summary: Sequence[dict], seeds: Sequence[dict]) -> str:
+def markdown(
+    summary: Sequence[dict],
+    seeds: Sequence[dict],
+    efficiency: Sequence[dict] = (),
+) -> str:
   lines = [
       '| controller | setting | runs | IQM d_y m | mean d_y m | '
       "run means | a new seed's mean, gain (95% prediction) | "
@@ -556,6 +600,20 @@ def markdown(summary: Sequence[dict], seeds: Sequence[dict]) -> str:
         f"{row['training_seed']} | {row['d_y']:.3f} | {gain} | "
         f"{row['died']} | {row['success']} |"
     )
+  if efficiency:
+    lines += [
+        '',
+        '| controller | setting | '
+        + ' | '.join(f'env steps to {f:g}x its CPG' for f in THRESHOLDS)
+        + ' | to the plateau |',
+        '| --- | --- |' + ' --- |' * (len(THRESHOLDS) + 1),
+    ]
+    for row in efficiency_summary(efficiency):
+      lines.append(
+          f"| {row['controller']} | {row['setting']} | "
+          + ' | '.join(_millions(row, c) for c in _efficiency_columns())
+          + ' |'
+      )
   return '\n'.join(lines) + '\n'
 
 
@@ -582,9 +640,10 @@ def write(
     paths = dict(zip(names, temporaries))
     _write_csv(paths[SUMMARY_FILE], summary)
     _write_csv(paths[SEEDS_FILE], seeds)
-    _write_csv(paths[EFFICIENCY_FILE], sample_efficiency(curves) or [{}])
+    efficiency = sample_efficiency(curves)
+    _write_csv(paths[EFFICIENCY_FILE], efficiency or [{}])
     with open(paths[MARKDOWN_FILE], 'w') as f:
-      f.write(markdown(summary, seeds))
+      f.write(markdown(summary, seeds, efficiency))
     learning_curves_figure(paths[CURVES_FIGURE], curves)
     performance_profiles_figure(paths[PROFILES_FIGURE], matrices, resamples)
   return summary
