@@ -1,6 +1,7 @@
 """RunLog writes real .rrd files that read back exactly as they were logged."""
 
 import os
+import signal
 import subprocess
 import sys
 
@@ -234,3 +235,27 @@ def test_a_file_rerun_cannot_write_is_a_write_failure_naming_it(tmp_path):
   assert result.returncode == 0, result.stderr
   assert result.stdout == f"Cannot write '{path}': File too large.\n"
   assert os.listdir(tmp_path) == []
+
+
+def test_a_ctrl_c_while_the_log_closes_is_raised_not_lost(
+    tmp_path, monkeypatch
+):
+  """Rerun's stream finaliser sweeps its orphaned recordings; a Ctrl-C that
+  lands there is one Python prints and drops ("Exception ignored in
+  __del__"), and a training run so interrupted kept going."""
+  sweep = rr.recording_stream.bindings.disconnect_orphaned_recordings
+
+  def interrupted_sweep():
+    signal.raise_signal(signal.SIGINT)
+    sweep()
+
+  monkeypatch.setattr(
+      rr.recording_stream.bindings,
+      'disconnect_orphaned_recordings',
+      interrupted_sweep,
+  )
+  log = rerun_log.RunLog('test', str(tmp_path / 'run.rrd'))
+  log.log_scalars(0, {'return/mean': 1.0})
+  with pytest.raises(KeyboardInterrupt):
+    log.close()
+  assert os.path.exists(tmp_path / 'run.rrd')

@@ -1,15 +1,14 @@
 """Worker processes on this machine: the default backend."""
 
 import concurrent.futures
-import contextlib
 import multiprocessing
 import os
-import signal
 import threading
 import time
-from typing import Callable, Iterator, Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 from agents.backends import protocol
+from agents.backends import signals
 
 # How often a worker checks that the process that started it is alive, s.
 PARENT_CHECK_S = 0.5
@@ -108,7 +107,7 @@ class LocalBackend:
     has gone). A Ctrl-C or SIGTERM is deferred to the end: raised halfway
     through a spawn, it would leave a child reading its half-written start.
     """
-    with _interrupts_deferred():
+    with signals.interrupts_deferred():
       before = set(multiprocessing.active_children())
       futures = {self._pool.submit(jobs[i].run): i for i in pending}
       self._workers += [
@@ -126,30 +125,6 @@ class LocalBackend:
     if self._pool is not None:
       self._pool.shutdown()
       self._pool = None
-
-
-@contextlib.contextmanager
-def _interrupts_deferred() -> Iterator[None]:
-  """SIGINT and SIGTERM that arrive inside the block are raised at its end
-  (in the main thread; elsewhere no handler can be set, nor need be)."""
-  numbers = (signal.SIGINT, signal.SIGTERM)
-  if threading.current_thread() is not threading.main_thread() or None in map(
-      signal.getsignal, numbers
-  ):  # Handlers set outside Python.
-    yield
-    return
-  arrived = []
-  previous = {
-      number: signal.signal(number, lambda n, _: arrived.append(n))
-      for number in numbers
-  }
-  try:
-    yield
-  finally:
-    for number, handler in previous.items():
-      signal.signal(number, handler)
-    for number in arrived[:1]:
-      signal.raise_signal(number)
 
 
 def _start_worker(parent: int) -> None:

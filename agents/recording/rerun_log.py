@@ -15,6 +15,7 @@ from typing import Mapping, Optional
 import numpy as np
 import rerun as rr
 
+from agents.backends import signals
 from hexapod_suite import atomic_files
 
 # An entity path: '/'-separated names of ASCII letters, digits, '_', '-', '.'.
@@ -188,15 +189,25 @@ class RunLog:
     return Under(self, prefix)
 
   def close(self) -> None:
-    """Flushes, then writes the file; closing twice is harmless."""
+    """Flushes, then writes the file; closing twice is harmless.
+
+    A Ctrl-C is held until the file is written: the stream's finaliser
+    (run here, not later) sweeps Rerun's orphaned recordings, long enough
+    to catch one that Python would then print and drop, and the process
+    would go on as if never stopped.
+    """
     if self._closed:
       return
     self.flush()
     self._closed = True
-    data = self._memory.drain_as_bytes() if self._memory else None
-    self._recording.disconnect()
-    if data is None:
-      return
+    with signals.interrupts_deferred():
+      data = self._memory.drain_as_bytes() if self._memory else None
+      self._recording.disconnect()
+      del self._recording, self._memory
+      if data is not None:
+        self._write(data)
+
+  def _write(self, data: bytes) -> None:
     try:
       with open(self._path, 'wb') as f:
         f.write(data)
