@@ -1,10 +1,12 @@
 """Local worker processes end with the process that started them."""
 
+import contextlib
 import dataclasses
 import os
 import shutil
 import signal
 import subprocess
+import threading
 import time
 
 import processes
@@ -103,3 +105,24 @@ def test_an_interrupt_while_a_worker_spawns_leaves_no_traceback(
   ]
   assert not processes.wait_until_gone(workers, 10)
   assert 'Traceback' not in capfd.readouterr().err
+
+
+def test_closing_kills_a_worker_that_cannot_leave():
+  """As one blocked on the pool's queue lock does, once a sibling was killed
+  holding it: the pool's own shutdown waited for it for ever, and a run's
+  last close with it (seen in CI)."""
+  from agents.backends import local  # noqa: PLC0415
+
+  backend = local.LocalBackend(2)
+  assert backend.run([_Absolute(-1), _Absolute(2)]) == [1, 2]
+  workers = backend.worker_pids()
+  os.kill(workers[0], signal.SIGSTOP)  # It cannot leave.
+  closer = threading.Thread(target=backend.close, daemon=True)
+  closer.start()
+  try:
+    closer.join(30)
+    assert not closer.is_alive()
+    assert not processes.wait_until_gone(workers, 10)
+  finally:
+    with contextlib.suppress(ProcessLookupError):
+      os.kill(workers[0], signal.SIGKILL)

@@ -2,6 +2,7 @@
 
 import concurrent.futures
 import multiprocessing
+from multiprocessing import connection
 import os
 import threading
 import time
@@ -12,6 +13,8 @@ from agents.backends import signals
 
 # How often a worker checks that the process that started it is alive, s.
 PARENT_CHECK_S = 0.5
+# How long `close` waits for the workers to leave before it kills them, s.
+CLOSE_TIMEOUT_S = 5.0
 
 
 class LocalBackend:
@@ -122,9 +125,26 @@ class LocalBackend:
       worker.kill()  # SIGKILL; nothing where it has gone already.
 
   def close(self):
-    if self._pool is not None:
-      self._pool.shutdown()
-      self._pool = None
+    """Ends the pool; a worker that has not left `CLOSE_TIMEOUT_S` later is
+    killed. One can wait for ever: a sibling killed (say by the OOM killer)
+    while it held the pool's queue lock leaves the others blocked on it,
+    and the pool's own shutdown would wait for them."""
+    if self._pool is None:
+      return
+    self._pool.shutdown(wait=False, cancel_futures=True)
+    _wait_for_exit(self._workers, CLOSE_TIMEOUT_S)
+    self._stop_workers()
+    self._pool.shutdown()  # Joins the pool's thread; its workers are gone.
+    self._pool = None
+
+
+def _wait_for_exit(workers: Sequence, seconds: float) -> None:
+  """Returns once every one of `workers` has ended, or `seconds` later."""
+  pending = [worker.sentinel for worker in workers]
+  deadline = time.monotonic() + seconds
+  while pending and (left := deadline - time.monotonic()) > 0:
+    ended = connection.wait(pending, left)
+    pending = [sentinel for sentinel in pending if sentinel not in ended]
 
 
 def _start_worker(parent: int) -> None:
