@@ -29,6 +29,8 @@ def pytest_sessionstart(session):
   """
   if hasattr(session.config, 'workerinput'):  # An xdist worker.
     return
+  if not session.config.getoption('numprocesses', None):
+    return  # One process compiles each formula once anyway.
   # Imported here: after the MUJOCO_GL default above, and not for a run
   # that only collects.
   from agents.ars import policies  # noqa: PLC0415
