@@ -53,23 +53,21 @@ def pytest_sessionstart(session):
     ]
     specs[0].run()  # The Composer environment's step.
     rollouts.RolloutSpec.walk_together(specs)  # The batched engine's.
-    _walk_staggered(action_space)
+    _walk_staggered(policy)
 
 
-def _walk_staggered(action_space):
+def _walk_staggered(policy):
   """A batch whose episodes end apart: rows gathered, not viewed, which
-  numba compiles apart."""
+  numba compiles apart. It holds `policy`'s zero action."""
   from hexapod_suite import batched  # noqa: PLC0415
 
   engine = batched.BatchedWalk(
       'rough_walk',
-      {'action_space': action_space, 'time_limit': 0.03},
+      {'action_space': policy.action_space, 'time_limit': 0.03},
       nthread=1,
   )
   engine.reset([0, 1])
-  rest = np.zeros(engine.action_spec().shape)
-  if action_space == 'joints':
-    rest = engine.standing_joint_angles
+  rest = policy.action_offset
   engine.step(np.stack([rest] * 2))
   engine.reset([2], ids=[1])  # Episode 1 starts again; 0 ends first.
   while len(engine.running):
