@@ -517,7 +517,7 @@ class BatchedWalk:
         self._walker.leg_geometry,
         self._mapping,
         stride_scale,
-        self._body_lift(rows, x.ndim),
+        self._body_lift(rows),
         low,
         high,
     )
@@ -528,13 +528,21 @@ class BatchedWalk:
         rhythm_.stride_scales(np.arange(self.step_limit + 1))[:, None],
     )
 
+  def _one_rhythm_row(self) -> bool:
+    """Whether the running episodes started together on one rhythm (most
+    batches), so that they share its row at each step."""
+    return self._in_step and not self._switched
+
   def _rhythm_at(self, rows) -> '_RhythmRows':
     """The oscillator states (..., 6) and stride scales (..., 1) of
     episodes `rows` at their step counts: one row where it serves all."""
-    if self._in_step and not self._switched:
-      # Started together on one rhythm (most batches): one row serves.
+    if self._one_rhythm_row():
+      # One row serves all. It has the shape and flags of many (a writable
+      # (1, ...) copy), so that numba compiles what reads it once, not twice.
       step = self.steps[rows[0] if isinstance(rows, np.ndarray) else 0]
-      return _RhythmRows(*(column[step] for column in self._rhythm))
+      return _RhythmRows(
+          *(column[step : step + 1].copy() for column in self._rhythm)
+      )
     steps = self.steps[rows]
     own = _RhythmRows(*(column[steps] for column in self._rhythm))
     for k, i in enumerate(np.arange(self.n)[rows]):
@@ -543,10 +551,10 @@ class BatchedWalk:
           column[k] = switched[steps[k]]
     return own
 
-  def _body_lift(self, rows, ndim: int) -> np.ndarray:
+  def _body_lift(self, rows) -> np.ndarray:
     """The damage reflex's lift of episodes `rows` (`reflex.body_lift`),
-    with as many dimensions as their oscillator states."""
-    if ndim == 1:  # No episode's gait has changed: none fired.
+    one row where their oscillator states have one."""
+    if self._one_rhythm_row():  # No episode's gait has changed: none fired.
       return _NO_LIFT
     fired_at = self.reflex_fired_at[rows]
     if not self._damage_reflex or (fired_at < 0).all():
@@ -708,7 +716,7 @@ class _RhythmRows(NamedTuple):
   stride_scale: np.ndarray
 
 
-_NO_LIFT = np.zeros(cpg.NUM_LEGS)
+_NO_LIFT = np.zeros((1, cpg.NUM_LEGS))
 
 
 @compiled.formula

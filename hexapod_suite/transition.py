@@ -125,7 +125,7 @@ def step_result(
   layout = rules.layout
 
   def read(columns):
-    return sensordata[..., columns]
+    return _one_layout(sensordata[..., columns])
 
   limits = rules.limits
   angular_velocity = read(layout.gyro)
@@ -138,10 +138,10 @@ def step_result(
           foot_touch=read(layout.foot_touch),
           joint_velocities=joint_velocities,
           self_contacts=read(layout.self_contact),
-          targets=targets,
-          servo_angles=servo_angles,
-          torso_position=torso_position,
-          start=start,
+          targets=_one_layout(targets),
+          servo_angles=_one_layout(servo_angles),
+          torso_position=_one_layout(torso_position),
+          start=_one_layout(start),
           highest_ground=highest_ground,
           invalidated=np.asarray(invalidated),
       ),
@@ -179,6 +179,14 @@ def step_result(
       )
   )
   return StepResult(observation, arrays.terms._asdict(), arrays.reward, code)
+
+
+def _one_layout(array) -> np.ndarray:
+  """`array`, contiguous and writable: numba compiles a formula once per
+  layout and flag, and a batch's rows come as views (all its episodes),
+  as copies (some) or as a contiguous view (one)."""
+  array = np.ascontiguousarray(array)
+  return array if array.flags.writeable else array.copy()
 
 
 class _Readings(NamedTuple):

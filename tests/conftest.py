@@ -2,8 +2,6 @@
 
 import os
 
-import numpy as np
-
 # Offscreen rendering without a display; dm_control picks its OpenGL backend
 # once, at its first import, which may come before hexapod_suite's own default.
 if not os.environ.get('DISPLAY'):
@@ -53,22 +51,3 @@ def pytest_sessionstart(session):
     ]
     specs[0].run()  # The Composer environment's step.
     rollouts.RolloutSpec.walk_together(specs)  # The batched engine's.
-    _walk_staggered(policy)
-
-
-def _walk_staggered(policy):
-  """A batch whose episodes end apart: rows gathered, not viewed, which
-  numba compiles apart. It holds `policy`'s zero action."""
-  from hexapod_suite import batched  # noqa: PLC0415
-
-  engine = batched.BatchedWalk(
-      'rough_walk',
-      {'action_space': policy.action_space, 'time_limit': 0.03},
-      nthread=1,
-  )
-  engine.reset([0, 1])
-  rest = policy.action_offset
-  engine.step(np.stack([rest] * 2))
-  engine.reset([2], ids=[1])  # Episode 1 starts again; 0 ends first.
-  while len(engine.running):
-    engine.step(np.stack([rest] * len(engine.running)))

@@ -5,6 +5,7 @@ import pytest
 
 from hexapod_suite import batched
 from hexapod_suite import suite
+from hexapod_suite import transition
 
 _SEEDS = (11, 12, 13)
 
@@ -131,4 +132,25 @@ def test_a_seed_met_again_is_copied_and_a_random_state_drawn_again():
   np.testing.assert_array_equal(positions[0], positions[2])
   np.testing.assert_array_equal(positions[1], positions[4])
   assert not np.array_equal(positions[3], positions[5])
+  engine.close()
+
+
+def test_episodes_that_end_apart_compile_nothing_more_than_a_whole_batch():
+  """All episodes' rows are views, some episodes' rows are copies and one
+  episode's row is contiguous: numba types each apart, and a batch must pass
+  them as one type, or a training run compiles its formulas twice."""
+  engine = batched.BatchedWalk('rough_walk', {'time_limit': 0.03}, nthread=1)
+  rest = np.zeros(7)
+  engine.reset([0, 1])
+  while len(engine.running):  # Every episode at every step.
+    engine.step(np.stack([rest] * len(engine.running)))
+  formulas = (batched._cpg_joint_targets, transition._step_arrays)
+  compiled = [list(formula.signatures) for formula in formulas]
+  engine.reset([0, 1, 2])
+  engine.step(np.stack([rest] * 3))
+  engine.reset([3], ids=[1])  # Episode 1 starts again; 0 and 2 end first.
+  while len(engine.running):  # Two episodes' rows, then one's.
+    engine.step(np.stack([rest] * len(engine.running)))
+  assert engine.steps.tolist() == [3, 3, 3]
+  assert [list(formula.signatures) for formula in formulas] == compiled
   engine.close()
