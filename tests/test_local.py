@@ -2,10 +2,12 @@
 
 import contextlib
 import dataclasses
+import json
 import os
 import shutil
 import signal
 import subprocess
+import sys
 import threading
 import time
 
@@ -19,19 +21,20 @@ pytestmark = pytest.mark.slow
 @pytest.fixture
 def start_trainer(tmp_path):
   """start_trainer(backend, stdout): a training run with two workers, and
-  its children once both are up (the workers and multiprocessing's
-  resource tracker). A run a failed test left going is killed after it."""
+  the processes under it once both are up (multiprocessing's resource
+  tracker, its fork server, and the workers forked from that). A run a
+  failed test left going is killed after it."""
   started = []
 
   def start(backend: str, stdout=subprocess.DEVNULL):
     trainer = processes.start_trainer(
         tmp_path / 'run',
         backend,
-        lambda pid: len(processes.children(pid)) >= 3,
+        lambda pid: len(processes.descendants(pid)) >= 4,
         stdout,
     )
     started.append(trainer)
-    return trainer, processes.children(trainer.pid)
+    return trainer, processes.descendants(trainer.pid)
 
   yield start
   for trainer in started:
@@ -77,34 +80,46 @@ class _Absolute:
     return f'abs({self.number})'
 
 
-def test_an_interrupt_while_a_worker_spawns_leaves_no_traceback(
-    monkeypatch, capfd
-):
-  from multiprocessing import util  # noqa: PLC0415
+# Ctrl-C after the fork server has made a worker, before the worker's start
+# has been written to it; in a process of its own, whose fork server (and so
+# every worker's stderr) is this test's.
+_INTERRUPTED_WHILE_A_WORKER_STARTS = """
+import json, signal, sys
+from multiprocessing import forkserver
+sys.path.insert(0, sys.argv[1])
+import processes
+import test_local
+from agents.backends import local
 
-  from agents.backends import local  # noqa: PLC0415
+connect = forkserver.connect_to_new_process
 
-  spawn = util.spawnv_passfds
+def connect_then_interrupt(fds):
+  answer = connect(fds)
+  signal.raise_signal(signal.SIGINT)
+  return answer
 
-  def spawn_then_interrupt(path, args, passfds):
-    # Ctrl-C after a worker exists, before its start has been written to it.
-    pid = spawn(path, args, passfds)
-    if 'spawn_main' in ' '.join(map(os.fsdecode, args)):  # Not the tracker.
-      signal.raise_signal(signal.SIGINT)
-    return pid
+forkserver.connect_to_new_process = connect_then_interrupt
+backend = local.LocalBackend(2)
+try:
+  backend.run([test_local._Absolute(n) for n in (1, -2, 3)])
+except KeyboardInterrupt:
+  workers = backend.worker_pids()
+  print(json.dumps([len(workers), processes.wait_until_gone(workers, 10)]))
+"""
 
-  monkeypatch.setattr(util, 'spawnv_passfds', spawn_then_interrupt)
-  backend = local.LocalBackend(2)
-  with pytest.raises(KeyboardInterrupt):
-    backend.run([_Absolute(1), _Absolute(-2), _Absolute(3)])
-  monkeypatch.undo()
-  workers = [
-      pid
-      for pid in processes.children(os.getpid())
-      if 'spawn_main' in processes.command(pid)
-  ]
-  assert not processes.wait_until_gone(workers, 10)
-  assert 'Traceback' not in capfd.readouterr().err
+
+def test_an_interrupt_while_a_worker_starts_leaves_no_traceback():
+  tests = os.path.dirname(os.path.abspath(__file__))
+  done = subprocess.run(
+      [sys.executable, '-c', _INTERRUPTED_WHILE_A_WORKER_STARTS, tests],
+      capture_output=True,
+      text=True,
+      timeout=120,
+  )
+  assert done.returncode == 0, done.stderr
+  started, left = json.loads(done.stdout.splitlines()[-1])
+  assert started >= 1 and left == []
+  assert 'Traceback' not in done.stderr
 
 
 def test_closing_kills_a_worker_that_cannot_leave():

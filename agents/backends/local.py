@@ -13,13 +13,22 @@ from agents.backends import signals
 
 # How often a worker checks that the process that started it is alive, s.
 PARENT_CHECK_S = 0.5
+# What the fork server imports once, so that a worker forked from it does
+# not import them again.
+_PRELOAD = ('hexapod_suite.batched', 'hexapod_suite.suite')
 # How long `close` waits for the workers to leave before it kills them, s.
 CLOSE_TIMEOUT_S = 5.0
 
 
 class LocalBackend:
-  """Worker processes on this machine (spawned, so no GL or MuJoCo state is
-  forked)."""
+  """Worker processes on this machine.
+
+  They fork from multiprocessing's fork server, a fresh interpreter that
+  has imported the simulator and holds no GL or MuJoCo state. A pool of two
+  that runs one rollout each took 0.5-0.8 s so, against 2.1-2.4 s spawned,
+  where each worker imports the simulator again; that is paid again at
+  every restart after a fault.
+  """
 
   def __init__(
       self, num_workers: int, job_timeout_s: float = protocol.JOB_TIMEOUT_S
@@ -34,9 +43,9 @@ class LocalBackend:
     self._workers = []
     self._pool = concurrent.futures.ProcessPoolExecutor(
         self._num_workers,
-        mp_context=multiprocessing.get_context('spawn'),
+        mp_context=_context(),
         initializer=_start_worker,
-        initargs=(os.getpid(),),
+        initargs=(os.getpid(), dict(os.environ)),
     )
 
   def worker_pids(self) -> list[int]:
@@ -103,12 +112,13 @@ class LocalBackend:
   def _submit(self, jobs, pending) -> dict:
     """The future of each `pending` job, by its index.
 
-    Submitting spawns the pool's workers (one per job submitted, up to
-    `num_workers`), in this thread: those that appear among this process's
-    children meanwhile are the pool's, which `_stop_workers` can end even
-    before they have started (and would print a traceback once their parent
-    has gone). A Ctrl-C or SIGTERM is deferred to the end: raised halfway
-    through a spawn, it would leave a child reading its half-written start.
+    Submitting starts the pool's workers (one per job submitted, up to
+    `num_workers`), in this thread: those that appear among multiprocessing's
+    children of this process meanwhile (forked by its server or not) are the
+    pool's, which `_stop_workers` can end even before they have started (and
+    would print a traceback once their parent has gone). A Ctrl-C or SIGTERM
+    is deferred to the end: raised halfway through a start, it would leave a
+    child reading its half-written start.
     """
     with signals.interrupts_deferred():
       before = set(multiprocessing.active_children())
@@ -147,16 +157,39 @@ def _wait_for_exit(workers: Sequence, seconds: float) -> None:
     pending = [sentinel for sentinel in pending if sentinel not in ended]
 
 
-def _start_worker(parent: int) -> None:
-  """A worker's first act: leave with its parent, however that ends
+def _context():
+  """The fork server where the platform has one (not Windows), else spawn."""
+  if 'forkserver' not in multiprocessing.get_all_start_methods():
+    return multiprocessing.get_context('spawn')
+  context = multiprocessing.get_context('forkserver')
+  context.set_forkserver_preload(list(_PRELOAD))
+  return context
+
+
+def _start_worker(trainer: int, environ: dict) -> None:
+  """A worker's first act: take the trainer's environment as it is now (a
+  spawned worker would), and leave with the trainer, however that ends
   (SIGKILL included, which no handler sees)."""
+  os.environ.clear()
+  os.environ.update(environ)
   threading.Thread(
-      target=_exit_with_parent, args=(parent,), daemon=True
+      target=_exit_with_parent, args=(trainer, os.getppid()), daemon=True
   ).start()
 
 
-def _exit_with_parent(parent: int) -> None:
-  """Ends this process once `parent` has gone (it is then re-parented)."""
-  while os.getppid() == parent:
+def _exit_with_parent(trainer: int, parent: int) -> None:
+  """Ends this process once `trainer` has gone. Its fork server leaves with
+  it, and this process is then re-parented."""
+  while os.getppid() == parent and _alive(trainer):
     time.sleep(PARENT_CHECK_S)
   os._exit(1)
+
+
+def _alive(pid: int) -> bool:
+  try:
+    os.kill(pid, 0)
+  except ProcessLookupError:
+    return False
+  except PermissionError:
+    pass
+  return True

@@ -10,7 +10,7 @@ from typing import Iterator
 def interrupts_deferred() -> Iterator[None]:
   """SIGINT and SIGTERM that arrive inside the block are raised at its end.
 
-  Two uses: a spawn that, cut halfway, leaves a child reading its
+  Two uses: a worker's start that, cut halfway, leaves it reading its
   half-written start; and a finaliser (`__del__`) run inside the block,
   where Python prints the KeyboardInterrupt and drops it, so the process
   would go on as if never stopped. Only the main thread can set handlers;
