@@ -51,9 +51,3 @@ def pytest_sessionstart(session):
     ]
     specs[0].run()  # The Composer environment's step.
     rollouts.RolloutSpec.walk_together(specs)  # The batched engine's.
-
-
-def pytest_collection_modifyitems(items):
-  """The slow tests first, so that under xdist the short ones fill in at
-  the end and no worker is left waiting on a long test alone."""
-  items.sort(key=lambda item: item.get_closest_marker('slow') is None)
