@@ -42,13 +42,16 @@ def test_update_without_signal_keeps_the_weights():
   )
 
 
-def _lqr_cost(gain, a, b, q, r, starts, horizon):
+def _lqr_costs(gains, a, b, q, r, starts, horizon):
+  """The mean cost over `starts` of each of `gains` (..., 1, 2), all rolled
+  out at once."""
+  x = np.broadcast_to(starts, gains.shape[:-2] + starts.shape)  # (..., n, 2)
   cost = 0.0
-  for x in starts:
-    for _ in range(horizon):
-      u = gain @ x
-      cost += x @ q @ x + u @ r @ u
-      x = a @ x + b @ u
+  for _ in range(horizon):
+    u = x @ np.swapaxes(gains, -1, -2)
+    cost = cost + np.einsum('...i,ij,...j->...', x, q, x).sum(-1)
+    cost = cost + np.einsum('...i,ij,...j->...', u, r, u).sum(-1)
+    x = x @ a.T + u @ b.T
   return cost / len(starts)
 
 
@@ -61,30 +64,27 @@ def test_ars_solves_a_linear_quadratic_regulator():
   q, r = np.eye(2), np.array([[0.1]])
   p = linalg.solve_discrete_are(a, b, q, r)
   optimal = -np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
-  starts = [np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.array([-1.0, 0.5])]
+  starts = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.5]])
   horizon = 150
-  best = _lqr_cost(optimal, a, b, q, r, starts, horizon)
+  best = _lqr_costs(optimal, a, b, q, r, starts, horizon)
 
   rng = np.random.default_rng(0)
   gain = np.zeros((1, 2))
   for _ in range(300):
     directions = rng.standard_normal((8, 1, 2))
-    plus = np.array(
-        [
-            -_lqr_cost(gain + 0.05 * d, a, b, q, r, starts, horizon)
-            for d in directions
-        ]
-    )
-    minus = np.array(
-        [
-            -_lqr_cost(gain - 0.05 * d, a, b, q, r, starts, horizon)
-            for d in directions
-        ]
+    plus, minus = -_lqr_costs(
+        gain + np.stack([0.05 * directions, -0.05 * directions]),
+        a,
+        b,
+        q,
+        r,
+        starts,
+        horizon,
     )
     gain = update.ars_update(
         gain, directions, plus, minus, top_directions=4, step_size=0.05
     )
-  assert _lqr_cost(gain, a, b, q, r, starts, horizon) < 1.01 * best
+  assert _lqr_costs(gain, a, b, q, r, starts, horizon) < 1.01 * best
   np.testing.assert_allclose(gain, optimal, rtol=0.1)
 
 
