@@ -187,7 +187,9 @@ def test_an_interrupted_evaluation_says_so_and_writes_nothing(tmp_path, how):
           '-m',
           'agents.evaluate',
           '--num_terrains=50',
-          '--steps=2000',
+          # Its first lane, 25 episodes, then five more: the signal comes
+          # in mid-run (10 s to the first line here, 30 s more to the end).
+          '--steps=500',
           '--num_workers=2',
           f'--output_dir={output}',
       ],
