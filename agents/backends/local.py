@@ -25,9 +25,9 @@ class LocalBackend:
 
   They fork from multiprocessing's fork server, a fresh interpreter that
   has imported the simulator and holds no GL or MuJoCo state. A pool of two
-  that runs one rollout each took 0.5-0.8 s so, against 2.1-2.4 s spawned,
-  where each worker imports the simulator again; that is paid again at
-  every restart after a fault.
+  that runs one rollout each started and finished in 0.5-0.8 s, against
+  2.1-2.4 s with spawned workers, which each import the simulator again,
+  and again at every restart after a fault.
   """
 
   def __init__(
