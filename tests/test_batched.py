@@ -140,7 +140,7 @@ def test_episodes_that_end_apart_compile_nothing_more_than_a_whole_batch():
   episode's row is contiguous: numba types each apart, and a batch must pass
   them as one type, or a training run compiles its formulas twice."""
   engine = batched.BatchedWalk('rough_walk', {'time_limit': 0.03}, nthread=1)
-  rest = np.zeros(7)
+  rest = np.zeros(engine.action_spec().shape)  # The pure CPG.
   engine.reset([0, 1])
   while len(engine.running):  # Every episode at every step.
     engine.step(np.stack([rest] * len(engine.running)))
