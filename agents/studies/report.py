@@ -491,7 +491,7 @@ def learning_curves_figure(path: str, curves: Sequence[dict]) -> None:
       axis.plot(
           steps,
           [np.mean(v) for v in values],
-          label=f'{name} ({seeds} seeds: mean, range)',
+          label=f'{name} ({seeds} seed{"s" * (seeds != 1)}: mean, range)',
           **style,
       )
       axis.fill_between(
