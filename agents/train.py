@@ -10,6 +10,7 @@ directions, step 0.015, noise 0.05), in worker processes on every core.
     python -m agents.train --terrain=mixed --curriculum --iterations=700 \
         --logdir=runs/rl_cpg_curriculum
     python -m agents.train --terrain=steps --difficulty=0.6
+    python -m agents.train --second_terrain=mixed --second_difficulty=0.5
     python -m agents.train --damage_reflex \
         --train_damage='{"kinds": ["lost", "passive"], "probability": 0.5}'
     python -m agents.train --damage_reflex --intact_policy=rl_cpg \
@@ -19,6 +20,8 @@ directions, step 0.015, noise 0.05), in worker processes on every core.
 --terrain picks a family of the `terrain_walk` task (and that task);
 --curriculum walks each direction at a level that rises with its progress,
 --uniform_difficulty at a random difficulty (agents/curriculum.py).
+--second_terrain sends --second_share of the directions to a family of the
+ladder, so that one policy of the task learns both grounds.
 --train_damage damages the training episodes only; --damage_reflex is saved
 with the policy, which walks with it wherever it is loaded. --intact_policy
 also writes switched_policy.npz: that policy until the reflex finds a leg,
@@ -41,6 +44,7 @@ from agents.cli import environment_flags
 from agents.cli import interrupts
 from agents.recording import training_curves
 from hexapod_suite import suite
+from hexapod_suite import terrain_families
 
 _DEFAULTS = training.TrainConfig()
 _ACTION_SPACE = flags.DEFINE_enum(
@@ -92,6 +96,27 @@ _UNIFORM = flags.DEFINE_bool(
     'uniform_difficulty',
     False,
     'Difficulty drawn uniformly per direction (with --terrain).',
+)
+_SECOND_TERRAIN = flags.DEFINE_enum(
+    'second_terrain',
+    None,
+    sorted(terrain_families.FAMILIES),
+    'A terrain family that --second_share of the directions walk instead of '
+    "the task's ground (the policy is still the task's).",
+)
+_SECOND_DIFFICULTY = flags.DEFINE_float(
+    'second_difficulty',
+    _DEFAULTS.second_difficulty,
+    'Difficulty of --second_terrain.',
+    lower_bound=0,
+    upper_bound=1,
+)
+_SECOND_SHARE = flags.DEFINE_float(
+    'second_share',
+    _DEFAULTS.second_share,
+    'Share of the directions on --second_terrain.',
+    lower_bound=0,
+    upper_bound=1,
 )
 _VALIDATE_EVERY = flags.DEFINE_integer(
     'validate_every',
@@ -236,6 +261,9 @@ def main(argv):
         terrain=environment_flags.TERRAIN.value,
         difficulty=environment_flags.DIFFICULTY.value,
         schedule=schedule,
+        second_terrain=_SECOND_TERRAIN.value,
+        second_difficulty=_SECOND_DIFFICULTY.value,
+        second_share=_SECOND_SHARE.value,
         gait=environment_flags.GAIT.value,
         action_space=_ACTION_SPACE.value,
         iterations=_ITERATIONS.value,

@@ -45,3 +45,14 @@ def test_schedules_give_each_direction_a_difficulty():
   )
   with pytest.raises(ValueError, match='valid'):
     curriculum.difficulties('sometimes', 0.4, levels, 0, 0)
+
+
+def test_a_second_ground_takes_its_share_of_slots_spread_evenly():
+  np.testing.assert_array_equal(
+      curriculum.second_ground_slots(8, 0.5), [0, 1] * 4
+  )
+  quarter = curriculum.second_ground_slots(8, 0.25)
+  np.testing.assert_array_equal(np.flatnonzero(quarter), [3, 7])
+  assert curriculum.second_ground_slots(3, 1.0).all()
+  with pytest.raises(ValueError, match='none of 3 directions'):
+    curriculum.second_ground_slots(3, 0.2)

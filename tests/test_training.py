@@ -1,5 +1,6 @@
 """Training end to end on tiny runs: backends, resume, dead workers, errors."""
 
+import dataclasses
 import functools
 import json
 import os
@@ -497,6 +498,18 @@ def test_repeatedly_killed_workers_leave_the_weights_unchanged(
         ({'conditions': {'randomization': {'latency': [1, 0]}}}, 'latency'),
         ({'conditions': {'damage': {'leg': 'tail', 'kind': 'lost'}}}, 'tail'),
         ({'conditions': [('damage', None)]}, 'conditions'),
+        ({'second_share': 0}, 'second_share'),
+        ({'second_terrain': 'mixed', 'second_share': 0.1}, 'none of 8'),
+        ({'second_terrain': 'mixed', 'second_difficulty': 2}, 'difficulty'),
+        (
+            {
+                'task': 'terrain_walk',
+                'terrain': 'steps',
+                'schedule': 'curriculum',
+                'second_terrain': 'mixed',
+            },
+            'fixed schedule',
+        ),
     ],
 )
 def test_a_config_that_could_not_run_is_refused_naming_the_field(kwargs, name):
@@ -813,8 +826,56 @@ def test_a_checkpoint_from_before_the_damage_fields_resumes(tmp_path):
   config = json.loads(str(fields['config']))
   del config['damage_reflex'], config['conditions']
   del config['reflex_observation']
+  for name in ('second_terrain', 'second_difficulty', 'second_share'):
+    del config[name]
   fields['config'] = np.array(json.dumps(config))
   _write_fields(tmp_path / 'run', fields)
   resumed = _train(tmp_path, 'run', local.LocalBackend(1), resume=True)
   whole = _train(tmp_path, 'whole', local.LocalBackend(1))
   np.testing.assert_array_equal(resumed.weights, whole.weights)
+
+
+# Every other direction on the ladder's mixed ground at 0.6.
+_ON_TWO_GROUNDS = training.TrainConfig(
+    **{
+        **_TINY.__dict__,
+        'hyperparameters': update.ARSConfig(num_directions=4, top_directions=2),
+        'second_terrain': 'mixed',
+        'second_difficulty': 0.6,
+    }
+)
+
+
+def test_a_second_ground_walks_its_directions_and_keeps_the_tasks_policy(
+    tmp_path,
+):
+  policy = _train(
+      tmp_path, 'run', local.LocalBackend(1), config=_ON_TWO_GROUNDS
+  )
+  assert (policy.task, policy.task_kwargs) == ('rough_walk', ())
+  _, specs = training.iteration_rollouts(_ON_TWO_GROUNDS, policy, 0, 2**20)
+  grounds = [
+      (spec.policy.task, dict(spec.policy.task_kwargs), spec.difficulty)
+      for spec in specs
+  ]
+  own, second = ('rough_walk', {}, None), (
+      'terrain_walk',
+      {'terrain': 'mixed', 'difficulty': 0.6},
+      0.6,
+  )
+  # Both signs of a direction on one ground; slots 1 and 3 on the second.
+  assert grounds == [own, own, second, second] * 2
+  one_ground = _train(
+      tmp_path,
+      'one_ground',
+      local.LocalBackend(1),
+      config=dataclasses.replace(_ON_TWO_GROUNDS, second_terrain=None),
+  )
+  # The same directions and terrain seeds: other returns, other weights.
+  assert not np.array_equal(policy.weights, one_ground.weights)
+  batched = _train(
+      tmp_path, 'batched', lanes.BatchedBackend(2), config=_ON_TWO_GROUNDS
+  )
+  np.testing.assert_array_equal(batched.weights, policy.weights)
+  resumed = _train_then_resume(tmp_path, _ON_TWO_GROUNDS, first_iterations=1)
+  np.testing.assert_array_equal(resumed.weights, policy.weights)

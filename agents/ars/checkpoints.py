@@ -52,6 +52,9 @@ _MUST_MATCH = (
     'damage_reflex',
     'reflex_observation',
     'conditions',
+    'second_terrain',
+    'second_difficulty',
+    'second_share',
 )
 # What a run written before these fields existed ran with: an older
 # checkpoint of version 2 resumes as the run it was.
@@ -59,6 +62,9 @@ _LATER_FIELDS = {
     'damage_reflex': False,
     'reflex_observation': False,
     'conditions': {},
+    'second_terrain': None,
+    'second_difficulty': 0.5,
+    'second_share': 0.5,
 }
 # What a version-1 run whose configuration lacks a field ran with.
 _V1_CONFIG = {

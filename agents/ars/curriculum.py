@@ -13,6 +13,9 @@ Three schedules:
   to robots piling up at the top). Distance, not return and not time-outs,
   decides: a stuck robot is demoted, a slow but steady one is not.
 
+A run may also send a share of its directions to a second ground
+(`second_ground_slots`), at that ground's own fixed difficulty.
+
 The levels depend only on the rollouts' results, which no backend or worker
 count changes, and they are checkpointed, so a resumed run goes on exactly.
 """
@@ -84,3 +87,16 @@ def next_levels(
       0, LEVELS, size=int(top.sum())
   )
   return np.maximum(new, 0)
+
+
+def second_ground_slots(num_directions: int, share: float) -> np.ndarray:
+  """Which direction slots (N,) walk a run's second ground: `share` of
+  them, spread evenly (every other one at 0.5), at least one."""
+  slots = np.arange(num_directions)
+  chosen = np.floor((slots + 1) * share) > np.floor(slots * share)
+  if not chosen.any():
+    raise ValueError(
+        f'second_share {share} gives none of {num_directions} directions '
+        'the second ground.'
+    )
+  return chosen

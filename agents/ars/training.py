@@ -52,6 +52,15 @@ _ERR_EXISTS = (
     'to continue it or choose another --logdir.'
 )
 _ERR_NO_CHECKPOINT = 'Nothing to resume: {path!r} does not exist.'
+# Task keywords that shape a ground, which `second_ground` replaces.
+_GROUND_KEYWORDS = (
+    'terrain',
+    'difficulty',
+    'max_height',
+    'bump_size',
+    'terrain_size',
+    'terrain_spacing',
+)
 _ERR_HYPERPARAMETERS = 'hyperparameters must be an update.ARSConfig, got {!r}.'
 # Training's own task keywords (`TrainConfig.conditions`), each read as the
 # task reads it: what the robot meets in training, not what it is.
@@ -74,6 +83,13 @@ class TrainConfig:
   terrain: Optional[str] = None
   difficulty: float = 0.5
   schedule: str = 'fixed'
+  # A second ground that a share of each iteration's directions walk instead
+  # of the task's own: a `terrain_walk` family at its difficulty. One run
+  # then learns both grounds, as Isaac Lab's terrain proportions give each
+  # robot its terrain type; the policy's own environment stays the task's.
+  second_terrain: Optional[str] = None
+  second_difficulty: float = 0.5
+  second_share: float = 0.5
   # Validation episodes during training, and whether they pick the policy.
   validation: 'validation.ValidationConfig' = validation.ValidationConfig()
   # The damage reflex in the policy's own environment (`cpg` only): saved
@@ -147,6 +163,31 @@ class TrainConfig:
           f'The {self.schedule!r} schedule needs a terrain '
           'family (terrain_walk).'
       )
+    self._check_second_ground()
+
+  def _check_second_ground(self) -> None:
+    terrain.check_difficulty(self.second_difficulty)
+    object.__setattr__(
+        self,
+        'second_share',
+        arguments.checked_real(
+            self.second_share,
+            'second_share',
+            'in (0, 1]',
+            lambda value: 0 < value <= 1,
+        ),
+    )
+    if self.second_terrain is None:
+      return
+    terrain_families.family(self.second_terrain)
+    if self.schedule != 'fixed':
+      raise ValueError(
+          'A second ground goes with the fixed schedule: a curriculum '
+          'would move its directions by the other ground.'
+      )
+    curriculum.second_ground_slots(
+        self.hyperparameters.num_directions, self.second_share
+    )
 
   def _check_conditions(self) -> None:
     """Reads every condition as the task will; keeps them as JSON holds
@@ -431,13 +472,21 @@ def iteration_rollouts(
       policy.weights.size,
       noise_table_size,
   )
+  grounds = [policy] * len(offsets)
   if difficulties is None:
     difficulties = [None] * len(offsets)
+  if config.second_terrain is not None:
+    second = second_ground(config, policy)
+    difficulties = list(difficulties)
+    for k in np.flatnonzero(
+        curriculum.second_ground_slots(len(offsets), config.second_share)
+    ):
+      grounds[k], difficulties[k] = second, config.second_difficulty
   specs = [
       rollouts.RolloutSpec(
           episode_length=config.episode_length,
           noise_seed=config.seed,
-          policy=policy,
+          policy=ground,
           offset=int(offset),
           sign=sign,
           noise_std=hyper.noise,
@@ -445,10 +494,33 @@ def iteration_rollouts(
           collect_stats=hyper.normalize_observations,
           difficulty=None if difficulty is None else float(difficulty),
       )
-      for offset, seed, difficulty in zip(offsets, terrains, difficulties)
+      for offset, seed, difficulty, ground in zip(
+          offsets, terrains, difficulties, grounds
+      )
       for sign in (1, -1)
   ]
   return offsets, specs
+
+
+def second_ground(
+    config: TrainConfig, policy: policies.LinearPolicy
+) -> policies.LinearPolicy:
+  """`policy` walking the run's second ground: `terrain_walk` on
+  `second_terrain`, with the task's other keywords (a family replaces the
+  task's own ground and its shape)."""
+  kwargs = {
+      name: value
+      for name, value in policy.task_kwargs
+      if name not in _GROUND_KEYWORDS
+  }
+  kwargs.update(
+      terrain=config.second_terrain, difficulty=config.second_difficulty
+  )
+  return dataclasses.replace(
+      policy,
+      task='terrain_walk',
+      task_kwargs=policies.task_kwargs_tuple(kwargs),
+  )
 
 
 def conditioned(
