@@ -499,6 +499,10 @@ def test_repeatedly_killed_workers_leave_the_weights_unchanged(
         ({'conditions': {'damage': {'leg': 'tail', 'kind': 'lost'}}}, 'tail'),
         ({'conditions': [('damage', None)]}, 'conditions'),
         ({'second_share': 0}, 'second_share'),
+        (
+            {'second_terrain': 'mixed', 'top_directions': 1},
+            'cannot be shared between grounds',
+        ),
         ({'second_terrain': 'mixed', 'second_share': 0.1}, 'none of 8'),
         ({'second_terrain': 'mixed', 'second_difficulty': 2}, 'difficulty'),
         (

@@ -42,6 +42,50 @@ def test_update_without_signal_keeps_the_weights():
   )
 
 
+def test_each_ground_ranks_and_scales_its_own_directions():
+  weights = np.zeros(2)
+  directions = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, -1.0]])
+  # Ground 1's returns run far below ground 0's: pooled, its directions
+  # would never be among the best two.
+  plus = np.array([300.0, 10.0, 310.0, 14.0])
+  minus = np.array([290.0, 4.0, 300.0, 12.0])
+  grounds = np.array([0, 1, 0, 1])
+  tops = update.ground_tops(plus, minus, 2, grounds)
+  np.testing.assert_array_equal(np.concatenate(tops), [2, 3])
+  sigma_0 = np.std([310.0, 300.0])
+  sigma_1 = np.std([14.0, 12.0])
+  expected = (
+      0.1
+      / 2
+      * (
+          10.0 / sigma_0 * np.array([1.0, 1.0])
+          + 2.0 / sigma_1 * np.array([1.0, -1.0])
+      )
+  )
+  np.testing.assert_allclose(
+      update.ars_update(weights, directions, plus, minus, 2, 0.1, grounds),
+      expected,
+      rtol=1e-12,
+  )
+  np.testing.assert_array_equal(
+      np.concatenate(update.ground_tops(plus, minus, 2)), [2, 0]
+  )
+  with pytest.raises(ValueError, match='cannot be shared'):
+    update.ground_tops(plus, minus, 1, grounds)
+
+
+def test_one_ground_is_the_update_without_grounds_to_the_bit():
+  rng = np.random.default_rng(0)
+  weights, directions = rng.normal(size=(7, 5)), rng.normal(size=(8, 7, 5))
+  plus, minus = rng.normal(size=8), rng.normal(size=8)
+  np.testing.assert_array_equal(
+      update.ars_update(weights, directions, plus, minus, 4, 0.015),
+      update.ars_update(
+          weights, directions, plus, minus, 4, 0.015, np.zeros(8, int)
+      ),
+  )
+
+
 def _lqr_costs(gains, a, b, q, r, starts, horizon):
   """The mean cost over `starts` of each of `gains` (..., 1, 2), all rolled
   out at once."""

@@ -185,9 +185,11 @@ class TrainConfig:
           'A second ground goes with the fixed schedule: a curriculum '
           'would move its directions by the other ground.'
       )
-    curriculum.second_ground_slots(
-        self.hyperparameters.num_directions, self.second_share
+    num, top = (
+        self.hyperparameters.num_directions,
+        self.hyperparameters.top_directions,
     )
+    update.ground_tops(np.zeros(num), np.zeros(num), top, grounds(self))
 
   def _check_conditions(self) -> None:
     """Reads every condition as the task will; keeps them as JSON holds
@@ -343,6 +345,7 @@ def _run(config, logdir, backend, resume, report, curves, policy):
         returns[:, 1],
         hyper.top_directions,
         hyper.step_size,
+        grounds(config),
     )
     state.stats = state.stats.merged(
         rollouts.stats_of(results, policy.observation_size)
@@ -355,7 +358,12 @@ def _run(config, logdir, backend, resume, report, curves, policy):
             state.history,
             time.perf_counter() - began,
             difficulties,
-            hyper.top_directions,
+            update.ground_tops(
+                returns[:, 0],
+                returns[:, 1],
+                hyper.top_directions,
+                grounds(config),
+            ),
         )
     )
     if config.schedule == 'curriculum':
@@ -472,21 +480,19 @@ def iteration_rollouts(
       policy.weights.size,
       noise_table_size,
   )
-  grounds = [policy] * len(offsets)
+  walkers = [policy] * len(offsets)
   if difficulties is None:
     difficulties = [None] * len(offsets)
   if config.second_terrain is not None:
     second = second_ground(config, policy)
     difficulties = list(difficulties)
-    for k in np.flatnonzero(
-        curriculum.second_ground_slots(len(offsets), config.second_share)
-    ):
-      grounds[k], difficulties[k] = second, config.second_difficulty
+    for k in np.flatnonzero(grounds(config)):
+      walkers[k], difficulties[k] = second, config.second_difficulty
   specs = [
       rollouts.RolloutSpec(
           episode_length=config.episode_length,
           noise_seed=config.seed,
-          policy=ground,
+          policy=walker,
           offset=int(offset),
           sign=sign,
           noise_std=hyper.noise,
@@ -494,12 +500,22 @@ def iteration_rollouts(
           collect_stats=hyper.normalize_observations,
           difficulty=None if difficulty is None else float(difficulty),
       )
-      for offset, seed, difficulty, ground in zip(
-          offsets, terrains, difficulties, grounds
+      for offset, seed, difficulty, walker in zip(
+          offsets, terrains, difficulties, walkers
       )
       for sign in (1, -1)
   ]
   return offsets, specs
+
+
+def grounds(config: TrainConfig) -> Optional[np.ndarray]:
+  """Which ground (0: the task's, 1: the second) each direction walks;
+  None with one ground."""
+  if config.second_terrain is None:
+    return None
+  return curriculum.second_ground_slots(
+      config.hyperparameters.num_directions, config.second_share
+  ).astype(int)
 
 
 def second_ground(
@@ -555,7 +571,7 @@ def _figures(
     history,
     wall_time,
     difficulties,
-    top_directions,
+    tops,
 ) -> dict:
   steps = sum(r.steps for r in results)
   previous = history[-1]['env_steps'] if history else 0
@@ -566,13 +582,7 @@ def _figures(
       'return_min': float(returns.min()),
       # The returns the update follows: max(r+, r-) of the b best directions.
       'return_top_mean': float(
-          returns[
-              update.best_directions(
-                  returns[:, 0], returns[:, 1], top_directions
-              )
-          ]
-          .max(axis=1)
-          .mean()
+          returns[np.concatenate(tops)].max(axis=1).mean()
       ),
       'episode_length_mean': steps / len(results),
       'falls': int(sum(r.failed for r in results)),

@@ -11,7 +11,9 @@ iteration and merged after it.
 """
 
 import dataclasses
+import functools
 import numbers
+from typing import Optional
 
 import numpy as np
 
@@ -96,6 +98,7 @@ def ars_update(
     returns_minus: np.ndarray,
     top_directions: int,
     step_size: float,
+    grounds: Optional[np.ndarray] = None,
 ) -> np.ndarray:
   """The new weights from one iteration's returns.
 
@@ -105,14 +108,52 @@ def ars_update(
     returns_plus, returns_minus: (N,) returns of W + nu delta, W - nu delta.
     top_directions: b.
     step_size: alpha.
+    grounds: (N,) the ground each direction walked (None: one). Each ground
+      ranks its own directions and scales them by its own sigma_R
+      (`ground_tops`): a ground whose returns run lower, as a rougher one's
+      do, would otherwise lose its share of the update to the other.
   """
-  top = best_directions(returns_plus, returns_minus, top_directions)
-  sigma = np.std(np.concatenate([returns_plus[top], returns_minus[top]]))
-  if sigma == 0:
-    return weights.copy()  # No signal: every return was the same.
-  differences = returns_plus[top] - returns_minus[top]
-  step = np.tensordot(differences, directions[top], axes=1)
-  return weights + step_size / (top_directions * sigma) * step
+  steps = []
+  for top in ground_tops(returns_plus, returns_minus, top_directions, grounds):
+    sigma = np.std(np.concatenate([returns_plus[top], returns_minus[top]]))
+    if sigma == 0:
+      continue  # No signal: every return was the same.
+    differences = returns_plus[top] - returns_minus[top]
+    step = np.tensordot(differences, directions[top], axes=1)
+    steps.append(step_size / (top_directions * sigma) * step)
+  if not steps:
+    return weights.copy()
+  # One ground: exactly the one-ground update's arithmetic.
+  return weights + functools.reduce(np.add, steps)
+
+
+def ground_tops(
+    returns_plus: np.ndarray,
+    returns_minus: np.ndarray,
+    top_directions: int,
+    grounds: Optional[np.ndarray] = None,
+) -> list[np.ndarray]:
+  """The directions the update uses, per ground: each ground's best by
+  max(r+, r-), b shared between grounds in proportion to their directions
+  (at least one each)."""
+  if grounds is None:
+    return [best_directions(returns_plus, returns_minus, top_directions)]
+  grounds = np.asarray(grounds)
+  names = np.unique(grounds)
+  members = [np.flatnonzero(grounds == name) for name in names]
+  shares = [
+      max(1, round(top_directions * len(m) / len(grounds))) for m in members[1:]
+  ]
+  counts = [top_directions - sum(shares)] + shares
+  if not all(1 <= c <= len(m) for c, m in zip(counts, members)):
+    raise ValueError(
+        f'top_directions {top_directions} cannot be shared between grounds '
+        f'of {[len(m) for m in members]} directions.'
+    )
+  return [
+      m[best_directions(returns_plus[m], returns_minus[m], c)]
+      for m, c in zip(members, counts)
+  ]
 
 
 def iteration_plan(
