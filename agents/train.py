@@ -298,6 +298,7 @@ def main(argv):
       raise ValueError('--intact_policy needs --damage_reflex.')
   except (ValueError, TypeError) as error:
     sys.exit(f'agents.train: {error}')
+  backend_flags.compile_ahead_of_workers([config.action_space])
   backend = backend_flags.make_backend()
   # The checkpoint is replaced whole after each iteration: a resume goes on
   # from the last complete one, after Ctrl-C or a write that failed.

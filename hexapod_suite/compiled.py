@@ -27,7 +27,7 @@ import glob
 import hashlib
 import os
 import shutil
-from typing import Callable
+from typing import Callable, Optional
 
 import numba
 from numba.core import caching
@@ -147,6 +147,15 @@ class _SourceKeyedCache(caching.FunctionCache):
     # compiles again. Numba writes its files whole, then renames them.
     with contextlib.suppress(OSError):
       super().save_overload(sig, data)
+
+
+def cache_folder(compiled_formula: Callable) -> Optional[str]:
+  """The folder holding `compiled_formula`'s compiled code (`formula`'s
+  result), or None where nothing is compiled (NUMBA_DISABLE_JIT)."""
+  if not isinstance(compiled_formula, dispatcher.Dispatcher):
+    return None
+  # Numba keeps its cache's folder private; `formula` set the cache.
+  return compiled_formula._cache._cache_path  # type: ignore[attr-defined]  # noqa: SLF001
 
 
 def formula(function: Callable) -> Callable:

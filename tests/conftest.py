@@ -22,8 +22,9 @@ def pytest_sessionstart(session):
 
   On a fresh clone every worker, and every process a test starts, would
   otherwise compile the same formulas at once: about 40 s of CPU each, and
-  about 200 s of CI's wall time. Only the cache is shared; no test sees
-  this process's objects.
+  about 200 s of CI's wall time. The engines' shares compile on both cores
+  (`hexapod_suite.compile_ahead`), then the learners' formulas here. Only
+  the cache is shared; no test sees this process's objects.
   """
   if hasattr(session.config, 'workerinput'):  # An xdist worker.
     return
@@ -33,6 +34,9 @@ def pytest_sessionstart(session):
   # that only collects.
   from agents.ars import policies  # noqa: PLC0415
   from agents.ars import rollouts  # noqa: PLC0415
+  from hexapod_suite import compile_ahead  # noqa: PLC0415
+
+  compile_ahead.compile_ahead(list(compile_ahead.SHARES))
 
   for action_space in ('cpg', 'joints'):
     policy = policies.zero_policy('rough_walk', action_space, 'tripod')

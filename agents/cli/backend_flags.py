@@ -5,11 +5,13 @@ Defined on import; import it only from a binary (absl flags are global).
 """
 
 import os
+from typing import Sequence
 
 from absl import flags
 
 from agents.backends import factory
 from agents.cli import finite_flags
+from hexapod_suite import compile_ahead
 
 NUM_WORKERS = flags.DEFINE_integer(
     'num_workers',
@@ -44,3 +46,22 @@ def make_backend():
   return factory.make_backend(
       BACKEND.value, NUM_WORKERS.value, RAY_ADDRESS.value, JOB_TIMEOUT.value
   )
+
+
+def compile_ahead_of_workers(action_spaces: Sequence[str]) -> None:
+  """Fills the compile cache for the episodes of `action_spaces` that the
+  chosen backend walks, on every core, where it lacks them
+  (`hexapod_suite.compile_ahead`): otherwise every worker would compile the
+  same formulas at its first episode. Ray's actors compile on their own
+  machines."""
+  if BACKEND.value == 'batched':
+    shares = [
+        share
+        for space in action_spaces
+        for share in compile_ahead.BATCHED_SHARES[space]
+    ]
+  elif BACKEND.value == 'local':
+    shares = ['composer_steps']
+  else:
+    return
+  compile_ahead.compile_ahead(list(dict.fromkeys(shares)))
