@@ -9,10 +9,10 @@ import pytest
 from hexapod_suite import compile_ahead
 
 # In a fresh process (nothing compiled or loaded yet): the shares walked,
-# then the engines' own episodes (restarts, an ended episode, both action
-# spaces); which of the suite's formulas gained a signature in the second
-# part. Each share in this process loads its code from the cache the test
-# session filled (or compiles it).
+# then the engines' own episodes (both action spaces, random actions, one
+# batched episode restarted while the others go on); which of the suite's
+# formulas gained a signature in the second part. Each share in this process
+# loads its code from the cache the test session filled (or compiles it).
 _WALKS = """
 import json, sys
 import numpy as np
