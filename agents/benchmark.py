@@ -30,7 +30,10 @@ in one run on this machine:
 - what recording an episode for Rerun costs over not recording it.
 
     python -m agents.benchmark --output_json=benchmark.json
+    python -m agents.benchmark --quick  # The headline rows, ~2 min.
 """
+
+import dataclasses
 
 from absl import app
 from absl import flags
@@ -105,28 +108,60 @@ _LANE_ROLLOUTS = flags.DEFINE_integer(
     'share of one of 2 workers); 0 skips it.',
     lower_bound=0,
 )
+_VECTOR_ENVS = flags.DEFINE_list(
+    'vector_envs',
+    [str(n) for n in _DEFAULTS.vector_envs],
+    'Environments of the vector env timed on every core; empty skips it.',
+)
+_QUICK = flags.DEFINE_bool(
+    'quick',
+    False,
+    'The headline rows only, shorter (`speed_report.QUICK`: about 2 min '
+    'on 2 cores); the flags given beside it still apply.',
+)
+
+
+def _integers(texts):
+  return [int(text) for text in texts]
+
+
+# Each field of `speed_report.Settings`: its flag, and how its value reads.
+_FIELDS = {
+    'tasks': (_TASKS, list),
+    'steps': (_STEPS, int),
+    'repeats': (_REPEATS, int),
+    'training_iterations': (_TRAINING_ITERATIONS, int),
+    'training_episode_length': (_TRAINING_EPISODE_LENGTH, int),
+    'backends': (_BACKENDS, list),
+    'evaluation_episodes': (_EVALUATION_EPISODES, int),
+    'evaluation_steps': (_EVALUATION_STEPS, int),
+    'directions': (_DIRECTIONS, _integers),
+    'episode_lengths': (_EPISODE_LENGTHS, _integers),
+    'sweep_episode_length': (_SWEEP_EPISODE_LENGTH, int),
+    'recording_steps': (_RECORDING_STEPS, _integers),
+    'lane_rollouts': (_LANE_ROLLOUTS, int),
+    'vector_envs': (_VECTOR_ENVS, _integers),
+}
+
+
+def settings() -> speed_report.Settings:
+  """The flags' settings: with --quick, `speed_report.QUICK` but for the
+  flags given."""
+  base = speed_report.QUICK if _QUICK.value else _DEFAULTS
+  return dataclasses.replace(
+      base,
+      **{
+          name: read(holder.value)
+          for name, (holder, read) in _FIELDS.items()
+          if holder.present or not _QUICK.value
+      },
+  )
 
 
 def main(argv):
   del argv  # Unused.
   output_flags.check('agents.benchmark')
-  report = speed_report.run(
-      speed_report.Settings(
-          tasks=_TASKS.value,
-          steps=_STEPS.value,
-          repeats=_REPEATS.value,
-          training_iterations=_TRAINING_ITERATIONS.value,
-          training_episode_length=_TRAINING_EPISODE_LENGTH.value,
-          backends=_BACKENDS.value,
-          evaluation_episodes=_EVALUATION_EPISODES.value,
-          evaluation_steps=_EVALUATION_STEPS.value,
-          directions=[int(n) for n in _DIRECTIONS.value],
-          episode_lengths=[int(n) for n in _EPISODE_LENGTHS.value],
-          sweep_episode_length=_SWEEP_EPISODE_LENGTH.value,
-          recording_steps=[int(n) for n in _RECORDING_STEPS.value],
-          lane_rollouts=_LANE_ROLLOUTS.value,
-      )
-  )
+  report = speed_report.run(settings())
   output_flags.write('agents.benchmark', report)
 
 

@@ -1,17 +1,27 @@
 """The benchmark binary prints and writes every figure."""
 
+import dataclasses
 import json
 import os
 import subprocess
 import sys
 
+from absl import flags
+from absl.testing import flagsaver
 import numpy as np
 import pytest
 
-# Real processes, training runs or long episodes: not in `-m "not slow"`.
-pytestmark = pytest.mark.slow
+from agents.measuring import speed_report
 
 
+def _as_lists(settings: dict) -> dict:
+  return {
+      k: list(v) if isinstance(v, tuple) else v for k, v in settings.items()
+  }
+
+
+# A real benchmark run, short: not in `-m "not slow"`.
+@pytest.mark.slow
 def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   output = tmp_path / 'benchmark.json'
   result = subprocess.run(
@@ -96,3 +106,30 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   ] == [(8, 20), (8, 20)]
   assert all(s['worker_memory_mib'] > 50 for s in figures['scaling'])
   assert figures['recording'][0]['recording_overhead'] > 0
+
+
+@pytest.mark.parametrize(
+    'given, expected',
+    [
+        ({}, dataclasses.asdict(speed_report.Settings())),
+        ({'quick': 'true'}, dataclasses.asdict(speed_report.QUICK)),
+        (
+            {'quick': 'true', 'steps': '7', 'vector_envs': '16,32'},
+            dict(
+                dataclasses.asdict(speed_report.QUICK),
+                steps=7,
+                vector_envs=[16, 32],
+            ),
+        ),
+    ],
+)
+def test_quick_is_the_headline_preset_and_given_flags_still_apply(
+    given, expected
+):
+  from agents import benchmark  # noqa: PLC0415 (defines the flags)
+
+  if not flags.FLAGS.is_parsed():
+    flags.FLAGS.mark_as_parsed()
+  with flagsaver.as_parsed(**given):
+    chosen = dataclasses.asdict(benchmark.settings())
+  assert _as_lists(chosen) == _as_lists(expected)

@@ -40,6 +40,24 @@ class Settings:
   sweep_episode_length: int = 1000
   recording_steps: Sequence[int] = (1000, 5000)
   lane_rollouts: int = 8
+  vector_envs: Sequence[int] = (16, 32, 64)
+
+
+# `agents.benchmark --quick`: the headline rows only (every environment's
+# overhead, the Composer env against the quadruped, a fresh process's first
+# episode, the vector env at 16 envs on every core, training on 1 worker and
+# on every core with both backends), shorter.
+QUICK = Settings(
+    steps=1000,
+    repeats=3,
+    training_iterations=3,
+    evaluation_episodes=0,
+    directions=(),
+    episode_lengths=(),
+    recording_steps=(),
+    lane_rollouts=0,
+    vector_envs=(16,),
+)
 
 
 _ENVIRONMENT_COLUMNS = (
@@ -227,7 +245,7 @@ def _vector_rates_on_cores(
     task: str, settings: Settings, limits: _Limits
 ) -> list[_Measured]:
   measured = []
-  for num_envs in (16, 32, 64) if limits.cores > 1 else ():
+  for num_envs in settings.vector_envs if limits.cores > 1 else ():
     limits.sample()
     measured.append(
         (
