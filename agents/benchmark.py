@@ -33,8 +33,6 @@ in one run on this machine:
     python -m agents.benchmark --quick  # The headline rows, ~2 min.
 """
 
-import dataclasses
-
 from absl import app
 from absl import flags
 
@@ -144,24 +142,19 @@ _FIELDS = {
 }
 
 
-def settings() -> speed_report.Settings:
-  """The flags' settings: with --quick, `speed_report.QUICK` but for the
-  flags given."""
-  base = speed_report.QUICK if _QUICK.value else _DEFAULTS
-  return dataclasses.replace(
-      base,
-      **{
-          name: read(holder.value)
-          for name, (holder, read) in _FIELDS.items()
-          if holder.present or not _QUICK.value
-      },
-  )
-
-
 def main(argv):
   del argv  # Unused.
   output_flags.check('agents.benchmark')
-  report = speed_report.run(settings())
+  report = speed_report.run(
+      speed_report.chosen_settings(
+          _QUICK.value,
+          {
+              name: read(holder.value)
+              for name, (holder, read) in _FIELDS.items()
+              if holder.present
+          },
+      )
+  )
   output_flags.write('agents.benchmark', report)
 
 

@@ -6,18 +6,10 @@ import os
 import subprocess
 import sys
 
-from absl import flags
-from absl.testing import flagsaver
 import numpy as np
 import pytest
 
 from agents.measuring import speed_report
-
-
-def _as_lists(settings: dict) -> dict:
-  return {
-      k: list(v) if isinstance(v, tuple) else v for k, v in settings.items()
-  }
 
 
 # A real benchmark run, short: not in `-m "not slow"`.
@@ -108,28 +100,16 @@ def test_the_benchmark_prints_and_writes_every_figure(tmp_path):
   assert figures['recording'][0]['recording_overhead'] > 0
 
 
-@pytest.mark.parametrize(
-    'given, expected',
-    [
-        ({}, dataclasses.asdict(speed_report.Settings())),
-        ({'quick': 'true'}, dataclasses.asdict(speed_report.QUICK)),
-        (
-            {'quick': 'true', 'steps': '7', 'vector_envs': '16,32'},
-            dict(
-                dataclasses.asdict(speed_report.QUICK),
-                steps=7,
-                vector_envs=[16, 32],
-            ),
-        ),
-    ],
-)
-def test_quick_is_the_headline_preset_and_given_flags_still_apply(
-    given, expected
-):
-  from agents import benchmark  # noqa: PLC0415 (defines the flags)
-
-  if not flags.FLAGS.is_parsed():
-    flags.FLAGS.mark_as_parsed()
-  with flagsaver.as_parsed(**given):
-    chosen = dataclasses.asdict(benchmark.settings())
-  assert _as_lists(chosen) == _as_lists(expected)
+def test_quick_is_the_headline_preset_and_given_settings_still_apply():
+  assert speed_report.chosen_settings(False, {}) == speed_report.Settings()
+  quick = speed_report.chosen_settings(True, {})
+  assert quick == speed_report.QUICK
+  # The headline rows stay, the rest goes.
+  assert quick.training_iterations and quick.backends == ('local', 'batched')
+  assert list(quick.vector_envs) == [16] and quick.tasks[1] == 'flat_walk'
+  assert not (
+      quick.directions or quick.recording_steps or quick.evaluation_episodes
+  )
+  assert speed_report.chosen_settings(
+      True, {'steps': 7, 'vector_envs': [16, 32]}
+  ) == dataclasses.replace(speed_report.QUICK, steps=7, vector_envs=[16, 32])

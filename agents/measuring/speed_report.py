@@ -11,7 +11,7 @@ many cores at once.
 import dataclasses
 import os
 import tempfile
-from typing import Callable, Optional, Sequence
+from typing import Callable, Mapping, Optional, Sequence
 
 import mujoco
 import numba
@@ -58,6 +58,12 @@ QUICK = Settings(
     lane_rollouts=0,
     vector_envs=(16,),
 )
+
+
+def chosen_settings(quick: bool, given: Mapping[str, object]) -> Settings:
+  """`QUICK` (or the full `Settings`) with the fields `given` replaced: what
+  `agents.benchmark` measures for its flags."""
+  return dataclasses.replace(QUICK if quick else Settings(), **given)
 
 
 _ENVIRONMENT_COLUMNS = (
