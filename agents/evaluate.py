@@ -118,8 +118,6 @@ _SCENES = flags.DEFINE_bool(
     'and record it in 3D into evaluation.rrd.',
 )
 
-# The controllers' episodes: the CPG's (pure and RL-CPG) and the joints'.
-_ACTION_SPACES = ('cpg', 'joints')
 _ERR_POLICY = (
     'agents.evaluate: --policy={override}: expected NAME=PATH, '
     'NAME one of the learned controllers {valid}.'
@@ -213,7 +211,7 @@ def _walk(stack: contextlib.ExitStack, run) -> tuple[list, float]:
   """`run(backend)`'s rows on the flags' backend, with --output_dir held
   first, and the minutes it took; exits on a ValueError."""
   _hold_output_dir(stack)
-  backend_flags.compile_ahead_of_workers(_ACTION_SPACES)
+  backend_flags.compile_ahead_of_workers()
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:
@@ -366,7 +364,7 @@ def _evaluate(stack: contextlib.ExitStack) -> None:
   except ValueError as error:
     sys.exit(f'agents.evaluate: {error}')
   _hold_output_dir(stack)
-  backend_flags.compile_ahead_of_workers(_ACTION_SPACES)
+  backend_flags.compile_ahead_of_workers()
   backend = backend_flags.make_backend()
   start = time.perf_counter()
   try:

@@ -146,7 +146,7 @@ def main(argv):
   except ValueError as error:
     sys.exit(f'agents.study: {error}')
   config = configs.config(_CONFIG.value)
-  backend_flags.compile_ahead_of_workers(('cpg', 'joints'))
+  backend_flags.compile_ahead_of_workers()
   backend = backend_flags.make_backend()
   with interrupts.stopped_cleanly(
       'agents.study',

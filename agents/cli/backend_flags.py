@@ -48,11 +48,13 @@ def make_backend():
   )
 
 
-def compile_ahead_of_workers(action_spaces: Sequence[str]) -> None:
-  """Fills the compile cache for the episodes of `action_spaces` that the
-  chosen backend walks, on every core, where it lacks them
-  (`hexapod_suite.compile_ahead`): otherwise every worker would compile the
-  same formulas at its first episode. Ray's actors compile on their own
+def compile_ahead_of_workers(
+    action_spaces: Sequence[str] = tuple(compile_ahead.BATCHED_SHARES),
+) -> None:
+  """Fills the compile cache for the episodes of `action_spaces` (default:
+  every one) that the chosen backend walks, on every core, where it lacks
+  them (`hexapod_suite.compile_ahead`): otherwise every worker would compile
+  the same formulas at its first episode. Ray's actors compile on their own
   machines."""
   if BACKEND.value == 'batched':
     shares = [
