@@ -335,7 +335,7 @@ class Walk(composer.Task):
     self._reward = 0.0
     self._termination = rewards.Termination.NONE
     self._steps = 0
-    self._warnings = np.array(physics.data.warning.number)
+    self._warnings = _warning_counts(physics)
     self._in_flight = [
         np.array(self._walker.standing_joint_angles)
     ] * self._dynamics.latency_steps
@@ -414,7 +414,7 @@ class Walk(composer.Task):
     if self._dynamics.pushes:
       self._push(physics)
     # MuJoCo's warning counts, to tell a step that made the state invalid.
-    self._warnings = np.array(physics.data.warning.number)
+    self._warnings = _warning_counts(physics)
     action = np.minimum(np.maximum(action, spec.minimum), spec.maximum)
     if self._in_flight:  # The target sent `latency` steps ago arrives.
       self._in_flight.append(action)
@@ -445,7 +445,7 @@ class Walk(composer.Task):
         self._steps,
         self._arena.highest_ground,
         lambda: self._arena.ground_height(position[:2]),
-        invalidated=(data.warning.number > self._warnings).any(),
+        invalidated=_warning_counts(physics) != self._warnings,
     )
     self._reward_terms = {
         name: float(value) for name, value in result.terms.items()
@@ -464,6 +464,13 @@ class Walk(composer.Task):
   def should_terminate_episode(self, physics):
     del physics  # Unused.
     return self._termination != rewards.Termination.NONE
+
+
+def _warning_counts(physics) -> bytes:
+  """MuJoCo's warning counts as bytes: they only grow, so a step that
+  warned changed them, and bytes compare in a fraction of a numpy
+  comparison's time."""
+  return physics.data.warning.number.tobytes()
 
 
 def step_count(time_limit: float, control_timestep: float) -> int:

@@ -72,6 +72,7 @@ class StepRules:
         max_yaw=limits.max_yaw,
         min_height=limits.min_height,
         max_distance=limits.max_distance,
+        step_limit=self.step_limit,
     )
 
 
@@ -128,6 +129,7 @@ def step_result(
     return _one_layout(sensordata[..., columns])
 
   limits = rules.limits
+  step_counts = np.asarray(steps)
   angular_velocity = read(layout.gyro)
   joint_velocities = read(layout.joint_velocities)
   arrays = _step_arrays(
@@ -144,27 +146,27 @@ def step_result(
           start=_one_layout(start),
           highest_ground=highest_ground,
           invalidated=np.asarray(invalidated),
+          steps=step_counts,
       ),
       rules.constants,
   )
   code = arrays.code
-  if np.any(arrays.above_highest < limits.min_height):
+  if arrays.near_ground:
     # The ground under a torso decides: look it up.
-    code = rewards.termination(
-        limits,
-        arrays.attitude,
-        rewards.height_above_ground(
-            limits, torso_position[..., 2], highest_ground, ground_height
+    code = final_code(
+        rewards.termination(
+            limits,
+            arrays.attitude,
+            rewards.height_above_ground(
+                limits, torso_position[..., 2], highest_ground, ground_height
+            ),
+            arrays.travelled,
+            arrays.collision,
         ),
-        arrays.travelled,
-        arrays.collision,
+        arrays.diverged,
+        step_counts,
+        rules.step_limit,
     )
-  code = np.where(arrays.diverged, _DIVERGED, code)
-  code = np.where(
-      (code == _NONE) & (np.asarray(steps) >= rules.step_limit),
-      _TIME_LIMIT,
-      code,
-  )
   observation = dict(
       zip(
           OBSERVATION_KEYS,
@@ -204,6 +206,7 @@ class _Readings(NamedTuple):
   start: np.ndarray
   highest_ground: float
   invalidated: np.ndarray
+  steps: np.ndarray
 
 
 class _Constants(NamedTuple):
@@ -221,11 +224,13 @@ class _Constants(NamedTuple):
   max_yaw: float
   min_height: float
   max_distance: float
+  step_limit: int
 
 
 class _Arrays(NamedTuple):
-  """What `_step_arrays` computes; `code` from the torso's height above
-  the highest ground, `above_highest`."""
+  """What `_step_arrays` computes; `code` (`final_code`) from the torso's
+  height above the highest ground, which is exact unless some torso is
+  `near_ground`."""
 
   attitude: np.ndarray
   torques: np.ndarray
@@ -235,7 +240,7 @@ class _Arrays(NamedTuple):
   travelled: np.ndarray
   collision: np.ndarray
   code: np.ndarray
-  above_highest: np.ndarray
+  near_ground: np.bool_ | bool
   diverged: np.ndarray
 
 
@@ -300,7 +305,21 @@ def _step_arrays(readings: _Readings, constants: _Constants) -> _Arrays:
       reward=rewards.total_reward(terms, c.weights),
       travelled=travelled,
       collision=collision,
-      code=code,
-      above_highest=above_highest,
+      code=final_code(code, diverged, r.steps, c.step_limit),
+      near_ground=np.any(above_highest < c.min_height),
       diverged=diverged,
   )
+
+
+@compiled.formula
+def final_code(
+    code: np.ndarray,
+    diverged: np.ndarray,
+    steps: np.ndarray,
+    step_limit: int,
+) -> np.ndarray:
+  """A step's termination code from its first condition's: `DIVERGED`
+  where it diverged, `TIME_LIMIT` where no condition holds and `steps`
+  reached the limit."""
+  code = np.where(diverged, _DIVERGED, code)
+  return np.where((code == _NONE) & (steps >= step_limit), _TIME_LIMIT, code)

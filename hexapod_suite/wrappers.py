@@ -233,8 +233,9 @@ class CPGAction(environment_wrapper.Wrapper):
     if self._reset_next_step:
       return self.reset()
     action = actions.checked_action(action, (ACTION_SIZE,), 'a CPG action')
-    in_stance = self.cpg_outputs[1] >= 0
-    self._joint_targets = self.joint_targets_for(action)
+    x, y = self.cpg_outputs
+    in_stance = y >= 0
+    self._joint_targets = self._joint_targets_at(action, x, y)
     time_step = self._env.step(self._joint_targets)
     self._steps += 1
     self._reset_next_step = time_step.last()
@@ -272,7 +273,12 @@ class CPGAction(environment_wrapper.Wrapper):
 
     Inverse kinematics keeps every target inside its joint range.
     """
-    x, y = self.cpg_outputs
+    return self._joint_targets_at(action, *self.cpg_outputs)
+
+  def _joint_targets_at(
+      self, action: np.ndarray, x: np.ndarray, y: np.ndarray
+  ) -> np.ndarray:
+    """`joint_targets_for` with this step's oscillator outputs given."""
     return joint_targets(
         action,
         x,
