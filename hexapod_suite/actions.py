@@ -10,8 +10,6 @@ controllers filter their actions, and the Gymnasium environments offer the
 same filter (`action_time_constant`).
 """
 
-import math
-
 import numpy as np
 
 # s, of `ActionFilter`: an eighth of a tripod stride.
@@ -44,18 +42,11 @@ def checked_action(
     raise ValueError(
         _ERR_SHAPE.format(what=what, expected=tuple(shape), got=action.shape)
     )
-  if not _all_finite(action):
+  if not np.isfinite(action).all():
     raise ValueError(
         _ERR_FINITE.format(what=what[0].upper() + what[1:], action=action)
     )
   return action
-
-
-def _all_finite(array: np.ndarray) -> bool:
-  """Whether no entry of a float `array` is inf or nan: its dot product with
-  zeros is nan exactly then. One call instead of a ufunc and a reduction,
-  which cost two environments ~6 us a control step."""
-  return math.isfinite(array.ravel() @ np.zeros(array.size))
 
 
 def normalized_joint_targets(
