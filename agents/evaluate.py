@@ -130,11 +130,12 @@ _ERR_POLICY_TWICE = (
 flags.register_validator(
     'controllers',
     lambda names: bool(names)
-    and {n.removesuffix('+' + robustness.REFLEX) for n in names}
-    <= set(evaluation.ALL_CONTROLLERS),
+    and {n.partition('+')[0] for n in names} <= set(evaluation.ALL_CONTROLLERS)
+    and {n.partition('+')[2] for n in names if '+' in n}
+    <= set(robustness.SUFFIXES),
     message=f'--controllers must name controllers among '
-    f'{list(evaluation.ALL_CONTROLLERS)} (with --robustness, each also '
-    f'+{robustness.REFLEX}).',
+    f'{list(evaluation.ALL_CONTROLLERS)} (with --robustness, each also with '
+    f'a suffix of {["+" + s for s in robustness.SUFFIXES]}).',
 )
 
 flags.register_validator(

@@ -107,6 +107,7 @@ def rough_walk(
     damage_observation: bool = False,
     damage_reflex: bool = False,
     reflex_observation: bool = False,
+    reflex_revokes: bool = False,
     randomization=None,
     max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
     bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
@@ -137,6 +138,9 @@ def rough_walk(
       to the gait that walks without it (`reflex`; 'cpg' action space only).
     reflex_observation: with `damage_reflex`, observe `reflex/legs_found`,
       1 for each leg the reflex has found.
+    reflex_revokes: with `damage_reflex`, a leg found only because its foot
+      had no contact is found no longer once it touches the ground, and
+      the gait goes back (`reflex.update`'s `revoke`).
     randomization: the dynamics drawn per episode (`randomization`'s module
       docstring), e.g. {'friction': [0.3, 1.25], 'latency': [0, 0.04]}, or
       None: the model's.
@@ -159,6 +163,7 @@ def rough_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
+      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -180,6 +185,7 @@ def rough_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
+      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -198,6 +204,7 @@ def flat_walk(
     damage_observation: bool = False,
     damage_reflex: bool = False,
     reflex_observation: bool = False,
+    reflex_revokes: bool = False,
     randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
@@ -216,6 +223,7 @@ def flat_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
+      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -233,6 +241,7 @@ def flat_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
+      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -255,6 +264,7 @@ def terrain_walk(
     damage_observation: bool = False,
     damage_reflex: bool = False,
     reflex_observation: bool = False,
+    reflex_revokes: bool = False,
     randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
@@ -290,6 +300,7 @@ def terrain_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
+      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -334,6 +345,7 @@ def terrain_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
+      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -427,6 +439,7 @@ def _check_common(
     damage_observation,
     damage_reflex,
     reflex_observation,
+    reflex_revokes,
     randomization,
     reward_config,
     limits,
@@ -455,8 +468,13 @@ def _check_common(
   _check_bool(damage_observation, 'damage_observation')
   _check_bool(damage_reflex, 'damage_reflex')
   _check_bool(reflex_observation, 'reflex_observation')
-  if reflex_observation and not damage_reflex:
-    raise ValueError('reflex_observation needs damage_reflex=True.')
+  _check_bool(reflex_revokes, 'reflex_revokes')
+  for name, value in (
+      ('reflex_observation', reflex_observation),
+      ('reflex_revokes', reflex_revokes),
+  ):
+    if value and not damage_reflex:
+      raise ValueError(f'{name} needs damage_reflex=True.')
   randomization_module.parse(randomization)
   if damage_reflex and action_space != 'cpg':
     raise ValueError(_ERR_REFLEX)
@@ -543,6 +561,7 @@ def _environment(
     damage_observation,
     damage_reflex,
     reflex_observation,
+    reflex_revokes,
     randomization,
     reward_config,
     limits,
@@ -577,6 +596,7 @@ def _environment(
       gait_schedule=gait_schedule,
       damage_reflex=damage_reflex,
       reflex_observation=reflex_observation,
+      reflex_revokes=reflex_revokes,
   )
 
 
