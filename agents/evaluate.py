@@ -130,12 +130,11 @@ _ERR_POLICY_TWICE = (
 flags.register_validator(
     'controllers',
     lambda names: bool(names)
-    and {n.partition('+')[0] for n in names} <= set(evaluation.ALL_CONTROLLERS)
-    and {n.partition('+')[2] for n in names if '+' in n}
-    <= set(robustness.SUFFIXES),
+    and {n.removesuffix('+' + robustness.REFLEX) for n in names}
+    <= set(evaluation.ALL_CONTROLLERS),
     message=f'--controllers must name controllers among '
-    f'{list(evaluation.ALL_CONTROLLERS)} (with --robustness, each also with '
-    f'a suffix of {["+" + s for s in robustness.SUFFIXES]}).',
+    f'{list(evaluation.ALL_CONTROLLERS)} (with --robustness, each also '
+    f'+{robustness.REFLEX}).',
 )
 
 flags.register_validator(

@@ -153,14 +153,12 @@ class BatchedWalk:
     self._phase_observation = False
     self._damage_reflex = False
     self._reflex_observation = False
-    self._reflex_revokes = False
     if self._cpg:
       wrapper = self._env
       self._hopf, self._mapping = wrapper.hopf, wrapper.mapping
       self._phase_observation = wrapper.phase_observation
       self._damage_reflex = wrapper.damage_reflex
       self._reflex_observation = wrapper.reflex_observation
-      self._reflex_revokes = wrapper.reflex_revokes
       self._episode_rhythm = wrapper.rhythm
       self._rhythm = self._rows(self._episode_rhythm)
     # Episodes whose gait `set_gait` changed: their Rhythm and its rows.
@@ -667,28 +665,24 @@ class BatchedWalk:
 
   def _sense(self, ids, rows, observation, in_stance) -> None:
     """The damage reflex's step for episodes `ids`, as the wrapper's: an
-    episode's first leg found, its second and a find revoked change its
-    gait."""
+    episode's first leg found and its second change its gait."""
     layout = self._layout
-    state, found_now, revoked_now = reflex.update(
+    state, found_now = reflex.update(
         reflex.ReflexState(*(field[rows] for field in self._reflex)),
         observation[reflex.CONTACTS],
         observation[reflex.TORQUES],
         in_stance,
         self._state['qpos'][_cells(rows, layout.servo_angles)],
         self._state['ctrl'][_cells(rows, layout.actuators)],
-        self._reflex_revokes,
     )
     for field, value in zip(self._reflex, state):
       field[rows] = value
-    for k in np.flatnonzero((found_now | revoked_now).any(axis=-1)):
+    for k in np.flatnonzero(found_now.any(axis=-1)):
       i = ids[k]
       if self.reflex_fired_at[i] < 0:
         self.reflex_fired_at[i] = self.steps[i]
         self.reflex_first_leg[i] = reflex.first_leg(found_now[k])
-      gait = reflex.gait_after(
-          state.found[k], self._episode_rhythm.gait_at(self.steps[i]).name
-      )
+      gait = reflex.gait_after(state.found[k])
       if gait is not None:
         self.set_gait(gait, ids=[i])
 

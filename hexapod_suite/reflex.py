@@ -25,14 +25,6 @@ targets, each control step:
   leg's at most 0.011 (docs/damage.md). A single locked joint is not looked
   for.
 
-A find made by the lost test alone can be revoked (`update`'s `revoke`):
-a lost foot has no contact to report, so a found foot that touches the
-ground again was not lost. The leg counts as found no longer, and the gait
-goes back (`gait_after`), as often as it is found so. On mixed ground at
-difficulty 0.5, 13 of 13 intact legs the lost test found touched again
-within 1.9 s, no lost leg touched, and a short one after 0.9-29 s (16
-validation terrains, the pure tripod and `rl_cpg_robust`; docs/damage.md).
-
 When it finds a leg it moves the CPG to the five-leg gait without that leg
 (`gait_after`, `cpg.FIVE_LEG_GAITS`), through a transition, as `set_gait`
 does; when it has found a second, to the four-leg gait without both
@@ -75,17 +67,14 @@ LIFT_STEPS = 100  # The lift is reached over 1 s, a five-leg gait's cycle.
 
 class ReflexState(NamedTuple):
   """Per episode and leg, (..., 6): the steps each sign has lasted, whether
-  the reflex has found the leg, whether it found it standing still, whether
-  that find can be revoked and how many of its finds were; per episode the last
-  `STILL_STEPS` servo angles and targets (..., STILL_STEPS, 18) and how
-  many steps they hold."""
+  the reflex has found the leg, and whether it found it standing still;
+  per episode the last `STILL_STEPS` servo angles and targets
+  (..., STILL_STEPS, 18) and how many steps they hold."""
 
   quiet_steps: np.ndarray
   stance_without_contact: np.ndarray
   found: np.ndarray
   found_still: np.ndarray
-  revocable: np.ndarray
-  revoked: np.ndarray
   angles: np.ndarray
   targets: np.ndarray
   recorded: np.ndarray
@@ -99,8 +88,6 @@ def initial_state(batch_shape: tuple[int, ...] = ()) -> ReflexState:
       np.zeros(shape, int),
       np.zeros(shape, bool),
       np.zeros(shape, bool),
-      np.zeros(shape, bool),
-      np.zeros(shape, int),
       np.zeros(window),
       np.zeros(window),
       np.zeros(batch_shape, int),
@@ -114,10 +101,8 @@ def update(
     in_stance: np.ndarray,
     angles: np.ndarray,
     targets: np.ndarray,
-    revoke: bool = False,
-) -> tuple[ReflexState, np.ndarray, np.ndarray]:
-  """One control step: the new state, the legs found at this step and the
-  legs whose find it revoked.
+) -> tuple[ReflexState, np.ndarray]:
+  """One control step: the new state and the legs found at this step.
 
   Args:
     state: the last step's `ReflexState`.
@@ -127,8 +112,6 @@ def update(
       the step.
     angles: (..., 18) the servos' joint angles after the step, rad.
     targets: (..., 18) the targets the servos held in the step, rad.
-    revoke: whether a leg found by the lost test alone counts as found no
-      longer once its foot touches the ground.
   """
   quiet = np.all(
       np.abs(np.reshape(torques, np.shape(torques)[:-1] + (-1, 3)))
@@ -149,24 +132,18 @@ def update(
       SECOND_LOST_STANCE_STEPS,
       LOST_STANCE_STEPS,
   )
-  passive = quiet_steps >= PASSIVE_STEPS
-  lost = missing >= lost_after
-  revoked_now = state.revocable & touching
-  found = state.found & ~revoked_now
-  found_now = ~found & ~revoked_now & (passive | lost | still)
-  revocable_now = found_now & lost & ~passive & ~still
+  found_now = ~state.found & (
+      (quiet_steps >= PASSIVE_STEPS) | (missing >= lost_after) | still
+  )
   return (
       ReflexState(
           quiet_steps,
           missing,
-          found | found_now,
+          state.found | found_now,
           state.found_still | (found_now & still),
-          (state.revocable & ~revoked_now) | (revoke & revocable_now),
-          state.revoked + revoked_now,
           *history,
       ),
       found_now,
-      revoked_now,
   )
 
 
@@ -226,16 +203,12 @@ def first_leg(found_now: Sequence[bool] | np.ndarray) -> int:
   return int(np.flatnonzero(found_now)[0])
 
 
-def gait_after(
-    found: Sequence[bool] | np.ndarray, intact: str
-) -> Optional[str]:
+def gait_after(found: Sequence[bool] | np.ndarray) -> Optional[str]:
   """The gait to walk once the legs `found` (6,) are all the reflex has
-  found: `intact` for none (every find revoked), the five-leg gait without
-  one, the four-leg gait without two (`cpg.FIVE_LEG_GAITS`,
-  `cpg.FOUR_LEG_GAITS`); None for more, where the gait stays."""
+  found: the five-leg gait without one, the four-leg gait without two
+  (`cpg.FIVE_LEG_GAITS`, `cpg.FOUR_LEG_GAITS`); None for more, where the
+  gait stays."""
   legs = tuple(kinematics.LEG_NAMES[leg] for leg in np.flatnonzero(found))
-  if not legs:
-    return intact
   if len(legs) == 1:
     return cpg.FIVE_LEG_GAITS[legs[0]].name
   if len(legs) == 2:

@@ -107,7 +107,6 @@ def rough_walk(
     damage_observation: bool = False,
     damage_reflex: bool = False,
     reflex_observation: bool = False,
-    reflex_revokes: bool = False,
     randomization=None,
     max_height: float = terrain_module.DEFAULT_MAX_HEIGHT,
     bump_size: float = terrain_module.DEFAULT_BUMP_SIZE,
@@ -138,9 +137,6 @@ def rough_walk(
       to the gait that walks without it (`reflex`; 'cpg' action space only).
     reflex_observation: with `damage_reflex`, observe `reflex/legs_found`,
       1 for each leg the reflex has found.
-    reflex_revokes: with `damage_reflex`, a leg found only because its foot
-      had no contact is found no longer once it touches the ground, and
-      the gait goes back (`reflex.update`'s `revoke`).
     randomization: the dynamics drawn per episode (`randomization`'s module
       docstring), e.g. {'friction': [0.3, 1.25], 'latency': [0, 0.04]}, or
       None: the model's.
@@ -163,7 +159,6 @@ def rough_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
-      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -185,7 +180,6 @@ def rough_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
-      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -204,7 +198,6 @@ def flat_walk(
     damage_observation: bool = False,
     damage_reflex: bool = False,
     reflex_observation: bool = False,
-    reflex_revokes: bool = False,
     randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
@@ -223,7 +216,6 @@ def flat_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
-      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -241,7 +233,6 @@ def flat_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
-      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -264,7 +255,6 @@ def terrain_walk(
     damage_observation: bool = False,
     damage_reflex: bool = False,
     reflex_observation: bool = False,
-    reflex_revokes: bool = False,
     randomization=None,
     reward_config: rewards.RewardConfig = rewards.RewardConfig(),
     limits: rewards.TerminationLimits = rewards.TerminationLimits(),
@@ -300,7 +290,6 @@ def terrain_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
-      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -345,7 +334,6 @@ def terrain_walk(
       damage_observation,
       damage_reflex,
       reflex_observation,
-      reflex_revokes,
       randomization,
       reward_config,
       limits,
@@ -439,7 +427,6 @@ def _check_common(
     damage_observation,
     damage_reflex,
     reflex_observation,
-    reflex_revokes,
     randomization,
     reward_config,
     limits,
@@ -468,13 +455,8 @@ def _check_common(
   _check_bool(damage_observation, 'damage_observation')
   _check_bool(damage_reflex, 'damage_reflex')
   _check_bool(reflex_observation, 'reflex_observation')
-  _check_bool(reflex_revokes, 'reflex_revokes')
-  for name, value in (
-      ('reflex_observation', reflex_observation),
-      ('reflex_revokes', reflex_revokes),
-  ):
-    if value and not damage_reflex:
-      raise ValueError(f'{name} needs damage_reflex=True.')
+  if reflex_observation and not damage_reflex:
+    raise ValueError('reflex_observation needs damage_reflex=True.')
   randomization_module.parse(randomization)
   if damage_reflex and action_space != 'cpg':
     raise ValueError(_ERR_REFLEX)
@@ -561,7 +543,6 @@ def _environment(
     damage_observation,
     damage_reflex,
     reflex_observation,
-    reflex_revokes,
     randomization,
     reward_config,
     limits,
@@ -596,7 +577,6 @@ def _environment(
       gait_schedule=gait_schedule,
       damage_reflex=damage_reflex,
       reflex_observation=reflex_observation,
-      reflex_revokes=reflex_revokes,
   )
 
 

@@ -109,7 +109,6 @@ class CPGAction(environment_wrapper.Wrapper):
       gait_schedule: Sequence[tuple[float, str]] = (),
       damage_reflex: bool = False,
       reflex_observation: bool = False,
-      reflex_revokes: bool = False,
   ):
     """Wraps `env`.
 
@@ -126,9 +125,6 @@ class CPGAction(environment_wrapper.Wrapper):
       reflex_observation: with `damage_reflex`, add `reflex/legs_found`,
         1 for each leg the reflex has found: what the robot's own senses
         found, for a policy that acts on it.
-      reflex_revokes: with `damage_reflex`, a leg found only because its
-        foot had no contact is found no longer once that foot touches the
-        ground, and the gait goes back (`reflex.update`'s `revoke`).
     """
     super().__init__(env)
     self._hopf = hopf
@@ -156,7 +152,6 @@ class CPGAction(environment_wrapper.Wrapper):
     self._reset_next_step = True
     self._damage_reflex = damage_reflex
     self._reflex_observation = reflex_observation
-    self._reflex_revokes = reflex_revokes
     self._reflex = reflex.initial_state()
     self._reflex_fired_at: Optional[int] = None
     self._reflex_first_leg: Optional[int] = None
@@ -185,10 +180,6 @@ class CPGAction(environment_wrapper.Wrapper):
   @property
   def reflex_observation(self) -> bool:
     return self._reflex_observation
-
-  @property
-  def reflex_revokes(self) -> bool:
-    return self._reflex_revokes
 
   @property
   def legs_found(self) -> np.ndarray:
@@ -253,26 +244,23 @@ class CPGAction(environment_wrapper.Wrapper):
     return self._observe(time_step)
 
   def _sense(self, observation, in_stance: np.ndarray) -> None:
-    """The reflex's step: on the first leg found and on the second, and on
-    a find revoked, the gait changes (`reflex.gait_after`)."""
+    """The reflex's step: on the first leg found and on the second, the
+    gait changes (`reflex.gait_after`)."""
     walker, physics = self._env.task.walker, self._env.physics
-    self._reflex, found_now, revoked_now = reflex.update(
+    self._reflex, found_now = reflex.update(
         self._reflex,
         observation[reflex.CONTACTS],
         observation[reflex.TORQUES],
         in_stance,
         walker.servo_angles(physics),
         walker.servo_targets(physics),
-        self._reflex_revokes,
     )
-    if not (found_now.any() or revoked_now.any()):
+    if not found_now.any():
       return
     if self._reflex_fired_at is None:
       self._reflex_fired_at = self._steps
       self._reflex_first_leg = reflex.first_leg(found_now)
-    gait = reflex.gait_after(
-        self._reflex.found, self._episode_rhythm.gait_at(self._steps).name
-    )
+    gait = reflex.gait_after(self._reflex.found)
     if gait is not None:
       self.set_gait(gait)
 

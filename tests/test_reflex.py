@@ -12,7 +12,6 @@ from agents.measuring import four_leg_gaits
 from hexapod_suite import batched
 from hexapod_suite import cpg
 from hexapod_suite import kinematics
-from hexapod_suite import reflex
 from hexapod_suite import rhythm
 from hexapod_suite import suite
 
@@ -300,62 +299,3 @@ def test_one_damaged_leg_is_not_taken_for_two_and_two_lost_are_found():
   found = np.zeros(6, bool)
   found[[kinematics.LEG_NAMES.index(leg) for leg in middles]] = True
   np.testing.assert_array_equal(two.legs_found, np.tile(found, (4, 1)))
-
-
-def test_a_find_of_the_lost_test_alone_is_revoked_when_its_foot_touches():
-  none, stance = np.zeros(6), np.ones(6, bool)
-  torques, angles = np.ones(18), np.zeros(18)
-  hanging = np.array([1, 0, 1, 1, 1, 1])  # The left front foot hangs.
-  passive_torques = np.where(np.repeat(hanging, 3) == 0, 0.0, 1.0)
-  for revoke in (False, True):
-    state = reflex.initial_state()
-    for _ in range(reflex.LOST_STANCE_STEPS):
-      state, found, _ = reflex.update(
-          state, hanging, torques, stance, angles, angles, revoke
-      )
-    np.testing.assert_array_equal(found, hanging == 0)
-    state, found, revoked = reflex.update(
-        state, np.ones(6), torques, stance, angles, angles, revoke
-    )
-    assert not found.any() and revoked.any() == revoke
-    assert state.found[1] != revoke and state.revoked[1] == revoke
-  # Found as passive too: its contact does not clear it.
-  state = reflex.initial_state()
-  for _ in range(reflex.LOST_STANCE_STEPS):
-    state, _, _ = reflex.update(
-        state, hanging, passive_torques, stance, angles, angles, True
-    )
-  state, _, revoked = reflex.update(
-      state, np.ones(6), passive_torques, stance, angles, angles, True
-  )
-  assert not revoked.any() and state.found[1]
-  assert reflex.gait_after(none, 'wave') == 'wave'
-
-
-def test_a_false_find_is_revoked_in_both_engines_and_a_lost_leg_stays_found():
-  # Terrain 20 of mixed ground at difficulty 1: the pure tripod's right
-  # rear foot hangs over an edge for the lost test's 36 stance steps
-  # (found at step 87) and lands 8 steps later.
-  kwargs = {
-      'terrain': 'mixed',
-      'difficulty': 1.0,
-      'damage_reflex': True,
-      'reflex_revokes': True,
-      'reflex_observation': True,
-      'time_limit': 1.2,
-  }
-  right_rear = kinematics.LEG_NAMES.index('right_rear')
-  zeros = np.zeros((120, 1, 7))
-  engine, (env,) = engines.walk_both('terrain_walk', kwargs, (20,), zeros)
-  assert env.reflex_fired_at == engine.reflex_fired_at[0] == 87
-  assert env.reflex_first_leg == right_rear
-  assert not env.legs_found.any() and not engine.legs_found.any()
-  assert env.gait.name == 'tripod'
-  kept = _walk(dict(kwargs, reflex_revokes=False), 120, 20, 'terrain_walk')
-  assert kept.legs_found[right_rear] and kept.gait.name != 'tripod'
-  damage = {'leg': 'right_front', 'kind': 'lost'}
-  lost = _walk({'damage': damage, 'reflex_revokes': True}, 100)
-  assert lost.legs_found.sum() == 1
-  assert lost.gait.name == cpg.FIVE_LEG_GAITS['right_front'].name
-  with pytest.raises(ValueError, match='reflex_revokes'):
-    suite.load('hexapod', 'flat_walk', task_kwargs={'reflex_revokes': True})

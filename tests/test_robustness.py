@@ -108,10 +108,7 @@ def test_a_controller_with_the_reflex_walks_its_five_leg_gait(rows):
       assert row['d_y'] == plain[key]
     else:
       assert row['d_y'] != plain[key]
-  assert robustness.base_controller('rl_cpg+reflex') == (
-      'rl_cpg',
-      {'damage_reflex': True},
-  )
+  assert robustness.base_controller('rl_cpg+reflex') == ('rl_cpg', True)
   with pytest.raises(ValueError, match='suffix'):
     robustness.base_controller('rl_cpg+magic')
 

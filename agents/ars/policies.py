@@ -52,7 +52,7 @@ SHIPPED = {
 _FORMAT_VERSION = 1
 # The task keywords that belong to a policy's controller, not to its ground:
 # it keeps them wherever it is walked (`own_task_kwargs`).
-OWN_TASK_KWARGS = ('damage_reflex', 'reflex_observation', 'reflex_revokes')
+OWN_TASK_KWARGS = ('damage_reflex', 'reflex_observation')
 
 _ERR_UNKNOWN = (
     'No policy {name!r}: neither a file nor one of the shipped '

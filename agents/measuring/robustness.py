@@ -41,14 +41,8 @@ STEPS = 3000  # 30 s, as the probes that first measured damage walked.
 # The parameters of the kinds that take one.
 _PARAMETERS = {'weak': {'k': 0.5}, 'short': {'fraction': 0.5}}
 _KINDS = ('lost', 'passive', 'locked', 'weak', 'short')
-# A controller's suffixes and the task keywords each adds: the damage
-# reflex (`reflex`), and the reflex that revokes a find once the foot found
-# lost touches the ground (`reflex.update`'s `revoke`).
+# A controller's suffix that turns on the damage reflex (`reflex`).
 REFLEX = 'reflex'
-SUFFIXES = {
-    REFLEX: {'damage_reflex': True},
-    'revoking': {'damage_reflex': True, 'reflex_revokes': True},
-}
 # The controllers of the table: every pure gait, the tripod with the
 # reflex, and the shipped RL-CPGs, the tripod's with the reflex too, and
 # the one trained for damage (which has the reflex of its own).
@@ -151,14 +145,13 @@ _CELL_COLUMNS = (
 )
 
 
-def base_controller(name: str) -> tuple[str, dict]:
-  """A controller of the table and the task keywords its suffix adds
-  (`SUFFIXES`): 'cpg_tripod+reflex' is the pure tripod with
-  `damage_reflex`."""
+def base_controller(name: str) -> tuple[str, bool]:
+  """A controller of the table and whether it walks with the damage
+  reflex: 'cpg_tripod+reflex' is the pure tripod with `damage_reflex`."""
   base, plus, suffix = name.partition('+')
-  if plus and suffix not in SUFFIXES:
-    raise ValueError(f'{name!r}: the suffixes are {list(SUFFIXES)}.')
-  return base, dict(SUFFIXES[suffix]) if plus else {}
+  if plus and suffix != REFLEX:
+    raise ValueError(f'{name!r}: the only suffix is +{REFLEX}.')
+  return base, bool(plus)
 
 
 def check_conditions(names: Sequence[str]) -> list[str]:
@@ -192,9 +185,13 @@ def run(
       kwargs = dict(setting.task_kwargs, **condition_kwargs(condition))
       controllers = {}
       for name in controller_names:
-        base, added = base_controller(name)
+        base, reflexive = base_controller(name)
         (policy,) = evaluation.make_controllers(
-            [base], setting.task, 'tripod', policy_paths or {}, kwargs | added
+            [base],
+            setting.task,
+            'tripod',
+            policy_paths or {},
+            dict(kwargs, damage_reflex=True) if reflexive else kwargs,
         ).values()
         policy.metadata = dict(policy.metadata, name=name)
         controllers[name] = policy
